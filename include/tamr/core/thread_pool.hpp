@@ -1,0 +1,56 @@
+#pragma once
+// A fixed pool of worker threads for independent tasks (bricks, tensor slices).
+// DESIGN.md: tasks on the pool call single-threaded BLAS; big single operations use
+// multithreaded BLAS; never both at once.
+
+#include <condition_variable>
+#include <cstddef>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace tamr {
+
+class ThreadPool {
+public:
+    /// `threads` workers; 0 means std::thread::hardware_concurrency().
+    explicit ThreadPool(std::size_t threads = 0);
+    ~ThreadPool();
+    ThreadPool(const ThreadPool&) = delete;
+    ThreadPool& operator=(const ThreadPool&) = delete;
+
+    /// Threads that run a parallel_for: the workers plus the calling thread.
+    std::size_t size() const { return workers_.size() + 1; }
+
+    /// True on a thread that is running a parallel_for body (of any pool). Code that could
+    /// fan out itself (a batched TTM) runs sequentially there instead.
+    static bool in_parallel_region();
+
+    /// Calls body(i) for every i in [0, count), spread over the workers and the calling
+    /// thread, and returns when all are done. The first exception thrown by a body is
+    /// rethrown here (the remaining indices are still consumed but skipped).
+    /// Not reentrant: a body must not call parallel_for on the same pool.
+    void parallel_for(std::size_t count, const std::function<void(std::size_t)>& body);
+
+private:
+    void worker_loop();
+    void run_indices();
+
+    std::vector<std::thread> workers_;
+    std::mutex mutex_;
+    std::condition_variable wake_;
+    std::condition_variable done_;
+    const std::function<void(std::size_t)>* body_ = nullptr;
+    std::size_t count_ = 0;
+    std::size_t next_ = 0;
+    std::size_t active_ = 0;
+    std::size_t generation_ = 0;
+    std::exception_ptr error_;
+    bool stop_ = false;
+};
+
+/// The process-wide pool, sized to the hardware on first use.
+ThreadPool& default_thread_pool();
+
+}  // namespace tamr

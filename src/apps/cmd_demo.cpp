@@ -1,0 +1,82 @@
+// tamr demo: the main job on an embedded default dataset (README's first command). For now a
+// generated multiscale volume decomposed by HOOI, reconstructed three ways and truncated.
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cstdio>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "tamr/core/log.hpp"
+#include "tamr/core/timer.hpp"
+#include "tamr/tensor/norms.hpp"
+#include "tamr/tucker/hooi.hpp"
+#include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr::cli {
+
+namespace {
+
+struct DemoOptions {
+    std::size_t size = 128;
+    std::size_t rank = 32;
+};
+
+void run_demo(const DemoOptions& o) {
+    const Shape dims{o.size, o.size, o.size};
+    Stopwatch watch;
+    log_info(fmt::format("generating a {} multiscale volume (blobs, shell, noise)", dims.to_string()));
+    const Tensor<float> volume = blobs_volume(dims);
+    const double generate_s = watch.seconds();
+
+    const std::vector<std::size_t> ranks(3, std::min(o.rank, o.size));
+    HooiOptions options;
+    options.on_iteration = [](std::size_t it, double fit) { log_info(fmt::format("HOOI iteration {}: fit {:.6f}", it, fit)); };
+    watch.restart();
+    HooiResult<float> result = hooi<float>(volume.view(), ranks, options);
+    const double hooi_s = watch.seconds();
+
+    std::printf("tamr demo: %s float volume, rank-%zu HOOI (random init, HOEIGS steps)\n",
+                dims.to_string().c_str(), ranks[0]);
+    std::printf("  generated in %.2f s, decomposed in %.2f s (%zu iterations, fit %.5f)\n", generate_s, hooi_s,
+                result.fits.size(), result.fits.back());
+    std::printf("  phases: ttm %.3f s, gram %.3f s, eig %.3f s, core %.3f s\n",
+                result.times.get("ttm_critical") + result.times.get("ttm_other"), result.times.get("gram"),
+                result.times.get("eig"), result.times.get("core"));
+    std::printf("\n  %-6s %10s %12s %10s %10s %12s\n", "rank", "NNC", "ratio", "rmse", "psnr_db", "reconstr_s");
+    for (std::size_t k : {ranks[0] / 4, ranks[0] / 2, 3 * ranks[0] / 4, ranks[0]}) {
+        if (k == 0) continue;
+        const std::vector<std::size_t> kk(3, k);
+        const TuckerModel<float> model = result.model.truncated(kk);
+        watch.restart();
+        const Tensor<float> approximation = reconstruct(model);
+        const double seconds = watch.seconds();
+        const ErrorFigures f = error_figures(volume.view(), approximation.view());
+        std::printf("  %-6zu %10zu %11.1f:1 %10.5f %10.2f %12.3f\n", k, model.nnc(),
+                    double(volume.numel()) / double(model.nnc()), f.rmse, f.psnr_db, seconds);
+    }
+    // The three reconstructions of Sec. 3.6 on a small truncation, compared element by element.
+    const std::vector<std::size_t> small(3, std::min<std::size_t>(4, ranks[0]));
+    TuckerModel<float> tiny = result.model.truncated(small);
+    const Tensor<float> by_ttm = reconstruct(tiny);
+    double worst = 0;
+    for (std::size_t i = 0; i < 64; ++i) {
+        const std::size_t index[3] = {(i * 37) % o.size, (i * 11) % o.size, (i * 5) % o.size};
+        worst = std::max(worst, std::abs(double(reconstruct_element(tiny, index)) - double(by_ttm(index[0], index[1], index[2]))));
+    }
+    std::printf("\n  element-wise (Eq. 3.21) vs TTM-chain reconstruction at rank 4: max difference %.2e\n", worst);
+}
+
+}  // namespace
+
+void add_demo_command(CLI::App& app) {
+    auto o = std::make_shared<DemoOptions>();
+    CLI::App* cmd = app.add_subcommand("demo", "Decompose and reconstruct a generated volume, print the figures");
+    cmd->add_option("--size", o->size, "Edge of the generated cube")->check(CLI::Range(8, 1024))->capture_default_str();
+    cmd->add_option("--rank", o->rank, "HOOI rank per mode")->check(CLI::Range(1, 1024))->capture_default_str();
+    cmd->callback([o] { run_demo(*o); });
+}
+
+}  // namespace tamr::cli

@@ -1,0 +1,14 @@
+#pragma once
+// Each subcommand registers its options and callback on the top-level CLI11 app.
+
+namespace CLI {
+class App;
+}
+
+namespace tamr::cli {
+
+void add_decompose_command(CLI::App& app);
+void add_reconstruct_command(CLI::App& app);
+void add_demo_command(CLI::App& app);
+
+}  // namespace tamr::cli

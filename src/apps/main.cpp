@@ -1,0 +1,43 @@
+// tamr: compress, explore and evaluate large volumes as multiresolution Tucker models.
+// The CLI is thin: it parses options, calls the library and turns errors into one line on
+// stderr and a non-zero exit status below 128.
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <new>
+
+#include "commands.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/log.hpp"
+#include "tamr/core/version.hpp"
+
+int main(int argc, char** argv) {
+    CLI::App app{
+        "tamr - tensor-approximation multiresolution volumes.\n"
+        "Decomposes scalar volumes into Tucker/CP models (HOSVD, HOEIGS, ST-HOSVD, HOOI, CP-ALS)\n"
+        "and reconstructs them. Run 'tamr <command> --help' for a command's options."};
+    app.set_version_flag("--version", std::string("tamr ") + tamr::kVersion);
+    bool quiet = false;
+    app.add_flag("-q,--quiet", quiet, "No progress messages on stderr");
+    app.require_subcommand(1);
+    app.parse_complete_callback([&] { tamr::set_log_level(quiet ? tamr::LogLevel::quiet : tamr::LogLevel::info); });
+    tamr::cli::add_decompose_command(app);
+    tamr::cli::add_reconstruct_command(app);
+    tamr::cli::add_demo_command(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    } catch (const tamr::Error& e) {
+        std::fprintf(stderr, "tamr: error: %s\n", e.what());
+        return 2;
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "tamr: error: out of memory\n");
+        return 3;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "tamr: error: %s\n", e.what());
+        return 4;
+    }
+    return 0;
+}

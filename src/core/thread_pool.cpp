@@ -1,0 +1,105 @@
+#include "tamr/core/thread_pool.hpp"
+
+#include <algorithm>
+#include <exception>
+
+namespace tamr {
+
+namespace {
+thread_local int t_parallel_depth = 0;
+
+struct ParallelRegion {
+    ParallelRegion() { ++t_parallel_depth; }
+    ~ParallelRegion() { --t_parallel_depth; }
+};
+}  // namespace
+
+bool ThreadPool::in_parallel_region() { return t_parallel_depth > 0; }
+
+ThreadPool::ThreadPool(std::size_t threads) {
+    if (threads == 0) threads = std::max<std::size_t>(1, std::thread::hardware_concurrency());
+    // The calling thread takes part in parallel_for, so it counts as one of the workers.
+    for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+}
+
+ThreadPool::~ThreadPool() {
+    {
+        std::lock_guard lock(mutex_);
+        stop_ = true;
+    }
+    wake_.notify_all();
+    for (auto& w : workers_) w.join();
+}
+
+void ThreadPool::run_indices() {
+    for (;;) {
+        std::size_t i;
+        {
+            std::lock_guard lock(mutex_);
+            if (next_ >= count_) return;
+            i = next_++;
+            if (error_) continue;
+        }
+        try {
+            ParallelRegion region;
+            (*body_)(i);
+        } catch (...) {
+            std::lock_guard lock(mutex_);
+            if (!error_) error_ = std::current_exception();
+        }
+    }
+}
+
+void ThreadPool::worker_loop() {
+    std::size_t seen = 0;
+    for (;;) {
+        {
+            std::unique_lock lock(mutex_);
+            wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+            if (stop_) return;
+            seen = generation_;
+            ++active_;
+        }
+        run_indices();
+        {
+            std::lock_guard lock(mutex_);
+            --active_;
+        }
+        done_.notify_all();
+    }
+}
+
+void ThreadPool::parallel_for(std::size_t count, const std::function<void(std::size_t)>& body) {
+    if (count == 0) return;
+    if (workers_.empty() || count == 1 || in_parallel_region()) {
+        ParallelRegion region;
+        for (std::size_t i = 0; i < count; ++i) body(i);
+        return;
+    }
+    {
+        std::lock_guard lock(mutex_);
+        body_ = &body;
+        count_ = count;
+        next_ = 0;
+        error_ = nullptr;
+        ++generation_;
+    }
+    wake_.notify_all();
+    run_indices();
+    std::exception_ptr error;
+    {
+        std::unique_lock lock(mutex_);
+        done_.wait(lock, [&] { return next_ >= count_ && active_ == 0; });
+        body_ = nullptr;
+        error = error_;
+        error_ = nullptr;
+    }
+    if (error) std::rethrow_exception(error);
+}
+
+ThreadPool& default_thread_pool() {
+    static ThreadPool pool;
+    return pool;
+}
+
+}  // namespace tamr

@@ -1,0 +1,152 @@
+#include "tamr/tensor/ttm.hpp"
+
+#include <algorithm>
+#include <numeric>
+#include <string>
+
+#include "tamr/core/thread_pool.hpp"
+
+namespace tamr {
+
+namespace {
+
+// Per-slice GEMMs smaller than this run on the thread pool with one BLAS thread each;
+// bigger ones run one after another on all BLAS threads.
+constexpr double kSliceParallelFlops = 64.0 * 1024 * 1024;
+
+template <class T>
+void check_ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op,
+               TensorView<T> out) {
+    if (mode >= a.order())
+        throw InvalidArgument("ttm: mode " + std::to_string(mode) + " of an order-" +
+                              std::to_string(a.order()) + " tensor");
+    require_matrix(m, "ttm matrix");
+    const std::size_t rows = op == Op::none ? m.dim(0) : m.dim(1);
+    const std::size_t cols = op == Op::none ? m.dim(1) : m.dim(0);
+    if (cols != a.dim(mode))
+        throw InvalidArgument("ttm: matrix has " + std::to_string(cols) + " columns, mode " +
+                              std::to_string(mode) + " has dim " + std::to_string(a.dim(mode)));
+    Shape expected = a.shape();
+    expected[mode] = rows;
+    if (!(out.shape() == expected))
+        throw InvalidArgument("ttm: result is " + out.shape().to_string() + ", expected " +
+                              expected.to_string());
+    if (!a.is_contiguous() || !out.is_contiguous())
+        throw InvalidArgument("ttm: tensors must be contiguous");
+}
+
+}  // namespace
+
+double ttm_flops(const Shape& a, std::size_t mode, std::size_t rows_of_op_m) {
+    (void)mode;
+    return 2.0 * static_cast<double>(a.numel()) * static_cast<double>(rows_of_op_m);
+}
+
+template <class T>
+void ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op, TensorView<T> out) {
+    check_ttm(a, mode, m, op, out);
+    const std::size_t in_dim = a.dim(mode);
+    const std::size_t out_dim = out.dim(mode);
+    const std::size_t lead = a.shape().product(0, mode);
+    const std::size_t trail = a.shape().product(mode + 1, a.order());
+    if (out.numel() == 0) return;
+    if (lead == 1) {
+        // Mode 0: out (J x T) = op(m) (J x I) * A (I x T).
+        TensorView<const T> a_mat(a.data(), Shape{in_dim, trail});
+        TensorView<T> out_mat(out.data(), Shape{out_dim, trail});
+        gemm<T>(op, Op::none, T(1), m, a_mat, T(0), out_mat);
+        return;
+    }
+    // Mode n > 0: slice t of A is L x I; out_t (L x J) = A_t * op(m)^T.
+    const Op op_rhs = op == Op::none ? Op::transpose : Op::none;
+    auto slice = [&](std::size_t t) {
+        TensorView<const T> a_t(a.data() + t * lead * in_dim, Shape{lead, in_dim});
+        TensorView<T> out_t(out.data() + t * lead * out_dim, Shape{lead, out_dim});
+        gemm<T>(Op::none, op_rhs, T(1), a_t, m, T(0), out_t);
+    };
+    if (trail == 1) {
+        slice(0);
+        return;
+    }
+    ThreadPool& pool = default_thread_pool();
+    const double slice_flops = 2.0 * static_cast<double>(lead * in_dim * out_dim);
+    if (!ThreadPool::in_parallel_region() && pool.size() > 1 && trail >= 2 * pool.size() &&
+        slice_flops < kSliceParallelFlops) {
+        ScopedBlasThreads single(1);
+        pool.parallel_for(trail, slice);
+    } else {
+        for (std::size_t t = 0; t < trail; ++t) slice(t);
+    }
+}
+
+template <class T>
+Tensor<T> ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op) {
+    if (mode >= a.order())
+        throw InvalidArgument("ttm: mode " + std::to_string(mode) + " of an order-" +
+                              std::to_string(a.order()) + " tensor");
+    require_matrix(m, "ttm matrix");
+    Shape shape = a.shape();
+    shape[mode] = op == Op::none ? m.dim(0) : m.dim(1);
+    Tensor<T> out(shape);
+    ttm<T>(a, mode, m, op, out.view());
+    return out;
+}
+
+std::vector<std::size_t> cheapest_mode_order(std::span<const std::size_t> from,
+                                             std::span<const std::size_t> to) {
+    if (from.size() != to.size()) throw InvalidArgument("cheapest_mode_order: dims differ in order");
+    std::vector<std::size_t> order(from.size());
+    std::iota(order.begin(), order.end(), 0);
+    if (from.size() > 4) return order;
+    std::vector<std::size_t> best = order;
+    double best_flops = -1;
+    do {
+        std::vector<double> dims(from.begin(), from.end());
+        double flops = 0;
+        for (std::size_t n : order) {
+            double numel = 1;
+            for (double d : dims) numel *= d;
+            flops += 2.0 * numel * static_cast<double>(to[n]);
+            dims[n] = static_cast<double>(to[n]);
+        }
+        if (best_flops < 0 || flops < best_flops) {
+            best_flops = flops;
+            best = order;
+        }
+    } while (std::next_permutation(order.begin(), order.end()));
+    return best;
+}
+
+template <class T>
+Tensor<T> multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op) {
+    if (matrices.size() != a.order())
+        throw InvalidArgument("multi_ttm: " + std::to_string(matrices.size()) +
+                              " matrices for an order-" + std::to_string(a.order()) + " tensor");
+    std::vector<std::size_t> from(a.order()), to(a.order());
+    for (std::size_t n = 0; n < a.order(); ++n) {
+        from[n] = a.dim(n);
+        const auto& m = matrices[n];
+        to[n] = m.order() == 0 ? a.dim(n) : (op == Op::none ? m.dim(0) : m.dim(1));
+    }
+    Tensor<T> current;
+    bool have = false;
+    for (std::size_t n : cheapest_mode_order(from, to)) {
+        if (matrices[n].order() == 0) continue;
+        TensorView<const T> input = have ? current.view() : a;
+        current = ttm<T>(input, n, matrices[n], op);
+        have = true;
+    }
+    if (!have) current = Tensor<T>::from(a);
+    return current;
+}
+
+template void ttm(TensorView<const float>, std::size_t, TensorView<const float>, Op, TensorView<float>);
+template void ttm(TensorView<const double>, std::size_t, TensorView<const double>, Op,
+                  TensorView<double>);
+template Tensor<float> ttm(TensorView<const float>, std::size_t, TensorView<const float>, Op);
+template Tensor<double> ttm(TensorView<const double>, std::size_t, TensorView<const double>, Op);
+template Tensor<float> multi_ttm(TensorView<const float>, std::span<const TensorView<const float>>, Op);
+template Tensor<double> multi_ttm(TensorView<const double>, std::span<const TensorView<const double>>,
+                                  Op);
+
+}  // namespace tamr
