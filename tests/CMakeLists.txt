@@ -1,1 +1,58 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# tamr_add_test_suite(NAME SOURCES ... LIBS ...): one GoogleTest program per module.
+function(tamr_add_test_suite name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE TAMR_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endfunction()
+
+tamr_add_test_suite(tamr_core_tests
+  SOURCES core/dtype_test.cpp core/thread_pool_test.cpp
+  LIBS tamr::core)
+
+tamr_add_test_suite(tamr_tensor_tests
+  SOURCES tensor/tensor_test.cpp tensor/blas_test.cpp tensor/lapack_test.cpp tensor/ttm_test.cpp
+          tensor/unfolding_test.cpp
+  LIBS tamr::tensor)
+
+tamr_add_test_suite(tamr_tucker_tests
+  SOURCES tucker/hosvd_test.cpp tucker/hooi_test.cpp tucker/cp_als_test.cpp tucker/reconstruct_test.cpp
+          tucker/truncation_test.cpp tucker/model_io_test.cpp
+  LIBS tamr::tucker)
+
+tamr_add_test_suite(tamr_volume_tests
+  SOURCES volume/raw_test.cpp volume/synthetic_test.cpp
+  LIBS tamr::volume)
+
+# Every public header compiles on its own (STYLE.md, "Tests").
+set(TAMR_PUBLIC_HEADERS
+  core/error.hpp core/dtype.hpp core/log.hpp core/timer.hpp core/thread_pool.hpp core/version.hpp
+  tensor/shape.hpp tensor/tensor.hpp tensor/blas.hpp tensor/lapack.hpp tensor/ttm.hpp
+  tensor/unfolding.hpp tensor/norms.hpp
+  tucker/tucker_model.hpp tucker/cp_model.hpp tucker/hosvd.hpp tucker/hooi.hpp tucker/cp_als.hpp
+  tucker/reconstruct.hpp tucker/model_io.hpp
+  volume/raw.hpp volume/synthetic.hpp)
+set(header_sources "")
+foreach(header ${TAMR_PUBLIC_HEADERS})
+  string(REPLACE "/" "_" stem ${header})
+  set(source ${CMAKE_CURRENT_BINARY_DIR}/headers/${stem}.cpp)
+  file(GENERATE OUTPUT ${source} CONTENT "#include \"tamr/${header}\"\n")
+  list(APPEND header_sources ${source})
+endforeach()
+add_library(tamr_header_check OBJECT ${header_sources})
+target_include_directories(tamr_header_check PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(tamr_header_check PRIVATE -Wall -Wextra -Wpedantic -Werror)
+
+if(TAMR_BUILD_APPS)
+  find_package(nlohmann_json REQUIRED)
+  tamr_add_test_suite(tamr_cli_tests
+    SOURCES apps/cli_test.cpp
+    LIBS tamr::tamr nlohmann_json::nlohmann_json)
+  target_compile_definitions(tamr_cli_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
+  add_dependencies(tamr_cli_tests tamr)
+endif()

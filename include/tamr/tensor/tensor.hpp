@@ -188,9 +188,10 @@ public:
     Tensor(std::initializer_list<std::size_t> dims) : Tensor(Shape(dims)) {}
     /// An owning copy (converted) of any view.
     template <class U>
-    static Tensor from(TensorView<const U> view) {
+    static Tensor from(TensorView<U> view) {
+        using V = std::remove_const_t<U>;
         Tensor t(view.shape());
-        copy<T, U>(view, t.view());
+        copy<T, V>(TensorView<const V>(view), t.view());
         return t;
     }
 

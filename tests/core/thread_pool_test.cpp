@@ -1,0 +1,43 @@
+#include "tamr/core/thread_pool.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <stdexcept>
+#include <vector>
+
+namespace tamr {
+namespace {
+
+TEST(ThreadPool, ParallelForVisitsEveryIndexExactlyOnce) {
+    ThreadPool pool(4);
+    for (std::size_t count : {0u, 1u, 3u, 1000u}) {
+        std::vector<std::atomic<int>> visits(count);
+        pool.parallel_for(count, [&](std::size_t i) { visits[i]++; });
+        for (std::size_t i = 0; i < count; ++i) EXPECT_EQ(visits[i].load(), 1) << "index " << i;
+    }
+}
+
+TEST(ThreadPool, FirstExceptionIsRethrownAndPoolStaysUsable) {
+    ThreadPool pool(3);
+    EXPECT_THROW(pool.parallel_for(100, [](std::size_t i) {
+        if (i == 42) throw std::runtime_error("boom");
+    }), std::runtime_error);
+    std::atomic<std::size_t> sum{0};
+    pool.parallel_for(10, [&](std::size_t i) { sum += i; });
+    EXPECT_EQ(sum.load(), 45u);
+}
+
+TEST(ThreadPool, NestedParallelForRunsSequentiallyInsideATask) {
+    ThreadPool pool(2);
+    std::atomic<int> inner{0};
+    pool.parallel_for(4, [&](std::size_t) {
+        EXPECT_TRUE(ThreadPool::in_parallel_region());
+        pool.parallel_for(5, [&](std::size_t) { inner++; });
+    });
+    EXPECT_EQ(inner.load(), 20);
+    EXPECT_FALSE(ThreadPool::in_parallel_region());
+}
+
+}  // namespace
+}  // namespace tamr
