@@ -4,7 +4,7 @@ tamr_add_module(core
 
 tamr_add_module(tensor
   SOURCES tensor/shape.cpp tensor/blas.cpp tensor/lapack.cpp tensor/ttm.cpp tensor/unfolding.cpp
-          tensor/norms.cpp
+          tensor/norms.cpp tensor/blas_kernel.cpp
   DEPENDS tamr::core
   PRIVATE_DEPENDS PkgConfig::OPENBLAS ${LAPACKE_LIBRARY})
 # The BLAS and LAPACKE libraries must follow the static library on the link line.

@@ -33,7 +33,7 @@ tamr_add_test_suite(tamr_volume_tests
 set(TAMR_PUBLIC_HEADERS
   core/error.hpp core/dtype.hpp core/log.hpp core/timer.hpp core/thread_pool.hpp core/version.hpp
   tensor/shape.hpp tensor/tensor.hpp tensor/blas.hpp tensor/lapack.hpp tensor/ttm.hpp
-  tensor/unfolding.hpp tensor/norms.hpp
+  tensor/unfolding.hpp tensor/norms.hpp tensor/blas_kernel.hpp
   tucker/tucker_model.hpp tucker/cp_model.hpp tucker/hosvd.hpp tucker/hooi.hpp tucker/cp_als.hpp
   tucker/reconstruct.hpp tucker/model_io.hpp
   volume/raw.hpp volume/synthetic.hpp)

@@ -142,8 +142,9 @@ void run_decompose(const DecomposeOptions& o) {
         out["ranks"] = std::vector<std::size_t>(r.dims().begin(), r.dims().end());
     }
     const std::size_t nnc = file.kind == ModelKind::cp ? file.cp.nnc() : file.tucker.nnc();
-    const double fit = fits.empty() ? 1.0 - figures.relative_error : fits.back();
-    out["fit"] = fit;
+    // The fit of the reconstruction itself; the ALS's own estimates (Eq. D.2, which loses
+    // digits to cancellation near fit 1 in float) are listed per iteration.
+    out["fit"] = 1.0 - figures.relative_error;
     out["fits"] = fits;
     out["iterations"] = fits.size();
     out["relative_error"] = figures.relative_error;

@@ -11,8 +11,10 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/version.hpp"
+#include "tamr/tensor/blas_kernel.hpp"
 
 int main(int argc, char** argv) {
+    tamr::select_blas_kernel(argv);
     CLI::App app{
         "tamr - tensor-approximation multiresolution volumes.\n"
         "Decomposes scalar volumes into Tucker/CP models (HOSVD, HOEIGS, ST-HOSVD, HOOI, CP-ALS)\n"

@@ -39,23 +39,38 @@ EigenPairs<T> symmetric_eigen_top(TensorView<const T> a, std::size_t count) {
                               " outside [1, " + std::to_string(n) + "]");
     Tensor<T> work = contiguous_copy(a);
     std::vector<T> w(n);
-    Tensor<T> z(Shape{n, count});
-    std::vector<lapack_int> support(2 * count);
-    lapack_int found = 0;
     const auto ni = static_cast<lapack_int>(n);
-    const auto il = static_cast<lapack_int>(n - count + 1);
     lapack_int info;
-    if constexpr (std::is_same_v<T, float>)
-        info = LAPACKE_ssyevr(LAPACK_COL_MAJOR, 'V', 'I', 'U', ni, work.data(), ni, 0.f, 0.f, il, ni,
-                              0.f, &found, w.data(), z.data(), ni, support.data());
-    else
-        info = LAPACKE_dsyevr(LAPACK_COL_MAJOR, 'V', 'I', 'U', ni, work.data(), ni, 0.0, 0.0, il, ni,
-                              0.0, &found, w.data(), z.data(), ni, support.data());
-    check_info(info, "syevr");
-    if (static_cast<std::size_t>(found) != count)
-        throw NumericalError("LAPACK syevr found " + std::to_string(found) + " of " +
-                             std::to_string(count) + " eigenpairs");
-    // syevr returns ascending order; the leading pairs come first in tamr.
+    // Many pairs: divide and conquer on all of them (syevd) is faster than syevr's subset
+    // (bisection + inverse iteration); few pairs: syevr computes only those. The crossover
+    // measured here is near n/8 (docs/decisions.md, "Eigensolver").
+    const bool all_pairs = 8 * count >= n;
+    Tensor<T> z(Shape{n, all_pairs ? n : count});
+    if (all_pairs) {
+        if constexpr (std::is_same_v<T, float>)
+            info = LAPACKE_ssyevd(LAPACK_COL_MAJOR, 'V', 'U', ni, work.data(), ni, w.data());
+        else
+            info = LAPACKE_dsyevd(LAPACK_COL_MAJOR, 'V', 'U', ni, work.data(), ni, w.data());
+        check_info(info, "syevd");
+        // Keep the top `count` (the last columns, ascending order) at the front of w and z.
+        std::copy_n(w.data() + (n - count), count, w.data());
+        std::copy_n(work.data() + (n - count) * n, count * n, z.data());
+    } else {
+        std::vector<lapack_int> support(2 * count);
+        lapack_int found = 0;
+        const auto il = static_cast<lapack_int>(n - count + 1);
+        if constexpr (std::is_same_v<T, float>)
+            info = LAPACKE_ssyevr(LAPACK_COL_MAJOR, 'V', 'I', 'U', ni, work.data(), ni, 0.f, 0.f, il, ni,
+                                  0.f, &found, w.data(), z.data(), ni, support.data());
+        else
+            info = LAPACKE_dsyevr(LAPACK_COL_MAJOR, 'V', 'I', 'U', ni, work.data(), ni, 0.0, 0.0, il, ni,
+                                  0.0, &found, w.data(), z.data(), ni, support.data());
+        check_info(info, "syevr");
+        if (static_cast<std::size_t>(found) != count)
+            throw NumericalError("LAPACK syevr found " + std::to_string(found) + " of " +
+                                 std::to_string(count) + " eigenpairs");
+    }
+    // LAPACK returns ascending order; the leading pairs come first in tamr.
     EigenPairs<T> out;
     out.values.resize(count);
     out.vectors = Tensor<T>(Shape{n, count});

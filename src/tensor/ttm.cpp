@@ -13,6 +13,8 @@ namespace {
 // Per-slice GEMMs smaller than this run on the thread pool with one BLAS thread each;
 // bigger ones run one after another on all BLAS threads.
 constexpr double kSliceParallelFlops = 64.0 * 1024 * 1024;
+// First and last mode products are cut into blocks of at least this many columns (rows).
+constexpr std::size_t kMinBlock = 512;
 
 template <class T>
 void check_ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op,
@@ -50,28 +52,48 @@ void ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op, 
     const std::size_t lead = a.shape().product(0, mode);
     const std::size_t trail = a.shape().product(mode + 1, a.order());
     if (out.numel() == 0) return;
-    if (lead == 1) {
-        // Mode 0: out (J x T) = op(m) (J x I) * A (I x T).
-        TensorView<const T> a_mat(a.data(), Shape{in_dim, trail});
-        TensorView<T> out_mat(out.data(), Shape{out_dim, trail});
-        gemm<T>(op, Op::none, T(1), m, a_mat, T(0), out_mat);
+    ThreadPool& pool = default_thread_pool();
+    const bool may_fan_out = !ThreadPool::in_parallel_region() && pool.size() > 1;
+    if (lead == 1 || trail == 1) {
+        // Mode 0: out (J x T) = op(m) (J x I) * A (I x T). Last mode: out (L x J) =
+        // A (L x I) * op(m)^T. One big GEMM, cut into blocks of output columns (mode 0) or
+        // rows (last mode) that run on the pool with one BLAS thread each: measured faster
+        // than one multithreaded call for these flat shapes (docs/decisions.md, "TTM").
+        const bool first_mode = lead == 1;
+        const std::size_t extent = first_mode ? trail : lead;
+        const std::size_t blocks =
+            may_fan_out && extent >= kMinBlock * pool.size() ? std::min(extent / kMinBlock, 4 * pool.size()) : 1;
+        const Op op_rhs = op == Op::none ? Op::transpose : Op::none;
+        auto block = [&](std::size_t b) {
+            const std::size_t begin = extent * b / blocks, end = extent * (b + 1) / blocks;
+            if (first_mode) {
+                TensorView<const T> a_cols(a.data() + begin * in_dim, Shape{in_dim, end - begin});
+                TensorView<T> out_cols(out.data() + begin * out_dim, Shape{out_dim, end - begin});
+                gemm<T>(op, Op::none, T(1), m, a_cols, T(0), out_cols);
+            } else {
+                const std::size_t strides[] = {1, lead};
+                TensorView<const T> a_rows(a.data() + begin, Shape{end - begin, in_dim}, strides);
+                TensorView<T> out_rows(out.data() + begin, Shape{end - begin, out_dim}, strides);
+                gemm<T>(Op::none, op_rhs, T(1), a_rows, m, T(0), out_rows);
+            }
+        };
+        if (blocks > 1) {
+            ScopedBlasThreads single(1);
+            pool.parallel_for(blocks, block);
+        } else {
+            block(0);
+        }
         return;
     }
-    // Mode n > 0: slice t of A is L x I; out_t (L x J) = A_t * op(m)^T.
+    // Middle modes: slice t of A is L x I; out_t (L x J) = A_t * op(m)^T.
     const Op op_rhs = op == Op::none ? Op::transpose : Op::none;
     auto slice = [&](std::size_t t) {
         TensorView<const T> a_t(a.data() + t * lead * in_dim, Shape{lead, in_dim});
         TensorView<T> out_t(out.data() + t * lead * out_dim, Shape{lead, out_dim});
         gemm<T>(Op::none, op_rhs, T(1), a_t, m, T(0), out_t);
     };
-    if (trail == 1) {
-        slice(0);
-        return;
-    }
-    ThreadPool& pool = default_thread_pool();
     const double slice_flops = 2.0 * static_cast<double>(lead * in_dim * out_dim);
-    if (!ThreadPool::in_parallel_region() && pool.size() > 1 && trail >= 2 * pool.size() &&
-        slice_flops < kSliceParallelFlops) {
+    if (may_fan_out && trail >= 2 * pool.size() && slice_flops < kSliceParallelFlops) {
         ScopedBlasThreads single(1);
         pool.parallel_for(trail, slice);
     } else {

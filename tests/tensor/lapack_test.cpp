@@ -26,8 +26,14 @@ TYPED_TEST(LapackTest, TopEigenpairsSatisfyAvEqualsLambdaVInDescendingOrder) {
     using T = TypeParam;
     const Tensor<T> x = test::random_tensor<T>(Shape{9, 20}, 4);
     const Tensor<T> a = product(Op::none, x, Op::transpose, x);  // symmetric positive
+    // 4 of 9 takes the all-pairs path (syevd), 1 of 9 the subset path (syevr).
+    const EigenPairs<T> one = symmetric_eigen_top<T>(a.view(), 1);
     const EigenPairs<T> e = symmetric_eigen_top<T>(a.view(), 4);
     ASSERT_EQ(e.values.size(), 4u);
+    EXPECT_NEAR(one.values[0], e.values[0], test::tolerance<T>(1e-9, 1e-2));
+    double dot = 0;
+    for (std::size_t i = 0; i < 9; ++i) dot += double(one.vectors(i, 0)) * double(e.vectors(i, 0));
+    EXPECT_NEAR(std::abs(dot), 1.0, test::tolerance<T>(1e-9, 1e-4));
     for (std::size_t j = 1; j < 4; ++j) EXPECT_GE(e.values[j - 1], e.values[j]);
     const Tensor<T> av = product(Op::none, a, Op::none, e.vectors);
     for (std::size_t j = 0; j < 4; ++j)

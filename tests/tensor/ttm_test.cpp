@@ -40,8 +40,9 @@ Tensor<T> naive_ttm(const Tensor<T>& a, std::size_t mode, const Tensor<T>& m, Op
 
 TYPED_TEST(TtmTest, EveryModeOfOrderThreeAndFourEqualsTheNaiveLoop) {
     using T = TypeParam;
-    // Odd sizes; the 40-slice middle modes exercise the thread-pool path.
-    for (const Shape& shape : {Shape{5, 7, 3}, Shape{9, 7, 40}, Shape{3, 4, 5, 6}}) {
+    // Odd sizes; the 40-slice middle modes and the >1024-column first/last modes exercise the
+    // thread-pool paths.
+    for (const Shape& shape : {Shape{5, 7, 3}, Shape{9, 7, 40}, Shape{3, 4, 5, 6}, Shape{5, 41, 31}, Shape{41, 31, 5}}) {
         const Tensor<T> a = test::random_tensor<T>(shape, 11);
         for (std::size_t mode = 0; mode < shape.order(); ++mode)
             for (Op op : {Op::none, Op::transpose}) {

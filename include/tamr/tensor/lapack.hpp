@@ -18,7 +18,8 @@ struct EigenPairs {
 };
 
 /// The `count` largest eigenvalues (algebraically) of the symmetric n x n matrix `a` and their
-/// eigenvectors, by LAPACK syevr computing only those (range 'I'). 1 <= count <= n.
+/// eigenvectors: LAPACK syevr computing only those (range 'I') when count < n/8, else syevd
+/// on all pairs (faster there). 1 <= count <= n.
 template <class T>
 EigenPairs<T> symmetric_eigen_top(TensorView<const T> a, std::size_t count);
 

@@ -1,0 +1,2 @@
+add_executable(tamr_bench_tucker tucker_bench.cpp)
+target_link_libraries(tamr_bench_tucker PRIVATE tamr::tamr benchmark::benchmark)
