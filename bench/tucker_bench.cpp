@@ -64,14 +64,18 @@ void BM_Gemm(benchmark::State& state) {
     report(state, 2.0 * n * n * n);
 }
 
-// The critical TTM (Fig. 3.14a): the full tensor times U_1^T, I^3 -> R x I x I.
+// The critical TTM (Fig. 3.14a): the full tensor times U_n^T, I^3 -> R x I x I (mode 1;
+// the second argument picks the mode: 0, 1, 2 = the thesis's modes 1, 2, 3).
 void BM_CriticalTtm(benchmark::State& state) {
     const std::size_t i = static_cast<std::size_t>(state.range(0)), r = i / 2;
+    const std::size_t mode = static_cast<std::size_t>(state.range(1));
     const Tensor<float>& a = volume(i);
     const Tensor<float> u = random_orthonormal<float>(i, r, 1);
-    Tensor<float> out(Shape{r, i, i});
-    for (auto _ : state) ttm<float>(a.view(), 0, u.view(), Op::transpose, out.view());
-    report(state, ttm_flops(a.shape(), 0, r));
+    Shape shape = a.shape();
+    shape[mode] = r;
+    Tensor<float> out(shape);
+    for (auto _ : state) ttm<float>(a.view(), mode, u.view(), Op::transpose, out.view());
+    report(state, ttm_flops(a.shape(), mode, r));
 }
 
 // The other TTMs: on the once-projected tensor, R x I x I -> R x I x R (mode 3) and
@@ -146,7 +150,7 @@ void BM_Hosvd(benchmark::State& state) { hooi_bench(state, ModeSolver::svd); }
 void BM_Hoeigs(benchmark::State& state) { hooi_bench(state, ModeSolver::eig); }
 
 BENCHMARK(BM_Gemm)->Arg(512)->Arg(2048)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_CriticalTtm)->Arg(64)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CriticalTtm)->ArgsProduct({{64, 256, 512}, {0, 1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_OtherTtm)->ArgsProduct({{64, 256, 512}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gram)->Arg(64)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Eig)->Arg(64)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -109,7 +109,7 @@ Tensor<T> ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op
     require_matrix(m, "ttm matrix");
     Shape shape = a.shape();
     shape[mode] = op == Op::none ? m.dim(0) : m.dim(1);
-    Tensor<T> out(shape);
+    Tensor<T> out(shape, uninitialized);
     ttm<T>(a, mode, m, op, out.view());
     return out;
 }
@@ -140,26 +140,48 @@ std::vector<std::size_t> cheapest_mode_order(std::span<const std::size_t> from,
 }
 
 template <class T>
-Tensor<T> multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op) {
+void multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op,
+               Tensor<T>& result, Tensor<T>& scratch) {
     if (matrices.size() != a.order())
         throw InvalidArgument("multi_ttm: " + std::to_string(matrices.size()) +
                               " matrices for an order-" + std::to_string(a.order()) + " tensor");
-    std::vector<std::size_t> from(a.order()), to(a.order());
+    // Order only the modes that take part: a skipped mode costs nothing wherever it stands.
+    std::vector<std::size_t> active, from, to;
     for (std::size_t n = 0; n < a.order(); ++n) {
-        from[n] = a.dim(n);
         const auto& m = matrices[n];
-        to[n] = m.order() == 0 ? a.dim(n) : (op == Op::none ? m.dim(0) : m.dim(1));
+        if (m.order() == 0) continue;
+        require_matrix(m, "multi_ttm matrix");
+        active.push_back(n);
+        from.push_back(a.dim(n));
+        to.push_back(op == Op::none ? m.dim(0) : m.dim(1));
     }
-    Tensor<T> current;
-    bool have = false;
-    for (std::size_t n : cheapest_mode_order(from, to)) {
-        if (matrices[n].order() == 0) continue;
-        TensorView<const T> input = have ? current.view() : a;
-        current = ttm<T>(input, n, matrices[n], op);
-        have = true;
+    if (active.empty()) {
+        result.resize(a.shape());
+        copy<T, T>(a, result.view());
+        return;
     }
-    if (!have) current = Tensor<T>::from(a);
-    return current;
+    const std::vector<std::size_t> order = cheapest_mode_order(from, to);
+    // Ping-pong between the two buffers so that the last product lands in `result`.
+    Tensor<T>* buffers[2] = {&result, &scratch};
+    std::size_t target = order.size() % 2 == 1 ? 0 : 1;
+    TensorView<const T> input = a;
+    Shape shape = a.shape();
+    for (std::size_t k = 0; k < order.size(); ++k) {
+        const std::size_t n = active[order[k]];
+        shape[n] = to[order[k]];
+        Tensor<T>& out = *buffers[target];
+        out.resize(shape);
+        ttm<T>(input, n, matrices[n], op, out.view());
+        input = out.view();
+        target ^= 1;
+    }
+}
+
+template <class T>
+Tensor<T> multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op) {
+    Tensor<T> result, scratch;
+    multi_ttm<T>(a, matrices, op, result, scratch);
+    return result;
 }
 
 template void ttm(TensorView<const float>, std::size_t, TensorView<const float>, Op, TensorView<float>);
@@ -168,6 +190,10 @@ template void ttm(TensorView<const double>, std::size_t, TensorView<const double
 template Tensor<float> ttm(TensorView<const float>, std::size_t, TensorView<const float>, Op);
 template Tensor<double> ttm(TensorView<const double>, std::size_t, TensorView<const double>, Op);
 template Tensor<float> multi_ttm(TensorView<const float>, std::span<const TensorView<const float>>, Op);
+template void multi_ttm(TensorView<const float>, std::span<const TensorView<const float>>, Op, Tensor<float>&,
+                        Tensor<float>&);
+template void multi_ttm(TensorView<const double>, std::span<const TensorView<const double>>, Op,
+                        Tensor<double>&, Tensor<double>&);
 template Tensor<double> multi_ttm(TensorView<const double>, std::span<const TensorView<const double>>,
                                   Op);
 

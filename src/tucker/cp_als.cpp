@@ -32,7 +32,7 @@ Tensor<T> mttkrp(TensorView<const T> a, std::span<const Tensor<T>> factors, std:
     }
     // Y((i, t), r) = sum_l A(l, i, t) KR_left(l, r): one GEMM over A seen as L x (I T).
     Tensor<T> left = khatri_rao<T>(factors.subspan(0, mode));
-    Tensor<T> y(Shape{dim * trail, rank});
+    Tensor<T> y(Shape{dim * trail, rank}, uninitialized);
     gemm<T>(Op::transpose, Op::none, T(1), TensorView<const T>(a.data(), Shape{lead, dim * trail}),
             left.view(), T(0), y.view());
     if (trail == 1) return y;

@@ -16,14 +16,15 @@ double tucker_fit(double squared_norm_a, double squared_norm_core) {
 
 namespace {
 
-// a projected on every factor except those in `skip_a` and `skip_b`, cheapest order.
+// a projected on every factor except those in `skip_a` and `skip_b`, cheapest order, into
+// `out` (with `scratch` for the intermediate); the buffers are reused across iterations.
 template <class T>
-Tensor<T> project_except(TensorView<const T> a, const std::vector<Tensor<T>>& factors,
-                         std::size_t skip_a, std::size_t skip_b) {
+void project_except(TensorView<const T> a, const std::vector<Tensor<T>>& factors, std::size_t skip_a,
+                    std::size_t skip_b, Tensor<T>& out, Tensor<T>& scratch) {
     std::vector<TensorView<const T>> views(a.order());
     for (std::size_t n = 0; n < a.order(); ++n)
         if (n != skip_a && n != skip_b) views[n] = factors[n].view();
-    return multi_ttm<T>(a, views, Op::transpose);
+    multi_ttm<T>(a, views, Op::transpose, out, scratch);
 }
 
 }  // namespace
@@ -49,26 +50,29 @@ HooiResult<T> hooi(TensorView<const T> a, std::span<const std::size_t> ranks,
     }
     const double norm_a2 = squared_norm(a);
     double fit = 0;
+    // Work buffers, allocated in the first iteration and reused (no page faults afterwards).
+    Tensor<T> projected, scratch, first;
     for (std::size_t iteration = 1; iteration <= std::max<std::size_t>(1, options.max_iterations);
          ++iteration) {
         const double previous_fit = fit;
-        Tensor<T> projected;
         // Mode 0: A projected on modes 1..N-1; its first product is on the full tensor.
         {
             ScopedPhase p(&times, "ttm_critical");
-            projected = project_except<T>(a, factors, 0, 0);
+            project_except<T>(a, factors, 0, 0, projected, scratch);
         }
         factors[0] = leading_basis<T>(projected.view(), 0, ranks[0], options.solver, &times);
         // Modes 1..N-1 all start from A x_1 U_1^T with the new U_1 (a second full product).
-        Tensor<T> first;
         {
             ScopedPhase p(&times, "ttm_critical");
-            first = ttm<T>(a, 0, factors[0].view(), Op::transpose);
+            Shape shape = a.shape();
+            shape[0] = ranks[0];
+            first.resize(shape);
+            ttm<T>(a, 0, factors[0].view(), Op::transpose, first.view());
         }
         for (std::size_t n = 1; n < order; ++n) {
             {
                 ScopedPhase p(&times, "ttm_other");
-                projected = project_except<T>(first.view(), factors, 0, n);
+                project_except<T>(first.view(), factors, 0, n, projected, scratch);
             }
             factors[n] = leading_basis<T>(projected.view(), n, ranks[n], options.solver, &times);
         }

@@ -12,7 +12,9 @@
 #include <array>
 #include <cassert>
 #include <cstddef>
+#include <memory>
 #include <span>
+#include <utility>
 #include <type_traits>
 #include <vector>
 
@@ -175,6 +177,32 @@ void copy(TensorView<const From> from, TensorView<To> to) {
     to.for_each([&](To& y) { y = staged[i++]; });
 }
 
+/// Tag for a Tensor whose elements are left uninitialized (outputs that are about to be
+/// overwritten: no pass that writes zeros first).
+struct Uninitialized {};
+inline constexpr Uninitialized uninitialized{};
+
+namespace detail {
+// An allocator whose value-less construct() default-initializes, so vector<T>(n) of a scalar
+// leaves the memory as it is instead of zeroing it.
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind {
+        using other = DefaultInitAllocator<U>;
+    };
+    using std::allocator<T>::allocator;
+    template <class U>
+    void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+};
+}  // namespace detail
+
 template <class T>
 class Tensor {
 public:
@@ -185,12 +213,14 @@ public:
     Tensor() = default;
     /// A zero-filled tensor of the given dims.
     explicit Tensor(const Shape& shape) : shape_(shape), data_(shape.numel(), T(0)) {}
+    /// A tensor whose elements are unspecified until written.
+    Tensor(const Shape& shape, Uninitialized) : shape_(shape), data_(shape.numel()) {}
     Tensor(std::initializer_list<std::size_t> dims) : Tensor(Shape(dims)) {}
     /// An owning copy (converted) of any view.
     template <class U>
     static Tensor from(TensorView<U> view) {
         using V = std::remove_const_t<U>;
-        Tensor t(view.shape());
+        Tensor t(view.shape(), uninitialized);
         copy<T, V>(TensorView<const V>(view), t.view());
         return t;
     }
@@ -231,7 +261,7 @@ public:
         shape_ = shape;
     }
 
-    /// Resizes to `shape`, keeping capacity; contents become unspecified (zero when grown).
+    /// Resizes to `shape`, keeping capacity; contents become unspecified.
     void resize(const Shape& shape) {
         data_.resize(shape.numel());
         shape_ = shape;
@@ -239,7 +269,7 @@ public:
 
 private:
     Shape shape_;
-    std::vector<T> data_;
+    std::vector<T, detail::DefaultInitAllocator<T>> data_;
 };
 
 }  // namespace tamr

@@ -29,7 +29,7 @@ double ttm_flops(const Shape& a, std::size_t mode, std::size_t rows_of_op_m);
 
 /// The order in which to apply one product per mode (mode n taking dim from[n] to to[n]) that
 /// costs the fewest FLOPs; with N <= 4 every order is tried (Sec. 3.6.2: the intermediate should
-/// stay small). Modes whose dim does not change are still included.
+/// stay small); beyond 4 modes the natural order. Ties keep the lower mode first.
 std::vector<std::size_t> cheapest_mode_order(std::span<const std::size_t> from,
                                              std::span<const std::size_t> to);
 
@@ -37,5 +37,12 @@ std::vector<std::size_t> cheapest_mode_order(std::span<const std::size_t> from,
 /// of a; an empty view (order 0) skips its mode.
 template <class T>
 Tensor<T> multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op);
+
+/// The same into `result`, with `scratch` for intermediates; both are resized as needed and
+/// keep their capacity, so a loop that calls this again allocates nothing (HOOI, decoding).
+/// `a` must not live in either buffer.
+template <class T>
+void multi_ttm(TensorView<const T> a, std::span<const TensorView<const T>> matrices, Op op,
+               Tensor<T>& result, Tensor<T>& scratch);
 
 }  // namespace tamr
