@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(tamr VERSION 0.1.0 LANGUAGES CXX)
+project(tamr VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -24,6 +24,9 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
 find_library(LAPACKE_LIBRARY NAMES lapacke REQUIRED)
 find_package(fmt REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(TIFF REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 
 include(cmake/tamr_module.cmake)
 

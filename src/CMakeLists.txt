@@ -1,5 +1,5 @@
 tamr_add_module(core
-  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp
+  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp
   DEPENDS Threads::Threads)
 
 tamr_add_module(tensor
@@ -16,8 +16,11 @@ tamr_add_module(tucker
   DEPENDS tamr::tensor)
 
 tamr_add_module(volume
-  SOURCES volume/raw.cpp volume/synthetic.cpp
-  DEPENDS tamr::tensor)
+  SOURCES volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
+          volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/tiff.cpp volume/hdf5.cpp
+          volume/open_volume.cpp volume/synthetic.cpp
+  DEPENDS tamr::tensor
+  PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5)
 
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)

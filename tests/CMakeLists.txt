@@ -26,8 +26,10 @@ tamr_add_test_suite(tamr_tucker_tests
   LIBS tamr::tucker)
 
 tamr_add_test_suite(tamr_volume_tests
-  SOURCES volume/raw_test.cpp volume/synthetic_test.cpp
-  LIBS tamr::volume)
+  SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
+          volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
+          volume/synthetic_test.cpp
+  LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 
 # Every public header compiles on its own (STYLE.md, "Tests").
 set(TAMR_PUBLIC_HEADERS
@@ -36,7 +38,8 @@ set(TAMR_PUBLIC_HEADERS
   tensor/unfolding.hpp tensor/norms.hpp tensor/blas_kernel.hpp
   tucker/tucker_model.hpp tucker/cp_model.hpp tucker/hosvd.hpp tucker/hooi.hpp tucker/cp_als.hpp
   tucker/reconstruct.hpp tucker/model_io.hpp
-  volume/raw.hpp volume/synthetic.hpp)
+  volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
+  volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})

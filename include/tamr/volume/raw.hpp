@@ -1,18 +1,20 @@
 #pragma once
-// Headerless raw volumes: samples of one DType, x fastest, little endian (DESIGN.md,
-// "Conventions"). The volume issue adds streamed sources and the other formats on top.
+// Whole-volume conveniences over open_volume()/create_volume() for volumes that fit in memory,
+// and statistics of tensors.
 
 #include <cstddef>
 #include <filesystem>
 
 #include "tamr/core/dtype.hpp"
 #include "tamr/tensor/tensor.hpp"
+#include "tamr/volume/volume_info.hpp"
 
 namespace tamr {
 
-/// Reads a whole raw file into float. The file must hold exactly header_bytes +
-/// numel(dims) * dtype_size(type) bytes; every dim must be at least 1. Throws InvalidArgument
-/// for bad dims, FormatError for a size mismatch (naming both sizes), IoError if unreadable.
+/// Reads a whole headerless raw file (x fastest, little endian) into float. The file must hold
+/// exactly header_bytes + numel(dims) * dtype_size(type) bytes; every dim must be at least 1.
+/// Throws InvalidArgument for bad dims, FormatError for a size mismatch (naming both sizes),
+/// IoError if unreadable.
 Tensor<float> read_raw(const std::filesystem::path& path, const Shape& dims, DType type,
                        std::size_t header_bytes = 0);
 
@@ -21,10 +23,6 @@ Tensor<float> read_raw(const std::filesystem::path& path, const Shape& dims, DTy
 void write_raw(const std::filesystem::path& path, TensorView<const float> volume, DType type);
 
 /// The smallest and largest value of a tensor ({0, 0} when empty).
-struct ValueRange {
-    double min = 0;
-    double max = 0;
-};
 template <class T>
 ValueRange value_range(TensorView<const T> volume);
 

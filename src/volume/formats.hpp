@@ -1,0 +1,41 @@
+#pragma once
+// The per-format readers and writers behind open_volume() and create_volume(). Internal to
+// the volume module: one file per format (raw.cpp, nrrd.cpp, nifti.cpp, metaimage.cpp,
+// tiff.cpp, hdf5.cpp).
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tamr/volume/open_volume.hpp"
+
+namespace tamr::detail {
+
+/// A raw sample file, memory-mapped: `offset` bytes of header, then X*Y*Z samples.
+/// Throws FormatError if the file is smaller than offset + samples (or, when `exact`, differs).
+std::unique_ptr<VolumeSource> open_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
+                                       bool big_endian, bool exact);
+/// A gzip stream of raw samples (NRRD/NIfTI/MetaImage compressed data) starting at `offset`.
+std::unique_ptr<VolumeSource> open_gzip_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
+                                            bool big_endian);
+
+std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const OpenOptions& options);
+std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, const OpenOptions& options);
+std::unique_ptr<VolumeSource> open_metaimage(const std::filesystem::path& path, const OpenOptions& options);
+
+/// A multi-page TIFF file (one page per z slice).
+std::unique_ptr<VolumeSource> open_tiff(const std::filesystem::path& path, const OpenOptions& options);
+/// A stack of single-slice TIFF files, in the given order (slice z = files[z]).
+std::unique_ptr<VolumeSource> open_tiff_stack(std::vector<std::filesystem::path> files, const OpenOptions& options);
+/// An HDF5 dataset of rank 3 (C order z, y, x as HDF5 stores it), read by hyperslabs.
+std::unique_ptr<VolumeSource> open_hdf5(const std::filesystem::path& file, const std::string& dataset,
+                                        const OpenOptions& options);
+
+std::unique_ptr<VolumeSink> create_raw(const std::filesystem::path& path, const VolumeInfo& info);
+std::unique_ptr<VolumeSink> create_nrrd(const std::filesystem::path& path, const VolumeInfo& info, bool detached);
+/// A multi-page TIFF file, one page per slice, of the sink's dtype (u8, i8, u16, i16, u32, i32,
+/// f32, f64 as libtiff sample formats).
+std::unique_ptr<VolumeSink> create_tiff(const std::filesystem::path& path, const VolumeInfo& info);
+
+}  // namespace tamr::detail

@@ -1,0 +1,1 @@
+#include "tamr/volume/open_volume.hpp"

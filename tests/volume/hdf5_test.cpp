@@ -1,0 +1,1 @@
+// tests of the volume module: hdf5 (written in this change)

@@ -1,0 +1,1 @@
+// tests of the volume module: metaimage (written in this change)

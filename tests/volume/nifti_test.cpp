@@ -1,0 +1,1 @@
+// tests of the volume module: nifti (written in this change)

@@ -1,0 +1,1 @@
+// tests of the volume module: nrrd (written in this change)

@@ -1,0 +1,1 @@
+// tests of the volume module: shared_data (written in this change)

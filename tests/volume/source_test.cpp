@@ -1,0 +1,1 @@
+// tests of the volume module: source (written in this change)

@@ -1,0 +1,1 @@
+// tests of the volume module: tiff (written in this change)
