@@ -1,5 +1,7 @@
 #include "cli_common.hpp"
 
+#include <CLI/CLI.hpp>
+
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -39,6 +41,52 @@ ErrorFigures error_figures(TensorView<const float> original, TensorView<const fl
     const double span = range.max - range.min;
     f.psnr_db = f.rmse > 0 ? 20.0 * std::log10(span / f.rmse) : std::numeric_limits<double>::infinity();
     return f;
+}
+
+void add_input_options(CLI::App& command, InputOptions& options, const std::string& type_flag) {
+    command.add_option("--dims", options.dims, "Raw input: dims X,Y,Z");
+    command.add_option(type_flag, options.type, "Raw input: sample type u8 i8 u16 i16 u32 i32 f32 f64");
+    command.add_option("--header", options.header, "Raw input: bytes to skip before the samples");
+    command.add_flag("--big-endian", options.big_endian, "Raw input: samples are big endian");
+    command.add_option("--nonfinite", options.nonfinite, "NaN/Inf in float input: error | zero | clamp")
+        ->check(CLI::IsMember({"error", "zero", "clamp"}))
+        ->capture_default_str();
+}
+
+std::unique_ptr<VolumeSource> open_input(const std::string& spec, const InputOptions& options) {
+    OpenOptions open;
+    if (!options.dims.empty()) {
+        const auto d = parse_size_list(options.dims, "--dims");
+        if (d.size() != 3) throw InvalidArgument("--dims '" + options.dims + "' must be X,Y,Z");
+        open.dims = Dims3{d[0], d[1], d[2]};
+    }
+    if (!options.type.empty()) open.dtype = parse_dtype(options.type);
+    open.header_bytes = options.header;
+    open.big_endian = options.big_endian;
+    open.nonfinite = options.nonfinite == "zero" ? NonFinite::zero
+                     : options.nonfinite == "clamp" ? NonFinite::clamp
+                                                    : NonFinite::error;
+    return open_volume(spec, open);
+}
+
+Box parse_box(const std::string& text) {
+    std::vector<std::size_t> v;
+    std::size_t start = 0;
+    while (start <= text.size()) {
+        const std::size_t end = std::min(text.find(',', start), text.size());
+        const std::string field = text.substr(start, end - start);
+        std::size_t value = 0;
+        const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
+        if (field.empty() || ec != std::errc() || ptr != field.data() + field.size())
+            throw InvalidArgument("--box '" + text + "': '" + field + "' is not a non-negative integer");
+        v.push_back(value);
+        start = end + 1;
+    }
+    if (v.size() != 6) throw InvalidArgument("--box '" + text + "' must be x0,y0,z0,x1,y1,z1");
+    Box box{{v[0], v[1], v[2]}, {v[3], v[4], v[5]}};
+    for (std::size_t n = 0; n < 3; ++n)
+        if (box.begin[n] >= box.end[n]) throw InvalidArgument("--box '" + text + "' is empty along axis " + std::to_string(n + 1));
+    return box;
 }
 
 nlohmann::json json_number(double value) {

@@ -2,12 +2,18 @@
 // Helpers shared by the tamr subcommands: argument parsing into library types, and the error
 // figures every command reports. Thin: no algorithm lives here.
 
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "tamr/tensor/tensor.hpp"
+#include "tamr/volume/open_volume.hpp"
+
+namespace CLI {
+class App;
+}
 
 namespace tamr::cli {
 
@@ -24,6 +30,22 @@ struct ErrorFigures {
     double value_max = 0;
 };
 ErrorFigures error_figures(TensorView<const float> original, TensorView<const float> approximation);
+
+/// How every command takes its INPUT volume: a path; raw files need --dims and --type.
+struct InputOptions {
+    std::string dims;
+    std::string type;
+    std::size_t header = 0;
+    bool big_endian = false;
+    std::string nonfinite = "error";
+};
+/// Adds --dims, --type (or `type_flag`), --header, --big-endian and --nonfinite to a subcommand.
+void add_input_options(CLI::App& command, InputOptions& options, const std::string& type_flag = "--type");
+/// Opens INPUT with those options (any format of open_volume).
+std::unique_ptr<VolumeSource> open_input(const std::string& spec, const InputOptions& options);
+
+/// "x0,y0,z0,x1,y1,z1" -> Box; throws InvalidArgument unless 6 integers with begin < end.
+Box parse_box(const std::string& text);
 
 /// JSON for an error figure that may be infinite (a perfect reconstruction has PSNR +inf).
 nlohmann::json json_number(double value);

@@ -24,8 +24,7 @@ namespace {
 
 struct DecomposeOptions {
     std::string input;
-    std::string dims;
-    std::string type;
+    InputOptions in;
     std::string rank;
     double error = 0;
     std::string method = "hooi";
@@ -33,7 +32,6 @@ struct DecomposeOptions {
     std::string init = "random";
     std::string solver = "eig";
     std::uint64_t seed = 1;
-    std::size_t header = 0;
     std::string output;
 };
 
@@ -46,8 +44,11 @@ std::vector<std::size_t> expand_ranks(const std::vector<std::size_t>& ranks, con
 
 void run_decompose(const DecomposeOptions& o) {
     Stopwatch total;
-    const Shape dims(parse_size_list(o.dims, "--dims"));
-    const DType type = parse_dtype(o.type);
+    PhaseTimes times;
+    Stopwatch open_watch;
+    std::unique_ptr<VolumeSource> source = open_input(o.input, o.in);
+    const Shape dims{source->dims()[0], source->dims()[1], source->dims()[2]};
+    const DType type = source->info().dtype;
     const bool by_error = o.error != 0;
     if (by_error == !o.rank.empty())
         throw InvalidArgument("give exactly one of --rank and --error");
@@ -67,12 +68,11 @@ void run_decompose(const DecomposeOptions& o) {
     const ModeSolver solver = o.solver == "svd" ? ModeSolver::svd : ModeSolver::eig;
     const Init init = o.init == "hosvd" ? Init::hosvd : Init::random;
 
-    PhaseTimes times;
     Tensor<float> volume;
     {
-        ScopedPhase p(&times, "read");
-        log_info(fmt::format("reading {} ({} {})", o.input, dims.to_string(), dtype_name(type)));
-        volume = read_raw(o.input, dims, type, o.header);
+        log_info(fmt::format("reading {} ({} {}, {})", o.input, dims.to_string(), dtype_name(type), source->info().format));
+        volume = source->read_all();
+        times.add("read", open_watch.seconds());
     }
     if (by_error) {
         // ST-HOSVD picks the ranks for the error target; iterative methods refine them.
@@ -169,11 +169,10 @@ void run_decompose(const DecomposeOptions& o) {
 
 void add_decompose_command(CLI::App& app) {
     auto o = std::make_shared<DecomposeOptions>();
-    CLI::App* cmd = app.add_subcommand("decompose", "Decompose a raw volume; figures as JSON on stdout");
-    cmd->add_option("input", o->input, "Raw volume: samples x fastest, little endian")->required()->check(CLI::ExistingFile);
-    cmd->add_option("--dims", o->dims, "Dims X,Y,Z (any order 1-8: X,Y,Z,T ...)")->required();
-    cmd->add_option("--type", o->type, "Sample type: u8 i8 u16 i16 u32 i32 f32 f64")->required();
-    cmd->add_option("--header", o->header, "Bytes to skip before the samples")->capture_default_str();
+    CLI::App* cmd = app.add_subcommand("decompose", "Decompose a volume into a Tucker or CP model; figures as JSON on stdout");
+    cmd->add_option("input", o->input, "Volume: .nrrd .nhdr .nii(.gz) .mha .mhd .tif, a TIFF directory, FILE.h5:/dataset, or raw")
+        ->required();
+    add_input_options(*cmd, o->in);
     cmd->add_option("--rank", o->rank, "Ranks: R for every mode, or R1,R2,R3 (CP: one R)");
     cmd->add_option("--error", o->error, "Relative error target in (0,1): ranks chosen by ST-HOSVD");
     cmd->add_option("--method", o->method, "hosvd | hoeigs | sthosvd | hooi | cp")

@@ -10,5 +10,7 @@ namespace tamr::cli {
 void add_decompose_command(CLI::App& app);
 void add_reconstruct_command(CLI::App& app);
 void add_demo_command(CLI::App& app);
+void add_info_command(CLI::App& app);
+void add_convert_command(CLI::App& app);
 
 }  // namespace tamr::cli

@@ -17,8 +17,9 @@ int main(int argc, char** argv) {
     tamr::select_blas_kernel(argv);
     CLI::App app{
         "tamr - tensor-approximation multiresolution volumes.\n"
-        "Decomposes scalar volumes into Tucker/CP models (HOSVD, HOEIGS, ST-HOSVD, HOOI, CP-ALS)\n"
-        "and reconstructs them. Run 'tamr <command> --help' for a command's options."};
+        "Reads scalar volumes (raw, NRRD, NIfTI, MetaImage, TIFF, HDF5), decomposes them into\n"
+        "Tucker/CP models (HOSVD, HOEIGS, ST-HOSVD, HOOI, CP-ALS) and reconstructs them.\n"
+        "Run 'tamr <command> --help' for a command's options."};
     app.set_version_flag("--version", std::string("tamr ") + tamr::kVersion);
     bool quiet = false;
     app.add_flag("-q,--quiet", quiet, "No progress messages on stderr");
@@ -27,6 +28,8 @@ int main(int argc, char** argv) {
     tamr::cli::add_decompose_command(app);
     tamr::cli::add_reconstruct_command(app);
     tamr::cli::add_demo_command(app);
+    tamr::cli::add_info_command(app);
+    tamr::cli::add_convert_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -16,9 +16,21 @@ namespace tamr::detail {
 /// Throws FormatError if the file is smaller than offset + samples (or, when `exact`, differs).
 std::unique_ptr<VolumeSource> open_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
                                        bool big_endian, bool exact);
-/// A gzip stream of raw samples (NRRD/NIfTI/MetaImage compressed data) starting at `offset`.
+/// A gzip or zlib stream (NRRD/NIfTI/MetaImage compressed data) starting at byte `offset` of the
+/// file, whose decompressed bytes are `skip` bytes to ignore, then X*Y*Z samples.
 std::unique_ptr<VolumeSource> open_gzip_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
-                                            bool big_endian);
+                                            std::size_t skip, bool big_endian);
+
+/// The text header of NRRD and MetaImage: lines up to a blank line (NRRD) or a terminating key.
+struct HeaderLine {
+    std::string key;
+    std::string value;
+    std::size_t line = 0;  ///< 1-based line number, for messages
+};
+/// Splits "key<sep>value" with both trimmed; false if `sep` is missing.
+bool split_header_line(const std::string& text, char separator, std::string& key, std::string& value);
+/// Parses whitespace-separated numbers of `field`; throws FormatError naming file and field.
+std::vector<double> parse_numbers(const std::string& value, const std::string& field, const std::string& file);
 
 std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const OpenOptions& options);
 std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, const OpenOptions& options);

@@ -1,1 +1,125 @@
 #include "tamr/volume/open_volume.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "formats.hpp"
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+namespace {
+
+std::string lower(std::string s) {
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+bool is_tiff(const std::filesystem::path& p) {
+    const std::string e = lower(p.extension().string());
+    return e == ".tif" || e == ".tiff";
+}
+
+// "dir/slice_*.tif": the files of dir matching the one '*' in the file name, sorted.
+std::vector<std::filesystem::path> glob_files(const std::filesystem::path& pattern) {
+    const std::string name = pattern.filename().string();
+    const std::size_t star = name.find('*');
+    const std::string prefix = name.substr(0, star), suffix = name.substr(star + 1);
+    const std::filesystem::path dir = pattern.has_parent_path() ? pattern.parent_path() : ".";
+    std::vector<std::filesystem::path> files;
+    std::error_code ec;
+    for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+        const std::string f = entry.path().filename().string();
+        if (f.size() >= prefix.size() + suffix.size() && f.rfind(prefix, 0) == 0 && ends_with(f, suffix))
+            files.push_back(entry.path());
+    }
+    if (ec) throw IoError("cannot list " + dir.string() + ": " + ec.message());
+    std::sort(files.begin(), files.end());
+    return files;
+}
+
+// "dir/slice_%04d.tif": numbered files from 0 (or 1) while they exist.
+std::vector<std::filesystem::path> numbered_files(const std::string& pattern) {
+    std::vector<std::filesystem::path> files;
+    for (int start : {0, 1}) {
+        for (int i = start;; ++i) {
+            char name[4096];
+            std::snprintf(name, sizeof name, pattern.c_str(), i);
+            if (!std::filesystem::exists(name)) break;
+            files.emplace_back(name);
+        }
+        if (!files.empty()) break;
+    }
+    return files;
+}
+
+}  // namespace
+
+std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOptions& options) {
+    std::unique_ptr<VolumeSource> source;
+    const std::string lowered = lower(spec);
+    std::size_t h5 = std::string::npos;
+    for (const char* ext : {".h5:", ".hdf5:", ".he5:"})
+        if (const auto at = lowered.find(ext); at != std::string::npos) h5 = at + std::string(ext).size() - 1;
+    if (h5 != std::string::npos) {
+        const std::filesystem::path file = spec.substr(0, h5);
+        if (!std::filesystem::exists(file)) throw IoError("cannot open " + file.string() + ": no such file");
+        source = detail::open_hdf5(file, spec.substr(h5 + 1), options);
+    } else if (ends_with(lowered, ".h5") || ends_with(lowered, ".hdf5")) {
+        throw InvalidArgument(spec + ": name the HDF5 dataset as FILE.h5:/path/to/dataset");
+    } else if (spec.find('*') != std::string::npos || spec.find('%') != std::string::npos) {
+        auto files = spec.find('*') != std::string::npos ? glob_files(spec) : numbered_files(spec);
+        if (files.empty()) throw IoError(spec + ": no files match");
+        source = detail::open_tiff_stack(std::move(files), options);
+    } else {
+        const std::filesystem::path path(spec);
+        std::error_code ec;
+        const auto status = std::filesystem::status(path, ec);
+        if (ec || !std::filesystem::exists(status)) throw IoError("cannot open " + spec + ": no such file or directory");
+        if (std::filesystem::is_directory(status)) {
+            std::vector<std::filesystem::path> files;
+            for (const auto& entry : std::filesystem::directory_iterator(path))
+                if (entry.is_regular_file() && is_tiff(entry.path())) files.push_back(entry.path());
+            if (files.empty()) throw FormatError(spec + ": directory holds no .tif/.tiff slices");
+            std::sort(files.begin(), files.end());
+            source = detail::open_tiff_stack(std::move(files), options);
+        } else if (ends_with(lowered, ".nrrd") || ends_with(lowered, ".nhdr")) {
+            source = detail::open_nrrd(path, options);
+        } else if (ends_with(lowered, ".nii") || ends_with(lowered, ".nii.gz") || ends_with(lowered, ".hdr")) {
+            source = detail::open_nifti(path, options);
+        } else if (ends_with(lowered, ".mha") || ends_with(lowered, ".mhd")) {
+            source = detail::open_metaimage(path, options);
+        } else if (is_tiff(path)) {
+            source = detail::open_tiff(path, options);
+        } else {
+            if (!options.dims || !options.dtype)
+                throw InvalidArgument(spec + ": a raw volume needs --dims X,Y,Z and --type (or use a format with a header: "
+                                             ".nrrd .nhdr .nii .nii.gz .mha .mhd .tif .h5:/dataset)");
+            VolumeInfo info;
+            info.dims = *options.dims;
+            info.dtype = *options.dtype;
+            info.format = "raw";
+            check_dims(info.dims, info.dtype, spec);
+            source = detail::open_raw(path, info, options.header_bytes, options.big_endian, true);
+        }
+    }
+    source->set_nonfinite(options.nonfinite);
+    return source;
+}
+
+std::unique_ptr<VolumeSink> create_volume(const std::filesystem::path& path, const VolumeInfo& info) {
+    const std::string e = lower(path.extension().string());
+    if (e == ".raw") return detail::create_raw(path, info);
+    if (e == ".nrrd") return detail::create_nrrd(path, info, false);
+    if (e == ".nhdr") return detail::create_nrrd(path, info, true);
+    if (e == ".tif" || e == ".tiff") return detail::create_tiff(path, info);
+    throw InvalidArgument(path.string() + ": cannot write '" + e + "' files (choose .raw, .nrrd, .nhdr or .tif)");
+}
+
+}  // namespace tamr

@@ -86,8 +86,9 @@ private:
 // Sequential gzip stream; reading backwards restarts from the beginning of the stream.
 class GzipRawSource final : public VolumeSource {
 public:
-    GzipRawSource(const std::filesystem::path& path, VolumeInfo info, std::size_t offset, bool big_endian)
-        : VolumeSource(std::move(info), path.string()), path_(path), offset_(offset), big_endian_(big_endian) {
+    GzipRawSource(const std::filesystem::path& path, VolumeInfo info, std::size_t offset, std::size_t skip,
+                  bool big_endian)
+        : VolumeSource(std::move(info), path.string()), path_(path), offset_(offset), skip_(skip), big_endian_(big_endian) {
         check_dims(info_.dims, info_.dtype, name_);
         restart();
     }
@@ -100,7 +101,7 @@ protected:
     void do_read_slab(std::size_t z0, std::size_t depth, float* out) override {
         const std::size_t sample = dtype_size(info_.dtype);
         const std::uint64_t slice_bytes = info_.slice_voxels() * sample;
-        const std::uint64_t want = slice_bytes * z0;
+        const std::uint64_t want = skip_ + slice_bytes * z0;
         if (want < position_) restart();
         skip(want - position_);
         buffer_.resize(slice_bytes * depth);
@@ -145,7 +146,7 @@ private:
                     if (got == 0)
                         throw FormatError(name_ + ": compressed data ends after " +
                                           std::to_string(position_ + (chunk - stream_.avail_out) + (count - remaining)) +
-                                          " of " + std::to_string(info_.bytes()) + " bytes (truncated gzip)");
+                                          " of " + std::to_string(skip_ + info_.bytes()) + " bytes (truncated gzip)");
                     stream_.next_in = input_.data();
                     stream_.avail_in = static_cast<uInt>(got);
                 }
@@ -164,6 +165,7 @@ private:
 
     std::filesystem::path path_;
     std::size_t offset_;
+    std::size_t skip_;
     bool big_endian_;
     std::FILE* file_ = nullptr;
     z_stream stream_{};
@@ -209,8 +211,41 @@ std::unique_ptr<VolumeSource> open_raw(const std::filesystem::path& path, Volume
 }
 
 std::unique_ptr<VolumeSource> open_gzip_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
-                                            bool big_endian) {
-    return std::make_unique<GzipRawSource>(path, std::move(info), offset, big_endian);
+                                            std::size_t skip, bool big_endian) {
+    return std::make_unique<GzipRawSource>(path, std::move(info), offset, skip, big_endian);
+}
+
+bool split_header_line(const std::string& text, char separator, std::string& key, std::string& value) {
+    const std::size_t at = text.find(separator);
+    if (at == std::string::npos) return false;
+    auto trim = [](std::string s) {
+        const auto first = s.find_first_not_of(" \t\r");
+        if (first == std::string::npos) return std::string();
+        const auto last = s.find_last_not_of(" \t\r");
+        return s.substr(first, last - first + 1);
+    };
+    key = trim(text.substr(0, at));
+    value = trim(text.substr(at + 1));
+    return true;
+}
+
+std::vector<double> parse_numbers(const std::string& value, const std::string& field, const std::string& file) {
+    std::vector<double> numbers;
+    std::size_t at = 0;
+    while (at < value.size()) {
+        while (at < value.size() && (value[at] == ' ' || value[at] == '\t')) ++at;
+        if (at >= value.size()) break;
+        std::size_t used = 0;
+        double v = 0;
+        try {
+            v = std::stod(value.substr(at), &used);
+        } catch (const std::exception&) {
+            throw FormatError(file + ": field '" + field + "' has '" + value + "', expected numbers");
+        }
+        numbers.push_back(v);
+        at += used;
+    }
+    return numbers;
 }
 
 std::unique_ptr<VolumeSink> create_raw(const std::filesystem::path& path, const VolumeInfo& info) {

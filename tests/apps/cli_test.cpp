@@ -5,12 +5,14 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "support/planted.hpp"
+#include "support/temp_dir.hpp"
 #include "tamr/volume/raw.hpp"
 
 namespace tamr {
@@ -138,6 +140,63 @@ TEST_F(CliTest, EveryMethodAndTheErrorTargetRun) {
     const nlohmann::json j = nlohmann::json::parse(e.out);
     EXPECT_LE(j["relative_error"].get<double>(), 0.001);
     EXPECT_EQ(j["ranks"], (std::vector<int>{3, 3, 3}));
+}
+
+TEST_F(CliTest, InfoReportsDimsTypeSpacingAndRangeAsJson) {
+    const Result r = tamr("info " + vol() + " --dims 12,10,8 --type f32 --json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["dims"], (std::vector<int>{12, 10, 8}));
+    EXPECT_EQ(j["dtype"], "f32");
+    EXPECT_EQ(j["spacing"], (std::vector<double>{1, 1, 1}));
+    const ValueRange range = value_range<float>(volume_.view());
+    EXPECT_EQ(j["min"].get<double>(), range.min);
+    EXPECT_EQ(j["max"].get<double>(), range.max);
+    EXPECT_EQ(j["bytes"].get<int>(), 12 * 10 * 8 * 4);
+    const Result text = tamr("info " + vol() + " --dims 12,10,8 --type f32");
+    EXPECT_NE(text.out.find("12 x 10 x 8"), std::string::npos) << text.out;
+}
+
+TEST_F(CliTest, ConvertCropsDownsamplesAndRetypesAndKeepsTheTypeByDefault) {
+    const auto nrrd = dir_ / "v.nrrd";
+    const Result a = tamr("-q convert " + vol() + " " + nrrd.string() + " --dims 12,10,8 --type f32");
+    ASSERT_EQ(a.status, 0) << a.err;
+    const Result j = tamr("info " + nrrd.string() + " --json");
+    ASSERT_EQ(j.status, 0) << j.err;
+    EXPECT_EQ(nlohmann::json::parse(j.out)["dtype"], "f32");
+    // Crop and halve: output voxel (1,0,1) is the mean of the 2^3 block at box (2..3, 0..1, 2..3).
+    const auto small = dir_ / "small.raw";
+    const Result b = tamr("-q convert " + nrrd.string() + " " + small.string() + " --box 2,2,2,10,8,8 --downsample 2");
+    ASSERT_EQ(b.status, 0) << b.err;
+    const Tensor<float> s = read_raw(small, Shape{4, 3, 3}, DType::f32);
+    double mean = 0;
+    for (int z = 0; z < 2; ++z)
+        for (int y = 0; y < 2; ++y)
+            for (int x = 0; x < 2; ++x) mean += volume_(2 + 2 + x, 2 + y, 2 + 2 + z) / 8.0;
+    EXPECT_NEAR(s(1, 0, 1), mean, 1e-4);
+    const auto u8 = dir_ / "v8.tif";
+    const Result c = tamr("-q convert " + nrrd.string() + " " + u8.string() + " --type u8");
+    ASSERT_EQ(c.status, 0) << c.err;
+    EXPECT_EQ(nlohmann::json::parse(tamr("info " + u8.string() + " --json").out)["dtype"], "u8");
+}
+
+TEST_F(CliTest, BadVolumesGiveOneLineExitTwoAndNoOutputFile) {
+    const auto nan = dir_ / "nan.raw";
+    Tensor<float> v(Shape{4, 4, 4});
+    v(1, 2, 3) = std::numeric_limits<float>::quiet_NaN();
+    write_raw(nan, v.view(), DType::f32);
+    const Result r = tamr("convert " + nan.string() + " " + (dir_ / "out.nrrd").string() + " --dims 4,4,4 --type f32");
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find("NaN at voxel (1, 2, 3)"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir_ / "out.nrrd"));
+    EXPECT_FALSE(std::filesystem::exists(dir_ / "out.nrrd.partial"));
+    const Result ok = tamr("-q convert " + nan.string() + " " + (dir_ / "out.nrrd").string() +
+                           " --dims 4,4,4 --type f32 --nonfinite=zero");
+    EXPECT_EQ(ok.status, 0) << ok.err;
+    test::write_bytes(dir_ / "bad.nrrd", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n\nshort");
+    expect_clear_error("info " + (dir_ / "bad.nrrd").string(), "bad.nrrd");
+    EXPECT_EQ(tamr("info " + (dir_ / "bad.nrrd").string()).status, 2);
+    expect_clear_error("convert " + vol() + " " + (dir_ / "x.jpg").string() + " --dims 12,10,8 --type f32", "cannot write '.jpg'");
 }
 
 }  // namespace
