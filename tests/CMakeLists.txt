@@ -3,12 +3,15 @@ include(GoogleTest)
 
 # tamr_add_test_suite(NAME SOURCES ... LIBS ...): one GoogleTest program per module.
 function(tamr_add_test_suite name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "FILTER" "SOURCES;LIBS" ${ARGN})
+  if(NOT ARG_FILTER)
+    set(ARG_FILTER "*")
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE TAMR_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER ${ARG_FILTER} PROPERTIES LABELS unit)
 endfunction()
 
 tamr_add_test_suite(tamr_core_tests
@@ -29,7 +32,18 @@ tamr_add_test_suite(tamr_volume_tests
   SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
           volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
           volume/synthetic_test.cpp
+  FILTER "-FetchedCranium.*"
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
+
+# The Cranium CT fetched from Debian's invesalius-examples (scripts/fetch_cranium.sh): skipped
+# (exit 3) when the package cannot be had; the comparison test then skips too.
+set(TAMR_FETCHED_CRANIUM ${CMAKE_BINARY_DIR}/data/cranium.nrrd)
+add_test(NAME fetch_cranium COMMAND ${PROJECT_SOURCE_DIR}/scripts/fetch_cranium.sh ${TAMR_FETCHED_CRANIUM})
+set_tests_properties(fetch_cranium PROPERTIES FIXTURES_SETUP cranium SKIP_RETURN_CODE 3 LABELS data)
+add_test(NAME SharedData.FetchedCraniumEqualsTheSharedCopy
+         COMMAND tamr_volume_tests --gtest_filter=FetchedCranium.*)
+set_tests_properties(SharedData.FetchedCraniumEqualsTheSharedCopy PROPERTIES FIXTURES_REQUIRED cranium LABELS data
+                     ENVIRONMENT TAMR_FETCHED_CRANIUM=${TAMR_FETCHED_CRANIUM})
 
 # Every public header compiles on its own (STYLE.md, "Tests").
 set(TAMR_PUBLIC_HEADERS

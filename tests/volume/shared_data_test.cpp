@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 
 #include "tamr/volume/open_volume.hpp"
@@ -69,6 +71,25 @@ TEST(SharedData, CraniumSpacingComesFromTheHeader) {
     const auto info = open_volume(path.string())->info();
     EXPECT_DOUBLE_EQ(info.spacing[0], 0.957);
     EXPECT_DOUBLE_EQ(info.spacing[2], 1.5);
+}
+
+// Run by CTest after scripts/fetch_cranium.sh (TAMR_FETCHED_CRANIUM names its output).
+TEST(FetchedCranium, EqualsTheSharedCopyVoxelForVoxel) {
+    const char* fetched = std::getenv("TAMR_FETCHED_CRANIUM");
+    if (!fetched || !std::filesystem::exists(fetched)) GTEST_SKIP() << "the fetched Cranium CT is absent";
+    const std::filesystem::path shared = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
+    auto a = open_volume(fetched);
+    EXPECT_EQ(a->info().dims, (Dims3{256, 256, 108}));
+    EXPECT_EQ(a->info().dtype, DType::i16);
+    EXPECT_NEAR(a->info().spacing[0], 0.957, 1e-3);
+    EXPECT_EQ(a->info().spacing[2], 1.5);
+    const Tensor<float> va = a->read_all();
+    const ValueRange r = a->value_range();
+    EXPECT_EQ(r.min, -1024);
+    EXPECT_EQ(r.max, 2986);
+    if (!std::filesystem::exists(shared)) GTEST_SKIP() << shared << " is absent";
+    const Tensor<float> vb = open_volume(shared.string())->read_all();
+    EXPECT_EQ(std::memcmp(va.data(), vb.data(), va.numel() * sizeof(float)), 0);
 }
 
 }  // namespace
