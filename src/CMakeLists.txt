@@ -15,6 +15,14 @@ tamr_add_module(tucker
           tucker/cp_als.cpp tucker/reconstruct.cpp tucker/model_io.cpp
   DEPENDS tamr::tensor)
 
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+tamr_add_module(codec
+  SOURCES codec/quantization_scheme.cpp codec/linear_quantizer.cpp codec/log_quantizer.cpp codec/bit_packing.cpp
+          codec/brick_payload.cpp
+  DEPENDS tamr::tucker
+  PRIVATE_DEPENDS PkgConfig::ZSTD)
+target_link_libraries(tamr_codec INTERFACE PkgConfig::ZSTD)
+
 tamr_add_module(volume
   SOURCES volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
           volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/tiff.cpp volume/hdf5.cpp
@@ -25,4 +33,4 @@ tamr_add_module(volume
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
-target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::volume)
+target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume)

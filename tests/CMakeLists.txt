@@ -28,6 +28,10 @@ tamr_add_test_suite(tamr_tucker_tests
           tucker/truncation_test.cpp tucker/model_io_test.cpp
   LIBS tamr::tucker)
 
+tamr_add_test_suite(tamr_codec_tests
+  SOURCES codec/quantization_scheme_test.cpp codec/quantizer_test.cpp codec/brick_payload_test.cpp
+  LIBS tamr::codec)
+
 tamr_add_test_suite(tamr_volume_tests
   SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
           volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
@@ -53,7 +57,9 @@ set(TAMR_PUBLIC_HEADERS
   tucker/tucker_model.hpp tucker/cp_model.hpp tucker/hosvd.hpp tucker/hooi.hpp tucker/cp_als.hpp
   tucker/reconstruct.hpp tucker/model_io.hpp
   volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
-  volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp)
+  volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
+  codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
+  codec/brick_payload.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})

@@ -1,0 +1,94 @@
+#pragma once
+// The per-brick payload: a self-describing, versioned, little-endian byte string holding one
+// brick's quantized Tucker coefficients (format: docs/format.md, "Brick payload"). Model 1
+// stores the factor matrices and the core; model 2 stores the core and a reference to the
+// global bases. An optional lossless zstd stage covers the quantized bytes.
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "tamr/codec/linear_quantizer.hpp"
+#include "tamr/codec/log_quantizer.hpp"
+#include "tamr/codec/quantization_scheme.hpp"
+#include "tamr/tucker/tucker_model.hpp"
+
+namespace tamr {
+
+enum class PayloadKind : std::uint8_t {
+    factors_and_core = 1,  ///< model 1: U_1..U_3 and B
+    core_only = 2,         ///< model 2: B; the factors are global bases
+};
+
+/// Which global bases a model-2 core was projected on: octree level and the row block of
+/// each mode.
+struct BaseReference {
+    std::uint32_t level = 0;
+    std::array<std::uint32_t, 3> blocks{0, 0, 0};
+    friend bool operator==(const BaseReference&, const BaseReference&) = default;
+};
+
+struct PayloadOptions {
+    /// zstd over the quantized bytes (kept only where it saves bytes).
+    bool lossless = false;
+    /// zstd level; low levels decode fastest (measured in docs/results/quantization.md).
+    int zstd_level = 3;
+};
+
+/// Encodes a model-1 brick (order 3). The factor matrices share one min/max pair (Eq. 5.1).
+/// Throws InvalidArgument for dims or ranks above 65535 or an order other than 3.
+std::vector<unsigned char> encode_brick(const TuckerModel<float>& model, const QuantizationScheme& scheme,
+                                        const PayloadOptions& options = {});
+
+/// Encodes a model-2 core; `brick_dims` (with borders) is recorded for validation.
+std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::array<std::uint32_t, 3>& brick_dims,
+                                       const QuantizationScheme& scheme, const BaseReference& base,
+                                       const PayloadOptions& options = {});
+
+/// A parsed and validated payload. Dequantizes on demand into caller buffers, so the decoder
+/// writes coefficients straight into its product inputs (no float copy of the payload).
+class BrickPayload {
+public:
+    /// Validates every field, length and value range; throws FormatError naming `what` and
+    /// the field on anything that does not fit. The bytes must outlive the payload unless
+    /// the zstd stage was used (then the decompressed bytes are owned).
+    static BrickPayload parse(std::span<const unsigned char> bytes, const std::string& what = "brick payload");
+
+    PayloadKind kind() const { return kind_; }
+    const QuantizationScheme& scheme() const { return scheme_; }
+    const std::array<std::uint32_t, 3>& dims() const { return dims_; }
+    const std::array<std::uint32_t, 3>& ranks() const { return ranks_; }
+    const BaseReference& base() const { return base_; }
+    bool lossless() const { return lossless_; }
+    float hot_corner() const { return hot_corner_; }
+
+    /// The first `columns` columns of factor `mode` (dims()[mode] x columns, column-major) into
+    /// out. Model 1 only (throws InvalidArgument otherwise).
+    void factor(std::size_t mode, std::size_t columns, float* out) const;
+    /// The leading k[0] x k[1] x k[2] block of the core (k[n] <= ranks()[n]) into out.
+    void core(const std::array<std::size_t, 3>& k, float* out) const;
+    /// All of it as a float model (model 1: factors and core; model 2: core only, no factors).
+    TuckerModel<float> model() const;
+
+private:
+    float core_value(std::uint32_t code) const;
+    PayloadKind kind_ = PayloadKind::factors_and_core;
+    QuantizationScheme scheme_;
+    std::array<std::uint32_t, 3> dims_{};
+    std::array<std::uint32_t, 3> ranks_{};
+    BaseReference base_;
+    bool lossless_ = false;
+    LinearQuantizer factor_q_;
+    LinearQuantizer core_linear_;
+    LogQuantizer core_log_;
+    float hot_corner_ = 0;
+    std::vector<float> core_table_;  // code -> value for 8 and 12-bit cores
+    const unsigned char* body() const { return owned_.empty() ? external_ : owned_.data(); }
+    std::vector<unsigned char> owned_;     // the decompressed body when the zstd stage was used
+    const unsigned char* external_ = nullptr;  // else the body inside the caller's bytes
+    std::size_t core_offset_ = 0;          // where the core codes start in the body
+};
+
+}  // namespace tamr

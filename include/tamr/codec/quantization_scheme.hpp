@@ -1,0 +1,41 @@
+#pragma once
+// The quantization settings of a Tucker model, named as in the thesis's Fig. 5.2/5.3:
+// "U:16lin B:8log+" = factor matrices linear at 16 bits (Eq. 5.1), core logarithmic at 8 bits
+// (Eq. 5.2) with the hot corner B(0,0,0) kept as float32 ('+'). "U:32 B:32" is the float
+// reference. tamr adds "B:8logs": the scale-aware log2(1 + |x|/delta) with delta per brick.
+
+#include <string>
+#include <string_view>
+
+namespace tamr {
+
+enum class CoreQuantization : unsigned char {
+    float32 = 0,     ///< "B:32"
+    linear = 1,      ///< "B:8lin": Eq. 5.1 over the core's own min/max
+    log = 2,         ///< "B:8log": Eq. 5.2, sign + magnitude bits
+    log_scaled = 3,  ///< "B:8logs": log2(1 + |x|/delta) / log2(1 + |x|max/delta), delta per brick
+};
+
+struct QuantizationScheme {
+    /// Bits per factor-matrix coefficient: 8 or 16 (linear, Eq. 5.1) or 32 (float).
+    unsigned factor_bits = 16;
+    /// Bits per core coefficient: 8, 12 or 16 when quantized (log: one of them is the sign), 32 float.
+    unsigned core_bits = 8;
+    CoreQuantization core = CoreQuantization::log;
+    /// Keep B(0,0,0) as float32 and quantize the others over their own range (Sec. 5.2.1).
+    bool hot_corner = true;
+
+    /// The canonical name, e.g. "U:16lin B:8log+" (parse_quantization_scheme(name()) == *this).
+    std::string name() const;
+    friend bool operator==(const QuantizationScheme&, const QuantizationScheme&) = default;
+};
+
+/// Parses "U:<8|16>lin B:<8|12|16><lin|log|logs>[+]" or "U:32" / "B:32" parts, in either order,
+/// separated by spaces (a missing part keeps the default: U:16lin, B:8log+). Throws
+/// InvalidArgument naming what is accepted.
+QuantizationScheme parse_quantization_scheme(std::string_view text);
+
+/// The thesis's default, U:16lin B:8log+.
+inline QuantizationScheme default_quantization_scheme() { return {}; }
+
+}  // namespace tamr
