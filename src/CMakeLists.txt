@@ -30,7 +30,12 @@ tamr_add_module(volume
   DEPENDS tamr::tensor
   PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5)
 
+tamr_add_module(eval
+  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp
+  DEPENDS tamr::codec tamr::volume
+  PRIVATE_DEPENDS fmt::fmt)
+
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
-target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume)
+target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::eval)

@@ -12,5 +12,6 @@ void add_reconstruct_command(CLI::App& app);
 void add_demo_command(CLI::App& app);
 void add_info_command(CLI::App& app);
 void add_convert_command(CLI::App& app);
+void add_eval_command(CLI::App& app);
 
 }  // namespace tamr::cli

@@ -35,7 +35,7 @@ void Progress::advance(std::uint64_t amount) {
     std::lock_guard lock(mutex_);
     done_ += amount;
     const double now = watch_.seconds();
-    if (now - last_draw_ >= 0.5) {
+    if (now >= 0.5 && now - last_draw_ >= 0.5) {
         last_draw_ = now;
         draw(false);
     }

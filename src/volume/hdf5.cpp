@@ -119,8 +119,9 @@ DType sample_dtype(hid_t type, const std::string& name) {
         if (size == 4) return DType::f32;
         if (size == 8) return DType::f64;
     }
-    throw FormatError(name + ": samples are " + std::to_string(8 * size) + "-bit " + class_name(type_class) +
-                      "; supported are 8, 16, 32-bit integers and 32, 64-bit floats");
+    const bool numeric = type_class == H5T_INTEGER || type_class == H5T_FLOAT;
+    throw FormatError(name + ": samples of type " + (numeric ? std::to_string(8 * size) + "-bit " : std::string()) +
+                      class_name(type_class) + " are not supported (8, 16, 32-bit integers or 32, 64-bit floats)");
 }
 
 // Enough chunk cache for one layer of chunks across a slice (capped at 256 MiB), so that
@@ -182,7 +183,7 @@ std::unique_ptr<VolumeSource> open_hdf5(const std::filesystem::path& file, const
     std::error_code ec;
     if (!std::filesystem::is_regular_file(file, ec))
         throw IoError("cannot open HDF5 file " + file.string() + ": no such file");
-    if (dataset.empty()) throw InvalidArgument(file.string() + ": no dataset named (write file.h5:/path/to/dataset)");
+    if (dataset.empty()) throw InvalidArgument(file.string() + ": no dataset given (name it as file.h5:/path/to/dataset)");
     QuietErrors quiet;
     if (H5Fis_hdf5(file.c_str()) <= 0) throw FormatError(file.string() + ": not an HDF5 file");
     Handle h5_file(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
@@ -191,8 +192,10 @@ std::unique_ptr<VolumeSource> open_hdf5(const std::filesystem::path& file, const
     Handle h5_dataset(H5Dopen2(h5_file.get(), dataset.c_str(), H5P_DEFAULT), H5Dclose);
     if (!h5_dataset.valid()) {
         H5Eclear2(H5E_DEFAULT);
-        if (H5Lexists(h5_file.get(), dataset.c_str(), H5P_DEFAULT) > 0)
-            throw FormatError(file.string() + ": \"" + dataset + "\" is not a dataset (a group?)");
+        Handle object(H5Oopen(h5_file.get(), dataset.c_str(), H5P_DEFAULT), H5Oclose);
+        if (object.valid())
+            throw FormatError(file.string() + ": \"" + dataset + "\" is a " +
+                              (H5Iget_type(object.get()) == H5I_GROUP ? "group" : "named type") + ", not a dataset");
         H5Eclear2(H5E_DEFAULT);
         constexpr std::size_t listed = 10;
         const std::vector<std::string> paths = dataset_paths(h5_file.get(), listed + 1);

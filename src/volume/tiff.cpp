@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,7 +30,7 @@ class TiffFile {
 public:
     /// Opens `path` in libtiff `mode` ("r", "wl", "w8l"). Throws IoError if a file to read is
     /// missing, FormatError (with libtiff's message) if libtiff refuses it.
-    TiffFile(const std::filesystem::path& path, const char* mode) {
+    TiffFile(const std::filesystem::path& path, const char* mode) : path_(path.string()) {
         const bool reading = mode[0] == 'r';
         std::error_code ec;
         if (reading && !std::filesystem::is_regular_file(path, ec))
@@ -63,12 +64,15 @@ private:
         auto* self = static_cast<TiffFile*>(user);
         char text[512];
         std::vsnprintf(text, sizeof text, format, args);
-        self->last_error_ = (module && *module ? std::string(module) + ": " : std::string()) + text;
+        // libtiff often names the file as the module; our messages name it already.
+        const bool named = module && *module && self->path_ != module;
+        self->last_error_ = (named ? std::string(module) + ": " : std::string()) + text;
         return 1;  // handled: libtiff prints nothing
     }
     // Warnings (unknown tags, odd but readable fields) do not stop reading and are not shown.
     static int on_warning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
+    std::string path_;
     TIFF* tif_ = nullptr;
     std::string last_error_;
 };
@@ -294,13 +298,12 @@ public:
 protected:
     TiffFile& slice_file(std::size_t z) override {
         const tdir_t directory = pages_[z].directory;
-        if (directory == current_) return *file_;
+        if (current_ == directory) return *file_;
         // The next directory is one read; any other is a walk from the first.
-        const bool ok = directory == current_ + 1 ? TIFFReadDirectory(file_->get()) : TIFFSetDirectory(file_->get(), directory);
-        if (!ok) {
-            current_ = std::numeric_limits<tdir_t>::max() - 1;  // unknown: the next call walks from the first
+        const bool next = current_ && *current_ + 1 == directory;
+        current_.reset();
+        if (!(next ? TIFFReadDirectory(file_->get()) : TIFFSetDirectory(file_->get(), directory)))
             throw FormatError(slice_name(z) + ": cannot read the page (" + file_->last_error() + ")");
-        }
         current_ = directory;
         return *file_;
     }
@@ -309,7 +312,7 @@ protected:
 private:
     std::unique_ptr<TiffFile> file_;
     std::vector<Page> pages_;
-    tdir_t current_;
+    std::optional<tdir_t> current_;  // the directory libtiff is at; empty after a failed move
 };
 
 // One single-page file per slice; the file of the last slice read stays open.

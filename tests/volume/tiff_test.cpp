@@ -106,7 +106,7 @@ struct TestPage {
     std::uint32_t tile = 0;
     std::uint16_t compression = COMPRESSION_NONE;
     std::uint32_t subfile_type = FILETYPE_PAGE;
-    std::vector<unsigned char> bytes;  // width * height * samples_per_pixel samples, host order; empty: zeros
+    std::vector<unsigned char> bytes{};  // width * height * samples_per_pixel samples, host order; empty: zeros
 };
 
 // Writes `pages` to `path`; mode "w" for the host's byte order, "wb" for big endian.
@@ -410,8 +410,10 @@ TEST(Tiff, GarbageAndTruncatedFilesAreFormatErrorsAndLibtiffPrintsNothing) {
     } catch (const FormatError& e) {
         EXPECT_NE(std::string(e.what()).find(garbage.string()), std::string::npos) << e.what();
     }
-    // Cut inside the header, inside the second page, and just before the end.
-    for (const std::uintmax_t keep : {std::uintmax_t{6}, size / 2, size - 3}) {
+    // Cut inside the header, the first page's directory, the second page, the third page's
+    // samples. (The writer puts each page's directory after its samples, so the cuts lose
+    // directories; a cut in the last 8 bytes only loses YResolution, which libtiff skips.)
+    for (const std::uintmax_t keep : {std::uintmax_t{6}, std::uintmax_t{100}, size / 2, size - 240}) {
         const auto cut = dir / ("cut_" + std::to_string(keep) + ".tif");
         std::filesystem::copy_file(whole, cut);
         std::filesystem::resize_file(cut, keep);
@@ -421,6 +423,36 @@ TEST(Tiff, GarbageAndTruncatedFilesAreFormatErrorsAndLibtiffPrintsNothing) {
         } catch (const FormatError& e) {
             EXPECT_NE(std::string(e.what()).find(cut.string()), std::string::npos) << e.what();
         }
+    }
+    // A directory intact but its strip beyond the end of the file fails when read.
+    const auto beyond = dir / "beyond.tif";
+    std::filesystem::copy_file(whole, beyond);
+    {
+        std::fstream file(beyond, std::ios::binary | std::ios::in | std::ios::out);
+        std::uint32_t directory = 0;
+        file.seekg(4);
+        file.read(reinterpret_cast<char*>(&directory), 4);
+        std::uint16_t entries = 0;
+        file.seekg(directory);
+        file.read(reinterpret_cast<char*>(&entries), 2);
+        for (std::uint16_t i = 0; i < entries; ++i) {
+            std::uint16_t tag = 0;
+            file.seekg(directory + 2 + 12 * i);
+            file.read(reinterpret_cast<char*>(&tag), 2);
+            if (tag != TIFFTAG_STRIPOFFSETS) continue;
+            const std::uint32_t offset = 1 << 30;  // one strip: the offset is the entry's value
+            file.seekp(directory + 2 + 12 * i + 8);
+            file.write(reinterpret_cast<const char*>(&offset), 4);
+        }
+    }
+    try {
+        auto source = detail::open_tiff(beyond, {});
+        std::vector<float> slice(info.slice_voxels());
+        source->read_slab(1, 1, slice);  // the other pages are intact
+        source->read_slab(0, 1, slice);
+        ADD_FAILURE() << "a strip beyond the end of the file was read";
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find(beyond.string() + " page 0"), std::string::npos) << e.what();
     }
     EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
 }

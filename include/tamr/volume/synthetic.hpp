@@ -40,30 +40,31 @@ std::unique_ptr<VolumeSource> make_marschner_lobb_source(const Dims3& dims);
 /// cross-striations along the prisms, oblique Retzius layers, darker prism sheaths and noise.
 /// Lengths in voxels, angles in degrees, intensities in the [0, 1] sample scale.
 struct DentalParameters {
-    double prism_diameter = 6.0;         ///< voxels between the axes of neighbouring prisms (hexagonal packing)
-    double sheath_width = 1.0;           ///< voxels: half width of the darker boundary (sheath) of a prism
-    double sheath_contrast = 0.2;        ///< intensity drop on a prism boundary
-    double prism_variation = 0.04;       ///< each prism's brightness is offset by up to +- this (hashed per prism)
-    double daily_period = 4.0;           ///< voxels along the prism axis between two daily cross-striations
-    double daily_contrast = 0.08;        ///< amplitude of the cosine cross-striations
-    double retzius_period = 28.0;        ///< voxels between Retzius layers along their normal (7 daily periods)
-    double retzius_width = 1.5;          ///< voxels: Gaussian sigma of the profile of one Retzius layer
-    double retzius_contrast = 0.25;      ///< intensity drop at the centre of a Retzius layer
-    double retzius_angle_deg = 45.0;     ///< angle between the Retzius normal and the prism axis, in (0, 90)
-    double prism_azimuth_deg = 30.0;     ///< mean prism axis: angle from +x within the x-y plane
-    double prism_elevation_deg = 20.0;   ///< mean prism axis: angle above the x-y plane
-    double lattice_roll_deg = 15.0;      ///< rotation of the prism packing about the prism axis
-    double bend_amplitude = 2.0;         ///< voxels: sideways sinusoidal excursion of a prism from a straight line
-    double bend_wavelength = 64.0;       ///< voxels along the prism axis per bend cycle
-    double bend_phase_wavelength = 48.0; ///< voxels across the prisms over which the bend phase turns a full
-                                         ///< cycle, so neighbouring bundles bend out of step (0: all in step)
-    double enamel_level = 0.65;          ///< intensity of a prism's interior before the other terms
-    double noise_sigma = 0.03;           ///< standard deviation of the additive noise (sum of 4 uniforms)
-    std::uint64_t seed = 1;              ///< seeds the noise and the per-prism brightness
+    double prism_diameter = 6.0;          ///< voxels between the axes of neighbouring prisms (hexagonal packing)
+    double sheath_width = 1.0;            ///< voxels: half width of the darker boundary (sheath) of a prism
+    double sheath_contrast = 0.2;         ///< intensity drop on a prism boundary
+    double prism_variation = 0.04;        ///< each prism's brightness is offset by up to +- this (hashed per prism)
+    double daily_period = 4.0;            ///< voxels along the prism axis between two daily cross-striations
+    double daily_contrast = 0.08;         ///< amplitude of the cosine cross-striations
+    double retzius_period = 28.0;         ///< voxels between Retzius layers along their normal (7 daily periods)
+    double retzius_width = 1.5;           ///< voxels: Gaussian sigma of the profile of one Retzius layer
+    double retzius_contrast = 0.25;       ///< intensity drop at the centre of a Retzius layer
+    double retzius_angle_deg = 45.0;      ///< angle between the Retzius normal and the prism axis, in (0, 90)
+    double prism_azimuth_deg = 30.0;      ///< mean prism axis: angle from +x within the x-y plane
+    double prism_elevation_deg = 20.0;    ///< mean prism axis: angle above the x-y plane
+    double lattice_roll_deg = 15.0;       ///< rotation of the prism packing about the prism axis
+    double bend_amplitude = 3.0;          ///< voxels: sideways sinusoidal excursion of a prism from a straight line
+    double bend_wavelength = 64.0;        ///< voxels along the prism axis per bend cycle
+    double bend_phase_wavelength = 48.0;  ///< voxels across the prisms over which the bend phase turns a full
+                                          ///< cycle, so neighbouring bundles bend out of step (0: all in step)
+    double enamel_level = 0.65;           ///< intensity of a prism's interior before the other terms
+    double noise_sigma = 0.03;            ///< standard deviation of the additive noise (sum of 4 uniforms)
+    std::uint64_t seed = 1;               ///< seeds the noise and the per-prism brightness
 };
 
 /// Unit vectors (x, y, z components) of the dental volume's mean prism axis (the direction
 /// of the daily increments' period) and of the Retzius layers' normal, for `parameters`.
+/// Throws InvalidArgument for parameters make_dental_source() refuses.
 struct DentalAxes {
     std::array<double, 3> prism{};
     std::array<double, 3> retzius_normal{};
@@ -84,16 +85,16 @@ std::unique_ptr<VolumeSource> make_dental_source(const Dims3& dims, const Dental
 /// at most empty_region voxels never touch an empty region; coarser levels hold only shells
 /// and fibres, which cross empty regions. Samples in [0, 1] (info().range).
 struct ProceduralParameters {
-    std::size_t finest_cell = 8;         ///< voxels: cell edge of level 0, at least 4
-    std::size_t levels = 4;              ///< feature levels, 1 to 8 (defaults: cells of 8, 32, 128, 512)
-    double feature_probability = 0.5;    ///< chance that a cell holds a feature, in [0, 1]
-    double blob_share = 0.4;             ///< relative frequency of blobs (levels with cells <= empty_region)
-    double shell_share = 0.25;           ///< relative frequency of spherical shells
-    double fibre_share = 0.35;           ///< relative frequency of fibres
-    std::size_t empty_region = 64;       ///< voxels: edge of the cubic regions that may be empty as a whole
-    double empty_fraction = 0.3;         ///< chance that a region is empty, in [0, 1]
-    double noise_sigma = 0.02;           ///< relative noise inside features: f * (1 + sigma * n), n ~ N(0, 1)
-    std::uint64_t seed = 1;              ///< seeds the features and the noise
+    std::size_t finest_cell = 8;       ///< voxels: cell edge of level 0, at least 4
+    std::size_t levels = 4;            ///< feature levels, 1 to 8 (defaults: cells of 8, 32, 128, 512)
+    double feature_probability = 0.7;  ///< chance that a cell holds a feature, in [0, 1]
+    double blob_share = 0.5;           ///< relative frequency of blobs (levels with cells <= empty_region)
+    double shell_share = 0.2;          ///< relative frequency of spherical shells
+    double fibre_share = 0.3;          ///< relative frequency of fibres
+    std::size_t empty_region = 64;     ///< voxels: edge of the cubic regions that may be empty as a whole
+    double empty_fraction = 0.25;      ///< chance that a region is empty, in [0, 1]
+    double noise_sigma = 0.02;         ///< relative noise inside features: f * (1 + sigma * n), n about N(0, 1)
+    std::uint64_t seed = 1;            ///< seeds the features and the noise
 };
 
 /// A procedural multiscale volume. Throws InvalidArgument naming the parameter for a

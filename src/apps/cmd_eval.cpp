@@ -1,0 +1,105 @@
+// tamr eval ...: the evaluation studies. `quantization` redoes the thesis's Fig. 5.3.
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/log.hpp"
+#include "tamr/eval/bar_chart.hpp"
+#include "tamr/eval/quantization_study.hpp"
+
+namespace tamr::cli {
+
+namespace {
+
+struct QuantizationOptions {
+    std::string input;
+    InputOptions in;
+    std::string output;
+    std::vector<std::string> schemes;
+    bool no_whole = false;
+    bool no_bricked = false;
+    std::size_t brick = 32;
+    std::size_t rank = 16;
+};
+
+std::string csv_number(double v) { return std::isfinite(v) ? fmt::format("{:.4f}", v) : std::string(v > 0 ? "inf" : "nan"); }
+
+void run_quantization(const QuantizationOptions& o) {
+    auto source = open_input(o.input, o.in);
+    log_info(fmt::format("reading {} ({} {})", o.input, dims_to_string(source->dims()), dtype_name(source->info().dtype)));
+    const Tensor<float> volume = source->read_all();
+    QuantizationStudyOptions options;
+    options.schemes = o.schemes;
+    options.whole = !o.no_whole;
+    options.bricked = !o.no_bricked;
+    options.brick = o.brick;
+    options.brick_rank = o.rank;
+    const std::vector<QuantizationRow> rows = run_quantization_study(volume.view(), options);
+
+    const std::filesystem::path dir = o.output;
+    std::filesystem::create_directories(dir);
+    const auto csv = dir / "quantization.csv";
+    {
+        std::ofstream out(std::filesystem::path(csv).concat(".partial"), std::ios::trunc);
+        out << "scheme,layout,snr_db,psnr_db,bytes_per_voxel,zstd_bytes_per_voxel\n";
+        for (const auto& r : rows)
+            out << r.scheme << "," << r.layout << "," << csv_number(r.snr_db) << "," << csv_number(r.psnr_db) << ","
+                << fmt::format("{:.6f}", r.bytes_per_voxel) << "," << fmt::format("{:.6f}", r.lossless_bytes_per_voxel) << "\n";
+        if (!out) throw IoError("cannot write " + csv.string());
+    }
+    std::filesystem::rename(std::filesystem::path(csv).concat(".partial"), csv);
+
+    BarChart chart;
+    chart.title = "Quantization error, " + std::filesystem::path(o.input).filename().string() + " (cf. thesis Fig. 5.3)";
+    chart.y_label = "SNR [dB]";
+    for (const auto& r : rows)
+        if (std::find(chart.categories.begin(), chart.categories.end(), r.scheme) == chart.categories.end())
+            chart.categories.push_back(r.scheme);
+    for (const char* layout : {"whole", "bricked"}) {
+        std::vector<double> values(chart.categories.size(), NAN);
+        bool any = false;
+        for (const auto& r : rows)
+            if (r.layout == layout) {
+                const auto at = std::find(chart.categories.begin(), chart.categories.end(), r.scheme) - chart.categories.begin();
+                values[static_cast<std::size_t>(at)] = r.snr_db;
+                any = true;
+            }
+        if (!any) continue;
+        chart.series.push_back(layout);
+        chart.values.push_back(values);
+    }
+    write_svg(chart, dir / "quantization.svg");
+    std::printf("%-20s %-8s %9s %9s %9s %9s\n", "scheme", "layout", "snr_db", "psnr_db", "B/voxel", "zstd");
+    for (const auto& r : rows)
+        std::printf("%-20s %-8s %9.2f %9.2f %9.4f %9.4f\n", r.scheme.c_str(), r.layout.c_str(), r.snr_db, r.psnr_db,
+                    r.bytes_per_voxel, r.lossless_bytes_per_voxel);
+    log_info("wrote " + csv.string() + " and " + (dir / "quantization.svg").string());
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+    CLI::App* eval = app.add_subcommand("eval", "Evaluation studies (quantization; more to come)");
+    eval->require_subcommand(1);
+    auto o = std::make_shared<QuantizationOptions>();
+    CLI::App* q = eval->add_subcommand("quantization", "Error and size of each quantization setting (thesis Sec. 5.2.3, Fig. 5.3)");
+    q->add_option("input", o->input, "Volume file (any supported format)")->required();
+    add_input_options(*q, o->in);
+    q->add_option("-o,--output", o->output, "Directory for quantization.csv and quantization.svg")->required();
+    q->add_option("--scheme", o->schemes, "Settings to compare (repeatable; default: the thesis's grid + scale-aware)");
+    q->add_flag("--no-whole", o->no_whole, "Skip the whole-volume rank-(I/2) model");
+    q->add_flag("--no-bricked", o->no_bricked, "Skip the bricked model");
+    q->add_option("--brick", o->brick, "Brick edge of the bricked layout")->check(CLI::Range(4, 256))->capture_default_str();
+    q->add_option("--rank", o->rank, "Rank per brick of the bricked layout")->check(CLI::Range(1, 256))->capture_default_str();
+    q->callback([o] { run_quantization(*o); });
+}
+
+}  // namespace tamr::cli
