@@ -39,6 +39,10 @@ tamr_add_test_suite(tamr_volume_tests
   FILTER "-FetchedCranium.*"
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 
+tamr_add_test_suite(tamr_eval_tests
+  SOURCES eval/metrics_test.cpp eval/quantization_study_test.cpp
+  LIBS tamr::eval)
+
 # The Cranium CT fetched from Debian's invesalius-examples (scripts/fetch_cranium.sh): skipped
 # (exit 3) when the package cannot be had; the comparison test then skips too.
 set(TAMR_FETCHED_CRANIUM ${CMAKE_BINARY_DIR}/data/cranium.nrrd)
@@ -59,7 +63,7 @@ set(TAMR_PUBLIC_HEADERS
   volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
   volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
-  codec/brick_payload.hpp)
+  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})
