@@ -13,7 +13,8 @@ TEST(QuantizationScheme, ThesisNamesParseAndRoundTrip) {
     EXPECT_EQ(best.core_bits, 8u);
     EXPECT_EQ(best.core, CoreQuantization::log);
     EXPECT_TRUE(best.hot_corner);
-    EXPECT_EQ(best, default_quantization_scheme());
+    EXPECT_EQ(best, thesis_quantization_scheme());
+    EXPECT_EQ(default_quantization_scheme().name(), "U:16lin B:8logs+");
     const QuantizationScheme ref = parse_quantization_scheme("U:32 B:32");
     EXPECT_EQ(ref.factor_bits, 32u);
     EXPECT_EQ(ref.core, CoreQuantization::float32);

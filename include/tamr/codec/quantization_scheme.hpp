@@ -35,7 +35,17 @@ struct QuantizationScheme {
 /// InvalidArgument naming what is accepted.
 QuantizationScheme parse_quantization_scheme(std::string_view text);
 
-/// The thesis's default, U:16lin B:8log+.
-inline QuantizationScheme default_quantization_scheme() { return {}; }
+/// The thesis's best setting, U:16lin B:8log+ (Sec. 5.2.3).
+inline QuantizationScheme thesis_quantization_scheme() { return {}; }
+
+/// tamr's default, U:16lin B:8logs+: the thesis's setting with the per-brick scale of the log
+/// formula, which includes delta = 1 (Eq. 5.2) in its search and so never does worse; measured
+/// +0.39 dB SNR on the 16-bit cranium CT, +0.01-0.02 dB on 8-bit scans
+/// (docs/results/quantization.md).
+inline QuantizationScheme default_quantization_scheme() {
+    QuantizationScheme s;
+    s.core = CoreQuantization::log_scaled;
+    return s;
+}
 
 }  // namespace tamr
