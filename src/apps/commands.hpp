@@ -13,5 +13,6 @@ void add_demo_command(CLI::App& app);
 void add_info_command(CLI::App& app);
 void add_convert_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
+void add_synth_command(CLI::App& app);
 
 }  // namespace tamr::cli
