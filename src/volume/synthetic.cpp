@@ -27,6 +27,11 @@ void require_volume(const Shape& dims, const char* what) {
         if (dims[n] == 0) throw InvalidArgument(std::string(what) + ": zero dim in " + dims.to_string());
 }
 
+// Throws InvalidArgument "<what> must be <expected>, got <value>" unless ok.
+void require(bool ok, const std::string& what, const std::string& expected, double value) {
+    if (!ok) throw InvalidArgument(what + " must be " + expected + ", got " + std::to_string(value));
+}
+
 // Sample position of index i on [-1, 1] (the centre for a single sample).
 double coordinate(std::size_t i, std::size_t dim) {
     return dim > 1 ? -1.0 + 2.0 * static_cast<double>(i) / static_cast<double>(dim - 1) : 0.0;
@@ -128,13 +133,13 @@ struct Span {
     std::size_t size() const { return end - begin; }
 };
 
-VolumeInfo generated_info(const Dims3& dims, const std::string& name) {
+VolumeInfo generated_info(const Dims3& dims, const std::string& name, ValueRange range) {
     check_dims(dims, DType::f32, name);
     VolumeInfo info;
     info.dims = dims;
     info.dtype = DType::f32;
     info.format = "synthetic";
-    info.range = ValueRange{0.0, 1.0};
+    info.range = range;
     return info;
 }
 
@@ -143,8 +148,11 @@ VolumeInfo generated_info(const Dims3& dims, const std::string& name) {
 // only, so neither the partition into bands nor the thread count changes a bit.
 class GeneratedSource : public VolumeSource {
 protected:
-    GeneratedSource(const Dims3& dims, const std::string& kind, std::size_t band_rows)
-        : VolumeSource(generated_info(dims, kind + " " + dims_to_string(dims)), kind + " " + dims_to_string(dims)),
+    /// `range`: the generator's analytic bounds of the samples, so that value_range() needs no
+    /// pass over a volume that may be terabytes.
+    GeneratedSource(const Dims3& dims, const std::string& kind, ValueRange range, std::size_t band_rows)
+        : VolumeSource(generated_info(dims, kind + " " + dims_to_string(dims), range),
+                       kind + " " + dims_to_string(dims)),
           band_rows_(band_rows) {}
 
     /// Writes samples `span` of rows [y0, y1) of slice z to out, one row after the other.
@@ -174,7 +182,7 @@ private:
 
 class MarschnerLobbSource final : public GeneratedSource {
 public:
-    explicit MarschnerLobbSource(const Dims3& dims) : GeneratedSource(dims, "marschner-lobb", 16) {}
+    explicit MarschnerLobbSource(const Dims3& dims) : GeneratedSource(dims, "marschner-lobb", {0.0, 1.0}, 16) {}
 
 protected:
     void fill_band(std::size_t z, std::size_t y0, std::size_t y1, Span span, float* out) const override {
@@ -197,10 +205,6 @@ private:
 };
 
 // ---- Dental growth structures ----
-
-void require(bool ok, const std::string& what, const std::string& expected, double value) {
-    if (!ok) throw InvalidArgument(what + " must be " + expected + ", got " + std::to_string(value));
-}
 
 void check_dental(const DentalParameters& p) {
     const auto positive = [](const char* name, double v) {
@@ -234,7 +238,8 @@ void check_dental(const DentalParameters& p) {
 }
 
 // The prism frame: w along the mean prism axis, (u, v) across it (the packing's lattice
-// axes), and the Retzius normal, tilted from the axis towards the (axis, z) plane's b.
+// axes), and the Retzius normal, tilted from w by retzius_angle_deg away from b, the direction
+// across w in the plane of w and +z (so that the normal is oblique to all three volume axes).
 struct DentalFrame {
     Vec3 w, u, v, retzius;
 };
@@ -247,13 +252,23 @@ DentalFrame dental_frame(const DentalParameters& p) {
     const double roll = radians(p.lattice_roll_deg), tilt = radians(p.retzius_angle_deg);
     return {w, sum(scaled(a, std::cos(roll)), scaled(b, std::sin(roll))),
             sum(scaled(a, -std::sin(roll)), scaled(b, std::cos(roll))),
-            normalized(sum(scaled(w, std::cos(tilt)), scaled(b, std::sin(tilt))))};
+            normalized(sum(scaled(w, std::cos(tilt)), scaled(b, -std::sin(tilt))))};
+}
+
+// Bounds of the dental samples: every term is bounded (the noise by +-2 sqrt(3) sigma), widened
+// by the rounding to float, within the clamp to [0, 1].
+ValueRange dental_range(const DentalParameters& p) {
+    const double noise = 2 * std::numbers::sqrt3 * p.noise_sigma, rounding = 1e-6;
+    const double lo =
+        p.enamel_level - p.prism_variation - p.sheath_contrast - p.daily_contrast - p.retzius_contrast - noise;
+    const double hi = p.enamel_level + p.prism_variation + p.daily_contrast + noise;
+    return {std::clamp(lo - rounding, 0.0, 1.0), std::clamp(hi + rounding, 0.0, 1.0)};
 }
 
 class DentalSource final : public GeneratedSource {
 public:
     DentalSource(const Dims3& dims, const DentalParameters& parameters)
-        : GeneratedSource(dims, "dental", 16),
+        : GeneratedSource(dims, "dental", dental_range(parameters), 16),
           p_(parameters),
           frame_(dental_frame(parameters)),
           noise_key_(mix(parameters.seed ^ 0x6e6f697365ULL)),
@@ -399,12 +414,13 @@ struct Shell {
         const double reach = std::sqrt(outer);
         const double inner_radius = radius - half_thickness;
         const double inner = inner_radius > 0 ? inner_radius * inner_radius - across : -1.0;
+        const double per_thickness = 1 / half_thickness;
         const auto fill = [&](double lo, double hi) {
             std::size_t first, last;
             if (!voxel_span(lo, hi, span, first, last)) return;
             for (std::size_t x = first; x <= last; ++x) {
                 const double dx = static_cast<double>(x) - centre[0];
-                const double d = (std::sqrt(dx * dx + across) - radius) / half_thickness;
+                const double d = (std::sqrt(dx * dx + across) - radius) * per_thickness;
                 if (d > -1 && d < 1) keep_max(row[x - span.begin], amplitude * (1 - d * d) * (1 - d * d));
             }
         };
@@ -462,6 +478,11 @@ struct BandFeatures {
     std::vector<Blob> blobs;
     std::vector<Shell> shells;
     std::vector<Capsule> capsules;
+    void clear() {
+        blobs.clear();
+        shells.clear();
+        capsules.clear();
+    }
 };
 
 bool touches_rows(const Bounds& bounds, double z, double y0, double y1) {
@@ -480,14 +501,14 @@ void check_procedural(const ProceduralParameters& p) {
         require(share >= 0 && std::isfinite(share), "procedural blob_share, shell_share and fibre_share", ">= 0",
                 share);
     require(p.blob_share + p.shell_share + p.fibre_share > 0, "procedural shares", "not all 0", 0.0);
-    require(p.empty_region >= 1, "procedural empty_region", ">= 1 voxel", 0.0);
+    require(p.empty_region >= 1, "procedural empty_region", ">= 1 voxel", static_cast<double>(p.empty_region));
     require(p.noise_sigma >= 0 && std::isfinite(p.noise_sigma), "procedural noise_sigma", ">= 0", p.noise_sigma);
 }
 
 class ProceduralSource final : public GeneratedSource {
 public:
     ProceduralSource(const Dims3& dims, const ProceduralParameters& parameters)
-        : GeneratedSource(dims, "procedural", 32),
+        : GeneratedSource(dims, "procedural", {0.0, 1.0}, 32),
           p_(parameters),
           noise_key_(mix(parameters.seed ^ 0x6e6f697365ULL)),
           region_key_(mix(parameters.seed ^ 0x656d707479ULL)) {
@@ -498,7 +519,8 @@ public:
 protected:
     void fill_band(std::size_t z, std::size_t y0, std::size_t y1, Span span, float* out) const override {
         std::fill(out, out + span.size() * (y1 - y0), 0.0f);
-        BandFeatures features;
+        thread_local BandFeatures features;  // reused: a band's features, not state between calls
+        features.clear();
         for (std::size_t level = 0; level < p_.levels; ++level) gather(level, z, y0, y1, span, features);
         const double fz = static_cast<double>(z);
         for (std::size_t y = y0; y < y1; ++y) {

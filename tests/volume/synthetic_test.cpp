@@ -214,7 +214,7 @@ TEST(Synthetic, SeededSourcesRepeatForASeedAndDifferAcrossSeeds) {
 }
 
 TEST(Synthetic, EverySourceReadsTheSameBitsWhateverTheSlabPartition) {
-    const Dims3 dims{37, 29, 23};  // odd sizes: partial bands and slabs
+    const Dims3 dims{37, 45, 23};  // odd sizes: partial bands of rows and partial slabs
     for (const Generator& generator : generators()) {
         SCOPED_TRACE(generator.name);
         const auto source = generator.make(dims);
@@ -224,7 +224,7 @@ TEST(Synthetic, EverySourceReadsTheSameBitsWhateverTheSlabPartition) {
             EXPECT_TRUE(same_bits(whole.data(), slabs.data(), whole.numel())) << "slabs of depth " << depth;
         }
         // A box reads the same samples as the whole volume holds there.
-        const Box box{{3, 5, 4}, {30, 21, 19}};
+        const Box box{{3, 5, 4}, {30, 41, 19}};
         std::vector<float> cropped(box.voxels());
         source->read_box(box, cropped);
         std::size_t i = 0, mismatches = 0;
@@ -270,13 +270,14 @@ TEST(Synthetic, GeneratedVolumesAreCropsOfLargerOnesAndNeedNoStorage) {
 
 TEST(Synthetic, DentalStatisticsStayInTheDocumentedInterval) {
     const auto source = make_dental_source({64, 64, 64});
-    ASSERT_TRUE(source->info().range.has_value());
-    EXPECT_EQ(source->info().range->min, 0.0);
-    EXPECT_EQ(source->info().range->max, 1.0);
     const Tensor<float> v = source->read_all();
     const ValueRange range = value_range<float>(v.view());
-    EXPECT_GE(range.min, 0.0);
-    EXPECT_LE(range.max, 1.0);
+    // The stated range bounds the samples: 0 (the clamp) to 0.65 + 0.04 + 0.08 + 2 sqrt(3) 0.03.
+    ASSERT_TRUE(source->info().range.has_value());
+    EXPECT_EQ(source->info().range->min, 0.0);
+    EXPECT_NEAR(source->info().range->max, 0.77 + 2 * std::numbers::sqrt3 * 0.03, 1e-5);
+    EXPECT_GE(range.min, source->info().range->min);
+    EXPECT_LE(range.max, source->info().range->max);
     // docs/synthetic.md: mean about 0.55 with the defaults, samples spread over most of [0, 1].
     EXPECT_NEAR(mean_of(v), 0.55, 0.03);
     EXPECT_LT(range.min, 0.2);
@@ -318,14 +319,14 @@ TEST(Synthetic, DentalDailyIncrementsAndRetziusLayersRepeatAtTheirConfiguredPeri
 }
 
 TEST(Synthetic, ProceduralBackgroundFractionStaysInTheDocumentedBand) {
-    // docs/synthetic.md: with the defaults 75 to 95% of the voxels are exactly 0.
+    // docs/synthetic.md: with the defaults 70 to 90% of the voxels are exactly 0.
     const auto source = make_procedural_source({128, 128, 128});
     const Tensor<float> v = source->read_all();
     std::size_t background = 0;
     for (std::size_t i = 0; i < v.numel(); ++i) background += v.data()[i] == 0.0f;
     const double fraction = static_cast<double>(background) / static_cast<double>(v.numel());
-    EXPECT_GE(fraction, 0.75);
-    EXPECT_LE(fraction, 0.95);
+    EXPECT_GE(fraction, 0.70);
+    EXPECT_LE(fraction, 0.90);
     const ValueRange range = value_range<float>(v.view());
     EXPECT_EQ(range.min, 0.0);
     EXPECT_LE(range.max, 1.0);

@@ -49,7 +49,7 @@ struct DentalParameters {
     double retzius_period = 28.0;         ///< voxels between Retzius layers along their normal (7 daily periods)
     double retzius_width = 1.5;           ///< voxels: Gaussian sigma of the profile of one Retzius layer
     double retzius_contrast = 0.25;       ///< intensity drop at the centre of a Retzius layer
-    double retzius_angle_deg = 45.0;      ///< angle between the Retzius normal and the prism axis, in (0, 90)
+    double retzius_angle_deg = 45.0;      ///< between Retzius normal and prism axis, in (0, 90); tilted away from +z
     double prism_azimuth_deg = 30.0;      ///< mean prism axis: angle from +x within the x-y plane
     double prism_elevation_deg = 20.0;    ///< mean prism axis: angle above the x-y plane
     double lattice_roll_deg = 15.0;       ///< rotation of the prism packing about the prism axis
@@ -62,28 +62,31 @@ struct DentalParameters {
     std::uint64_t seed = 1;               ///< seeds the noise and the per-prism brightness
 };
 
-/// Unit vectors (x, y, z components) of the dental volume's mean prism axis (the direction
-/// of the daily increments' period) and of the Retzius layers' normal, for `parameters`.
-/// Throws InvalidArgument for parameters make_dental_source() refuses.
+/// Directions of a dental volume as unit vectors in (x, y, z) components.
 struct DentalAxes {
-    std::array<double, 3> prism{};
-    std::array<double, 3> retzius_normal{};
+    std::array<double, 3> prism{};           ///< the mean prism axis, along which the daily increments repeat
+    std::array<double, 3> retzius_normal{};  ///< the normal of the Retzius layers
 };
+
+/// The axes of the volume make_dental_source() generates for `parameters`. Throws
+/// InvalidArgument for parameters make_dental_source() refuses.
 DentalAxes dental_axes(const DentalParameters& parameters);
 
-/// A dental growth-structure volume; samples clamped to [0, 1] (info().range), mean about
-/// 0.55 with the defaults. Throws InvalidArgument naming the parameter for a non-positive
-/// length or period, a negative contrast or sigma, or a Retzius angle outside (0, 90), and
-/// for a zero dim.
+/// A dental growth-structure volume; samples clamped to [0, 1], mean about 0.55 with the
+/// defaults. info().range is the analytic bound of the terms (the noise is bounded by
+/// +-2 sqrt(3) noise_sigma) within [0, 1]: [0, 0.874] with the defaults. Throws
+/// InvalidArgument naming the parameter for a non-positive length or period, a negative
+/// contrast or sigma, a Retzius angle outside (0, 90) or a non-finite angle, and for a zero dim.
 std::unique_ptr<VolumeSource> make_dental_source(const Dims3& dims, const DentalParameters& parameters = {});
 
 /// Structure at many scales in empty space, for out-of-core tests from megabytes to terabytes.
 /// Level l (0 = finest) tiles space with cubic cells of finest_cell * 4^l voxels; a cell holds
 /// at most one feature (an ellipsoidal blob, a spherical shell or a curved fibre) within one
 /// cell of itself, so a voxel sees a bounded number of candidates whatever the volume size.
-/// Features combine by maximum; the background is exactly 0. Features of levels whose cells are
-/// at most empty_region voxels never touch an empty region; coarser levels hold only shells
-/// and fibres, which cross empty regions. Samples in [0, 1] (info().range).
+/// Features combine by maximum; the background is exactly 0 (70 to 90% of the voxels with the
+/// defaults). Features of levels whose cells are at most empty_region voxels never touch an
+/// empty region; coarser levels hold only shells and fibres, which cross empty regions.
+/// Samples in [0, 1], the range info() states.
 struct ProceduralParameters {
     std::size_t finest_cell = 8;       ///< voxels: cell edge of level 0, at least 4
     std::size_t levels = 4;            ///< feature levels, 1 to 8 (defaults: cells of 8, 32, 128, 512)
