@@ -30,6 +30,21 @@ tamr_add_module(volume
   DEPENDS tamr::tensor
   PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5)
 
+tamr_add_module(hierarchy
+  SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp
+  DEPENDS tamr::codec tamr::volume)
+
+find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
+tamr_add_module(store
+  SOURCES store/container.cpp
+  DEPENDS tamr::hierarchy
+  PRIVATE_DEPENDS ${XXHASH_LIBRARY})
+target_link_libraries(tamr_store INTERFACE ${XXHASH_LIBRARY})
+
+tamr_add_module(decode
+  SOURCES decode/extract.cpp
+  DEPENDS tamr::store)
+
 tamr_add_module(eval
   SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp
   DEPENDS tamr::codec tamr::volume
@@ -38,4 +53,5 @@ tamr_add_module(eval
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
-target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::eval)
+target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::hierarchy tamr::store
+  tamr::decode tamr::eval)

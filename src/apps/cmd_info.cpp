@@ -9,6 +9,7 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "tamr/core/progress.hpp"
+#include "tamr/store/container.hpp"
 
 namespace tamr::cli {
 
@@ -20,7 +21,62 @@ struct InfoOptions {
     bool json = false;
 };
 
+void run_container_info(const InfoOptions& o) {
+    const auto reader = ContainerReader::open(o.input);
+    const ContainerHeader& h = reader->header();
+    const Octree& octree = reader->octree();
+    std::vector<std::uint64_t> constant(octree.level_count(), 0), payload(octree.level_count(), 0);
+    for (std::uint64_t i = 0; i < reader->brick_count(); ++i) {
+        const BrickEntry& e = reader->entry(i);
+        if (e.is_constant()) constant[e.brick.level]++;
+        payload[e.brick.level] += e.size;
+    }
+    const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
+    if (o.json) {
+        nlohmann::json j;
+        j["file"] = o.input;
+        j["format"] = "tamr";
+        j["model"] = h.model == ModelType::bricked ? "bricked" : "global";
+        j["dims"] = {h.dims[0], h.dims[1], h.dims[2]};
+        j["dtype"] = std::string(dtype_name(h.dtype));
+        j["spacing"] = {h.spacing[0], h.spacing[1], h.spacing[2]};
+        j["min"] = h.range.min;
+        j["max"] = h.range.max;
+        j["brick_size"] = octree.brick_size();
+        j["brick_inner"] = h.inner;
+        j["border"] = h.border;
+        j["rank"] = h.rank;
+        j["quantization"] = h.quantization.name();
+        j["bytes"] = reader->file_size();
+        j["bytes_per_voxel"] = double(reader->file_size()) / voxels;
+        nlohmann::json levels = nlohmann::json::array();
+        for (std::size_t l = 0; l < octree.level_count(); ++l) {
+            const Dims3& d = octree.level_dims(l);
+            const auto& g = octree.grid(l);
+            levels.push_back({{"level", l}, {"dims", {d[0], d[1], d[2]}}, {"grid", {g[0], g[1], g[2]}},
+                              {"bricks", octree.brick_count(l)}, {"constant_bricks", constant[l]}, {"payload_bytes", payload[l]}});
+        }
+        j["levels"] = levels;
+        std::printf("%s\n", j.dump(2).c_str());
+        return;
+    }
+    std::printf("file:         %s (tamr container, %s model)\n", o.input.c_str(), h.model == ModelType::bricked ? "bricked" : "global");
+    std::printf("dims:         %zu x %zu x %zu %s, spacing %g x %g x %g, range %.9g .. %.9g\n", h.dims[0], h.dims[1], h.dims[2],
+                std::string(dtype_name(h.dtype)).c_str(), h.spacing[0], h.spacing[1], h.spacing[2], h.range.min, h.range.max);
+    std::printf("bricks:       %zu^3 (%u inner + %u border), rank %u, %s\n", octree.brick_size(), h.inner, h.border, h.rank,
+                h.quantization.name().c_str());
+    std::printf("size:         %.2f MB, %.4f bytes per voxel\n", double(reader->file_size()) / 1e6, double(reader->file_size()) / voxels);
+    std::printf("  level  dims            grid          bricks  constant  payload MB\n");
+    for (std::size_t l = 0; l < octree.level_count(); ++l) {
+        const auto& g = octree.grid(l);
+        std::printf("  %-5zu  %-14s  %-12s  %6llu  %8llu  %10.3f\n", l, dims_to_string(octree.level_dims(l)).c_str(),
+                    fmt::format("{}x{}x{}", g[0], g[1], g[2]).c_str(), static_cast<unsigned long long>(octree.brick_count(l)),
+                    static_cast<unsigned long long>(constant[l]), double(payload[l]) / 1e6);
+    }
+}
+
 void run_info(const InfoOptions& o) {
+    if (is_container(o.input)) return run_container_info(o);
     auto source = open_input(o.input, o.in);
     const VolumeInfo& info = source->info();
     ValueRange range;
@@ -65,7 +121,7 @@ void run_info(const InfoOptions& o) {
 
 void add_info_command(CLI::App& app) {
     auto o = std::make_shared<InfoOptions>();
-    CLI::App* cmd = app.add_subcommand("info", "Dims, type, spacing, value range and size of a volume");
+    CLI::App* cmd = app.add_subcommand("info", "Dims, type, spacing, range and size of a volume, or the header and levels of a .tamr");
     cmd->add_option("input", o->input, "Volume file (any supported format)")->required();
     add_input_options(*cmd, o->in);
     cmd->add_flag("--json", o->json, "One JSON object on stdout: dims, dtype, spacing, min, max, bytes");

@@ -14,5 +14,7 @@ void add_info_command(CLI::App& app);
 void add_convert_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
+void add_compress_command(CLI::App& app);
+void add_extract_command(CLI::App& app);
 
 }  // namespace tamr::cli

@@ -32,6 +32,8 @@ int main(int argc, char** argv) {
     tamr::cli::add_convert_command(app);
     tamr::cli::add_eval_command(app);
     tamr::cli::add_synth_command(app);
+    tamr::cli::add_compress_command(app);
+    tamr::cli::add_extract_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

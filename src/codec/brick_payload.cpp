@@ -74,7 +74,7 @@ CoreCoding code_core(const Tensor<float>& core, const QuantizationScheme& s, std
     } else {
         c.log = s.core == CoreQuantization::log ? LogQuantizer::fit(ranged, s.core_bits)
                                                 : LogQuantizer::fit_best_delta(ranged, s.core_bits);
-        for (std::size_t i = 0; i < all.size(); ++i) codes[i] = c.log.quantize(all[i]);
+        c.log.quantize_all(all, codes.data());
     }
     if (s.hot_corner && !codes.empty()) codes[0] = 0;
     pack_codes(codes, s.core_bits, body);

@@ -35,7 +35,9 @@ void Progress::advance(std::uint64_t amount) {
     std::lock_guard lock(mutex_);
     done_ += amount;
     const double now = watch_.seconds();
-    if (now >= 0.5 && now - last_draw_ >= 0.5) {
+    // A terminal line redraws twice a second; a log file gets a line every 10 s.
+    const double interval = isatty(fileno(stderr)) ? 0.5 : 10.0;
+    if (now >= 0.5 && now - last_draw_ >= interval) {
         last_draw_ = now;
         draw(false);
     }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <exception>
+#include <memory>
 
 namespace tamr {
 
@@ -97,9 +98,19 @@ void ThreadPool::parallel_for(std::size_t count, const std::function<void(std::s
     if (error) std::rethrow_exception(error);
 }
 
-ThreadPool& default_thread_pool() {
-    static ThreadPool pool;
+namespace {
+std::unique_ptr<ThreadPool>& default_pool_slot() {
+    static std::unique_ptr<ThreadPool> pool;
     return pool;
 }
+}  // namespace
+
+ThreadPool& default_thread_pool() {
+    auto& pool = default_pool_slot();
+    if (!pool) pool = std::make_unique<ThreadPool>();
+    return *pool;
+}
+
+void set_default_thread_count(std::size_t threads) { default_pool_slot() = std::make_unique<ThreadPool>(threads); }
 
 }  // namespace tamr

@@ -58,8 +58,14 @@ public:
 protected:
     void do_read_slab(std::size_t z0, std::size_t depth, float* out) override {
         const std::size_t sample = dtype_size(info_.dtype);
-        const std::uint64_t first = info_.slice_voxels() * z0;
-        decode_samples(bytes() + offset_ + first * sample, info_.slice_voxels() * depth, info_.dtype, big_endian_, out);
+        const std::uint64_t first = offset_ + info_.slice_voxels() * z0 * sample;
+        const std::uint64_t count = info_.slice_voxels() * depth;
+        decode_samples(bytes() + first, count, info_.dtype, big_endian_, out);
+        // The pages just decoded leave this process's resident set (they stay in the page
+        // cache), so streaming a file of any size keeps the RSS at one slab.
+        const std::uint64_t page = static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+        const std::uint64_t begin = (first + page - 1) / page * page, end = (first + count * sample) / page * page;
+        if (end > begin) ::madvise(static_cast<unsigned char*>(map_) + begin, end - begin, MADV_DONTNEED);
     }
     void do_read_box(const Box& box, float* out) override {
         // Random access: decode only the rows of the box.

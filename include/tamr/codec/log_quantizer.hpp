@@ -17,14 +17,16 @@ struct LogQuantizer {
 
     /// Eq. 5.2 (delta = 1) over `values`.
     static LogQuantizer fit(std::span<const float> values, unsigned bits, float delta = 1.0f);
-    /// The delta of a geometric search (|x|max * 2^-k, k = 0..40, and a near-linear one) with
-    /// the smallest squared error over `values`.
+    /// The delta with the smallest squared error over (up to 512 of) `values` among 1 (Eq. 5.2)
+    /// and |x|max * 2^-k, k = -6..40 (every second k, then the neighbours of the best).
     static LogQuantizer fit_best_delta(std::span<const float> values, unsigned bits);
 
     std::uint32_t magnitude_levels() const { return (std::uint32_t{1} << (bits - 1)) - 1; }
     std::uint32_t sign_bit() const { return std::uint32_t{1} << (bits - 1); }
     std::uint32_t quantize(float x) const;
     float dequantize(std::uint32_t code) const;
+    /// quantize() of every value, the constants of Eq. 5.2 computed once.
+    void quantize_all(std::span<const float> values, std::uint32_t* codes) const;
     /// Relative bound in the log domain: for |x| <= max_abs, the decoded magnitude y satisfies
     /// 2^-h <= (1 + |y|/delta) / (1 + |x|/delta) <= 2^h with h = log_bound().
     double log_bound() const;

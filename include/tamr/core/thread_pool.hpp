@@ -53,4 +53,8 @@ private:
 /// The process-wide pool, sized to the hardware on first use.
 ThreadPool& default_thread_pool();
 
+/// Replaces the process-wide pool by one of `threads` (0: the hardware). Call it at start-up
+/// (a CLI's --threads), never while the pool is in use.
+void set_default_thread_count(std::size_t threads);
+
 }  // namespace tamr

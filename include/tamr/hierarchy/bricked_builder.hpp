@@ -1,0 +1,45 @@
+#pragma once
+// Multiresolution model 1, the bricked TA octree (Sec. 4.2; Suter et al. 2011): every brick of
+// every level is its own rank-R Tucker model (HOOI), quantized into a payload. Leaves sample the
+// source; each parent is built from its eight children, reconstructed (from their quantized
+// payloads) and averaged, so a parent costs no extra pass over the source. The source is read
+// once in z-slabs; memory depends on X*Y and the brick size, not on Z.
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <vector>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/hierarchy/brick_sink.hpp"
+#include "tamr/core/timer.hpp"
+#include "tamr/volume/volume_source.hpp"
+
+namespace tamr {
+
+struct BrickedBuildOptions {
+    std::size_t inner = 28;   ///< inner voxels per brick axis
+    std::size_t border = 2;   ///< overlap on each side: 28 + 2 + 2 = 32
+    std::size_t rank = 16;    ///< rank per mode (at most the brick size)
+    QuantizationScheme quantization = default_quantization_scheme();
+    PayloadOptions payload;
+    std::size_t hooi_iterations = 1;  ///< ALS sweeps after the HOSVD init (docs/decisions.md, "Model 1 HOOI")
+    /// Called as bricks complete with (bricks done, bricks total, source bytes read).
+    std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+};
+
+struct BuildReport {
+    std::vector<std::uint64_t> bricks_per_level;
+    std::vector<std::uint64_t> constant_per_level;
+    std::uint64_t payload_bytes = 0;
+    std::uint64_t source_voxels = 0;
+    ValueRange range;
+    /// Wall seconds "read" and "total"; summed over threads "decompose", "encode", "reconstruct".
+    PhaseTimes times;
+};
+
+/// Builds every brick of the octree of `source` into `sink`, streaming the source once.
+/// Throws InvalidArgument on bad options, and whatever the source or sink throw.
+BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options = {});
+
+}  // namespace tamr

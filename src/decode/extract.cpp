@@ -1,0 +1,88 @@
+#include "tamr/decode/extract.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <string>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/tensor/blas.hpp"
+#include "tamr/tucker/reconstruct.hpp"
+
+namespace tamr {
+
+Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {
+    const BrickEntry& e = reader.entry(node_id);
+    const std::size_t size = reader.octree().brick_size();
+    if (e.is_constant()) {
+        Tensor<float> t(Shape{size, size, size}, uninitialized);
+        t.fill(e.constant);
+        return t;
+    }
+    const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
+    TuckerModel<float> model = payload.model();
+    for (std::size_t n = 0; n < 3; ++n)
+        if (model.factors[n].dim(0) != size)
+            throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload dims do not match the brick size");
+    const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, model.core.dim(0));
+    if (k < model.core.dim(0)) model = model.truncated(std::vector<std::size_t>(3, k));
+    return reconstruct(model);
+}
+
+void extract(const ContainerReader& reader, const ExtractRequest& request,
+             const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab) {
+    const Octree& octree = reader.octree();
+    if (request.level >= octree.level_count())
+        throw InvalidArgument("level " + std::to_string(request.level) + " outside [0, " + std::to_string(octree.level_count() - 1) + "]");
+    if (request.rank > reader.header().rank)
+        throw InvalidArgument("rank " + std::to_string(request.rank) + " exceeds the stored rank " + std::to_string(reader.header().rank));
+    const Dims3& dims = octree.level_dims(request.level);
+    Box box = request.box;
+    if (box.end == Dims3{0, 0, 0}) box = Box{{0, 0, 0}, dims};
+    for (std::size_t n = 0; n < 3; ++n)
+        if (box.begin[n] >= box.end[n] || box.end[n] > dims[n])
+            throw InvalidArgument("box is empty or leaves level " + std::to_string(request.level) + " of dims " + dims_to_string(dims));
+    const Dims3 size = box.size();
+    const std::size_t inner = octree.inner(), border = octree.border();
+    const auto& grid = octree.grid(request.level);
+    const std::size_t bx0 = box.begin[0] / inner, bx1 = (box.end[0] - 1) / inner;
+    const std::size_t by0 = box.begin[1] / inner, by1 = (box.end[1] - 1) / inner;
+    std::vector<float> rows;
+    for (std::size_t bz = box.begin[2] / inner; bz <= (box.end[2] - 1) / inner; ++bz) {
+        const std::size_t z0 = std::max(box.begin[2], bz * inner), z1 = std::min(box.end[2], (bz + 1) * inner);
+        rows.assign(size[0] * size[1] * (z1 - z0), 0.f);
+        const std::size_t nx = bx1 - bx0 + 1, ny = by1 - by0 + 1;
+        ScopedBlasThreads single(1);
+        default_thread_pool().parallel_for(nx * ny, [&](std::size_t i) {
+            BrickId id;
+            id.level = static_cast<std::uint32_t>(request.level);
+            id.position = {static_cast<std::uint32_t>(bx0 + i % nx), static_cast<std::uint32_t>(by0 + i / nx),
+                           static_cast<std::uint32_t>(bz)};
+            (void)grid;
+            const Tensor<float> brick = decode_brick(reader, octree.node_id(id), request.rank);
+            const Box in = octree.inner_box(id);
+            const std::size_t x0 = std::max(box.begin[0], in.begin[0]), x1 = std::min(box.end[0], in.end[0]);
+            const std::size_t y0 = std::max(box.begin[1], in.begin[1]), y1 = std::min(box.end[1], in.end[1]);
+            for (std::size_t z = z0; z < z1; ++z)
+                for (std::size_t y = y0; y < y1; ++y)
+                    std::memcpy(rows.data() + (x0 - box.begin[0]) + size[0] * ((y - box.begin[1]) + size[1] * (z - z0)),
+                                &brick(x0 - in.begin[0] + border, y - in.begin[1] + border, z - in.begin[2] + border),
+                                (x1 - x0) * sizeof(float));
+        });
+        slab(z0 - box.begin[2], z1 - z0, rows);
+    }
+}
+
+Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest& request) {
+    const Dims3& dims = reader.octree().level_dims(std::min(request.level, reader.octree().level_count() - 1));
+    const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
+    const Dims3 size = box.size();
+    Tensor<float> out(Shape{size[0], size[1], size[2]}, uninitialized);
+    extract(reader, request, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
+        std::copy_n(data.data(), size[0] * size[1] * depth, out.data() + size[0] * size[1] * z);
+    });
+    return out;
+}
+
+}  // namespace tamr

@@ -1,0 +1,228 @@
+#include "tamr/hierarchy/bricked_builder.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/hierarchy/octree.hpp"
+#include "tamr/tensor/blas.hpp"
+#include "tamr/tucker/hooi.hpp"
+#include "tamr/tucker/reconstruct.hpp"
+
+namespace tamr {
+
+namespace {
+
+// The slices of one level that are still needed, z in [first, first + count).
+struct SliceWindow {
+    Dims3 dims;
+    std::size_t first = 0;
+    std::vector<float> data;  // (count) slices of dims[0] * dims[1]
+
+    std::size_t slice() const { return dims[0] * dims[1]; }
+    std::size_t count() const { return data.size() / std::max<std::size_t>(1, slice()); }
+    std::size_t end() const { return first + count(); }
+    void append(const float* slices, std::size_t n) { data.insert(data.end(), slices, slices + n * slice()); }
+    void drop_below(std::size_t z) {
+        if (z <= first) return;
+        const std::size_t n = std::min(z - first, count());
+        data.erase(data.begin(), data.begin() + static_cast<std::ptrdiff_t>(n * slice()));
+        first += n;
+    }
+    // The size^3 block at `origin` (may leave the level: clamp to edge, a sample outside
+    // repeats the nearest one), x fastest, row by row.
+    void gather(const std::array<std::int64_t, 3>& origin, std::size_t size, float* out) const {
+        const auto clamp = [](std::int64_t v, std::size_t n) {
+            return static_cast<std::size_t>(std::clamp<std::int64_t>(v, 0, std::int64_t(n) - 1));
+        };
+        // The x range inside the level, and how many samples repeat on each side.
+        const std::int64_t x_begin = std::max<std::int64_t>(origin[0], 0);
+        const std::int64_t x_end = std::min<std::int64_t>(origin[0] + std::int64_t(size), std::int64_t(dims[0]));
+        const auto before = static_cast<std::size_t>(x_begin - origin[0]);
+        const auto inside = static_cast<std::size_t>(std::max<std::int64_t>(0, x_end - x_begin));
+        for (std::size_t z = 0; z < size; ++z)
+            for (std::size_t y = 0; y < size; ++y) {
+                const std::size_t cy = clamp(origin[1] + std::int64_t(y), dims[1]);
+                const std::size_t cz = clamp(origin[2] + std::int64_t(z), dims[2]);
+                const float* row = data.data() + dims[0] * (cy + dims[1] * (cz - first));
+                float* o = out + size * (y + size * z);
+                std::fill(o, o + before, row[0]);
+                std::copy_n(row + x_begin, inside, o + before);
+                std::fill(o + before + inside, o + size, row[dims[0] - 1]);
+            }
+    }
+};
+
+class Builder {
+public:
+    Builder(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& o)
+        : source_(source), options_(o), octree_(source.dims(), o.inner, o.border), writer_(&sink) {
+        if (o.rank < 1 || o.rank > octree_.brick_size())
+            throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree_.brick_size()) + "] (the brick size)");
+        for (std::size_t l = 0; l < octree_.level_count(); ++l) {
+            SliceWindow w;
+            w.dims = octree_.level_dims(l);
+            windows_.push_back(std::move(w));
+            next_row_.push_back(0);
+            report_.bricks_per_level.push_back(octree_.brick_count(l));
+            report_.constant_per_level.push_back(0);
+        }
+        constants_ = std::vector<std::atomic<std::uint64_t>>(octree_.level_count());
+    }
+
+    BuildReport run() {
+        Stopwatch total;
+        const Dims3 d = source_.dims();
+        const std::size_t chunk = std::max<std::size_t>(1, options_.inner);
+        std::vector<float> slab(d[0] * d[1] * chunk);
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (std::size_t z = 0; z < d[2]; z += chunk) {
+            const std::size_t n = std::min(chunk, d[2] - z);
+            {
+                ScopedPhase p(&report_.times, "read");
+                source_.read_slab(z, n, slab);
+                const auto [mn, mx] = std::minmax_element(slab.begin(), slab.begin() + static_cast<std::ptrdiff_t>(d[0] * d[1] * n));
+                lo = std::min(lo, double(*mn));
+                hi = std::max(hi, double(*mx));
+            }
+            bytes_read_ += d[0] * d[1] * n * dtype_size(source_.info().dtype);
+            feed(0, slab.data(), n);
+        }
+        for (std::size_t l = 0; l < octree_.level_count(); ++l)
+            if (next_row_[l] != octree_.grid(l)[2]) throw Error("bricked build: level " + std::to_string(l) + " was not completed");
+        report_.range = {lo, hi};
+        writer_->set_range(report_.range);
+        for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level[l] = constants_[l].load();
+        report_.payload_bytes = payload_bytes_.load();
+        report_.source_voxels = source_.info().voxels();
+        report_.times.add("decompose", thread_seconds_[0]);
+        report_.times.add("encode", thread_seconds_[1]);
+        report_.times.add("reconstruct", thread_seconds_[2]);
+        report_.times.add("total", total.seconds());
+        return report_;
+    }
+
+private:
+    void feed(std::size_t level, const float* slices, std::size_t n) {
+        SliceWindow& w = windows_[level];
+        w.append(slices, n);
+        const std::size_t inner = options_.inner, border = options_.border;
+        while (next_row_[level] < octree_.grid(level)[2]) {
+            const std::size_t row = next_row_[level];
+            const std::size_t need = std::min(w.dims[2], (row + 1) * inner + border);
+            if (w.end() < need) break;
+            process_row(level, row);
+            ++next_row_[level];
+            const std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
+            w.drop_below(keep);
+        }
+    }
+
+    void process_row(std::size_t level, std::size_t row) {
+        const SliceWindow& w = windows_[level];
+        const auto& grid = octree_.grid(level);
+        const std::size_t inner = options_.inner, size = octree_.brick_size();
+        const std::size_t z0 = row * inner, depth = std::min(inner, w.dims[2] - z0);
+        const bool root = level + 1 == octree_.level_count();
+        // The reconstructed inner slices of this row, for the parent level.
+        std::vector<float> reconstructed(root ? 0 : w.dims[0] * w.dims[1] * depth);
+        const std::size_t count = std::size_t(grid[0]) * grid[1];
+        {
+            ScopedBlasThreads single(1);
+            default_thread_pool().parallel_for(count, [&](std::size_t b) {
+                BrickId id;
+                id.level = static_cast<std::uint32_t>(level);
+                id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
+                               static_cast<std::uint32_t>(row)};
+                const auto origin = octree_.stored_origin(id);
+                Tensor<float> brick(Shape{size, size, size}, uninitialized);
+                w.gather(origin, size, brick.data());
+                const auto [lo, hi] = std::minmax_element(brick.data(), brick.data() + brick.numel());
+                const float mn = *lo, mx = *hi;
+                Tensor<float> back;
+                if (mn == mx) {
+                    // An empty (constant) brick: the value, no coefficients.
+                    writer_->add_constant_brick(id, mn);
+                    constants_[level]++;
+                    if (!root) back = Tensor<float>(Shape{size, size, size}), back.fill(mn);
+                } else {
+                    HooiOptions h;
+                    h.max_iterations = options_.hooi_iterations;
+                    h.init = Init::hosvd;
+                    Stopwatch watch;
+                    const TuckerModel<float> model =
+                        hooi<float>(brick.view(), std::vector<std::size_t>(3, options_.rank), h).model;
+                    const double decompose = watch.seconds();
+                    watch.restart();
+                    const auto payload = encode_brick(model, options_.quantization, options_.payload);
+                    writer_->add_brick(id, payload, static_cast<std::uint32_t>(options_.rank), {});
+                    payload_bytes_ += payload.size();
+                    const double encode = watch.seconds();
+                    watch.restart();
+                    if (!root) back = reconstruct(BrickPayload::parse(payload).model());
+                    std::lock_guard lock(progress_mutex_);
+                    thread_seconds_[0] += decompose;
+                    thread_seconds_[1] += encode;
+                    thread_seconds_[2] += watch.seconds();
+                }
+                if (!root) {
+                    // The inner part goes to this row's slab of reconstructed slices.
+                    const Box box = octree_.inner_box(id);
+                    const std::size_t border = options_.border;
+                    for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+                        for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+                            for (std::size_t x = box.begin[0]; x < box.end[0]; ++x)
+                                reconstructed[x + w.dims[0] * (y + w.dims[1] * (z - z0))] =
+                                    back(x - box.begin[0] + border, y - box.begin[1] + border, z - box.begin[2] + border);
+                }
+                const std::uint64_t done = ++bricks_done_;
+                if (options_.progress) {
+                    std::lock_guard lock(progress_mutex_);
+                    options_.progress(done, octree_.total_bricks(), bytes_read_);
+                }
+            });
+        }
+        if (root) return;
+        // Level + 1 from 2x2x2 averages of the reconstruction (Sec. 4.2), odd edges averaged alone.
+        const Dims3& pd = octree_.level_dims(level + 1);
+        const std::size_t parent_depth = (depth + 1) / 2;
+        std::vector<float> parent(pd[0] * pd[1] * parent_depth, 0.f);
+        std::vector<float> weight(parent.size(), 0.f);
+        for (std::size_t z = 0; z < depth; ++z)
+            for (std::size_t y = 0; y < w.dims[1]; ++y)
+                for (std::size_t x = 0; x < w.dims[0]; ++x) {
+                    const std::size_t p = x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2));
+                    parent[p] += reconstructed[x + w.dims[0] * (y + w.dims[1] * z)];
+                    weight[p] += 1.f;
+                }
+        for (std::size_t i = 0; i < parent.size(); ++i) parent[i] /= weight[i];
+        feed(level + 1, parent.data(), parent_depth);
+    }
+
+    VolumeSource& source_;
+    BrickedBuildOptions options_;
+    Octree octree_;
+    BrickSink* writer_;
+    std::atomic<std::uint64_t> payload_bytes_{0};
+    double thread_seconds_[3] = {0, 0, 0};
+    std::vector<SliceWindow> windows_;
+    std::vector<std::size_t> next_row_;
+    std::vector<std::atomic<std::uint64_t>> constants_;
+    std::atomic<std::uint64_t> bricks_done_{0};
+    std::uint64_t bytes_read_ = 0;
+    std::mutex progress_mutex_;
+    BuildReport report_;
+};
+
+}  // namespace
+
+BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options) {
+    Builder builder(source, sink, options);
+    return builder.run();
+}
+
+}  // namespace tamr

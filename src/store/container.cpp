@@ -1,0 +1,386 @@
+#include "tamr/store/container.hpp"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+static_assert(std::endian::native == std::endian::little, "the container is little endian");
+
+namespace {
+
+constexpr char kMagic[8] = {'T', 'A', 'M', 'R', 'C', 'O', 'N', '\n'};
+constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
+constexpr std::uint32_t kVersion = 1;
+constexpr std::size_t kHeaderBytes = 512;
+constexpr std::size_t kEntryBytes = 96;
+constexpr std::size_t kFooterBytes = 16;
+
+std::uint64_t hash(const void* data, std::size_t size) { return XXH3_64bits(data, size); }
+
+class Bytes {
+public:
+    explicit Bytes(std::size_t size) : data_(size, 0) {}
+    template <class V>
+    void put(std::size_t at, V v) {
+        std::memcpy(data_.data() + at, &v, sizeof(V));
+    }
+    unsigned char* data() { return data_.data(); }
+    std::size_t size() const { return data_.size(); }
+    const std::vector<unsigned char>& vector() const { return data_; }
+
+private:
+    std::vector<unsigned char> data_;
+};
+
+template <class V>
+V get(const unsigned char* p, std::size_t at) {
+    V v;
+    std::memcpy(&v, p + at, sizeof(V));
+    return v;
+}
+
+// Header field offsets (docs/format.md).
+namespace field {
+constexpr std::size_t magic = 0, version = 8, header_bytes = 12, model = 16, dtype = 17, factor_bits = 18, core_bits = 19,
+                      core_kind = 20, hot_corner = 21, dims = 24, spacing = 48, range = 72, inner = 88, border = 92,
+                      rank = 96, level_count = 100, lod_count = 104, lod_ranks = 108, brick_count = 140,
+                      index_offset = 148, index_bytes = 156, payload_offset = 164, payload_bytes = 172,
+                      bases_offset = 180, bases_bytes = 188, bases_checksum = 196, index_checksum = 204,
+                      file_size = 212, header_checksum = 504;
+}
+
+void encode_entry(const BrickEntry& e, unsigned char* p) {
+    auto put = [&](std::size_t at, auto v) { std::memcpy(p + at, &v, sizeof(v)); };
+    put(0, e.brick.level);
+    put(4, e.flags);
+    for (std::size_t n = 0; n < 3; ++n) put(8 + 4 * n, e.brick.position[n]);
+    put(20, e.rank);
+    put(24, e.offset);
+    put(32, e.size);
+    put(40, e.constant);
+    put(48, e.checksum);
+    for (std::size_t k = 0; k < kMaxLodRanks; ++k) put(56 + 4 * k, e.lod_errors[k]);
+}
+
+BrickEntry decode_entry(const unsigned char* p) {
+    BrickEntry e;
+    e.brick.level = get<std::uint32_t>(p, 0);
+    e.flags = get<std::uint32_t>(p, 4);
+    for (std::size_t n = 0; n < 3; ++n) e.brick.position[n] = get<std::uint32_t>(p, 8 + 4 * n);
+    e.rank = get<std::uint32_t>(p, 20);
+    e.offset = get<std::uint64_t>(p, 24);
+    e.size = get<std::uint64_t>(p, 32);
+    e.constant = get<float>(p, 40);
+    e.checksum = get<std::uint64_t>(p, 48);
+    for (std::size_t k = 0; k < kMaxLodRanks; ++k) e.lod_errors[k] = get<float>(p, 56 + 4 * k);
+    return e;
+}
+
+void check_header(const ContainerHeader& h) {
+    if (h.inner < 1 || h.inner > 65535 || h.border > 64) throw InvalidArgument("container: brick inner/border out of range");
+    if (h.rank < 1 || h.rank > h.inner + 2 * h.border) throw InvalidArgument("container: rank outside [1, brick size]");
+    if (h.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("container: more than 8 LOD ranks");
+    check_dims(h.dims, h.dtype, "container");
+}
+
+}  // namespace
+
+ContainerWriter::ContainerWriter(std::filesystem::path path, ContainerHeader header)
+    : path_(std::move(path)), header_((check_header(header), std::move(header))), octree_(header_.octree()) {
+    temporary_ = path_;
+    temporary_ += ".partial";
+    fd_ = ::open(temporary_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw IoError("cannot create " + temporary_.string() + ": " + std::strerror(errno));
+    end_ = kHeaderBytes;
+    entries_.resize(octree_.total_bricks());
+    present_.assign(entries_.size(), false);
+    // A zero header until finish(): a file cut short is never mistaken for a complete one.
+    const std::vector<unsigned char> zeros(kHeaderBytes, 0);
+    write_at(0, zeros.data(), zeros.size());
+}
+
+ContainerWriter::~ContainerWriter() {
+    if (fd_ >= 0) ::close(fd_);
+    if (!finished_) {
+        std::error_code ignored;
+        std::filesystem::remove(temporary_, ignored);
+    }
+}
+
+void ContainerWriter::write_at(std::uint64_t offset, const void* data, std::size_t size) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    while (size > 0) {
+        const ssize_t n = ::pwrite(fd_, p, size, static_cast<off_t>(offset));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) throw IoError("cannot write " + temporary_.string() + ": " + std::strerror(errno));
+        p += n;
+        offset += static_cast<std::uint64_t>(n);
+        size -= static_cast<std::size_t>(n);
+    }
+}
+
+void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
+                                const std::array<float, kMaxLodRanks>& lod_errors) {
+    const std::uint64_t id = octree_.node_id(brick);
+    std::uint64_t offset;
+    {
+        std::lock_guard lock(mutex_);
+        if (present_[id]) throw InvalidArgument("container: brick " + std::to_string(id) + " added twice");
+        present_[id] = true;
+        offset = end_;
+        end_ += payload.size();
+        payload_bytes_ += payload.size();
+    }
+    // Payloads of different bricks go to disjoint ranges: written outside the lock.
+    write_at(offset, payload.data(), payload.size());
+    BrickEntry& e = entries_[id];
+    e.brick = brick;
+    e.rank = rank;
+    e.offset = offset;
+    e.size = payload.size();
+    e.checksum = hash(payload.data(), payload.size());
+    e.lod_errors = lod_errors;
+}
+
+void ContainerWriter::add_constant_brick(const BrickId& brick, float value) {
+    const std::uint64_t id = octree_.node_id(brick);
+    std::lock_guard lock(mutex_);
+    if (present_[id]) throw InvalidArgument("container: brick " + std::to_string(id) + " added twice");
+    present_[id] = true;
+    BrickEntry& e = entries_[id];
+    e.brick = brick;
+    e.flags = BrickEntry::kConstant;
+    e.constant = value;
+}
+
+void ContainerWriter::set_bases(std::span<const unsigned char> bases) { bases_.assign(bases.begin(), bases.end()); }
+
+void ContainerWriter::finish() {
+    std::lock_guard lock(mutex_);
+    if (finished_) return;
+    for (std::size_t i = 0; i < present_.size(); ++i)
+        if (!present_[i]) throw InvalidArgument("container: brick " + std::to_string(i) + " was never added");
+    const std::uint64_t payload_end = end_;
+    Bytes index(entries_.size() * kEntryBytes);
+    for (std::size_t i = 0; i < entries_.size(); ++i) encode_entry(entries_[i], index.data() + i * kEntryBytes);
+    const std::uint64_t index_offset = payload_end;
+    write_at(index_offset, index.data(), index.size());
+    const std::uint64_t bases_offset = index_offset + index.size();
+    if (!bases_.empty()) write_at(bases_offset, bases_.data(), bases_.size());
+    const std::uint64_t footer_offset = bases_offset + bases_.size();
+    const std::uint64_t file_size = footer_offset + kFooterBytes;
+    Bytes footer(kFooterBytes);
+    std::memcpy(footer.data(), kFooter, 8);
+    footer.put(8, file_size);
+    write_at(footer_offset, footer.data(), footer.size());
+
+    Bytes h(kHeaderBytes);
+    std::memcpy(h.data(), kMagic, 8);
+    h.put(field::version, kVersion);
+    h.put(field::header_bytes, static_cast<std::uint32_t>(kHeaderBytes));
+    h.put(field::model, static_cast<std::uint8_t>(header_.model));
+    h.put(field::dtype, static_cast<std::uint8_t>(header_.dtype));
+    h.put(field::factor_bits, static_cast<std::uint8_t>(header_.quantization.factor_bits));
+    h.put(field::core_bits, static_cast<std::uint8_t>(header_.quantization.core_bits));
+    h.put(field::core_kind, static_cast<std::uint8_t>(header_.quantization.core));
+    h.put(field::hot_corner, static_cast<std::uint8_t>(header_.quantization.hot_corner));
+    for (std::size_t n = 0; n < 3; ++n) {
+        h.put(field::dims + 8 * n, static_cast<std::uint64_t>(header_.dims[n]));
+        h.put(field::spacing + 8 * n, header_.spacing[n]);
+    }
+    h.put(field::range, header_.range.min);
+    h.put(field::range + 8, header_.range.max);
+    h.put(field::inner, header_.inner);
+    h.put(field::border, header_.border);
+    h.put(field::rank, header_.rank);
+    h.put(field::level_count, static_cast<std::uint32_t>(octree_.level_count()));
+    h.put(field::lod_count, static_cast<std::uint32_t>(header_.lod_ranks.size()));
+    for (std::size_t k = 0; k < header_.lod_ranks.size(); ++k) h.put(field::lod_ranks + 4 * k, header_.lod_ranks[k]);
+    h.put(field::brick_count, static_cast<std::uint64_t>(entries_.size()));
+    h.put(field::index_offset, index_offset);
+    h.put(field::index_bytes, static_cast<std::uint64_t>(index.size()));
+    h.put(field::payload_offset, static_cast<std::uint64_t>(kHeaderBytes));
+    h.put(field::payload_bytes, payload_end - kHeaderBytes);
+    h.put(field::bases_offset, bases_offset);
+    h.put(field::bases_bytes, static_cast<std::uint64_t>(bases_.size()));
+    h.put(field::bases_checksum, hash(bases_.data(), bases_.size()));
+    h.put(field::index_checksum, hash(index.data(), index.size()));
+    h.put(field::file_size, file_size);
+    h.put(field::header_checksum, hash(h.data(), field::header_checksum));
+    // Everything else is on disk before the header that makes the file valid.
+    if (::fsync(fd_) != 0) throw IoError("cannot flush " + temporary_.string() + ": " + std::strerror(errno));
+    write_at(0, h.data(), h.size());
+    if (::fsync(fd_) != 0) throw IoError("cannot flush " + temporary_.string() + ": " + std::strerror(errno));
+    ::close(fd_);
+    fd_ = -1;
+    std::error_code ec;
+    std::filesystem::rename(temporary_, path_, ec);
+    if (ec) throw IoError("cannot rename " + temporary_.string() + " to " + path_.string() + ": " + ec.message());
+    finished_ = true;
+}
+
+bool is_container(const std::filesystem::path& path) {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return false;
+    char magic[8] = {};
+    const bool ok = std::fread(magic, 1, 8, f) == 8 && std::memcmp(magic, kMagic, 8) == 0;
+    std::fclose(f);
+    return ok;
+}
+
+std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesystem::path& path) {
+    const std::string name = path.string();
+    auto fail = [&](const std::string& why) -> void { throw FormatError(name + ": " + why); };
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw IoError("cannot open " + name + ": " + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) {
+        ::close(fd);
+        throw IoError("cannot stat " + name);
+    }
+    const auto size = static_cast<std::uint64_t>(st.st_size);
+    const unsigned char* map = nullptr;
+    if (size > 0) {
+        void* m = ::mmap(nullptr, size, PROT_READ, MAP_SHARED, fd, 0);
+        if (m == MAP_FAILED) {
+            ::close(fd);
+            throw IoError("cannot map " + name);
+        }
+        map = static_cast<const unsigned char*>(m);
+    }
+    // Owns the mapping from here, so every failure below unmaps it.
+    struct Mapping {
+        int fd;
+        const unsigned char* map;
+        std::uint64_t size;
+        ~Mapping() {
+            if (map) ::munmap(const_cast<unsigned char*>(map), size);
+            if (fd >= 0) ::close(fd);
+        }
+    } mapping{fd, map, size};
+
+    if (size < kHeaderBytes + kFooterBytes) fail("file of " + std::to_string(size) + " bytes is too small for a container");
+    if (std::memcmp(map, kMagic, 8) != 0) {
+        if (std::all_of(map, map + 8, [](unsigned char c) { return c == 0; }))
+            fail("the header is empty: the file was not completely written");
+        fail("not a tamr container (bad magic)");
+    }
+    if (get<std::uint64_t>(map, field::header_checksum) != hash(map, field::header_checksum)) fail("header checksum mismatch: the header is corrupt");
+    const auto version = get<std::uint32_t>(map, field::version);
+    if (version != kVersion) fail("container version " + std::to_string(version) + ", this tamr reads version 1");
+    if (get<std::uint32_t>(map, field::header_bytes) != kHeaderBytes) fail("unexpected header size");
+    if (get<std::uint64_t>(map, field::file_size) != size)
+        fail("file has " + std::to_string(size) + " bytes, its header says " + std::to_string(get<std::uint64_t>(map, field::file_size)) +
+             " (truncated or appended to)");
+    if (std::memcmp(map + size - kFooterBytes, kFooter, 8) != 0 || get<std::uint64_t>(map, size - 8) != size) fail("bad footer");
+
+    ContainerHeader h;
+    const auto model = map[field::model];
+    if (model != 1 && model != 2) fail("unknown model " + std::to_string(model));
+    h.model = static_cast<ModelType>(model);
+    if (map[field::dtype] > static_cast<unsigned char>(DType::f64)) fail("unknown sample type");
+    h.dtype = static_cast<DType>(map[field::dtype]);
+    const unsigned fb = map[field::factor_bits], cb = map[field::core_bits], ck = map[field::core_kind];
+    if ((fb != 8 && fb != 16 && fb != 32) || (cb != 8 && cb != 12 && cb != 16 && cb != 32) || ck > 3)
+        fail("invalid quantization settings");
+    h.quantization.factor_bits = fb;
+    h.quantization.core_bits = cb;
+    h.quantization.core = static_cast<CoreQuantization>(ck);
+    h.quantization.hot_corner = map[field::hot_corner] != 0;
+    for (std::size_t n = 0; n < 3; ++n) {
+        const auto d = get<std::uint64_t>(map, field::dims + 8 * n);
+        if (d == 0 || d > (std::uint64_t{1} << 32)) fail("dim " + std::to_string(d) + " out of range");
+        h.dims[n] = static_cast<std::size_t>(d);
+        h.spacing[n] = get<double>(map, field::spacing + 8 * n);
+        if (!(h.spacing[n] > 0) || !std::isfinite(h.spacing[n])) fail("spacing is not positive");
+    }
+    h.range = {get<double>(map, field::range), get<double>(map, field::range + 8)};
+    h.inner = get<std::uint32_t>(map, field::inner);
+    h.border = get<std::uint32_t>(map, field::border);
+    h.rank = get<std::uint32_t>(map, field::rank);
+    const auto lod_count = get<std::uint32_t>(map, field::lod_count);
+    if (lod_count > kMaxLodRanks) fail("more than 8 LOD ranks");
+    for (std::uint32_t k = 0; k < lod_count; ++k) h.lod_ranks.push_back(get<std::uint32_t>(map, field::lod_ranks + 4 * k));
+    try {
+        check_header(h);
+    } catch (const InvalidArgument& e) {
+        fail(std::string("invalid header: ") + e.what());
+    }
+    Octree octree = h.octree();
+    if (get<std::uint32_t>(map, field::level_count) != octree.level_count())
+        fail("level count " + std::to_string(get<std::uint32_t>(map, field::level_count)) + " does not match dims and brick size (" +
+             std::to_string(octree.level_count()) + ")");
+    const auto count = get<std::uint64_t>(map, field::brick_count);
+    if (count != octree.total_bricks())
+        fail("brick count " + std::to_string(count) + ", the octree has " + std::to_string(octree.total_bricks()));
+    const auto index_offset = get<std::uint64_t>(map, field::index_offset), index_bytes = get<std::uint64_t>(map, field::index_bytes);
+    const auto payload_offset = get<std::uint64_t>(map, field::payload_offset), payload_bytes = get<std::uint64_t>(map, field::payload_bytes);
+    const auto bases_offset = get<std::uint64_t>(map, field::bases_offset), bases_bytes = get<std::uint64_t>(map, field::bases_bytes);
+    auto inside = [&](std::uint64_t offset, std::uint64_t bytes) { return offset <= size && bytes <= size - offset; };
+    if (index_bytes != count * kEntryBytes || !inside(index_offset, index_bytes)) fail("brick index outside the file");
+    if (payload_offset != kHeaderBytes || !inside(payload_offset, payload_bytes) || payload_offset + payload_bytes > index_offset)
+        fail("payload region outside the file");
+    if (!inside(bases_offset, bases_bytes) || bases_offset < index_offset + index_bytes) fail("bases section outside the file");
+    if (get<std::uint64_t>(map, field::index_checksum) != hash(map + index_offset, index_bytes)) fail("brick index checksum mismatch");
+
+    std::shared_ptr<ContainerReader> reader(new ContainerReader(name, h, octree));
+    reader->entries_.reserve(count);
+    for (std::uint64_t i = 0; i < count; ++i) {
+        BrickEntry e = decode_entry(map + index_offset + i * kEntryBytes);
+        const std::string where = "brick " + std::to_string(i);
+        if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
+        if (e.flags & ~BrickEntry::kConstant) fail(where + ": unknown flags");
+        if (e.is_constant()) {
+            if (!std::isfinite(e.constant) || e.size != 0) fail(where + ": bad constant brick");
+        } else {
+            if (e.size == 0 || e.offset < payload_offset || e.offset - payload_offset > payload_bytes ||
+                e.size > payload_bytes - (e.offset - payload_offset))
+                fail(where + ": payload outside the payload region");
+            if (e.rank < 1 || e.rank > h.inner + 2 * h.border) fail(where + ": rank " + std::to_string(e.rank) + " out of range");
+        }
+        reader->entries_.push_back(e);
+    }
+    reader->bases_offset_ = bases_offset;
+    reader->bases_size_ = bases_bytes;
+    reader->bases_checksum_ = get<std::uint64_t>(map, field::bases_checksum);
+    reader->fd_ = mapping.fd;
+    reader->map_ = mapping.map;
+    reader->size_ = size;
+    mapping.fd = -1;
+    mapping.map = nullptr;
+    return reader;
+}
+
+ContainerReader::~ContainerReader() {
+    if (map_) ::munmap(const_cast<unsigned char*>(map_), size_);
+    if (fd_ >= 0) ::close(fd_);
+}
+
+std::span<const unsigned char> ContainerReader::payload(std::uint64_t node_id) const {
+    const BrickEntry& e = entries_.at(node_id);
+    if (e.is_constant()) throw InvalidArgument(name_ + ": brick " + std::to_string(node_id) + " is constant, it has no payload");
+    const std::span<const unsigned char> bytes(map_ + e.offset, e.size);
+    if (hash(bytes.data(), bytes.size()) != e.checksum)
+        throw FormatError(name_ + ": brick " + std::to_string(node_id) + " payload checksum mismatch (corrupt file)");
+    return bytes;
+}
+
+std::span<const unsigned char> ContainerReader::bases() const {
+    const std::span<const unsigned char> bytes(map_ + bases_offset_, bases_size_);
+    if (hash(bytes.data(), bytes.size()) != bases_checksum_) throw FormatError(name_ + ": bases checksum mismatch");
+    return bytes;
+}
+
+}  // namespace tamr
