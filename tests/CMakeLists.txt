@@ -10,7 +10,8 @@ function(tamr_add_test_suite name)
   add_executable(${name} ${ARG_SOURCES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE TAMR_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+  target_compile_definitions(${name} PRIVATE TAMR_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+                                             TAMR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER ${ARG_FILTER} PROPERTIES LABELS unit)
 endfunction()
 
@@ -39,6 +40,14 @@ tamr_add_test_suite(tamr_volume_tests
   FILTER "-FetchedCranium.*"
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 
+tamr_add_test_suite(tamr_hierarchy_tests
+  SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp
+  LIBS tamr::decode tamr::eval)
+
+tamr_add_test_suite(tamr_store_tests
+  SOURCES store/container_test.cpp
+  LIBS tamr::store)
+
 tamr_add_test_suite(tamr_eval_tests
   SOURCES eval/metrics_test.cpp eval/quantization_study_test.cpp
   LIBS tamr::eval)
@@ -63,7 +72,8 @@ set(TAMR_PUBLIC_HEADERS
   volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
   volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
-  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp)
+  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp
+  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp store/container.hpp decode/extract.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})
