@@ -1,5 +1,6 @@
-// tamr demo: the main job on an embedded default dataset (README's first command). For now a
-// generated multiscale volume decomposed by HOOI, reconstructed three ways and truncated.
+// tamr demo: the main job on an embedded default dataset (README's first command): a generated
+// multiscale volume decomposed by HOOI, reconstructed three ways and truncated; then compressed
+// into a .tamr multiresolution container and extracted back, with its size and PSNR.
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -13,7 +14,16 @@
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
+
+#include <unistd.h>
+
+#include <filesystem>
 
 namespace tamr::cli {
 
@@ -67,6 +77,49 @@ void run_demo(const DemoOptions& o) {
         worst = std::max(worst, std::abs(double(reconstruct_element(tiny, index)) - double(by_ttm(index[0], index[1], index[2]))));
     }
     std::printf("\n  element-wise (Eq. 3.21) vs TTM-chain reconstruction at rank 4: max difference %.2e\n", worst);
+
+    // The multiresolution pipeline: compress into a .tamr (model 1), extract it back.
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("tamr_demo_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    struct Cleanup {
+        std::filesystem::path dir;
+        ~Cleanup() {
+            std::error_code ignored;
+            std::filesystem::remove_all(dir, ignored);
+        }
+    } cleanup{dir};
+    write_raw(dir / "volume.raw", volume.view(), DType::f32);
+    OpenOptions open;
+    open.dims = Dims3{o.size, o.size, o.size};
+    open.dtype = DType::f32;
+    auto source = open_volume((dir / "volume.raw").string(), open);
+    ContainerHeader header;
+    header.dims = source->dims();
+    header.dtype = DType::f32;
+    BrickedBuildOptions build;
+    header.quantization = build.quantization;
+    ContainerWriter writer(dir / "volume.tamr", header);
+    watch.restart();
+    const BuildReport report = build_bricked(*source, writer, build);
+    writer.finish();
+    const double build_s = watch.seconds();
+    const auto reader = ContainerReader::open(dir / "volume.tamr");
+    std::printf("\n  tamr compress (bricked octree, 32^3 bricks, rank 16, %s): %zu levels, %llu bricks in %.2f s\n",
+                build.quantization.name().c_str(), reader->octree().level_count(),
+                static_cast<unsigned long long>(reader->brick_count()), build_s);
+    std::printf("  file %.2f MB = %.3f bytes per voxel (%.1f:1 against float32)\n", double(reader->file_size()) / 1e6,
+                double(reader->file_size()) / double(volume.numel()), 4.0 * double(volume.numel()) / double(reader->file_size()));
+    std::printf("  %-6s %-6s %-14s %10s\n", "level", "rank", "dims", "psnr_db");
+    for (std::size_t k : {4u, 8u, 16u}) {
+        ExtractRequest request;
+        request.rank = k;
+        watch.restart();
+        const Tensor<float> back = extract_region(*reader, request);
+        const ErrorFigures f = error_figures(volume.view(), back.view());
+        std::printf("  %-6d %-6zu %-14s %10.2f   (extracted in %.3f s)\n", 0, k, dims_to_string(reader->octree().level_dims(0)).c_str(),
+                    f.psnr_db, watch.seconds());
+    }
+    (void)report;
 }
 
 }  // namespace

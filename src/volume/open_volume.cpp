@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "formats.hpp"
+#include "tamr/volume/synthetic.hpp"
 #include "tamr/core/error.hpp"
 
 namespace tamr {
@@ -61,9 +62,41 @@ std::vector<std::filesystem::path> numbered_files(const std::string& pattern) {
 
 }  // namespace
 
+namespace {
+
+// "synthetic:<dental|marschner-lobb|procedural>:X,Y,Z" with default parameters.
+std::unique_ptr<VolumeSource> open_synthetic(const std::string& spec) {
+    const std::size_t colon = spec.find(':', 10);
+    if (colon == std::string::npos) throw InvalidArgument(spec + ": expected synthetic:<generator>:X,Y,Z");
+    const std::string generator = spec.substr(10, colon - 10);
+    Dims3 dims{};
+    std::size_t at = colon + 1;
+    for (std::size_t n = 0; n < 3; ++n) {
+        std::size_t used = 0;
+        try {
+            dims[n] = std::stoull(spec.substr(at), &used);
+        } catch (const std::exception&) {
+            throw InvalidArgument(spec + ": dims must be X,Y,Z");
+        }
+        at += used + 1;
+    }
+    check_dims(dims, DType::f32, spec);
+    if (generator == "dental") return make_dental_source(dims);
+    if (generator == "marschner-lobb") return make_marschner_lobb_source(dims);
+    if (generator == "procedural") return make_procedural_source(dims);
+    throw InvalidArgument(spec + ": unknown generator '" + generator + "' (dental, marschner-lobb, procedural)");
+}
+
+}  // namespace
+
 std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOptions& options) {
     std::unique_ptr<VolumeSource> source;
     const std::string lowered = lower(spec);
+    if (lowered.rfind("synthetic:", 0) == 0) {
+        source = open_synthetic(spec);
+        source->set_nonfinite(options.nonfinite);
+        return source;
+    }
     std::size_t h5 = std::string::npos;
     for (const char* ext : {".h5:", ".hdf5:", ".he5:"})
         if (const auto at = lowered.find(ext); at != std::string::npos) h5 = at + std::string(ext).size() - 1;
