@@ -12,7 +12,9 @@
 #include "commands.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
+#include "tamr/decode/extract.hpp"
 #include "tamr/eval/bar_chart.hpp"
+#include "tamr/eval/metrics.hpp"
 #include "tamr/eval/quantization_study.hpp"
 
 namespace tamr::cli {
@@ -84,6 +86,61 @@ void run_quantization(const QuantizationOptions& o) {
     log_info("wrote " + csv.string() + " and " + (dir / "quantization.svg").string());
 }
 
+struct LevelsOptions {
+    std::string container;
+    std::string input;
+    InputOptions in;
+    std::string ranks = "4,8,12,16";
+    std::size_t levels = 2;
+    std::string csv;
+};
+
+// The original at level L: repeated 2x2x2 means, odd edges averaging the voxels that exist
+// (the averaging the model-1 builder applies to its reconstructions).
+Tensor<float> halve(const Tensor<float>& v) {
+    const std::size_t X = v.dim(0), Y = v.dim(1), Z = v.dim(2);
+    Tensor<float> out(Shape{(X + 1) / 2, (Y + 1) / 2, (Z + 1) / 2});
+    Tensor<float> weight(out.shape());
+    for (std::size_t z = 0; z < Z; ++z)
+        for (std::size_t y = 0; y < Y; ++y)
+            for (std::size_t x = 0; x < X; ++x) {
+                out(x / 2, y / 2, z / 2) += v(x, y, z);
+                weight(x / 2, y / 2, z / 2) += 1.f;
+            }
+    for (std::size_t i = 0; i < out.numel(); ++i) out.data()[i] /= weight.data()[i];
+    return out;
+}
+
+void run_levels(const LevelsOptions& o) {
+    const auto reader = ContainerReader::open(o.container);
+    auto source = open_input(o.input, o.in);
+    if (source->dims() != reader->header().dims) throw InvalidArgument(o.input + " does not have the dims of " + o.container);
+    Tensor<float> original = source->read_all();
+    const auto ranks = parse_size_list(o.ranks, "--ranks");
+    std::string csv = "level,rank,psnr_db,snr_db,rmse,bytes_per_voxel\n";
+    const double bytes_per_voxel = double(reader->file_size()) / double(reader->header().dims[0] * reader->header().dims[1] * reader->header().dims[2]);
+    std::printf("%s: %.4f bytes per voxel\n%-6s %-5s %9s %9s %12s\n", o.container.c_str(), bytes_per_voxel, "level", "rank", "psnr_db",
+                "snr_db", "rmse");
+    for (std::size_t level = 0; level < std::min(o.levels, reader->octree().level_count()); ++level) {
+        if (level > 0) original = halve(original);
+        for (std::size_t k : ranks) {
+            if (k > reader->header().rank) continue;
+            ExtractRequest request;
+            request.level = level;
+            request.rank = k;
+            const Tensor<float> back = extract_region(*reader, request);
+            const ErrorAccumulator e = compare(original.view(), back.view());
+            std::printf("%-6zu %-5zu %9.2f %9.2f %12.6g\n", level, k, e.psnr_db(), e.snr_db(), e.rmse());
+            csv += fmt::format("{},{},{:.4f},{:.4f},{:.6g},{:.6f}\n", level, k, e.psnr_db(), e.snr_db(), e.rmse(), bytes_per_voxel);
+        }
+    }
+    if (!o.csv.empty()) {
+        std::ofstream out(o.csv, std::ios::trunc);
+        out << csv;
+        if (!out) throw IoError("cannot write " + o.csv);
+    }
+}
+
 }  // namespace
 
 void add_eval_command(CLI::App& app) {
@@ -100,6 +157,16 @@ void add_eval_command(CLI::App& app) {
     q->add_option("--brick", o->brick, "Brick edge of the bricked layout")->check(CLI::Range(4, 256))->capture_default_str();
     q->add_option("--rank", o->rank, "Rank per brick of the bricked layout")->check(CLI::Range(1, 256))->capture_default_str();
     q->callback([o] { run_quantization(*o); });
+
+    auto l = std::make_shared<LevelsOptions>();
+    CLI::App* lv = eval->add_subcommand("levels", "PSNR of a .tamr's levels and ranks against the (averaged) original");
+    lv->add_option("container", l->container, ".tamr container")->required();
+    lv->add_option("input", l->input, "The original volume")->required();
+    add_input_options(*lv, l->in);
+    lv->add_option("--ranks", l->ranks, "Ranks to extract at")->capture_default_str();
+    lv->add_option("--levels", l->levels, "Levels 0..N-1 to compare")->capture_default_str();
+    lv->add_option("--csv", l->csv, "Also write the table as CSV");
+    lv->callback([l] { run_levels(*l); });
 }
 
 }  // namespace tamr::cli

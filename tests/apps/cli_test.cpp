@@ -199,5 +199,30 @@ TEST_F(CliTest, BadVolumesGiveOneLineExitTwoAndNoOutputFile) {
     expect_clear_error("convert " + vol() + " " + (dir_ / "x.jpg").string() + " --dims 12,10,8 --type f32", "cannot write '.jpg'");
 }
 
+TEST_F(CliTest, CompressInfoAndExtractAContainer) {
+    const auto nrrd = dir_ / "b.nrrd";
+    ASSERT_EQ(tamr("-q synth procedural --size 40,33,29 -o " + nrrd.string()).status, 0);
+    const auto out = dir_ / "b.tamr";
+    const Result c = tamr("-q compress " + nrrd.string() + " -o " + out.string() + " --rank 8 --quant \"U:16lin B:8log+\"");
+    ASSERT_EQ(c.status, 0) << c.err;
+    EXPECT_NE(c.out.find("bytes per voxel"), std::string::npos) << c.out;
+    const nlohmann::json j = nlohmann::json::parse(tamr("info " + out.string() + " --json").out);
+    EXPECT_EQ(j["format"], "tamr");
+    EXPECT_EQ(j["dims"], (std::vector<int>{40, 33, 29}));
+    EXPECT_EQ(j["rank"], 8);
+    EXPECT_EQ(j["quantization"], "U:16lin B:8log+");
+    ASSERT_EQ(j["levels"].size(), 2u);
+    EXPECT_EQ(j["levels"][1]["dims"], (std::vector<int>{20, 17, 15}));
+    const auto level1 = dir_ / "l1.raw";
+    const Result e = tamr("-q extract " + out.string() + " --level 1 --rank 4 -o " + level1.string());
+    ASSERT_EQ(e.status, 0) << e.err;
+    EXPECT_EQ(std::filesystem::file_size(level1), 20u * 17 * 15 * 4);
+    expect_clear_error("extract " + out.string() + " --level 2 -o " + level1.string(), "--level 2 outside [0, 1]");
+    expect_clear_error("extract " + out.string() + " --rank 9 -o " + level1.string(), "exceeds the stored rank 8");
+    test::write_bytes(dir_ / "cut.tamr", test::read_bytes(out).substr(0, 700));
+    expect_clear_error("info " + (dir_ / "cut.tamr").string(), "cut.tamr");
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global", "--model global");
+}
+
 }  // namespace
 }  // namespace tamr
