@@ -21,12 +21,21 @@ Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id,
         return t;
     }
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
-    TuckerModel<float> model = payload.model();
-    for (std::size_t n = 0; n < 3; ++n)
-        if (model.factors[n].dim(0) != size)
-            throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload dims do not match the brick size");
-    const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, model.core.dim(0));
-    if (k < model.core.dim(0)) model = model.truncated(std::vector<std::size_t>(3, k));
+    const auto& dims = payload.dims();
+    const auto& ranks = payload.ranks();
+    if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
+        throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
+                          std::to_string(size) + "^3 model-1 brick");
+    // The leading K columns and K^3 core block are dequantized straight into the inputs of the
+    // products: no full-rank float copy, no separate truncation pass.
+    const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end()));
+    TuckerModel<float> model;
+    model.core = Tensor<float>(Shape{k, k, k}, uninitialized);
+    payload.core({k, k, k}, model.core.data());
+    for (std::size_t n = 0; n < 3; ++n) {
+        model.factors.emplace_back(Shape{size, k}, uninitialized);
+        payload.factor(n, k, model.factors.back().data());
+    }
     return reconstruct(model);
 }
 
