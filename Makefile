@@ -5,7 +5,7 @@
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all demo test setup build build-sanitize test-sanitize bench clean
+.PHONY: all demo test setup build build-sanitize test-sanitize test-fuzz bench clean
 
 all: build
 
@@ -19,7 +19,7 @@ build: setup
 demo: build
 	./build/release/src/apps/tamr demo
 
-test: build test-sanitize
+test: build test-sanitize test-fuzz
 	ctest --test-dir build/release --output-on-failure -j $(JOBS)
 
 build-sanitize: setup
@@ -31,6 +31,19 @@ build-sanitize: setup
 test-sanitize: build-sanitize
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir build/sanitize --output-on-failure -j $(JOBS) -L unit
+
+# The container reader's libFuzzer target (clang, ASan + UBSan), run briefly from a valid seed
+# and the kept regression inputs. A crash leaves its input in tests/store/regressions/ and fails.
+FUZZ_SECONDS ?= 20
+test-fuzz: setup
+	@cmake -S . -B build/fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
+	  -DCMAKE_CXX_COMPILER=clang++-14 -DTAMR_SANITIZE=address,undefined -DTAMR_BUILD_FUZZ=ON \
+	  -DTAMR_BUILD_TESTS=OFF -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build/fuzz -j $(JOBS) --target tamr_fuzz_container
+	@mkdir -p build/fuzz/corpus tests/store/regressions
+	TAMR_FUZZ_SEED=build/fuzz/corpus/seed.tamr ./build/fuzz/fuzz/tamr_fuzz_container
+	ASAN_OPTIONS=detect_leaks=1 ./build/fuzz/fuzz/tamr_fuzz_container -max_total_time=$(FUZZ_SECONDS) \
+	  -artifact_prefix=tests/store/regressions/ -print_final_stats=1 build/fuzz/corpus tests/store/regressions
 
 bench: build
 	./build/release/bench/tamr_bench_tucker --benchmark_counters_tabular=true

@@ -1,0 +1,5 @@
+# Fuzz targets, built with clang (-DTAMR_BUILD_FUZZ=ON, see `make test-fuzz`).
+add_executable(tamr_fuzz_container container_fuzzer.cpp)
+target_compile_options(tamr_fuzz_container PRIVATE -fsanitize=fuzzer)
+target_link_options(tamr_fuzz_container PRIVATE -fsanitize=fuzzer)
+target_link_libraries(tamr_fuzz_container PRIVATE tamr::store tamr::codec)
