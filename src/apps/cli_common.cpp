@@ -7,12 +7,10 @@
 #include <limits>
 
 #include "tamr/core/error.hpp"
-#include "tamr/tensor/norms.hpp"
-#include "tamr/volume/raw.hpp"
 
 namespace tamr::cli {
 
-std::vector<std::size_t> parse_size_list(const std::string& text, const std::string& what) {
+std::vector<std::size_t> parse_size_list(const std::string& text, const std::string& what, bool allow_zero) {
     std::vector<std::size_t> values;
     std::size_t start = 0;
     while (start <= text.size()) {
@@ -21,26 +19,13 @@ std::vector<std::size_t> parse_size_list(const std::string& text, const std::str
         std::size_t value = 0;
         const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
         if (field.empty() || ec != std::errc() || ptr != field.data() + field.size())
-            throw InvalidArgument(what + " '" + text + "': '" + field + "' is not a positive integer");
-        if (value == 0) throw InvalidArgument(what + " '" + text + "': zero is not allowed");
+            throw InvalidArgument(what + " '" + text + "': '" + field + "' is not a " +
+                                  (allow_zero ? "non-negative" : "positive") + " integer");
+        if (value == 0 && !allow_zero) throw InvalidArgument(what + " '" + text + "': zero is not allowed");
         values.push_back(value);
         start = end + 1;
     }
     return values;
-}
-
-ErrorFigures error_figures(TensorView<const float> original, TensorView<const float> approximation) {
-    ErrorFigures f;
-    const ValueRange range = value_range(original);
-    f.value_min = range.min;
-    f.value_max = range.max;
-    const double error = distance(original, approximation);
-    const double norm = frobenius_norm(original);
-    f.rmse = error / std::sqrt(static_cast<double>(std::max<std::size_t>(1, original.numel())));
-    f.relative_error = norm > 0 ? error / norm : 0.0;
-    const double span = range.max - range.min;
-    f.psnr_db = f.rmse > 0 ? 20.0 * std::log10(span / f.rmse) : std::numeric_limits<double>::infinity();
-    return f;
 }
 
 void add_input_options(CLI::App& command, InputOptions& options, const std::string& type_flag) {
@@ -70,18 +55,7 @@ std::unique_ptr<VolumeSource> open_input(const std::string& spec, const InputOpt
 }
 
 Box parse_box(const std::string& text) {
-    std::vector<std::size_t> v;
-    std::size_t start = 0;
-    while (start <= text.size()) {
-        const std::size_t end = std::min(text.find(',', start), text.size());
-        const std::string field = text.substr(start, end - start);
-        std::size_t value = 0;
-        const auto [ptr, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
-        if (field.empty() || ec != std::errc() || ptr != field.data() + field.size())
-            throw InvalidArgument("--box '" + text + "': '" + field + "' is not a non-negative integer");
-        v.push_back(value);
-        start = end + 1;
-    }
+    const std::vector<std::size_t> v = parse_size_list(text, "--box", true);
     if (v.size() != 6) throw InvalidArgument("--box '" + text + "' must be x0,y0,z0,x1,y1,z1");
     Box box{{v[0], v[1], v[2]}, {v[3], v[4], v[5]}};
     for (std::size_t n = 0; n < 3; ++n)

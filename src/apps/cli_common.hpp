@@ -18,18 +18,9 @@ class App;
 namespace tamr::cli {
 
 /// "256,256,108" -> {256, 256, 108}; throws InvalidArgument naming `what` on anything else
-/// (empty fields, zero, non-numbers).
-std::vector<std::size_t> parse_size_list(const std::string& text, const std::string& what);
+/// (empty fields, non-numbers, and zero unless `allow_zero`).
+std::vector<std::size_t> parse_size_list(const std::string& text, const std::string& what, bool allow_zero = false);
 
-/// RMSE, PSNR over the original's range, relative error ||A - A~|| / ||A||.
-struct ErrorFigures {
-    double rmse = 0;
-    double psnr_db = 0;
-    double relative_error = 0;
-    double value_min = 0;
-    double value_max = 0;
-};
-ErrorFigures error_figures(TensorView<const float> original, TensorView<const float> approximation);
 
 /// How every command takes its INPUT volume: a path; raw files need --dims and --type.
 struct InputOptions {

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_common.hpp"
+#include "tamr/eval/metrics.hpp"
 #include "commands.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
@@ -122,9 +123,9 @@ void run_decompose(const DecomposeOptions& o) {
         ScopedPhase p(&times, "reconstruct");
         approximation = file.kind == ModelKind::cp ? reconstruct(file.cp) : reconstruct(file.tucker);
     }
-    const ErrorFigures figures = error_figures(volume.view(), approximation.view());
-    file.value_min = figures.value_min;
-    file.value_max = figures.value_max;
+    const ErrorAccumulator figures = compare(volume.view(), approximation.view());
+    file.value_min = figures.value_min();
+    file.value_max = figures.value_max();
     if (!o.output.empty()) {
         ScopedPhase p(&times, "write");
         write_model(o.output, file);
@@ -144,13 +145,13 @@ void run_decompose(const DecomposeOptions& o) {
     const std::size_t nnc = file.kind == ModelKind::cp ? file.cp.nnc() : file.tucker.nnc();
     // The fit of the reconstruction itself; the ALS's own estimates (Eq. D.2, which loses
     // digits to cancellation near fit 1 in float) are listed per iteration.
-    out["fit"] = 1.0 - figures.relative_error;
+    out["fit"] = 1.0 - figures.relative_error();
     out["fits"] = fits;
     out["iterations"] = fits.size();
-    out["relative_error"] = figures.relative_error;
-    out["rmse"] = figures.rmse;
-    out["psnr_db"] = json_number(figures.psnr_db);
-    out["value_range"] = {figures.value_min, figures.value_max};
+    out["relative_error"] = figures.relative_error();
+    out["rmse"] = figures.rmse();
+    out["psnr_db"] = json_number(figures.psnr_db());
+    out["value_range"] = {figures.value_min(), figures.value_max()};
     out["nnc"] = nnc;
     out["compression_ratio"] = static_cast<double>(dims.numel()) / static_cast<double>(nnc);
     if (!o.output.empty()) out["output"] = o.output;

@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "cli_common.hpp"
+#include "tamr/eval/metrics.hpp"
 #include "commands.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/timer.hpp"
@@ -63,9 +64,9 @@ void run_demo(const DemoOptions& o) {
         watch.restart();
         const Tensor<float> approximation = reconstruct(model);
         const double seconds = watch.seconds();
-        const ErrorFigures f = error_figures(volume.view(), approximation.view());
+        const ErrorAccumulator f = compare(volume.view(), approximation.view());
         std::printf("  %-6zu %10zu %11.1f:1 %10.5f %10.2f %12.3f\n", k, model.nnc(),
-                    double(volume.numel()) / double(model.nnc()), f.rmse, f.psnr_db, seconds);
+                    double(volume.numel()) / double(model.nnc()), f.rmse(), f.psnr_db(), seconds);
     }
     // The three reconstructions of Sec. 3.6 on a small truncation, compared element by element.
     const std::vector<std::size_t> small(3, std::min<std::size_t>(4, ranks[0]));
@@ -115,9 +116,9 @@ void run_demo(const DemoOptions& o) {
         request.rank = k;
         watch.restart();
         const Tensor<float> back = extract_region(*reader, request);
-        const ErrorFigures f = error_figures(volume.view(), back.view());
+        const ErrorAccumulator f = compare(volume.view(), back.view());
         std::printf("  %-6d %-6zu %-14s %10.2f   (extracted in %.3f s)\n", 0, k, dims_to_string(reader->octree().level_dims(0)).c_str(),
-                    f.psnr_db, watch.seconds());
+                    f.psnr_db(), watch.seconds());
     }
     (void)report;
 }

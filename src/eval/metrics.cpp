@@ -22,6 +22,10 @@ void ErrorAccumulator::add(const float* original, const float* approximation, st
 
 double ErrorAccumulator::rmse() const { return count_ ? std::sqrt(squared_error_ / double(count_)) : 0.0; }
 
+double ErrorAccumulator::relative_error() const {
+    return squared_signal_ > 0 ? std::sqrt(squared_error_ / squared_signal_) : 0.0;
+}
+
 double ErrorAccumulator::snr_db() const {
     const double e = rmse();
     if (e == 0) return std::numeric_limits<double>::infinity();

@@ -3,6 +3,7 @@
 // the volume module: one file per format (raw.cpp, nrrd.cpp, nifti.cpp, metaimage.cpp,
 // tiff.cpp, hdf5.cpp).
 
+#include <cctype>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -20,6 +21,15 @@ std::unique_ptr<VolumeSource> open_raw(const std::filesystem::path& path, Volume
 /// file, whose decompressed bytes are `skip` bytes to ignore, then X*Y*Z samples.
 std::unique_ptr<VolumeSource> open_gzip_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
                                             std::size_t skip, bool big_endian);
+
+/// ASCII lower case, for extensions and header keys.
+inline std::string lower_case(std::string s) {
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+inline bool ends_with(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
 
 /// The text header of NRRD and MetaImage: lines up to a blank line (NRRD) or a terminating key.
 struct HeaderLine {

@@ -17,10 +17,6 @@ namespace tamr::detail {
 
 namespace {
 
-std::string lower(std::string s) {
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
 
 DType nrrd_type(const std::string& value, const std::string& file) {
     static const std::map<std::string, DType> kTypes = {
@@ -35,7 +31,7 @@ DType nrrd_type(const std::string& value, const std::string& file) {
         {"uint32", DType::u32},           {"uint32_t", DType::u32},     {"float", DType::f32},
         {"double", DType::f64},
     };
-    const auto it = kTypes.find(lower(value));
+    const auto it = kTypes.find(lower_case(value));
     if (it == kTypes.end())
         throw FormatError(file + ": NRRD type '" + value +
                           "' is not supported (8, 16, 32-bit integers, float, double)");
@@ -80,7 +76,7 @@ std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const
         if (line.find(":=") != std::string::npos) continue;  // key/value pairs: not needed
         if (!split_header_line(line, ':', key, value))
             throw FormatError(file + ": header line " + std::to_string(number) + " '" + line + "' is not 'field: value'");
-        fields[lower(key)] = value;
+        fields[lower_case(key)] = value;
     }
     auto field = [&](const std::string& name) -> const std::string* {
         const auto it = fields.find(name);
@@ -134,8 +130,8 @@ std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const
             at = end + 1;
         }
     }
-    const std::string encoding = lower(field("encoding") ? *field("encoding") : std::string("raw"));
-    const bool big_endian = field("endian") && lower(*field("endian")) == "big";
+    const std::string encoding = lower_case(field("encoding") ? *field("encoding") : std::string("raw"));
+    const bool big_endian = field("endian") && lower_case(*field("endian")) == "big";
     const std::string* data_file = field("data file") ? field("data file") : field("datafile");
     std::filesystem::path data_path = path;
     std::size_t offset = 0;

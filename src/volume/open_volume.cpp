@@ -13,17 +13,10 @@ namespace tamr {
 
 namespace {
 
-std::string lower(std::string s) {
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
 
-bool ends_with(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
 
 bool is_tiff(const std::filesystem::path& p) {
-    const std::string e = lower(p.extension().string());
+    const std::string e = detail::lower_case(p.extension().string());
     return e == ".tif" || e == ".tiff";
 }
 
@@ -37,7 +30,7 @@ std::vector<std::filesystem::path> glob_files(const std::filesystem::path& patte
     std::error_code ec;
     for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
         const std::string f = entry.path().filename().string();
-        if (f.size() >= prefix.size() + suffix.size() && f.rfind(prefix, 0) == 0 && ends_with(f, suffix))
+        if (f.size() >= prefix.size() + suffix.size() && f.rfind(prefix, 0) == 0 && detail::ends_with(f, suffix))
             files.push_back(entry.path());
     }
     if (ec) throw IoError("cannot list " + dir.string() + ": " + ec.message());
@@ -91,7 +84,7 @@ std::unique_ptr<VolumeSource> open_synthetic(const std::string& spec) {
 
 std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOptions& options) {
     std::unique_ptr<VolumeSource> source;
-    const std::string lowered = lower(spec);
+    const std::string lowered = detail::lower_case(spec);
     if (lowered.rfind("synthetic:", 0) == 0) {
         source = open_synthetic(spec);
         source->set_nonfinite(options.nonfinite);
@@ -104,7 +97,7 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
         const std::filesystem::path file = spec.substr(0, h5);
         if (!std::filesystem::exists(file)) throw IoError("cannot open " + file.string() + ": no such file");
         source = detail::open_hdf5(file, spec.substr(h5 + 1), options);
-    } else if (ends_with(lowered, ".h5") || ends_with(lowered, ".hdf5")) {
+    } else if (detail::ends_with(lowered, ".h5") || detail::ends_with(lowered, ".hdf5")) {
         throw InvalidArgument(spec + ": name the HDF5 dataset as FILE.h5:/path/to/dataset");
     } else if (spec.find('*') != std::string::npos || spec.find('%') != std::string::npos) {
         auto files = spec.find('*') != std::string::npos ? glob_files(spec) : numbered_files(spec);
@@ -122,11 +115,11 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
             if (files.empty()) throw FormatError(spec + ": directory holds no .tif/.tiff slices");
             std::sort(files.begin(), files.end());
             source = detail::open_tiff_stack(std::move(files), options);
-        } else if (ends_with(lowered, ".nrrd") || ends_with(lowered, ".nhdr")) {
+        } else if (detail::ends_with(lowered, ".nrrd") || detail::ends_with(lowered, ".nhdr")) {
             source = detail::open_nrrd(path, options);
-        } else if (ends_with(lowered, ".nii") || ends_with(lowered, ".nii.gz") || ends_with(lowered, ".hdr")) {
+        } else if (detail::ends_with(lowered, ".nii") || detail::ends_with(lowered, ".nii.gz") || detail::ends_with(lowered, ".hdr")) {
             source = detail::open_nifti(path, options);
-        } else if (ends_with(lowered, ".mha") || ends_with(lowered, ".mhd")) {
+        } else if (detail::ends_with(lowered, ".mha") || detail::ends_with(lowered, ".mhd")) {
             source = detail::open_metaimage(path, options);
         } else if (is_tiff(path)) {
             source = detail::open_tiff(path, options);
@@ -147,7 +140,7 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
 }
 
 std::unique_ptr<VolumeSink> create_volume(const std::filesystem::path& path, const VolumeInfo& info) {
-    const std::string e = lower(path.extension().string());
+    const std::string e = detail::lower_case(path.extension().string());
     if (e == ".raw") return detail::create_raw(path, info);
     if (e == ".nrrd") return detail::create_nrrd(path, info, false);
     if (e == ".nhdr") return detail::create_nrrd(path, info, true);

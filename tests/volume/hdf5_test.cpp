@@ -16,31 +16,13 @@
 #include <vector>
 
 #include "../../src/volume/formats.hpp"
+#include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
 
 namespace tamr {
 namespace {
 
-// A fresh directory under the system's temporary directory, removed with everything in it.
-class TempDir {
-public:
-    TempDir() {
-        const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-        path_ = std::filesystem::temp_directory_path() /
-                ("tamr_hdf5_" + std::string(test->test_suite_name()) + "_" + test->name() + "_" +
-                 std::to_string(::getpid()));
-        std::filesystem::remove_all(path_);
-        std::filesystem::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ignored;
-        std::filesystem::remove_all(path_, ignored);
-    }
-    std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
-private:
-    std::filesystem::path path_;
-};
+using test::TempDir;
 
 // How a test dataset is stored.
 struct Storage {

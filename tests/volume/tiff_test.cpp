@@ -17,31 +17,13 @@
 #include <vector>
 
 #include "../../src/volume/formats.hpp"
+#include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
 
 namespace tamr {
 namespace {
 
-// A fresh directory under the system's temporary directory, removed with everything in it.
-class TempDir {
-public:
-    TempDir() {
-        const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-        path_ = std::filesystem::temp_directory_path() /
-                ("tamr_tiff_" + std::string(test->test_suite_name()) + "_" + test->name() + "_" +
-                 std::to_string(::getpid()));
-        std::filesystem::remove_all(path_);
-        std::filesystem::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ignored;
-        std::filesystem::remove_all(path_, ignored);
-    }
-    std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
-private:
-    std::filesystem::path path_;
-};
+using test::TempDir;
 
 constexpr DType every_dtype[] = {DType::u8, DType::i8, DType::u16, DType::i16, DType::u32, DType::i32, DType::f32, DType::f64};
 

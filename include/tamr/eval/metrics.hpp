@@ -18,6 +18,8 @@ public:
     /// 20 log10((max - min) / RMSE) over the original's range (SDRBench convention).
     double psnr_db() const;
     double max_error() const { return max_error_; }
+    /// ||A - A~||_F / ||A||_F (0 for a zero original).
+    double relative_error() const;
     double value_min() const { return min_; }
     double value_max() const { return max_; }
 
