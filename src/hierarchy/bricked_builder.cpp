@@ -26,7 +26,9 @@ struct SliceWindow {
     std::size_t slice() const { return dims[0] * dims[1]; }
     std::size_t count() const { return data.size() / std::max<std::size_t>(1, slice()); }
     std::size_t end() const { return first + count(); }
-    void append(const float* slices, std::size_t n) { data.insert(data.end(), slices, slices + n * slice()); }
+    void append(const float* slices, std::size_t n) {
+        if (n) data.insert(data.end(), slices, slices + n * slice());
+    }
     void drop_below(std::size_t z) {
         if (z <= first) return;
         const std::size_t n = std::min(z - first, count());
@@ -78,19 +80,23 @@ public:
         Stopwatch total;
         const Dims3 d = source_.dims();
         const std::size_t chunk = std::max<std::size_t>(1, options_.inner);
-        std::vector<float> slab(d[0] * d[1] * chunk);
+        const std::size_t slice = d[0] * d[1];
         double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        SliceWindow& w = windows_[0];
         for (std::size_t z = 0; z < d[2]; z += chunk) {
             const std::size_t n = std::min(chunk, d[2] - z);
             {
+                // Straight into the level-0 window: no staging copy of the slab.
                 ScopedPhase p(&report_.times, "read");
-                source_.read_slab(z, n, slab);
-                const auto [mn, mx] = std::minmax_element(slab.begin(), slab.begin() + static_cast<std::ptrdiff_t>(d[0] * d[1] * n));
+                const std::size_t at = w.data.size();
+                w.data.resize(at + slice * n);
+                source_.read_slab(z, n, std::span(w.data).subspan(at));
+                const auto [mn, mx] = std::minmax_element(w.data.begin() + static_cast<std::ptrdiff_t>(at), w.data.end());
                 lo = std::min(lo, double(*mn));
                 hi = std::max(hi, double(*mx));
             }
-            bytes_read_ += d[0] * d[1] * n * dtype_size(source_.info().dtype);
-            feed(0, slab.data(), n);
+            bytes_read_ += slice * n * dtype_size(source_.info().dtype);
+            feed(0, nullptr, 0);
         }
         for (std::size_t l = 0; l < octree_.level_count(); ++l)
             if (next_row_[l] != octree_.grid(l)[2]) throw Error("bricked build: level " + std::to_string(l) + " was not completed");
