@@ -42,7 +42,7 @@ tamr_add_module(store
 target_link_libraries(tamr_store INTERFACE ${XXHASH_LIBRARY})
 
 tamr_add_module(decode
-  SOURCES decode/extract.cpp
+  SOURCES decode/extract.cpp decode/brick_decoder.cpp decode/brick_cache.cpp
   DEPENDS tamr::store)
 
 tamr_add_module(eval

@@ -44,6 +44,10 @@ tamr_add_test_suite(tamr_hierarchy_tests
   SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp
   LIBS tamr::decode tamr::eval)
 
+tamr_add_test_suite(tamr_decode_tests
+  SOURCES decode/brick_decoder_test.cpp decode/brick_cache_test.cpp
+  LIBS tamr::decode)
+
 tamr_add_test_suite(tamr_store_tests
   SOURCES store/container_test.cpp
   LIBS tamr::store)
@@ -73,7 +77,8 @@ set(TAMR_PUBLIC_HEADERS
   volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
   codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp
-  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp store/container.hpp decode/extract.hpp)
+  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp store/container.hpp decode/extract.hpp
+  decode/brick_decoder.hpp decode/brick_cache.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})

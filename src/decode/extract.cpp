@@ -5,10 +5,10 @@
 #include <string>
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/decode/brick_decoder.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
-#include "tamr/tucker/reconstruct.hpp"
 
 namespace tamr {
 
@@ -26,21 +26,16 @@ Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id,
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
-    // The leading K columns and K^3 core block are dequantized straight into the inputs of the
-    // products: no full-rank float copy, no separate truncation pass.
+    // One decoder per thread: its work buffers are reused from brick to brick.
+    thread_local BrickDecoder decoder;
     const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end()));
-    TuckerModel<float> model;
-    model.core = Tensor<float>(Shape{k, k, k}, uninitialized);
-    payload.core({k, k, k}, model.core.data());
-    for (std::size_t n = 0; n < 3; ++n) {
-        model.factors.emplace_back(Shape{size, k}, uninitialized);
-        payload.factor(n, k, model.factors.back().data());
-    }
-    return reconstruct(model);
+    Tensor<float> out(Shape{size, size, size}, uninitialized);
+    decoder.decode(payload, k, out.data());
+    return out;
 }
 
 void extract(const ContainerReader& reader, const ExtractRequest& request,
-             const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab) {
+             const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab, DecodedBrickCache* cache) {
     const Octree& octree = reader.octree();
     if (request.level >= octree.level_count())
         throw InvalidArgument("level " + std::to_string(request.level) + " outside [0, " + std::to_string(octree.level_count() - 1) + "]");
@@ -69,7 +64,12 @@ void extract(const ContainerReader& reader, const ExtractRequest& request,
             id.position = {static_cast<std::uint32_t>(bx0 + i % nx), static_cast<std::uint32_t>(by0 + i / nx),
                            static_cast<std::uint32_t>(bz)};
             (void)grid;
-            const Tensor<float> brick = decode_brick(reader, octree.node_id(id), request.rank);
+            const std::uint64_t node = octree.node_id(id);
+            const auto decode = [&] { return decode_brick(reader, node, request.rank); };
+            const DecodedBrickCache::Brick cached =
+                cache ? cache->get({node, static_cast<std::uint32_t>(request.rank)}, decode) : nullptr;
+            const Tensor<float> local = cache ? Tensor<float>() : decode();
+            const Tensor<float>& brick = cache ? *cached : local;
             const Box in = octree.inner_box(id);
             const std::size_t x0 = std::max(box.begin[0], in.begin[0]), x1 = std::min(box.end[0], in.end[0]);
             const std::size_t y0 = std::max(box.begin[1], in.begin[1]), y1 = std::min(box.end[1], in.end[1]);
@@ -83,14 +83,14 @@ void extract(const ContainerReader& reader, const ExtractRequest& request,
     }
 }
 
-Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest& request) {
+Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest& request, DecodedBrickCache* cache) {
     const Dims3& dims = reader.octree().level_dims(std::min(request.level, reader.octree().level_count() - 1));
     const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
     const Dims3 size = box.size();
     Tensor<float> out(Shape{size[0], size[1], size[2]}, uninitialized);
     extract(reader, request, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
         std::copy_n(data.data(), size[0] * size[1] * depth, out.data() + size[0] * size[1] * z);
-    });
+    }, cache);
     return out;
 }
 

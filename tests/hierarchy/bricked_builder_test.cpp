@@ -82,6 +82,14 @@ TEST(BrickedBuilder, ARegionEqualsTheSameCropOfTheFullExtraction) {
     const std::size_t begin[] = {13, 27, 29}, extent[] = {56, 17, 29};
     const Tensor<float> crop = Tensor<float>::from(full.view().sub_box(begin, extent));
     EXPECT_EQ(test::max_abs_difference<float>(part.view(), crop.view()), 0.0);
+    // Through a cache: the same voxels, and a second extraction only hits.
+    DecodedBrickCache cache(std::uint64_t{64} << 20);
+    const Tensor<float> cached = extract_region(*b.reader, r, &cache);
+    EXPECT_EQ(test::max_abs_difference<float>(cached.view(), crop.view()), 0.0);
+    const auto misses = cache.counters().misses;
+    extract_region(*b.reader, r, &cache);
+    EXPECT_EQ(cache.counters().misses, misses);
+    EXPECT_GT(cache.counters().hits, 0u);
     r.rank = 4;
     const Tensor<float> low = extract_region(*b.reader, r);
     EXPECT_GT(test::max_abs_difference<float>(low.view(), crop.view()), 0.0);

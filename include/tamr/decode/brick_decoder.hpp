@@ -1,0 +1,31 @@
+#pragma once
+// CPU reconstruction of one brick from its payload (Sec. 3.6): the leading rank-K factor columns
+// and K^3 core block are dequantized straight into the product inputs, then three n-mode
+// products as GEMMs in the cheapest order (the intermediate grows K^3 -> S K^2 -> S^2 K -> S^3).
+// A decoder owns its work buffers: decoding bricks of one size allocates nothing after the
+// first. One decoder per thread (not thread safe); call from pool tasks with single-threaded BLAS.
+
+#include <cstddef>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+class BrickDecoder {
+public:
+    /// Decodes a model-1 payload at rank k (0: its stored rank; at most the stored rank) into
+    /// `out`, which must hold dims^3 floats (x fastest). Throws InvalidArgument for a bad rank
+    /// or a core-only payload.
+    void decode(const BrickPayload& payload, std::size_t k, float* out);
+
+    /// Useful FLOPs of the three products for an S^3 brick at rank K: 2 S K^3 + 2 S^2 K^2 + 2 S^3 K.
+    static double flops(std::size_t size, std::size_t k);
+
+private:
+    Tensor<float> core_;
+    Tensor<float> factors_[3];
+    Tensor<float> first_, second_;
+};
+
+}  // namespace tamr
