@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
     tamr::cli::add_synth_command(app);
     tamr::cli::add_compress_command(app);
     tamr::cli::add_extract_command(app);
+    tamr::cli::add_bench_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -224,5 +224,18 @@ TEST_F(CliTest, CompressInfoAndExtractAContainer) {
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global", "--model global");
 }
 
+TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {
+    const Result r = tamr("-q bench decode --brick 16 --rank 8 --k 4 --threads 1 --seconds 0.2 --json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_GT(j["voxels_per_second"].get<double>(), 0);
+    // FLOPs of the three products per voxel: 2 (K^3 S + K^2 S^2 + K S^3) / S^3.
+    EXPECT_DOUBLE_EQ(j["flops_per_voxel"].get<double>(), 2.0 * (64 * 16 + 16 * 256 + 4 * 4096) / 4096.0);
+    EXPECT_GT(j["gemm_flops_per_second"].get<double>(), 0);
+    EXPECT_GT(j["efficiency"].get<double>(), 0);
+    expect_clear_error("bench decode --k 9 --rank 8 --brick 16", "--k");
+    expect_clear_error("bench decode --backend cuda", "cuda");
+}
+
 }  // namespace
 }  // namespace tamr
