@@ -54,7 +54,8 @@ TEST(BrickPayload, EverySchemeRoundTripsWithinItsQuantizationError) {
 TEST(BrickPayload, MoreBitsGiveSmallerErrorsAndTheHotCornerHelps) {
     const TuckerModel<float> m = brick_model();
     auto core_error = [&](const char* name) {
-        const TuckerModel<float> d = BrickPayload::parse(encode_brick(m, parse_quantization_scheme(name))).model();
+        const auto bytes = encode_brick(m, parse_quantization_scheme(name));
+        const TuckerModel<float> d = BrickPayload::parse(bytes).model();
         double sum = 0;
         for (std::size_t i = 0; i < m.core.numel(); ++i) {
             const double e = double(d.core.data()[i]) - m.core.data()[i];
@@ -70,7 +71,8 @@ TEST(BrickPayload, MoreBitsGiveSmallerErrorsAndTheHotCornerHelps) {
 
 TEST(BrickPayload, LeadingBlocksAndCoreOnlyPayloads) {
     const TuckerModel<float> m = brick_model();
-    const BrickPayload p = BrickPayload::parse(encode_brick(m, parse_quantization_scheme("U:32 B:32")));
+    const auto bytes = encode_brick(m, parse_quantization_scheme("U:32 B:32"));
+    const BrickPayload p = BrickPayload::parse(bytes);
     std::vector<float> block(3 * 2 * 4);
     p.core({3, 2, 4}, block.data());
     EXPECT_EQ(block[2 + 3 * (1 + 2 * 3)], m.core(2, 1, 3));

@@ -27,7 +27,8 @@ TEST(BrickDecoder, EqualsTheReconstructionOfTheTruncatedDecodedModelAtEveryRank)
             EXPECT_LT(worst, 1e-4) << scheme << " k " << k;
         }
     }
-    const BrickPayload p = BrickPayload::parse(encode_brick(m, parse_quantization_scheme("U:32 B:32")));
+    const auto float_bytes = encode_brick(m, parse_quantization_scheme("U:32 B:32"));
+    const BrickPayload p = BrickPayload::parse(float_bytes);
     EXPECT_THROW(decoder.decode(p, 13, out.data()), InvalidArgument);
     EXPECT_DOUBLE_EQ(BrickDecoder::flops(64, 32), 2.0 * 64 * 32 * 32 * 32 + 2.0 * 64 * 64 * 32 * 32 + 2.0 * 64 * 64 * 64 * 32);
 }

@@ -55,6 +55,8 @@ public:
     /// the field on anything that does not fit. The bytes must outlive the payload unless
     /// the zstd stage was used (then the decompressed bytes are owned).
     static BrickPayload parse(std::span<const unsigned char> bytes, const std::string& what = "brick payload");
+    /// A temporary byte vector would die before the payload that points into it.
+    static BrickPayload parse(std::vector<unsigned char>&& bytes, const std::string& what = "brick payload") = delete;
 
     PayloadKind kind() const { return kind_; }
     const QuantizationScheme& scheme() const { return scheme_; }
