@@ -24,6 +24,8 @@ int main(int argc, char** argv) {
     bool quiet = false;
     app.add_flag("-q,--quiet", quiet, "No progress messages on stderr");
     app.require_subcommand(1);
+    // -q/--quiet anywhere on the line, also after the subcommand (inherited by subcommands).
+    app.fallthrough();
     app.parse_complete_callback([&] { tamr::set_log_level(quiet ? tamr::LogLevel::quiet : tamr::LogLevel::info); });
     tamr::cli::add_decompose_command(app);
     tamr::cli::add_reconstruct_command(app);

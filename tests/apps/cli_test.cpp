@@ -72,6 +72,10 @@ TEST_F(CliTest, VersionAndHelp) {
     const Result v = tamr("--version");
     EXPECT_EQ(v.status, 0);
     EXPECT_NE(v.out.find("tamr 0."), std::string::npos);
+    // --quiet after the subcommand silences it too.
+    const Result q = tamr("info " + vol() + " --dims 12,10,8 --type f32 --quiet");
+    EXPECT_EQ(q.status, 0) << q.err;
+    EXPECT_TRUE(q.err.empty()) << q.err;
     const Result h = tamr("decompose --help");
     EXPECT_EQ(h.status, 0);
     for (const char* option : {"--dims", "--type", "--rank", "--error", "--method", "--iterations", "--init"})
