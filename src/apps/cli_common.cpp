@@ -1,6 +1,7 @@
 #include "cli_common.hpp"
 
 #include <CLI/CLI.hpp>
+#include <unistd.h>
 
 #include <charconv>
 #include <cmath>
@@ -61,6 +62,16 @@ Box parse_box(const std::string& text) {
     for (std::size_t n = 0; n < 3; ++n)
         if (box.begin[n] >= box.end[n]) throw InvalidArgument("--box '" + text + "' is empty along axis " + std::to_string(n + 1));
     return box;
+}
+
+TemporaryDirectory::TemporaryDirectory(const std::string& prefix)
+    : path_(std::filesystem::temp_directory_path() / (prefix + std::to_string(::getpid()))) {
+    std::filesystem::create_directories(path_);
+}
+
+TemporaryDirectory::~TemporaryDirectory() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
 }
 
 nlohmann::json json_number(double value) {

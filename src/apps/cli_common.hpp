@@ -2,6 +2,7 @@
 // Helpers shared by the tamr subcommands: argument parsing into library types, and the error
 // figures every command reports. Thin: no algorithm lives here.
 
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
@@ -37,6 +38,20 @@ std::unique_ptr<VolumeSource> open_input(const std::string& spec, const InputOpt
 
 /// "x0,y0,z0,x1,y1,z1" -> Box; throws InvalidArgument unless 6 integers with begin < end.
 Box parse_box(const std::string& text);
+
+/// A directory under the system's temporary directory, "<prefix><pid>", removed with its
+/// contents when the object goes (the demo's and the benchmarks' scratch space).
+class TemporaryDirectory {
+public:
+    explicit TemporaryDirectory(const std::string& prefix);
+    ~TemporaryDirectory();
+    TemporaryDirectory(const TemporaryDirectory&) = delete;
+    TemporaryDirectory& operator=(const TemporaryDirectory&) = delete;
+    const std::filesystem::path& path() const { return path_; }
+
+private:
+    std::filesystem::path path_;
+};
 
 /// JSON for an error figure that may be infinite (a perfect reconstruction has PSNR +inf).
 nlohmann::json json_number(double value);

@@ -4,8 +4,6 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include <unistd.h>
-
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -61,15 +59,8 @@ void run_bench_decode(const BenchOptions& o) {
     if (o.brick < 8 || o.rank < 1 || o.rank > o.brick) throw InvalidArgument("need 8 <= --brick and 1 <= --rank <= --brick");
     if (o.k < 1 || o.k > o.rank) throw InvalidArgument("--k must be in [1, --rank]");
     // Realistic bricks: a generated dental volume compressed into a container.
-    const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("tamr_bench_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-    struct Cleanup {
-        std::filesystem::path dir;
-        ~Cleanup() {
-            std::error_code ignored;
-            std::filesystem::remove_all(dir, ignored);
-        }
-    } cleanup{dir};
+    const TemporaryDirectory scratch("tamr_bench_");
+    const std::filesystem::path& dir = scratch.path();
     const std::size_t edge = std::max<std::size_t>(2 * o.brick, 160);
     auto source = open_volume(fmt::format("synthetic:dental:{},{},{}", edge, edge, edge));
     BrickedBuildOptions build;

@@ -22,8 +22,6 @@
 #include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
-#include <unistd.h>
-
 #include <filesystem>
 
 namespace tamr::cli {
@@ -80,15 +78,8 @@ void run_demo(const DemoOptions& o) {
     std::printf("\n  element-wise (Eq. 3.21) vs TTM-chain reconstruction at rank 4: max difference %.2e\n", worst);
 
     // The multiresolution pipeline: compress into a .tamr (model 1), extract it back.
-    const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("tamr_demo_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-    struct Cleanup {
-        std::filesystem::path dir;
-        ~Cleanup() {
-            std::error_code ignored;
-            std::filesystem::remove_all(dir, ignored);
-        }
-    } cleanup{dir};
+    const TemporaryDirectory scratch("tamr_demo_");
+    const std::filesystem::path& dir = scratch.path();
     write_raw(dir / "volume.raw", volume.view(), DType::f32);
     OpenOptions open;
     open.dims = Dims3{o.size, o.size, o.size};
