@@ -75,13 +75,18 @@ void run_decompose(const DecomposeOptions& o) {
         volume = source->read_all();
         times.add("read", open_watch.seconds());
     }
+    // With --error, ST-HOSVD picks the ranks; it is the result for --method sthosvd, and the
+    // other methods start again from those ranks.
+    TuckerModel<float> by_error_model;
     if (by_error) {
-        // ST-HOSVD picks the ranks for the error target; iterative methods refine them.
         PhaseTimes rank_times;
-        const TuckerModel<float> probe = st_hosvd_for_error<float>(volume.view(), o.error, &rank_times);
-        const Shape r = probe.ranks();
+        by_error_model = st_hosvd_for_error<float>(volume.view(), o.error, &rank_times);
+        const Shape r = by_error_model.ranks();
         ranks.assign(r.dims().begin(), r.dims().end());
-        if (o.method != "sthosvd") times.add("rank_selection", rank_times.get("gram") + rank_times.get("eig") + rank_times.get("ttm"));
+        if (o.method == "sthosvd")
+            times.merge(rank_times);
+        else
+            times.add("rank_selection", rank_times.get("gram") + rank_times.get("eig") + rank_times.get("ttm"));
         log_info(fmt::format("ranks for relative error {}: {}", o.error, r.to_string()));
     }
 
@@ -94,8 +99,7 @@ void run_decompose(const DecomposeOptions& o) {
     if (o.method == "hosvd" || o.method == "hoeigs") {
         file.tucker = hosvd<float>(volume.view(), ranks, o.method == "hoeigs" ? ModeSolver::eig : ModeSolver::svd, &times);
     } else if (o.method == "sthosvd") {
-        file.tucker = by_error ? st_hosvd_for_error<float>(volume.view(), o.error, &times)
-                               : st_hosvd<float>(volume.view(), ranks, solver, &times);
+        file.tucker = by_error ? std::move(by_error_model) : st_hosvd<float>(volume.view(), ranks, solver, &times);
     } else if (o.method == "hooi") {
         HooiOptions options;
         options.init = init;

@@ -17,6 +17,7 @@
 
 #include "../../src/volume/formats.hpp"
 #include "support/temp_dir.hpp"
+#include "support/volume_checks.hpp"
 #include "tamr/core/error.hpp"
 
 namespace tamr {
@@ -60,21 +61,9 @@ hid_t create_file(const std::filesystem::path& path) {
     return file;
 }
 
-// The box of `volume` (X x Y x Z, x fastest), x fastest.
-std::vector<float> crop(const std::vector<float>& volume, const Dims3& dims, const Box& box) {
-    std::vector<float> out;
-    for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
-        for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
-            for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) out.push_back(volume[x + dims[0] * (y + dims[1] * z)]);
-    return out;
-}
 
-void expect_bits_equal(std::span<const float> got, std::span<const float> want, const std::string& what) {
-    ASSERT_EQ(got.size(), want.size()) << what;
-    for (std::size_t i = 0; i < want.size(); ++i)
-        ASSERT_EQ(std::bit_cast<std::uint32_t>(got[i]), std::bit_cast<std::uint32_t>(want[i]))
-            << what << " sample " << i << ": " << got[i] << " instead of " << want[i];
-}
+using test::crop;
+using test::expect_bits_equal;
 
 // A 7 x 5 x 3 volume (HDF5 dims 3, 5, 7) whose values say where they are.
 constexpr std::size_t x_dim = 7, y_dim = 5, z_dim = 3;
