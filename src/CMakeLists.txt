@@ -31,7 +31,8 @@ tamr_add_module(volume
   PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5)
 
 tamr_add_module(hierarchy
-  SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp
+  SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp hierarchy/global_hooi.cpp hierarchy/global_bases.cpp
+          hierarchy/global_builder.cpp
   DEPENDS tamr::codec tamr::volume)
 
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)

@@ -41,7 +41,7 @@ tamr_add_test_suite(tamr_volume_tests
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 
 tamr_add_test_suite(tamr_hierarchy_tests
-  SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp
+  SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp hierarchy/global_builder_test.cpp
   LIBS tamr::decode tamr::eval)
 
 tamr_add_test_suite(tamr_decode_tests
@@ -77,7 +77,8 @@ set(TAMR_PUBLIC_HEADERS
   volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
   codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp
-  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp store/container.hpp decode/extract.hpp
+  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
+  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp decode/extract.hpp
   decode/brick_decoder.hpp decode/brick_cache.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})

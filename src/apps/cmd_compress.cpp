@@ -1,4 +1,5 @@
-// tamr compress: a volume into a .tamr multiresolution container (model 1: bricked TA octree).
+// tamr compress: a volume into a .tamr multiresolution container (model 1: bricked TA octree;
+// model 2: global mipmapped TA bases with per-brick cores).
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -13,6 +14,7 @@
 #include "tamr/core/progress.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/tensor/blas.hpp"
@@ -26,29 +28,129 @@ struct CompressOptions {
     InputOptions in;
     std::string output;
     std::string model = "bricked";
-    std::size_t brick = 32;
-    std::size_t rank = 16;
+    std::size_t brick = 0;       // 0: 32 (bricked) or 64 (global)
+    std::size_t rank = 0;        // 0: 16 (bricked) or 32 (global)
+    std::size_t border = 6;      // global only
+    std::string lod_ranks;       // global only
+    std::string block_order = "weighted";
     std::string quant;
     bool zstd = false;
     std::size_t threads = 0;
-    std::size_t iterations = 1;
+    std::size_t iterations = 0;  // 0: 1 sweep per brick (bricked) or 2 passes (global)
+    std::uint64_t seed = 1;
 };
 
+std::vector<std::uint32_t> parse_rank_list(const std::string& text) {
+    std::vector<std::uint32_t> out;
+    for (const std::size_t v : parse_size_list(text, "--lod-ranks")) out.push_back(static_cast<std::uint32_t>(v));
+    return out;
+}
+
+void print_levels(const Octree& octree, const BuildReport& report) {
+    std::printf("  level  dims            bricks  constant\n");
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        std::printf("  %-5zu  %-14s  %6llu  %8llu\n", l, dims_to_string(octree.level_dims(l)).c_str(),
+                    static_cast<unsigned long long>(report.bricks_per_level[l]),
+                    static_cast<unsigned long long>(report.constant_per_level[l]));
+}
+
+void print_summary(const CompressOptions& o, const ContainerHeader& header, const BuildReport& report, double total) {
+    const double file_bytes = double(std::filesystem::file_size(o.output));
+    const double voxels = double(report.source_voxels);
+    const double source_bytes = voxels * double(dtype_size(header.dtype));
+    std::printf("  file %.2f MB, %.4f bytes per voxel, ratio %.1f:1 against the %s source\n", file_bytes / 1e6,
+                file_bytes / voxels, source_bytes / file_bytes, std::string(dtype_name(header.dtype)).c_str());
+    std::printf("  %.2f s, %.1f MB/s of input\n", total, source_bytes / 1e6 / total);
+}
+
+void run_compress_global(const CompressOptions& o) {
+    auto source = open_input(o.input, o.in);
+    GlobalBuildOptions options;
+    options.inner = o.brick ? o.brick : 64;
+    options.border = o.border;
+    options.rank = o.rank ? o.rank : 32;
+    if (!o.lod_ranks.empty()) options.lod_ranks = parse_rank_list(o.lod_ranks);
+    else {
+        options.lod_ranks.clear();
+        for (const std::uint32_t r : kDefaultLodRanks)
+            if (r <= options.rank) options.lod_ranks.push_back(r);
+        if (options.lod_ranks.empty() || options.lod_ranks.back() != options.rank)
+            if (options.lod_ranks.size() < kMaxLodRanks) options.lod_ranks.push_back(static_cast<std::uint32_t>(options.rank));
+    }
+    if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
+    options.payload.lossless = o.zstd;
+    options.hooi.iterations = o.iterations ? o.iterations : 2;
+    options.hooi.seed = o.seed;
+    if (o.block_order != "weighted" && o.block_order != "plain")
+        throw InvalidArgument("--block-order " + o.block_order + " is neither weighted nor plain");
+    options.bases.weighted = o.block_order == "weighted";
+    ContainerHeader header;
+    header.model = ModelType::global;
+    header.dtype = source->info().dtype;
+    header.dims = source->dims();
+    header.spacing = source->info().spacing;
+    header.inner = static_cast<std::uint32_t>(options.inner);
+    header.border = static_cast<std::uint32_t>(options.border);
+    header.rank = static_cast<std::uint32_t>(options.rank);
+    header.quantization = options.quantization;
+    header.lod_ranks = options.lod_ranks;
+    ContainerWriter writer(o.output, header);
+    const Octree octree = header.octree();
+    log_info(fmt::format("{} {} {} -> {}: model 2, {} levels, {} bricks of {}^3 (+{} border), rank {}, {}", o.input,
+                         dims_to_string(header.dims), dtype_name(header.dtype), o.output, octree.level_count(),
+                         octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name()));
+    const std::size_t depth = header.dims[2];
+    Progress hooi_progress("global HOOI", options.hooi.iterations * depth, "slices");
+    std::size_t hooi_reported = 0;
+    options.hooi.progress = [&](std::size_t pass, std::size_t, std::size_t done, std::size_t) {
+        const std::size_t now = (pass - 1) * depth + done;
+        hooi_progress.advance(now - hooi_reported);
+        hooi_reported = now;
+    };
+    std::unique_ptr<Progress> progress;
+    std::uint64_t reported = 0;
+    options.progress = [&](std::uint64_t done, std::uint64_t total, std::uint64_t) {
+        if (!progress) {
+            hooi_progress.finish();
+            progress = std::make_unique<Progress>("compressing", total, "bricks");
+        }
+        progress->advance(done - reported);
+        reported = done;
+    };
+    Stopwatch watch;
+    const BuildReport report = build_global(*source, writer, options);
+    writer.finish();
+    if (progress) progress->finish();
+    const double total = watch.seconds();
+    std::printf("tamr compress: %s -> %s (model 2, global bases)\n", o.input.c_str(), o.output.c_str());
+    print_levels(octree, report);
+    std::printf("  global HOOI fit per pass:");
+    for (const double f : report.fits) std::printf(" %.5f", f);
+    std::printf(" (the last: the final bases)\n");
+    print_summary(o, header, report, total);
+    std::printf("  phases: hooi %.2f s, bases %.2f s, read %.2f s, global core %.2f s; cores %.2f, encode %.2f, lod %.2f "
+                "(thread seconds)\n",
+                report.times.get("hooi"), report.times.get("bases"), report.times.get("read"), report.times.get("global core"),
+                report.times.get("cores"), report.times.get("encode"), report.times.get("lod"));
+}
+
 void run_compress(const CompressOptions& o) {
-    if (o.model != "bricked") throw InvalidArgument("--model " + o.model + " is not available yet (bricked)");
-    if (o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
+    if (o.model != "bricked" && o.model != "global") throw InvalidArgument("--model " + o.model + " is neither bricked nor global");
+    if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
     if (o.threads) {
         set_default_thread_count(o.threads);
         set_blas_threads(static_cast<int>(o.threads));
     }
+    if (o.model == "global") return run_compress_global(o);
+    if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
     auto source = open_input(o.input, o.in);
     BrickedBuildOptions options;
     options.border = 2;
-    options.inner = o.brick - 2 * options.border;
-    options.rank = o.rank;
+    options.inner = (o.brick ? o.brick : 32) - 2 * options.border;
+    options.rank = o.rank ? o.rank : 16;
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
-    options.hooi_iterations = o.iterations;
+    options.hooi_iterations = o.iterations ? o.iterations : 1;
     ContainerHeader header;
     header.model = ModelType::bricked;
     header.dtype = source->info().dtype;
@@ -56,12 +158,12 @@ void run_compress(const CompressOptions& o) {
     header.spacing = source->info().spacing;
     header.inner = static_cast<std::uint32_t>(options.inner);
     header.border = static_cast<std::uint32_t>(options.border);
-    header.rank = static_cast<std::uint32_t>(o.rank);
+    header.rank = static_cast<std::uint32_t>(options.rank);
     header.quantization = options.quantization;
     ContainerWriter writer(o.output, header);
     const Octree octree = header.octree();
     log_info(fmt::format("{} {} {} -> {}: {} levels, {} bricks of {}^3, rank {}, {}", o.input, dims_to_string(header.dims),
-                         dtype_name(header.dtype), o.output, octree.level_count(), octree.total_bricks(), o.brick, o.rank,
+                         dtype_name(header.dtype), o.output, octree.level_count(), octree.total_bricks(), octree.brick_size(), options.rank,
                          options.quantization.name()));
     Progress progress("compressing", octree.total_bricks(), "bricks");
     std::uint64_t reported = 0;
@@ -76,21 +178,12 @@ void run_compress(const CompressOptions& o) {
     progress.finish();
     const double write_s = write_watch.seconds();
     const double total = watch.seconds();
-    const double file_bytes = double(std::filesystem::file_size(o.output));
-    const double voxels = double(report.source_voxels);
-    const double source_bytes = voxels * double(dtype_size(header.dtype));
     std::printf("tamr compress: %s -> %s\n", o.input.c_str(), o.output.c_str());
-    std::printf("  level  dims            bricks  constant\n");
-    for (std::size_t l = 0; l < octree.level_count(); ++l)
-        std::printf("  %-5zu  %-14s  %6llu  %8llu\n", l, dims_to_string(octree.level_dims(l)).c_str(),
-                    static_cast<unsigned long long>(report.bricks_per_level[l]),
-                    static_cast<unsigned long long>(report.constant_per_level[l]));
-    std::printf("  file %.2f MB, %.4f bytes per voxel, ratio %.1f:1 against the %s source\n", file_bytes / 1e6,
-                file_bytes / voxels, source_bytes / file_bytes, std::string(dtype_name(header.dtype)).c_str());
-    std::printf("  %.2f s, %.1f MB/s of input; read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), "
-                "finish %.2f s\n",
-                total, source_bytes / 1e6 / total, report.times.get("read"), report.times.get("decompose"),
-                report.times.get("encode"), report.times.get("reconstruct"), write_s);
+    print_levels(octree, report);
+    print_summary(o, header, report, total);
+    std::printf("  read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), finish %.2f s\n",
+                report.times.get("read"), report.times.get("decompose"), report.times.get("encode"),
+                report.times.get("reconstruct"), write_s);
 }
 
 }  // namespace
@@ -101,13 +194,27 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("input", o->input, "Volume file (any supported format)")->required();
     add_input_options(*cmd, o->in);
     cmd->add_option("-o,--output", o->output, "Output .tamr file")->required();
-    cmd->add_option("--model", o->model, "bricked (model 1: a Tucker model per brick, Sec. 4.2)")->capture_default_str();
-    cmd->add_option("--brick", o->brick, "Stored brick edge (inner + 2 x 2 border)")->capture_default_str();
-    cmd->add_option("--rank", o->rank, "Rank per mode of every brick")->capture_default_str();
+    cmd->add_option("--model", o->model,
+                    "bricked (model 1: a Tucker model per brick, Sec. 4.2) or global (model 2: global mipmapped bases, "
+                    "a core per brick, Sec. 4.3)")
+        ->capture_default_str();
+    cmd->add_option("--brick", o->brick,
+                    "bricked: stored brick edge, inner + 2 x 2 border (default 32); global: inner brick edge B (default 64)");
+    cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)");
+    cmd->add_option("--border", o->border, "global: voxels of neighbour overlap on each side (2 for gradients + 4 of context)")
+        ->capture_default_str();
+    cmd->add_option("--lod-ranks", o->lod_ranks, "global: ranks whose RMSE every brick records (default 8,10,12,16,24,32)");
+    cmd->add_option("--block-order", o->block_order,
+                    "global: order of the row-block bases, weighted (by the global mode energies) or plain (Alg. 9)")
+        ->capture_default_str();
+    cmd->add_option("--seed", o->seed, "global: seed of the random HOOI start")->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
     cmd->add_option("--threads", o->threads, "Worker threads (default: all cores)");
-    cmd->add_option("--iterations", o->iterations, "HOOI sweeps per brick after the HOSVD init")->check(CLI::Range(1, 50))->capture_default_str();
+    cmd->add_option("--iterations", o->iterations,
+                    "bricked: HOOI sweeps per brick after the HOSVD init (default 1); global: HOOI passes over the "
+                    "volume from a random start (default 2)")
+        ->check(CLI::Range(1, 50));
     cmd->callback([o] { run_compress(*o); });
 }
 

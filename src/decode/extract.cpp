@@ -23,13 +23,28 @@ Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id,
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
+    // One decoder per thread: its work buffers are reused from brick to brick.
+    thread_local BrickDecoder decoder;
+    Tensor<float> out(Shape{size, size, size}, uninitialized);
+    if (const GlobalBases* bases = reader.global_bases()) {
+        const BrickId id = reader.octree().brick(node_id);
+        if (payload.kind() != PayloadKind::core_only || !(payload.base() == BaseReference{id.level, id.position}))
+            throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": not a model-2 core of this brick");
+        std::array<TensorView<const float>, 3> factors;
+        for (std::size_t n = 0; n < 3; ++n) {
+            const auto rows = GlobalBases::block_rows(reader.octree(), id.level, n, id.position[n]);
+            const Tensor<float>& f = bases->decode_factor(id.level, n, id.position[n]);
+            if (dims[n] != rows[1] - rows[0] || ranks[n] != f.dim(1))
+                throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": core does not fit its bases");
+            factors[n] = f.view();
+        }
+        decoder.decode(payload, rank, factors, out.data());
+        return out;
+    }
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
-    // One decoder per thread: its work buffers are reused from brick to brick.
-    thread_local BrickDecoder decoder;
     const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end()));
-    Tensor<float> out(Shape{size, size, size}, uninitialized);
     decoder.decode(payload, k, out.data());
     return out;
 }

@@ -154,7 +154,8 @@ void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned c
     e.lod_errors = lod_errors;
 }
 
-void ContainerWriter::add_constant_brick(const BrickId& brick, float value) {
+void ContainerWriter::add_constant_brick(const BrickId& brick, float value,
+                                         const std::array<float, kMaxLodRanks>& lod_errors) {
     const std::uint64_t id = octree_.node_id(brick);
     std::lock_guard lock(mutex_);
     if (present_[id]) throw InvalidArgument("container: brick " + std::to_string(id) + " added twice");
@@ -163,11 +164,14 @@ void ContainerWriter::add_constant_brick(const BrickId& brick, float value) {
     e.brick = brick;
     e.flags = BrickEntry::kConstant;
     e.constant = value;
+    e.lod_errors = lod_errors;
 }
 
 void ContainerWriter::set_bases(std::span<const unsigned char> bases) { bases_.assign(bases.begin(), bases.end()); }
 
 void ContainerWriter::finish() {
+    if (header_.model == ModelType::global && bases_.empty()) throw InvalidArgument("container: model 2 needs its global bases");
+    if (header_.model == ModelType::bricked && !bases_.empty()) throw InvalidArgument("container: model 1 has no global bases");
     std::lock_guard lock(mutex_);
     if (finished_) return;
     for (std::size_t i = 0; i < present_.size(); ++i)
@@ -350,6 +354,8 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
                 fail(where + ": payload outside the payload region");
             if (e.rank < 1 || e.rank > h.inner + 2 * h.border) fail(where + ": rank " + std::to_string(e.rank) + " out of range");
         }
+        for (std::size_t k = 0; k < h.lod_ranks.size(); ++k)
+            if (!std::isfinite(e.lod_errors[k]) || e.lod_errors[k] < 0) fail(where + ": bad LOD error");
         reader->entries_.push_back(e);
     }
     reader->bases_offset_ = bases_offset;
@@ -360,6 +366,14 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     reader->size_ = size;
     mapping.fd = -1;
     mapping.map = nullptr;
+    if (h.model == ModelType::global) {
+        // A model-2 container decodes only with its bases: they must fit the header exactly.
+        if (bases_bytes == 0) fail("a model-2 container without its global bases");
+        reader->global_bases_ = std::make_shared<const GlobalBases>(
+            GlobalBases::parse(reader->bases(), octree, h.rank, name + ": bases section"));
+    } else if (bases_bytes != 0) {
+        fail("a model-1 container with a bases section");
+    }
     return reader;
 }
 

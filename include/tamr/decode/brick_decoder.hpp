@@ -6,6 +6,7 @@
 // first. One decoder per thread (not thread safe); call from pool tasks with single-threaded BLAS.
 
 #include <cstddef>
+#include <span>
 
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/tensor/tensor.hpp"
@@ -18,6 +19,10 @@ public:
     /// `out`, which must hold dims^3 floats (x fastest). Throws InvalidArgument for a bad rank
     /// or a core-only payload.
     void decode(const BrickPayload& payload, std::size_t k, float* out);
+    /// Decodes a model-2 core at rank k (0: stored; above a mode's stored rank: that rank) on
+    /// the brick's global bases (S_n x R_n each, GlobalBases::decode_factor) into `out`
+    /// (S_1 S_2 S_3 floats). Throws InvalidArgument when the bases do not fit the core.
+    void decode(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float* out);
 
     /// Useful FLOPs of the three products for an S^3 brick at rank K: 2 S K^3 + 2 S^2 K^2 + 2 S^3 K.
     static double flops(std::size_t size, std::size_t k);

@@ -19,9 +19,12 @@ public:
     virtual void add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
                            const std::array<float, kMaxLodRanks>& lod_errors) = 0;
     /// A constant (empty) brick: its value, no payload. Thread safe.
-    virtual void add_constant_brick(const BrickId& brick, float value) = 0;
+    virtual void add_constant_brick(const BrickId& brick, float value,
+                                    const std::array<float, kMaxLodRanks>& lod_errors = {}) = 0;
     /// The value range of the source, known only at the end of a streaming build.
     virtual void set_range(const ValueRange& range) = 0;
+    /// The serialized global bases (model 2), before any brick.
+    virtual void set_bases(std::span<const unsigned char> bases) = 0;
 };
 
 }  // namespace tamr

@@ -34,8 +34,12 @@ struct BuildReport {
     std::uint64_t payload_bytes = 0;
     std::uint64_t source_voxels = 0;
     ValueRange range;
-    /// Wall seconds "read" and "total"; summed over threads "decompose", "encode", "reconstruct".
+    /// Model 1: wall seconds "read" and "total"; summed over threads "decompose", "encode",
+    /// "reconstruct". Model 2: wall "hooi", "bases", "read", "total"; thread seconds "cores",
+    /// "encode", "lod".
     PhaseTimes times;
+    /// Model 2: the global HOOI fit of the bases entering each pass, then of the final bases.
+    std::vector<double> fits;
 };
 
 /// Builds every brick of the octree of `source` into `sink`, streaming the source once.

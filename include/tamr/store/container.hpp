@@ -16,6 +16,7 @@
 
 #include "tamr/codec/quantization_scheme.hpp"
 #include "tamr/hierarchy/brick_sink.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/octree.hpp"
 #include "tamr/volume/volume_info.hpp"
 
@@ -67,11 +68,12 @@ public:
     void add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
                    const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
     /// Records a constant (empty) brick: no payload.
-    void add_constant_brick(const BrickId& brick, float value) override;
+    void add_constant_brick(const BrickId& brick, float value,
+                            const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
     /// The value range of the source, known only at the end of a streaming build.
     void set_range(const ValueRange& range) override { header_.range = range; }
     /// The global bases section (model 2), stored once.
-    void set_bases(std::span<const unsigned char> bases);
+    void set_bases(std::span<const unsigned char> bases) override;
 
     /// Writes index, bases and header, fsyncs and renames to the final path. Throws
     /// InvalidArgument if a brick is missing, IoError on failure.
@@ -112,6 +114,8 @@ public:
     /// The payload bytes of a non-constant brick after checking its checksum (FormatError).
     std::span<const unsigned char> payload(std::uint64_t node_id) const;
     std::span<const unsigned char> bases() const;
+    /// Model 2: the parsed global bases (validated against the header at open); else null.
+    const GlobalBases* global_bases() const { return global_bases_.get(); }
 
 private:
     ContainerReader(std::string name, ContainerHeader header, Octree octree) : name_(std::move(name)), header_(std::move(header)), octree_(std::move(octree)) {}
@@ -123,6 +127,7 @@ private:
     std::uint64_t size_ = 0;
     std::uint64_t bases_offset_ = 0, bases_size_ = 0, bases_checksum_ = 0;
     std::vector<BrickEntry> entries_;
+    std::shared_ptr<const GlobalBases> global_bases_;
 };
 
 /// True if the file starts with the container magic.

@@ -1,0 +1,78 @@
+#pragma once
+// The global mipmapped TA bases of model 2 (Sec. 4.3, 6.3, 7.3.1; Alg. 9; Suter et al. 2013).
+// The global factor matrices U(n) are mipmapped per octree level by averaging row pairs
+// (Fig. 4.5; an odd last row stays as it is, the same rule that averages the data). At every
+// level, for every mode and every brick index i along it, the row block that covers the brick's
+// inner rows plus its borders, [max(0, i B - W), min(I, (i + 1) B + W)), is re-orthonormalized
+// by an SVD (Alg. 9, line 9; Fig. 6.8): its left singular vectors, ordered by singular value,
+// span the block's columns and make every brick core the orthogonal projection of its region,
+// so a core truncates to any leading rank. Stored once in the container ("Global bases" in
+// docs/format.md), as float32.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "tamr/hierarchy/octree.hpp"
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+/// One re-orthonormalized row block: rows [first, first + basis.dim(0)) of a level's mipmapped
+/// factor matrix, basis.dim(1) = min(rank, rows) orthonormal columns.
+struct RowBlock {
+    std::uint32_t first = 0;
+    Tensor<float> basis;
+};
+
+struct GlobalBasesOptions {
+    /// Weight the columns of U(n) by the square roots of their global mode energies before the
+    /// block SVD, so the leading columns of a block carry the most data energy there
+    /// (docs/decisions.md, "Row-block order"); false: the thesis's plain SVD of the block.
+    bool weighted = true;
+};
+
+class GlobalBases {
+public:
+    GlobalBases() = default;
+    /// Alg. 9 from the global factors (I_n x R_n, orthonormal) and their energies (R_n each,
+    /// used when options.weighted). Throws InvalidArgument when the factors do not fit the octree.
+    static GlobalBases build(const Octree& octree, std::span<const Tensor<double>, 3> factors,
+                             std::span<const std::vector<double>, 3> energies, const GlobalBasesOptions& options = {});
+    /// Reads a bases section and checks it against the octree and rank of its header: levels,
+    /// blocks per mode, every block's rows and columns, finite values. Throws FormatError naming
+    /// `what` and the field.
+    static GlobalBases parse(std::span<const unsigned char> bytes, const Octree& octree, std::size_t rank,
+                             const std::string& what = "bases section");
+    std::vector<unsigned char> serialize() const;
+
+    std::size_t level_count() const { return levels_.size(); }
+    std::size_t rank() const { return rank_; }
+    const RowBlock& block(std::size_t level, std::size_t mode, std::size_t index) const {
+        return levels_.at(level)[mode].at(index);
+    }
+    /// The block's factor as the decoder needs it: the stored rows of the brick (inner +- border,
+    /// samples outside the level repeating the edge, as Octree::stored_origin lays them out),
+    /// brick_size x columns. Built at parse time.
+    const Tensor<float>& decode_factor(std::size_t level, std::size_t mode, std::size_t index) const {
+        return decode_.at(level)[mode].at(index);
+    }
+    /// The rows of brick index `index` along `mode` at `level` that its block covers.
+    static std::array<std::size_t, 2> block_rows(const Octree& octree, std::size_t level, std::size_t mode,
+                                                 std::size_t index);
+    /// Bytes the section takes.
+    std::size_t bytes() const;
+
+private:
+    void make_decode_factors(const Octree& octree);
+    std::size_t rank_ = 0;
+    std::vector<std::array<std::vector<RowBlock>, 3>> levels_;
+    std::vector<std::array<std::vector<Tensor<float>>, 3>> decode_;
+};
+
+/// Fig. 4.5: row i of the result averages rows 2i and 2i + 1 (an odd last row stays).
+Tensor<double> mipmap_rows(const Tensor<double>& factor);
+
+}  // namespace tamr

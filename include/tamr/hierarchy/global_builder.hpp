@@ -1,0 +1,58 @@
+#pragma once
+// Multiresolution model 2, global TA bases with per-brick cores (Sec. 4.3-4.4, 6.3, 7.3;
+// Alg. 9-11; Suter et al. 2013). Three steps:
+//  1. global_hooi: the whole volume's factor matrices, out of core (iterations passes);
+//  2. GlobalBases: mipmapped per level, re-orthonormalized per brick row block (Alg. 9);
+//  3. one more streaming pass (Alg. 11): the source is read in z-slices, every level is averaged
+//     on the fly (2x2x2, odd edges alone), and each brick's region with its borders is projected
+//     on its row blocks (Alg. 10) into a core, quantized (8-bit log with the hot corner by
+//     default). Constant (empty) bricks are kept as their value.
+// In the same pass every brick gets its LOD errors (Sec. 6.3, 7.3.3): the RMSE against the
+// original over its inner region at full resolution, of its rank-K reconstruction for every K
+// of the list, coarser levels trilinearly interpolated. They are computed without
+// reconstructing anything at full resolution: interpolation is linear and separable, so the
+// interpolated reconstruction is itself a Tucker model with factors Q_n = Up_n P_n, and
+//   ||A - B_K x Q||^2 = ||A||^2 - 2 <A x Q^T, B_K> + <B_K, B_K x (Q^T Q)>,
+// where A x Q^T is an R^3 sum over slabs (docs/decisions.md, "LOD errors"). Memory depends on
+// X * Y and the brick size, not on Z.
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
+#include "tamr/hierarchy/global_hooi.hpp"
+
+namespace tamr {
+
+/// The thesis's LOD rank list (Sec. 6.3).
+inline const std::vector<std::uint32_t> kDefaultLodRanks{8, 10, 12, 16, 24, 32};
+
+struct GlobalBuildOptions {
+    std::size_t inner = 64;   ///< B, inner voxels per brick axis
+    std::size_t border = 6;   ///< W / 2: 2 voxels for gradients + 4 of context (Sec. 7.3.1)
+    std::size_t rank = 32;    ///< R of the global bases and of every core
+    QuantizationScheme quantization = default_quantization_scheme();  ///< its core part is used
+    PayloadOptions payload;
+    GlobalHooiOptions hooi;
+    GlobalBasesOptions bases;
+    /// Ranks whose LOD error every brick records, ascending, each in [1, rank], at most 8.
+    std::vector<std::uint32_t> lod_ranks = kDefaultLodRanks;
+    /// Called as bricks complete with (bricks done, bricks total, source bytes read).
+    std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+};
+
+/// Builds model 2 of `source` into `sink` (bases first, then every brick). report.fits holds
+/// the global HOOI fit per pass and, last, the fit of the final bases. Throws InvalidArgument on
+/// bad options; whatever the source or sink throw.
+BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options = {});
+
+/// The LOD-error geometry of one brick along one mode: rows `fine` of the full-resolution
+/// volume (the brick's inner region there) and the interpolation from its block rows, Q = Up P
+/// (fine rows x block columns). Exposed for the tests.
+Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases, std::size_t level, std::size_t mode,
+                                 std::size_t index);
+
+}  // namespace tamr

@@ -1,0 +1,51 @@
+#pragma once
+// The global Tucker decomposition of model 2 (Sec. 4.3, 7.2; Alg. 16), out of core: the source
+// is streamed in z-slabs and every quantity HOOI needs is a sum over slabs. One pass with the
+// bases U1, U2, U3 of the previous iterate accumulates (float64)
+//   Z1 = A x2 U2^T x3 U3^T (I1 x R2 x R3),  Z2 = A x1 U1^T x3 U3^T (R1 x I2 x R3),
+//   Z3 = A x1 U1^T x2 U2^T (R1 x R2 x I3, each slab its own z rows),
+// and the new U_n are the leading eigenvectors of the Gram of Z_n's mode-n unfolding. All three
+// modes update from the same pass (a Jacobi sweep: one read of the source per iteration instead
+// of three; docs/decisions.md, "Global HOOI"). Memory: one slab plus the Z_n, independent of Z
+// apart from the I3 rows of Z3.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "tamr/core/timer.hpp"
+#include "tamr/tensor/tensor.hpp"
+#include "tamr/volume/volume_source.hpp"
+
+namespace tamr {
+
+struct GlobalHooiOptions {
+    /// Passes over the source, each one HOOI iteration from the previous bases. The first
+    /// starts from seeded random orthonormal bases, as the thesis does (Sec. 7.2).
+    std::size_t iterations = 2;
+    std::uint64_t seed = 1;
+    /// z-slices read at once (memory: X * Y * slab floats).
+    std::size_t slab = 32;
+    /// Called after every slab with (pass, passes, slices done in this pass, slices).
+    std::function<void(std::size_t, std::size_t, std::size_t, std::size_t)> progress;
+};
+
+struct GlobalHooiResult {
+    std::array<Tensor<double>, 3> factors;       ///< I_n x R_n, orthonormal columns
+    std::array<std::vector<double>, 3> energies;  ///< per column: its eigenvalue, descending
+    /// fits[i]: fit (Eq. D.2) of the bases that entered pass i (fits[0]: the random start).
+    std::vector<double> fits;
+    double squared_norm = 0;  ///< ||A||^2
+    double mean = 0;          ///< mean of A
+    ValueRange range;
+    /// Wall seconds "read", "project" (the slab products), "eigen", "total".
+    PhaseTimes times;
+};
+
+/// Throws InvalidArgument unless 1 <= ranks[n] <= dims[n] and ranks[n] <= the product of the
+/// other two ranks; whatever the source throws.
+GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t, 3>& ranks,
+                             const GlobalHooiOptions& options = {});
+
+}  // namespace tamr

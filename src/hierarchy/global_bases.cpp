@@ -1,0 +1,185 @@
+#include "tamr/hierarchy/global_bases.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "tamr/core/error.hpp"
+#include "tamr/tensor/lapack.hpp"
+
+namespace tamr {
+
+namespace {
+
+constexpr std::uint32_t kMagic = 0x53414254;  // "TBAS"
+constexpr std::uint32_t kVersion = 1;
+constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
+
+template <class T>
+void put(std::vector<unsigned char>& out, T value) {
+    unsigned char b[sizeof(T)];
+    std::memcpy(b, &value, sizeof(T));
+    out.insert(out.end(), b, b + sizeof(T));
+}
+
+}  // namespace
+
+Tensor<double> mipmap_rows(const Tensor<double>& factor) {
+    const std::size_t rows = factor.dim(0), cols = factor.dim(1), half = (rows + 1) / 2;
+    Tensor<double> out(Shape{half, cols}, uninitialized);
+    for (std::size_t j = 0; j < cols; ++j)
+        for (std::size_t i = 0; i < half; ++i)
+            out(i, j) = 2 * i + 1 < rows ? 0.5 * (factor(2 * i, j) + factor(2 * i + 1, j)) : factor(2 * i, j);
+    return out;
+}
+
+std::array<std::size_t, 2> GlobalBases::block_rows(const Octree& octree, std::size_t level, std::size_t mode,
+                                                   std::size_t index) {
+    const std::size_t dim = octree.level_dims(level)[mode], inner = octree.inner(), border = octree.border();
+    const std::size_t begin = index * inner >= border ? index * inner - border : 0;
+    return {begin, std::min(dim, (index + 1) * inner + border)};
+}
+
+GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<double>, 3> factors,
+                               std::span<const std::vector<double>, 3> energies, const GlobalBasesOptions& options) {
+    GlobalBases bases;
+    for (std::size_t n = 0; n < 3; ++n) {
+        if (factors[n].order() != 2 || factors[n].dim(0) != octree.dims()[n])
+            throw InvalidArgument("global bases: factor " + std::to_string(n + 1) + " does not have " +
+                                  std::to_string(octree.dims()[n]) + " rows");
+        if (options.weighted && energies[n].size() != factors[n].dim(1))
+            throw InvalidArgument("global bases: energies of mode " + std::to_string(n + 1) + " do not match its columns");
+        bases.rank_ = std::max(bases.rank_, factors[n].dim(1));
+    }
+    std::array<Tensor<double>, 3> level_factor;
+    for (std::size_t n = 0; n < 3; ++n) level_factor[n] = Tensor<double>::from(factors[n].view());
+    bases.levels_.resize(octree.level_count());
+    for (std::size_t level = 0; level < octree.level_count(); ++level) {
+        for (std::size_t n = 0; n < 3; ++n) {
+            if (level > 0) level_factor[n] = mipmap_rows(level_factor[n]);  // Alg. 9, line 5
+            const Tensor<double>& u = level_factor[n];
+            const std::size_t cols = u.dim(1);
+            for (std::size_t i = 0; i < octree.grid(level)[n]; ++i) {
+                const auto [begin, end] = block_rows(octree, level, n, i);
+                const std::size_t rows = end - begin;
+                Tensor<double> m(Shape{rows, cols}, uninitialized);
+                for (std::size_t j = 0; j < cols; ++j) {
+                    const double w = options.weighted ? std::sqrt(std::max(0.0, energies[n][j])) : 1.0;
+                    for (std::size_t r = 0; r < rows; ++r) m(r, j) = w * u(begin + r, j);
+                }
+                // Alg. 9, line 9: the block's left singular vectors re-span its columns.
+                const Svd<double> svd = tamr::svd<double>(m.view());
+                const std::size_t keep = std::min(rows, cols);
+                RowBlock block;
+                block.first = static_cast<std::uint32_t>(begin);
+                block.basis = Tensor<float>(Shape{rows, keep}, uninitialized);
+                for (std::size_t j = 0; j < keep; ++j)
+                    for (std::size_t r = 0; r < rows; ++r) block.basis(r, j) = static_cast<float>(svd.u(r, j));
+                bases.levels_[level][n].push_back(std::move(block));
+            }
+        }
+    }
+    bases.make_decode_factors(octree);
+    return bases;
+}
+
+void GlobalBases::make_decode_factors(const Octree& octree) {
+    const std::size_t size = octree.brick_size();
+    decode_.assign(levels_.size(), {});
+    for (std::size_t level = 0; level < levels_.size(); ++level)
+        for (std::size_t n = 0; n < 3; ++n) {
+            const std::int64_t dim = static_cast<std::int64_t>(octree.level_dims(level)[n]);
+            for (std::size_t i = 0; i < levels_[level][n].size(); ++i) {
+                const RowBlock& b = levels_[level][n][i];
+                const std::size_t cols = b.basis.dim(1);
+                Tensor<float> f(Shape{size, cols}, uninitialized);
+                const std::int64_t origin = std::int64_t(i * octree.inner()) - std::int64_t(octree.border());
+                for (std::size_t s = 0; s < size; ++s) {
+                    const std::int64_t c = std::clamp<std::int64_t>(origin + std::int64_t(s), 0, dim - 1);
+                    const std::size_t row = static_cast<std::size_t>(c - b.first);
+                    for (std::size_t j = 0; j < cols; ++j) f(s, j) = b.basis(row, j);
+                }
+                decode_[level][n].push_back(std::move(f));
+            }
+        }
+}
+
+std::size_t GlobalBases::bytes() const {
+    std::size_t total = kHeaderBytes;
+    for (const auto& level : levels_)
+        for (const auto& mode : level)
+            for (const RowBlock& b : mode) total += kBlockHeaderBytes + 4 * b.basis.numel();
+    return total;
+}
+
+std::vector<unsigned char> GlobalBases::serialize() const {
+    std::vector<unsigned char> out;
+    out.reserve(bytes());
+    put(out, kMagic);
+    put(out, kVersion);
+    put(out, static_cast<std::uint32_t>(levels_.size()));
+    put(out, static_cast<std::uint32_t>(rank_));
+    for (const auto& level : levels_)
+        for (const auto& mode : level)
+            for (const RowBlock& b : mode) {
+                put(out, b.first);
+                put(out, static_cast<std::uint32_t>(b.basis.dim(0)));
+                put(out, static_cast<std::uint32_t>(b.basis.dim(1)));
+                put(out, std::uint32_t{0});
+                const std::size_t at = out.size();
+                out.resize(at + 4 * b.basis.numel());
+                std::memcpy(out.data() + at, b.basis.data(), 4 * b.basis.numel());
+            }
+    return out;
+}
+
+GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octree& octree, std::size_t rank,
+                               const std::string& what) {
+    std::size_t at = 0;
+    const auto fail = [&](const std::string& why) { throw FormatError(what + ": " + why); };
+    const auto get = [&](const char* field) {
+        if (bytes.size() - at < 4) fail(std::string("truncated at ") + field);
+        std::uint32_t v;
+        std::memcpy(&v, bytes.data() + at, 4);
+        at += 4;
+        return v;
+    };
+    if (get("magic") != kMagic) fail("bad magic");
+    if (const auto v = get("version"); v != kVersion) fail("unsupported version " + std::to_string(v));
+    const std::uint32_t levels = get("level count");
+    if (levels != octree.level_count())
+        fail(std::to_string(levels) + " levels, the header's octree has " + std::to_string(octree.level_count()));
+    const std::uint32_t stored_rank = get("rank");
+    if (stored_rank != rank) fail("rank " + std::to_string(stored_rank) + ", the header says " + std::to_string(rank));
+    GlobalBases bases;
+    bases.rank_ = rank;
+    bases.levels_.resize(levels);
+    for (std::size_t level = 0; level < levels; ++level)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(level)[n]; ++i) {
+                const std::string where = "level " + std::to_string(level) + " mode " + std::to_string(n + 1) + " block " + std::to_string(i);
+                const auto [begin, end] = block_rows(octree, level, n, i);
+                const std::uint32_t first = get("block first row"), rows = get("block rows"), cols = get("block columns");
+                get("block padding");
+                if (first != begin || rows != end - begin)
+                    fail(where + ": rows [" + std::to_string(first) + ", " + std::to_string(std::size_t(first) + rows) +
+                         ") instead of [" + std::to_string(begin) + ", " + std::to_string(end) + ")");
+                if (cols < 1 || cols > std::min<std::size_t>(rows, rank))
+                    fail(where + ": " + std::to_string(cols) + " columns, at most " + std::to_string(std::min<std::size_t>(rows, rank)));
+                const std::size_t count = std::size_t(rows) * cols;
+                if ((bytes.size() - at) / 4 < count) fail(where + ": truncated");
+                RowBlock b;
+                b.first = first;
+                b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
+                std::memcpy(b.basis.data(), bytes.data() + at, 4 * count);
+                at += 4 * count;
+                for (std::size_t k = 0; k < count; ++k)
+                    if (!std::isfinite(b.basis.data()[k])) fail(where + ": a non-finite value");
+                bases.levels_[level][n].push_back(std::move(b));
+            }
+    if (at != bytes.size()) fail(std::to_string(bytes.size() - at) + " bytes after the last block");
+    bases.make_decode_factors(octree);
+    return bases;
+}
+
+}  // namespace tamr

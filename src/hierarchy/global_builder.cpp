@@ -1,0 +1,470 @@
+#include "tamr/hierarchy/global_builder.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <string>
+
+#include "slice_ring.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/tensor/blas.hpp"
+#include "tamr/tensor/norms.hpp"
+#include "tamr/tensor/ttm.hpp"
+#include "tamr/tucker/hooi.hpp"
+
+namespace tamr {
+
+namespace {
+
+using detail::SliceRing;
+
+// The full-resolution rows of brick `index` along `mode` at `level`: its inner region there.
+std::array<std::size_t, 2> fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
+    const std::size_t span = octree.inner() << level;
+    return {index * span, std::min(octree.dims()[mode], (index + 1) * span)};
+}
+
+// A matrix view of rows [begin, end) of a column-major matrix.
+template <class T>
+TensorView<const T> rows_of(const Tensor<T>& m, std::size_t begin, std::size_t end) {
+    const std::array<std::size_t, 2> strides{1, m.dim(0)};
+    return TensorView<const T>(m.data() + begin, Shape{end - begin, m.dim(1)}, strides);
+}
+
+// The LOD-error sums of one brick (docs/decisions.md, "LOD errors"), with A' = A - mu.
+struct LodSums {
+    Tensor<double> c;        // A' x1 Q1^T x2 Q2^T x3 Q3^T
+    double squared = 0;      // sum of A'^2
+    double sum = 0;          // sum of A'
+    std::uint64_t count = 0;
+};
+
+// Per-thread work buffers.
+struct Workspace {
+    Tensor<double> block, result, scratch, truncated, gram_product, gram[3];
+    Tensor<float> region, core, core_scratch;
+};
+Workspace& workspace() {
+    thread_local Workspace w;
+    return w;
+}
+
+struct Interpolation {
+    Tensor<double> q;     // fine rows x columns: Up P
+    Tensor<double> qtq;   // Q^T Q
+    std::vector<double> qsum;  // Q^T 1
+};
+
+class GlobalBuilder {
+public:
+    GlobalBuilder(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& o)
+        : source_(source), sink_(sink), options_(o), octree_(source.dims(), o.inner, o.border) {
+        if (o.rank < 1 || o.rank > 1024) throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, 1024]");
+        if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");
+        for (std::size_t i = 0; i < o.lod_ranks.size(); ++i) {
+            if (o.lod_ranks[i] < 1 || o.lod_ranks[i] > o.rank)
+                throw InvalidArgument("LOD rank " + std::to_string(o.lod_ranks[i]) + " outside [1, " + std::to_string(o.rank) + "]");
+            if (i && o.lod_ranks[i] <= o.lod_ranks[i - 1]) throw InvalidArgument("LOD ranks must ascend");
+        }
+        for (std::size_t l = 0; l < octree_.level_count(); ++l) {
+            rings_.emplace_back(octree_.level_dims(l));
+            report_.bricks_per_level.push_back(octree_.brick_count(l));
+        }
+        next_row_.assign(octree_.level_count(), 0);
+        next_down_.assign(octree_.level_count(), 0);
+        constants_ = std::vector<std::atomic<std::uint64_t>>(octree_.level_count());
+    }
+
+    BuildReport run() {
+        Stopwatch total;
+        const Dims3 d = source_.dims();
+        // Ranks of the global bases: R, at most the dims and the product of the other two.
+        std::array<std::size_t, 3> ranks;
+        for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(options_.rank, d[n]);
+        for (int sweep = 0; sweep < 2; ++sweep)
+            for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(ranks[n], ranks[(n + 1) % 3] * ranks[(n + 2) % 3]);
+        Stopwatch watch;
+        GlobalHooiResult hooi = global_hooi(source_, ranks, options_.hooi);
+        report_.times.add("hooi", watch.seconds());
+        report_.fits = hooi.fits;
+        mu_ = hooi.mean;
+        watch.restart();
+        bases_ = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+        sink_.set_bases(bases_.serialize());
+        prepare_interpolation();
+        report_.times.add("bases", watch.seconds());
+
+        // The final bases' global core, summed over the slices of the build pass (for their fit).
+        std::array<Tensor<float>, 3> u;
+        for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(hooi.factors[n].view());
+        Tensor<double> global_core(Shape{ranks[0], ranks[1], ranks[2]});
+        Tensor<float> projected;
+
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        SliceRing& fine = rings_[0];
+        const std::size_t step = 16;
+        for (std::size_t z = 0; z < d[2];) {
+            // A chunk never crosses a brick row of level 0 (nor, so, of any level).
+            const std::size_t n = std::min({step, d[2] - z, (z / options_.inner + 1) * options_.inner - z});
+            {
+                ScopedPhase p(&report_.times, "read");
+                for (std::size_t s = 0; s < n; ++s) {
+                    float* slice = fine.append();
+                    source_.read_slab(z + s, 1, std::span(slice, fine.slice_size()));
+                    const auto [mn, mx] = std::minmax_element(slice, slice + fine.slice_size());
+                    lo = std::min(lo, double(*mn));
+                    hi = std::max(hi, double(*mx));
+                }
+            }
+            bytes_read_ += fine.slice_size() * n * dtype_size(source_.info().dtype);
+            {
+                ScopedPhase p(&report_.times, "global core");
+                for (std::size_t s = 0; s < n; ++s) {
+                    const TensorView<const float> a(fine.slice(z + s), Shape{d[0], d[1]});
+                    projected = ttm<float>(ttm<float>(a, 0, u[0].view(), Op::transpose).view(), 1, u[1].view(), Op::transpose);
+                    for (std::size_t c = 0; c < ranks[2]; ++c) {
+                        const double w = hooi.factors[2](z + s, c);
+                        double* g = global_core.data() + ranks[0] * ranks[1] * c;
+                        for (std::size_t i = 0; i < ranks[0] * ranks[1]; ++i) g[i] += w * double(projected.data()[i]);
+                    }
+                }
+            }
+            accumulate_coarse(z, z + n);
+            z += n;
+            feed(0);
+        }
+        for (std::size_t l = 0; l < octree_.level_count(); ++l)
+            if (next_row_[l] != octree_.grid(l)[2]) throw Error("global build: level " + std::to_string(l) + " was not completed");
+        report_.fits.push_back(tucker_fit(hooi.squared_norm, squared_norm<double>(global_core.view())));
+        report_.range = {lo, hi};
+        sink_.set_range(report_.range);
+        for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level.push_back(constants_[l].load());
+        report_.payload_bytes = payload_bytes_.load();
+        report_.source_voxels = source_.info().voxels();
+        report_.times.add("cores", thread_seconds_[0]);
+        report_.times.add("encode", thread_seconds_[1]);
+        report_.times.add("lod", thread_seconds_[2]);
+        report_.times.add("total", total.seconds());
+        return report_;
+    }
+
+private:
+    void prepare_interpolation() {
+        interpolation_.resize(octree_.level_count());
+        for (std::size_t l = 0; l < octree_.level_count(); ++l)
+            for (std::size_t n = 0; n < 3; ++n)
+                for (std::size_t i = 0; i < octree_.grid(l)[n]; ++i) {
+                    Interpolation in;
+                    in.q = lod_interpolation(octree_, bases_, l, n, i);
+                    const std::size_t cols = in.q.dim(1);
+                    in.qtq = Tensor<double>(Shape{cols, cols});
+                    syrk<double>(Op::transpose, 1.0, in.q.view(), 0.0, in.qtq.view());
+                    for (std::size_t a = 0; a < cols; ++a)  // syrk fills the upper triangle
+                        for (std::size_t b = 0; b < a; ++b) in.qtq(a, b) = in.qtq(b, a);
+                    in.qsum.assign(cols, 0.0);
+                    for (std::size_t a = 0; a < cols; ++a)
+                        for (std::size_t r = 0; r < in.q.dim(0); ++r) in.qsum[a] += in.q(r, a);
+                    interpolation_[l][n].push_back(std::move(in));
+                }
+    }
+
+    const Interpolation& interp(std::size_t level, std::size_t mode, std::size_t index) const {
+        return interpolation_[level][mode][index];
+    }
+
+    // Adds the fine voxels [x range of the brick] x [ya, yb) x [za, zb) (held by ring 0) to the
+    // LOD sums of a brick of `level`.
+    void accumulate(const BrickId& id, std::size_t ya, std::size_t yb, std::size_t za, std::size_t zb, LodSums& into) {
+        const std::size_t level = id.level;
+        const auto fx = fine_rows(octree_, level, 0, id.position[0]);
+        const auto fy = fine_rows(octree_, level, 1, id.position[1]);
+        const auto fz = fine_rows(octree_, level, 2, id.position[2]);
+        const Interpolation& qx = interp(level, 0, id.position[0]);
+        const Interpolation& qy = interp(level, 1, id.position[1]);
+        const Interpolation& qz = interp(level, 2, id.position[2]);
+        Workspace& w = workspace();
+        const std::size_t nx = fx[1] - fx[0], ny = yb - ya, nz = zb - za;
+        w.block.resize(Shape{nx, ny, nz});
+        double squared = 0, sum = 0;
+        const SliceRing& fine = rings_[0];
+        for (std::size_t z = 0; z < nz; ++z)
+            for (std::size_t y = 0; y < ny; ++y) {
+                const float* row = fine.slice(za + z) + fine.dims()[0] * (ya + y) + fx[0];
+                double* out = w.block.data() + nx * (y + ny * z);
+                for (std::size_t x = 0; x < nx; ++x) {
+                    const double v = double(row[x]) - mu_;
+                    out[x] = v;
+                    squared += v * v;
+                    sum += v;
+                }
+            }
+        const std::array<TensorView<const double>, 3> m{qx.q.view(), rows_of(qy.q, ya - fy[0], yb - fy[0]),
+                                                        rows_of(qz.q, za - fz[0], zb - fz[0])};
+        multi_ttm<double>(w.block.view(), m, Op::transpose, w.result, w.scratch);
+        std::lock_guard lock(lod_mutex_);
+        if (into.c.numel() == 0) into.c = Tensor<double>(w.result.shape());
+        for (std::size_t i = 0; i < w.result.numel(); ++i) into.c.data()[i] += w.result.data()[i];
+        into.squared += squared;
+        into.sum += sum;
+        into.count += nx * ny * nz;
+    }
+
+    // The fine slices [za, zb) into the LOD sums of the bricks of every level above 0.
+    void accumulate_coarse(std::size_t za, std::size_t zb) {
+        struct Task {
+            BrickId id;
+            LodSums* sums;
+            std::size_t ya, yb;
+        };
+        std::vector<Task> tasks;
+        for (std::size_t level = 1; level < octree_.level_count(); ++level) {
+            const auto& grid = octree_.grid(level);
+            const auto row = static_cast<std::uint32_t>(za / (octree_.inner() << level));
+            for (std::uint32_t by = 0; by < grid[1]; ++by)
+                for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
+                    BrickId id{static_cast<std::uint32_t>(level), {bx, by, row}};
+                    LodSums* sums = &pending_[octree_.node_id(id)];
+                    const auto fy = fine_rows(octree_, level, 1, by);
+                    for (std::size_t y = fy[0]; y < fy[1]; y += 32) tasks.push_back({id, sums, y, std::min(fy[1], y + 32)});
+                }
+        }
+        Stopwatch watch;
+        ScopedBlasThreads single(1);
+        default_thread_pool().parallel_for(tasks.size(), [&](std::size_t t) {
+            const Task& task = tasks[t];
+            accumulate(task.id, task.ya, task.yb, za, zb, *task.sums);
+        });
+        thread_seconds_[2] += watch.seconds() * double(default_thread_pool().size());
+    }
+
+    void feed(std::size_t level) {
+        downsample(level);
+        SliceRing& ring = rings_[level];
+        const std::size_t inner = options_.inner, border = options_.border;
+        const std::size_t depth = ring.dims()[2];
+        while (next_row_[level] < octree_.grid(level)[2]) {
+            const std::size_t row = next_row_[level];
+            if (ring.end() < std::min(depth, (row + 1) * inner + border)) break;
+            process_row(level, row);
+            ++next_row_[level];
+            std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
+            if (level + 1 < octree_.level_count()) keep = std::min(keep, 2 * next_down_[level]);
+            ring.drop_below(keep);
+        }
+    }
+
+    // Level + 1 slices from 2x2x2 averages of this level (odd edges averaged alone), as soon as
+    // both slices of a pair are here.
+    void downsample(std::size_t level) {
+        if (level + 1 >= octree_.level_count()) return;
+        const SliceRing& ring = rings_[level];
+        SliceRing& next = rings_[level + 1];
+        const Dims3& d = ring.dims();
+        const Dims3& p = next.dims();
+        bool produced = false;
+        for (;;) {
+            const std::size_t z0 = 2 * next_down_[level];
+            if (z0 >= d[2]) break;
+            const std::size_t z1 = std::min(z0 + 1, d[2] - 1);
+            if (ring.end() <= z1) break;
+            float* out = next.append();
+            const float* a = ring.slice(z0);
+            const float* b = ring.slice(z1);
+            default_thread_pool().parallel_for(p[1], [&](std::size_t y) {
+                const std::size_t y0 = 2 * y, y1 = std::min(y0 + 1, d[1] - 1);
+                for (std::size_t x = 0; x < p[0]; ++x) {
+                    const std::size_t x0 = 2 * x, x1 = std::min(x0 + 1, d[0] - 1);
+                    // An odd edge repeats its last sample: the mean of the samples there.
+                    const auto at = [&](const float* s, std::size_t yy) { return s[x0 + d[0] * yy] + s[x1 + d[0] * yy]; };
+                    out[x + p[0] * y] = 0.125f * (at(a, y0) + at(a, y1) + at(b, y0) + at(b, y1));
+                }
+            });
+            ++next_down_[level];
+            produced = true;
+        }
+        if (produced) feed(level + 1);
+    }
+
+    void process_row(std::size_t level, std::size_t row) {
+        const auto& grid = octree_.grid(level);
+        ScopedBlasThreads single(1);
+        default_thread_pool().parallel_for(std::size_t(grid[0]) * grid[1], [&](std::size_t b) {
+            BrickId id;
+            id.level = static_cast<std::uint32_t>(level);
+            id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
+                           static_cast<std::uint32_t>(row)};
+            process_brick(id);
+        });
+    }
+
+    void process_brick(const BrickId& id) {
+        const std::size_t level = id.level;
+        const SliceRing& ring = rings_[level];
+        Workspace& w = workspace();
+        std::array<std::array<std::size_t, 2>, 3> rows;
+        for (std::size_t n = 0; n < 3; ++n) rows[n] = GlobalBases::block_rows(octree_, level, n, id.position[n]);
+        const std::size_t jx = rows[0][1] - rows[0][0], jy = rows[1][1] - rows[1][0], jz = rows[2][1] - rows[2][0];
+        Stopwatch watch;
+        // Alg. 10: the brick with its borders.
+        w.region.resize(Shape{jx, jy, jz});
+        for (std::size_t z = 0; z < jz; ++z)
+            for (std::size_t y = 0; y < jy; ++y)
+                std::copy_n(ring.slice(rows[2][0] + z) + ring.dims()[0] * (rows[1][0] + y) + rows[0][0], jx,
+                            w.region.data() + jx * (y + jy * z));
+        const auto [mn, mx] = std::minmax_element(w.region.data(), w.region.data() + w.region.numel());
+        const bool constant = *mn == *mx;
+        const float value = *mn;
+        double core_seconds = 0, encode_seconds = 0;
+        std::vector<unsigned char> payload;
+        Tensor<float> core;
+        std::uint32_t stored_rank = 0;
+        if (!constant) {
+            std::array<TensorView<const float>, 3> m;
+            for (std::size_t n = 0; n < 3; ++n) m[n] = bases_.block(level, n, id.position[n]).basis.view();
+            multi_ttm<float>(w.region.view(), m, Op::transpose, w.core, w.core_scratch);
+            core_seconds = watch.seconds();
+            watch.restart();
+            const BaseReference base{static_cast<std::uint32_t>(level), id.position};
+            payload = encode_core(w.core, {static_cast<std::uint32_t>(jx), static_cast<std::uint32_t>(jy),
+                                           static_cast<std::uint32_t>(jz)},
+                                  options_.quantization, base, options_.payload);
+            // The errors are those of what is stored: the dequantized core.
+            core = BrickPayload::parse(payload).model().core;
+            stored_rank = static_cast<std::uint32_t>(std::max({core.dim(0), core.dim(1), core.dim(2)}));
+            encode_seconds = watch.seconds();
+            watch.restart();
+        }
+        // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
+        // slices went by.
+        LodSums local;
+        LodSums* sums = &local;
+        if (level == 0) {
+            const auto fy = fine_rows(octree_, 0, 1, id.position[1]);
+            const auto fz = fine_rows(octree_, 0, 2, id.position[2]);
+            accumulate(id, fy[0], fy[1], fz[0], fz[1], local);
+        } else {
+            std::lock_guard lock(lod_mutex_);
+            const auto it = pending_.find(octree_.node_id(id));
+            if (it == pending_.end()) throw Error("global build: no LOD sums for a brick of level " + std::to_string(level));
+            local = std::move(it->second);
+            pending_.erase(it);
+        }
+        std::uint64_t expected = 1;
+        for (std::size_t n = 0; n < 3; ++n) {
+            const auto f = fine_rows(octree_, level, n, id.position[n]);
+            expected *= f[1] - f[0];
+        }
+        if (sums->count != expected) throw Error("global build: LOD sums of a brick are incomplete");
+        const auto errors = lod_errors(id, *sums, constant ? nullptr : &core, value);
+        const double lod_seconds = watch.seconds();
+        if (constant) {
+            sink_.add_constant_brick(id, value, errors);
+            constants_[level]++;
+        } else {
+            sink_.add_brick(id, payload, stored_rank, errors);
+            payload_bytes_ += payload.size();
+        }
+        const std::uint64_t done = ++bricks_done_;
+        std::lock_guard lock(progress_mutex_);
+        thread_seconds_[0] += core_seconds;
+        thread_seconds_[1] += encode_seconds;
+        thread_seconds_[2] += lod_seconds;
+        if (options_.progress) options_.progress(done, octree_.total_bricks(), bytes_read_);
+    }
+
+    // RMSE per LOD rank from the sums (decisions.md, "LOD errors"): with A' = A - mu and R the
+    // interpolated rank-K reconstruction,
+    //   ||A' - (R - mu)||^2 = S' - 2 (<C', B_K> - mu sum A') + ||R||^2 - 2 mu sum R + N mu^2.
+    std::array<float, kMaxLodRanks> lod_errors(const BrickId& id, const LodSums& s, const Tensor<float>* core, float value) {
+        std::array<float, kMaxLodRanks> out{};
+        const double n = double(s.count);
+        const Interpolation* q[3] = {&interp(id.level, 0, id.position[0]), &interp(id.level, 1, id.position[1]),
+                                     &interp(id.level, 2, id.position[2])};
+        Workspace& w = workspace();
+        for (std::size_t r = 0; r < options_.lod_ranks.size(); ++r) {
+            double inner = 0, sum_r = 0, norm_r = 0;
+            if (!core) {
+                inner = value * s.sum;
+                sum_r = n * value;
+                norm_r = n * double(value) * value;
+            } else {
+                std::array<std::size_t, 3> k;
+                for (std::size_t m = 0; m < 3; ++m) k[m] = std::min<std::size_t>(options_.lod_ranks[r], core->dim(m));
+                w.truncated.resize(Shape{k[0], k[1], k[2]});
+                for (std::size_t c = 0; c < k[2]; ++c)
+                    for (std::size_t b = 0; b < k[1]; ++b)
+                        for (std::size_t a = 0; a < k[0]; ++a) {
+                            const double v = (*core)(a, b, c);
+                            w.truncated(a, b, c) = v;
+                            inner += s.c(a, b, c) * v;
+                            sum_r += v * q[0]->qsum[a] * q[1]->qsum[b] * q[2]->qsum[c];
+                        }
+                std::array<TensorView<const double>, 3> g;
+                for (std::size_t m = 0; m < 3; ++m) {
+                    const Tensor<double>& full = q[m]->qtq;
+                    w.gram[m].resize(Shape{k[m], k[m]});
+                    for (std::size_t b = 0; b < k[m]; ++b)
+                        for (std::size_t a = 0; a < k[m]; ++a) w.gram[m](a, b) = full(a, b);
+                    g[m] = w.gram[m].view();
+                }
+                multi_ttm<double>(w.truncated.view(), g, Op::none, w.gram_product, w.scratch);
+                for (std::size_t i = 0; i < w.truncated.numel(); ++i) norm_r += w.truncated.data()[i] * w.gram_product.data()[i];
+            }
+            const double e2 = s.squared - 2 * (inner - mu_ * s.sum) + norm_r - 2 * mu_ * sum_r + n * mu_ * mu_;
+            out[r] = static_cast<float>(std::sqrt(std::max(0.0, e2) / n));
+        }
+        return out;
+    }
+
+    VolumeSource& source_;
+    BrickSink& sink_;
+    GlobalBuildOptions options_;
+    Octree octree_;
+    GlobalBases bases_;
+    std::vector<std::array<std::vector<Interpolation>, 3>> interpolation_;
+    double mu_ = 0;
+    std::vector<SliceRing> rings_;
+    std::vector<std::size_t> next_row_, next_down_;
+    std::map<std::uint64_t, LodSums> pending_;
+    std::mutex lod_mutex_, progress_mutex_;
+    std::vector<std::atomic<std::uint64_t>> constants_;
+    std::atomic<std::uint64_t> payload_bytes_{0}, bricks_done_{0};
+    std::uint64_t bytes_read_ = 0;
+    double thread_seconds_[3] = {0, 0, 0};
+    BuildReport report_;
+};
+
+}  // namespace
+
+Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases, std::size_t level, std::size_t mode,
+                                 std::size_t index) {
+    const auto f = fine_rows(octree, level, mode, index);
+    const auto b = GlobalBases::block_rows(octree, level, mode, index);
+    const Tensor<float>& p = bases.block(level, mode, index).basis;
+    const std::size_t cols = p.dim(1);
+    const double scale = double(std::size_t(1) << level);
+    Tensor<double> q(Shape{f[1] - f[0], cols}, uninitialized);
+    for (std::size_t x = f[0]; x < f[1]; ++x) {
+        // The fine voxel's centre in level coordinates; samples clamp to the block (whose
+        // borders hold the neighbours at every inner edge, and which ends at the volume's).
+        const double c = (double(x) + 0.5) / scale - 0.5;
+        const double c0 = std::floor(c), t = c - c0;
+        const auto clamp = [&](double v) {
+            return static_cast<std::size_t>(std::clamp<double>(v, double(b[0]), double(b[1] - 1)) - double(b[0]));
+        };
+        const std::size_t i0 = clamp(c0), i1 = clamp(c0 + 1);
+        for (std::size_t j = 0; j < cols; ++j) q(x - f[0], j) = (1 - t) * double(p(i0, j)) + t * double(p(i1, j));
+    }
+    return q;
+}
+
+BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
+    GlobalBuilder builder(source, sink, options);
+    return builder.run();
+}
+
+}  // namespace tamr

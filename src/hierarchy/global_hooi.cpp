@@ -1,0 +1,99 @@
+#include "tamr/hierarchy/global_hooi.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "tamr/core/error.hpp"
+#include "tamr/tensor/lapack.hpp"
+#include "tamr/tensor/norms.hpp"
+#include "tamr/tensor/ttm.hpp"
+#include "tamr/tensor/unfolding.hpp"
+#include "tamr/tucker/hooi.hpp"
+
+namespace tamr {
+
+namespace {
+
+void add_into(const Tensor<float>& from, double* to) {
+    const float* f = from.data();
+    for (std::size_t i = 0, n = from.numel(); i < n; ++i) to[i] += double(f[i]);
+}
+
+}  // namespace
+
+GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t, 3>& ranks, const GlobalHooiOptions& options) {
+    const Dims3 d = source.dims();
+    for (std::size_t n = 0; n < 3; ++n) {
+        const std::size_t others = ranks[(n + 1) % 3] * ranks[(n + 2) % 3];
+        if (ranks[n] < 1 || ranks[n] > d[n] || ranks[n] > others)
+            throw InvalidArgument("global HOOI: rank " + std::to_string(ranks[n]) + " of mode " + std::to_string(n + 1) +
+                                  " outside [1, min(" + std::to_string(d[n]) + ", " + std::to_string(others) + ")]");
+    }
+    if (options.iterations < 1) throw InvalidArgument("global HOOI: at least one iteration");
+    const std::size_t slab = std::max<std::size_t>(1, options.slab);
+    const std::size_t r1 = ranks[0], r2 = ranks[1], r3 = ranks[2];
+    Stopwatch total;
+    GlobalHooiResult result;
+    for (std::size_t n = 0; n < 3; ++n) result.factors[n] = random_orthonormal<double>(d[n], ranks[n], options.seed + n);
+
+    std::vector<float> data(d[0] * d[1] * std::min(slab, d[2]));
+    Tensor<float> xy_r2, r1_y, part;
+    for (std::size_t pass = 0; pass < options.iterations; ++pass) {
+        std::array<Tensor<float>, 3> u;
+        for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(result.factors[n].view());
+        Tensor<double> z1(Shape{d[0], r2, r3}), z2(Shape{r1, d[1], r3}), z3(Shape{r1, r2, d[2]});
+        double squared = 0, sum = 0;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (std::size_t z = 0; z < d[2]; z += slab) {
+            const std::size_t c = std::min(slab, d[2] - z);
+            {
+                ScopedPhase p(&result.times, "read");
+                source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
+            }
+            ScopedPhase p(&result.times, "project");
+            const TensorView<const float> a(data.data(), Shape{d[0], d[1], c});
+            if (pass == 0) {
+                for (std::size_t i = 0, count = d[0] * d[1] * c; i < count; ++i) {
+                    const double v = data[i];
+                    squared += v * v;
+                    sum += v;
+                    lo = std::min(lo, v);
+                    hi = std::max(hi, v);
+                }
+            }
+            // The slab's z rows of U3 (c x R3, leading dimension I3).
+            const std::array<std::size_t, 2> strides{1, d[2]};
+            const TensorView<const float> u3(u[2].data() + z, Shape{c, r3}, strides);
+            // Z1 += (A x2 U2^T) x3 U3s^T, Z2 += (A x1 U1^T) x3 U3s^T, Z3(:, :, slab) = (A x1 U1^T) x2 U2^T.
+            xy_r2 = ttm<float>(a, 1, u[1].view(), Op::transpose);
+            add_into(ttm<float>(xy_r2.view(), 2, u3, Op::transpose), z1.data());
+            r1_y = ttm<float>(a, 0, u[0].view(), Op::transpose);
+            add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2.data());
+            part = ttm<float>(r1_y.view(), 1, u[1].view(), Op::transpose);
+            for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] = part.data()[i];
+            if (options.progress) options.progress(pass + 1, options.iterations, z + c, d[2]);
+        }
+        if (pass == 0) {
+            result.squared_norm = squared;
+            result.mean = sum / double(d[0] * d[1] * d[2]);
+            result.range = {lo, hi};
+        }
+        // The fit of the bases that entered this pass: the core is Z3 x3 U3^T.
+        const Tensor<double> core = ttm<double>(z3.view(), 2, result.factors[2].view(), Op::transpose);
+        result.fits.push_back(tucker_fit(result.squared_norm, squared_norm<double>(core.view())));
+        ScopedPhase p(&result.times, "eigen");
+        const Tensor<double>* zs[3] = {&z1, &z2, &z3};
+        for (std::size_t n = 0; n < 3; ++n) {
+            const Tensor<double> g = gram<double>(zs[n]->view(), n);
+            EigenPairs<double> pairs = symmetric_eigen_top<double>(g.view(), ranks[n]);
+            result.factors[n] = std::move(pairs.vectors);
+            result.energies[n] = std::move(pairs.values);
+        }
+    }
+    result.times.add("total", total.seconds());
+    return result;
+}
+
+}  // namespace tamr

@@ -1,0 +1,48 @@
+#pragma once
+// Internal to the model-2 builder: the z-slices of one octree level that are still needed, one
+// buffer per slice (dropping old slices moves nothing; their buffers are reused).
+#include <cstddef>
+#include <deque>
+#include <vector>
+
+#include "tamr/volume/volume_info.hpp"
+
+namespace tamr::detail {
+
+class SliceRing {
+public:
+    explicit SliceRing(const Dims3& dims) : dims_(dims) {}
+    const Dims3& dims() const { return dims_; }
+    std::size_t first() const { return first_; }
+    std::size_t end() const { return first_ + slices_.size(); }
+    std::size_t slice_size() const { return dims_[0] * dims_[1]; }
+    /// A new last slice to fill (z = end() before the call).
+    float* append() {
+        std::vector<float> s;
+        if (!free_.empty()) {
+            s = std::move(free_.back());
+            free_.pop_back();
+        }
+        s.resize(slice_size());
+        slices_.push_back(std::move(s));
+        return slices_.back().data();
+    }
+    const float* slice(std::size_t z) const { return slices_.at(z - first_).data(); }
+    float* slice(std::size_t z) { return slices_.at(z - first_).data(); }
+    float at(std::size_t x, std::size_t y, std::size_t z) const { return slice(z)[x + dims_[0] * y]; }
+    void drop_below(std::size_t z) {
+        while (first_ < z && !slices_.empty()) {
+            free_.push_back(std::move(slices_.front()));
+            slices_.pop_front();
+            ++first_;
+        }
+    }
+
+private:
+    Dims3 dims_;
+    std::size_t first_ = 0;
+    std::deque<std::vector<float>> slices_;
+    std::vector<std::vector<float>> free_;
+};
+
+}  // namespace tamr::detail

@@ -1,0 +1,357 @@
+// Model 2: the streamed global HOOI, the mipmapped row-block bases (Alg. 9), the per-brick
+// cores (Alg. 10, 11) and the LOD errors (Sec. 6.3, 7.3.3).
+#include "tamr/hierarchy/global_builder.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "support/planted.hpp"
+#include "support/temp_dir.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/tensor/blas.hpp"
+#include "tamr/tensor/norms.hpp"
+#include "tamr/tensor/ttm.hpp"
+#include "tamr/tucker/hooi.hpp"
+#include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+std::unique_ptr<VolumeSource> raw_source(const test::TempDir& dir, const Tensor<float>& volume, const char* name) {
+    write_raw(dir / name, volume.view(), DType::f32);
+    OpenOptions o;
+    o.dims = {volume.dim(0), volume.dim(1), volume.dim(2)};
+    o.dtype = DType::f32;
+    return open_volume((dir / name).string(), o);
+}
+
+// The 2x2x2 average of a volume (odd edges averaged alone), as the octree's level 1.
+Tensor<float> downsample(const Tensor<float>& a) {
+    const std::size_t x = (a.dim(0) + 1) / 2, y = (a.dim(1) + 1) / 2, z = (a.dim(2) + 1) / 2;
+    Tensor<float> sum(Shape{x, y, z}), count(Shape{x, y, z});
+    for (std::size_t k = 0; k < a.dim(2); ++k)
+        for (std::size_t j = 0; j < a.dim(1); ++j)
+            for (std::size_t i = 0; i < a.dim(0); ++i) {
+                sum(i / 2, j / 2, k / 2) += a(i, j, k);
+                count(i / 2, j / 2, k / 2) += 1;
+            }
+    for (std::size_t i = 0; i < sum.numel(); ++i) sum.data()[i] /= count.data()[i];
+    return sum;
+}
+
+struct Built {
+    test::TempDir dir;
+    Tensor<float> volume;
+    std::shared_ptr<const ContainerReader> reader;
+    BuildReport report;
+
+    Built(Tensor<float> v, GlobalBuildOptions options) : volume(std::move(v)) {
+        auto source = raw_source(dir, volume, "v.raw");
+        ContainerHeader h;
+        h.model = ModelType::global;
+        h.dims = source->dims();
+        h.inner = static_cast<std::uint32_t>(options.inner);
+        h.border = static_cast<std::uint32_t>(options.border);
+        h.rank = static_cast<std::uint32_t>(options.rank);
+        h.quantization = options.quantization;
+        h.lod_ranks = options.lod_ranks;
+        ContainerWriter writer(dir / "v.tamr", h);
+        report = build_global(*source, writer, options);
+        writer.finish();
+        reader = ContainerReader::open(dir / "v.tamr");
+    }
+};
+
+GlobalBuildOptions small_options(const char* quant, std::size_t rank) {
+    GlobalBuildOptions o;
+    o.inner = 16;
+    o.border = 3;
+    o.rank = rank;
+    o.quantization = parse_quantization_scheme(quant);
+    o.lod_ranks = {2, 4, static_cast<std::uint32_t>(rank)};
+    o.hooi.iterations = 3;
+    o.hooi.slab = 7;  // slabs that do not divide the depth
+    return o;
+}
+
+TEST(MipmapRows, AveragesPairsAndKeepsAnOddLastRow) {
+    Tensor<double> u(Shape{5, 2});
+    for (std::size_t j = 0; j < 2; ++j)
+        for (std::size_t i = 0; i < 5; ++i) u(i, j) = double(i * i) + 10.0 * double(j);
+    const Tensor<double> m = mipmap_rows(u);
+    ASSERT_EQ(m.dim(0), 3u);
+    EXPECT_DOUBLE_EQ(m(0, 0), 0.5);
+    EXPECT_DOUBLE_EQ(m(1, 1), 10 + 6.5);
+    EXPECT_DOUBLE_EQ(m(2, 0), 16.0);
+}
+
+TEST(GlobalHooi, RecoversAnExactMultilinearRankVolumeFromAnySlabSize) {
+    test::TempDir dir;
+    const Tensor<float> v = test::planted_tensor<float>(Shape{40, 33, 29}, {5, 4, 6}, 3);
+    auto source = raw_source(dir, v, "v.raw");
+    GlobalHooiOptions o;
+    o.iterations = 2;
+    o.slab = 5;
+    const GlobalHooiResult r = global_hooi(*source, {5, 4, 6}, o);
+    ASSERT_EQ(r.fits.size(), 2u);
+    EXPECT_LT(r.fits[0], 0.9);  // the random start
+    for (std::size_t n = 0; n < 3; ++n) EXPECT_LT(test::orthonormality_error(r.factors[n]), 1e-10);
+    // The bases span the planted subspaces: projecting keeps all of the volume.
+    const Tensor<float> a = Tensor<float>::from(v.view());
+    Tensor<double> ad = Tensor<double>::from(a.view());
+    const std::array<TensorView<const double>, 3> m{r.factors[0].view(), r.factors[1].view(), r.factors[2].view()};
+    const Tensor<double> core = multi_ttm<double>(ad.view(), m, Op::transpose);
+    EXPECT_GT(tucker_fit(squared_norm<double>(ad.view()), squared_norm<double>(core.view())), 1 - 1e-4);
+    // The slab size changes the summation order only.
+    o.slab = 29;
+    const GlobalHooiResult whole = global_hooi(*source, {5, 4, 6}, o);
+    EXPECT_NEAR(whole.fits[1], r.fits[1], 1e-4);  // fit = 1 - sqrt(difference): rounding shows near 1
+    EXPECT_NEAR(whole.squared_norm, squared_norm<float>(v.view()), 1e-6 * whole.squared_norm);
+}
+
+TEST(GlobalHooi, MatchesInCoreHooiOnStructuredData) {
+    // Jacobi sweeps (all modes from one pass) reach the in-core Gauss-Seidel fit on data with
+    // structure (on unstructured noise they stall lower: docs/decisions.md, "Global HOOI").
+    test::TempDir dir;
+    const Tensor<float> v = blobs_volume(Shape{40, 36, 30}, 5);
+    auto source = raw_source(dir, v, "v.raw");
+    GlobalHooiOptions o;
+    o.iterations = 8;
+    const GlobalHooiResult r = global_hooi(*source, {6, 6, 6}, o);
+    HooiOptions h;
+    h.init = Init::hosvd;
+    h.max_iterations = 20;
+    const auto in_core = hooi<float>(v.view(), std::vector<std::size_t>{6, 6, 6}, h);
+    EXPECT_NEAR(r.fits.back(), in_core.fits.back(), 0.002);
+    for (std::size_t i = 2; i < r.fits.size(); ++i) EXPECT_GE(r.fits[i], r.fits[1]);
+    EXPECT_THROW(global_hooi(*source, {6, 6, 40}, o), InvalidArgument);
+    EXPECT_THROW(global_hooi(*source, {2, 2, 6}, o), InvalidArgument);  // 6 > 2 * 2
+}
+
+TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
+    const Octree octree({100, 70, 37}, 16, 3);
+    std::array<Tensor<double>, 3> f;
+    std::array<std::vector<double>, 3> e;
+    for (std::size_t n = 0; n < 3; ++n) {
+        f[n] = random_orthonormal<double>(octree.dims()[n], 8, 7 + n);
+        e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
+    }
+    const GlobalBases bases = GlobalBases::build(octree, f, e);
+    ASSERT_EQ(bases.level_count(), octree.level_count());
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) {
+                const RowBlock& b = bases.block(l, n, i);
+                const auto rows = GlobalBases::block_rows(octree, l, n, i);
+                EXPECT_EQ(b.first, rows[0]);
+                EXPECT_EQ(b.basis.dim(0), rows[1] - rows[0]);
+                EXPECT_EQ(b.basis.dim(1), std::min<std::size_t>(8, rows[1] - rows[0]));
+                EXPECT_LT(test::orthonormality_error(Tensor<double>::from(b.basis.view())), 1e-5);
+            }
+    // W = 0, 6 or 12 by position (Sec. 7.3.1): an inner block has both borders, the first none before.
+    EXPECT_EQ((GlobalBases::block_rows(octree, 0, 0, 0)), (std::array<std::size_t, 2>{0, 19}));
+    EXPECT_EQ((GlobalBases::block_rows(octree, 0, 0, 1)), (std::array<std::size_t, 2>{13, 35}));
+    EXPECT_EQ((GlobalBases::block_rows(octree, 0, 0, 6)), (std::array<std::size_t, 2>{93, 100}));
+    // Round trip, and a section that disagrees with the octree or the rank is refused.
+    const auto bytes = bases.serialize();
+    EXPECT_EQ(bytes.size(), bases.bytes());
+    const GlobalBases back = GlobalBases::parse(bytes, octree, 8);
+    EXPECT_EQ(test::max_abs_difference<float>(back.block(1, 2, 0).basis.view(), bases.block(1, 2, 0).basis.view()), 0.0);
+    EXPECT_THROW(GlobalBases::parse(bytes, octree, 7), FormatError);
+    EXPECT_THROW(GlobalBases::parse(bytes, Octree({100, 70, 37}, 16, 2), 8), FormatError);
+    EXPECT_THROW(GlobalBases::parse(bytes, Octree({100, 70, 40}, 16, 3), 8), FormatError);
+    EXPECT_THROW(GlobalBases::parse(std::span(bytes).first(bytes.size() - 4), octree, 8), FormatError);
+    auto nan = bytes;
+    const float bad = std::nanf("");
+    std::memcpy(nan.data() + 32, &bad, 4);
+    EXPECT_THROW(GlobalBases::parse(nan, octree, 8), FormatError);
+}
+
+TEST(GlobalBuilder, ExactRankVolumeIsReconstructedToFloatPrecisionAtEveryLevel) {
+    // Global multilinear rank 6 <= R = 8; float cores: level 0 is the volume, level 1 its average
+    // (mipmapped bases commute with the averaging).
+    const Tensor<float> v = test::planted_tensor<float>(Shape{50, 37, 41}, {6, 5, 6}, 11);
+    Built b(v, small_options("U:32 B:32", 8));
+    ASSERT_EQ(b.reader->header().model, ModelType::global);
+    ASSERT_NE(b.reader->global_bases(), nullptr);
+    const double scale = test::max_abs_difference<float>(v.view(), Tensor<float>(v.shape()).view());
+    const Tensor<float> level0 = extract_region(*b.reader, ExtractRequest{});
+    EXPECT_LT(test::max_abs_difference<float>(level0.view(), v.view()), 1e-4 * scale);
+    const Tensor<float> level1 = extract_region(*b.reader, ExtractRequest{1, 0, {}});
+    EXPECT_LT(test::max_abs_difference<float>(level1.view(), downsample(v).view()), 1e-4 * scale);
+    EXPECT_GT(b.report.fits.back(), 1 - 1e-4);
+    // A full-rank LOD error is the float rounding only.
+    for (std::uint64_t i = 0; i < b.reader->brick_count(); ++i)
+        if (b.reader->entry(i).brick.level == 0) EXPECT_LT(b.reader->entry(i).lod_errors[2], 1e-3 * scale);
+}
+
+TEST(GlobalBuilder, TruncatedCoresAreOrthogonalProjections) {
+    // With orthonormal row blocks, the rank-K reconstruction of a brick's region loses exactly
+    // the energy of the dropped core entries: ||X - X_K||^2 = ||X||^2 - ||B_K||^2.
+    const Tensor<float> v = blobs_volume(Shape{40, 40, 40}, 3);
+    GlobalBuildOptions o = small_options("U:32 B:32", 10);
+    Built b(v, o);
+    const GlobalBases& bases = *b.reader->global_bases();
+    const BrickId id{0, {1, 1, 1}};
+    std::array<Tensor<float>, 3> p;
+    std::array<std::array<std::size_t, 2>, 3> rows;
+    for (std::size_t n = 0; n < 3; ++n) {
+        rows[n] = GlobalBases::block_rows(b.reader->octree(), 0, n, 1);
+        p[n] = Tensor<float>::from(bases.block(0, n, 1).basis.view());
+    }
+    const std::array<std::size_t, 3> begin{rows[0][0], rows[1][0], rows[2][0]};
+    const std::array<std::size_t, 3> extent{rows[0][1] - rows[0][0], rows[1][1] - rows[1][0], rows[2][1] - rows[2][0]};
+    const Tensor<double> x = Tensor<double>::from(v.view().sub_box(begin, extent));
+    for (const std::size_t k : {3u, 6u, 10u}) {
+        std::array<Tensor<double>, 3> pk;
+        std::array<TensorView<const double>, 3> views;
+        for (std::size_t n = 0; n < 3; ++n) {
+            pk[n] = Tensor<double>(Shape{extent[n], k});
+            for (std::size_t j = 0; j < k; ++j)
+                for (std::size_t r = 0; r < extent[n]; ++r) pk[n](r, j) = p[n](r, j);
+            views[n] = pk[n].view();
+        }
+        const Tensor<double> core = multi_ttm<double>(x.view(), views, Op::transpose);
+        const Tensor<double> back = multi_ttm<double>(core.view(), views, Op::none);
+        const double lost = distance<double>(x.view(), back.view());
+        EXPECT_NEAR(lost * lost, squared_norm<double>(x.view()) - squared_norm<double>(core.view()),
+                    1e-6 * squared_norm<double>(x.view()));
+    }
+    (void)id;
+}
+
+// The LOD error of a brick computed the direct way: decode it at rank K, interpolate it
+// trilinearly to full resolution over its inner region, compare with the original.
+double direct_lod_error(const ContainerReader& reader, const Tensor<float>& original, std::uint64_t node, std::size_t k) {
+    const Octree& octree = reader.octree();
+    const BrickId id = octree.brick(node);
+    const Tensor<float> brick = decode_brick(reader, node, k);
+    const std::size_t scale = std::size_t(1) << id.level;
+    std::array<std::array<std::size_t, 2>, 3> fine, block;
+    for (std::size_t n = 0; n < 3; ++n) {
+        const std::size_t span = octree.inner() * scale;
+        fine[n] = {id.position[n] * span, std::min(octree.dims()[n], (id.position[n] + 1) * span)};
+        block[n] = GlobalBases::block_rows(octree, id.level, n, id.position[n]);
+    }
+    const auto origin = octree.stored_origin(id);
+    // Per axis: the two coarse samples (as indices into the decoded brick) and the weight.
+    const auto weights = [&](std::size_t n, std::size_t x) {
+        const double c = (double(x) + 0.5) / double(scale) - 0.5;
+        const double c0 = std::floor(c);
+        const auto clamp = [&](double v) {
+            return std::size_t(std::int64_t(std::clamp(v, double(block[n][0]), double(block[n][1] - 1))) - origin[n]);
+        };
+        return std::tuple{clamp(c0), clamp(c0 + 1), c - c0};
+    };
+    double sum = 0;
+    std::size_t count = 0;
+    for (std::size_t z = fine[2][0]; z < fine[2][1]; ++z)
+        for (std::size_t y = fine[1][0]; y < fine[1][1]; ++y)
+            for (std::size_t x = fine[0][0]; x < fine[0][1]; ++x) {
+                const auto [x0, x1, tx] = weights(0, x);
+                const auto [y0, y1, ty] = weights(1, y);
+                const auto [z0, z1, tz] = weights(2, z);
+                double v = 0;
+                for (int c = 0; c < 8; ++c) {
+                    const double w = (c & 1 ? tx : 1 - tx) * (c & 2 ? ty : 1 - ty) * (c & 4 ? tz : 1 - tz);
+                    v += w * brick(c & 1 ? x1 : x0, c & 2 ? y1 : y0, c & 4 ? z1 : z0);
+                }
+                const double d = v - original(x, y, z);
+                sum += d * d;
+                ++count;
+            }
+    return std::sqrt(sum / double(count));
+}
+
+TEST(GlobalBuilder, LodErrorsEqualTheDirectComputationAndFallWithRank) {
+    // Planted structure above the stored rank, so truncation loses something at every rank;
+    // an empty corner region makes constant bricks. Quantized cores: the errors are those of
+    // what is stored.
+    Tensor<float> v = test::planted_tensor<float>(Shape{53, 40, 45}, {12, 12, 12}, 17);
+    for (std::size_t z = 0; z < 20; ++z)
+        for (std::size_t y = 0; y < 20; ++y)
+            for (std::size_t x = 0; x < 20; ++x) v(x, y, z) = 0.25f;
+    GlobalBuildOptions o = small_options("U:16lin B:8logs+", 8);
+    o.lod_ranks = {2, 4, 6, 8};
+    Built b(v, o);
+    const ContainerReader& r = *b.reader;
+    std::size_t constant = 0;
+    for (std::uint64_t i = 0; i < r.brick_count(); ++i) {
+        const BrickEntry& e = r.entry(i);
+        constant += e.is_constant();
+        for (std::size_t k = 0; k < o.lod_ranks.size(); ++k) {
+            const double direct = direct_lod_error(r, v, i, o.lod_ranks[k]);
+            EXPECT_NEAR(e.lod_errors[k], direct, 1e-4 * direct + 1e-6) << "brick " << i << " rank " << o.lod_ranks[k];
+        }
+        if (!e.is_constant() && e.brick.level == 0)
+            for (std::size_t k = 1; k < o.lod_ranks.size(); ++k) EXPECT_LT(e.lod_errors[k], e.lod_errors[k - 1]) << "brick " << i;
+    }
+    EXPECT_GE(constant, 1u);
+    EXPECT_EQ(b.report.constant_per_level[0], constant - (r.octree().level_count() > 1 ? b.report.constant_per_level[1] : 0));
+}
+
+TEST(GlobalBuilder, RefusesBadOptions) {
+    test::TempDir dir;
+    const Tensor<float> v = blobs_volume(Shape{20, 20, 20}, 1);
+    auto source = raw_source(dir, v, "v.raw");
+    struct Null : BrickSink {
+        void add_brick(const BrickId&, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {}
+        void add_constant_brick(const BrickId&, float, const std::array<float, kMaxLodRanks>&) override {}
+        void set_range(const ValueRange&) override {}
+        void set_bases(std::span<const unsigned char>) override {}
+    } sink;
+    GlobalBuildOptions o = small_options("U:16lin B:8logs+", 8);
+    o.lod_ranks = {4, 2};
+    EXPECT_THROW(build_global(*source, sink, o), InvalidArgument);
+    o.lod_ranks = {4, 9};
+    EXPECT_THROW(build_global(*source, sink, o), InvalidArgument);
+    o.lod_ranks = {1, 2, 3, 4, 5, 6, 7, 8, 8};
+    EXPECT_THROW(build_global(*source, sink, o), InvalidArgument);
+    o.lod_ranks = {4};
+    o.rank = 0;
+    EXPECT_THROW(build_global(*source, sink, o), InvalidArgument);
+}
+
+TEST(GlobalContainer, BasesThatDisagreeWithTheHeaderAreRefused) {
+    test::TempDir dir;
+    ContainerHeader h;
+    h.model = ModelType::global;
+    h.dims = {40, 30, 20};
+    h.inner = 16;
+    h.border = 3;
+    h.rank = 6;
+    const Octree octree = h.octree();
+    std::array<Tensor<double>, 3> f;
+    std::array<std::vector<double>, 3> e;
+    for (std::size_t n = 0; n < 3; ++n) {
+        f[n] = random_orthonormal<double>(h.dims[n], 5, n + 1);  // rank 5, the header says 6
+        e[n].assign(5, 1.0);
+    }
+    const auto write = [&](const GlobalBases& bases, const std::filesystem::path& path) {
+        ContainerWriter w(path, h);
+        w.set_bases(bases.serialize());
+        for (std::uint64_t i = 0; i < octree.total_bricks(); ++i) w.add_constant_brick(octree.brick(i), 1.f);
+        w.finish();
+    };
+    write(GlobalBases::build(octree, f, e), dir / "bad.tamr");
+    EXPECT_THROW(ContainerReader::open(dir / "bad.tamr"), FormatError);
+    for (std::size_t n = 0; n < 3; ++n) f[n] = random_orthonormal<double>(h.dims[n], 6, n + 1), e[n].assign(6, 1.0);
+    write(GlobalBases::build(octree, f, e), dir / "good.tamr");
+    EXPECT_NO_THROW(ContainerReader::open(dir / "good.tamr"));
+    // Bases of another brick size.
+    write(GlobalBases::build(Octree(h.dims, 8, 3), f, e), dir / "other.tamr");
+    EXPECT_THROW(ContainerReader::open(dir / "other.tamr"), FormatError);
+    // Model 2 without bases cannot be written.
+    ContainerWriter w(dir / "none.tamr", h);
+    for (std::uint64_t i = 0; i < octree.total_bricks(); ++i) w.add_constant_brick(octree.brick(i), 1.f);
+    EXPECT_THROW(w.finish(), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace tamr
