@@ -225,7 +225,37 @@ TEST_F(CliTest, CompressInfoAndExtractAContainer) {
     expect_clear_error("extract " + out.string() + " --rank 9 -o " + level1.string(), "exceeds the stored rank 8");
     test::write_bytes(dir_ / "cut.tamr", test::read_bytes(out).substr(0, 700));
     expect_clear_error("info " + (dir_ / "cut.tamr").string(), "cut.tamr");
-    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global", "--model global");
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model voxels", "--model voxels");
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --lod-ranks 2,4", "--lod-ranks is for --model global");
+}
+
+TEST_F(CliTest, CompressesModelTwoWithLodErrors) {
+    const auto nrrd = dir_ / "g.nrrd";
+    ASSERT_EQ(tamr("-q synth procedural --size 40,33,29 -o " + nrrd.string()).status, 0);
+    const auto out = dir_ / "g.tamr";
+    const Result c = tamr("-q compress " + nrrd.string() + " -o " + out.string() +
+                          " --model global --brick 16 --border 3 --rank 6 --lod-ranks 2,4,6");
+    ASSERT_EQ(c.status, 0) << c.err;
+    EXPECT_NE(c.out.find("global HOOI fit"), std::string::npos) << c.out;
+    const nlohmann::json j = nlohmann::json::parse(tamr("info " + out.string() + " --json --bricks").out);
+    EXPECT_EQ(j["model"], "global");
+    EXPECT_EQ(j["lod_ranks"], (std::vector<int>{2, 4, 6}));
+    ASSERT_EQ(j["levels"].size(), 3u);
+    const auto& errors = j["levels"][0]["lod_errors"];
+    ASSERT_EQ(errors.size(), 3u);
+    EXPECT_GT(errors[0]["mean"].get<double>(), errors[2]["mean"].get<double>());
+    ASSERT_EQ(j["bricks"].size(), 3u * 3 * 2 + 2 * 2 + 1);
+    EXPECT_EQ(j["bricks"][0]["lod_errors"].size(), 3u);
+    EXPECT_NE(tamr("info " + out.string()).out.find("LOD errors"), std::string::npos);
+    const auto level1 = dir_ / "g1.raw";
+    const Result e = tamr("-q extract " + out.string() + " --level 1 --rank 4 -o " + level1.string());
+    ASSERT_EQ(e.status, 0) << e.err;
+    EXPECT_EQ(std::filesystem::file_size(level1), 20u * 17 * 15 * 4);
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --lod-ranks 4,2", "ascend");
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --rank 6 --lod-ranks 8",
+                       "LOD rank 8 outside [1, 6]");
+    expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --block-order random",
+                       "--block-order random");
 }
 
 TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {

@@ -35,7 +35,6 @@ void write_small(const std::filesystem::path& path) {
         }
     }
     w.set_range({1, 2});
-    w.set_bases(std::vector<unsigned char>{9, 8, 7});
     w.finish();
 }
 
@@ -65,7 +64,9 @@ TEST(Container, EveryFieldRoundTrips) {
             EXPECT_EQ(e.lod_errors[0], float(id));
         }
     }
-    EXPECT_EQ(std::vector<unsigned char>(r->bases().begin(), r->bases().end()), (std::vector<unsigned char>{9, 8, 7}));
+    // Model 1: no bases section (model 2's are tested with the global builder).
+    EXPECT_TRUE(r->bases().empty());
+    EXPECT_EQ(r->global_bases(), nullptr);
 }
 
 TEST(Container, AnUnfinishedWriterLeavesNothingAndMissingBricksAreRefused) {
