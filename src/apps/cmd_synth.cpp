@@ -1,6 +1,8 @@
 // tamr synth: a generated volume written slab by slab, any size, no input needed.
 
 #include <CLI/CLI.hpp>
+
+#include <cmath>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -47,10 +49,23 @@ void run_synth(SynthOptions o) {
     log_info(fmt::format("{} -> {} ({})", source->name(), o.output, dtype_name(info.dtype)));
     const std::size_t depth = source->slab_depth_for(std::size_t{64} << 20);
     std::vector<float> slab(info.slice_voxels() * depth);
+    // Integer outputs span the type's positive range: [0, 1] -> [0, max] (else u8 would hold 0 and 1).
+    double full_scale = 1;
+    switch (info.dtype) {
+        case DType::u8: full_scale = 255; break;
+        case DType::i8: full_scale = 127; break;
+        case DType::u16: full_scale = 65535; break;
+        case DType::i16: full_scale = 32767; break;
+        case DType::u32: full_scale = 4294967295.0; break;
+        case DType::i32: full_scale = 2147483647.0; break;
+        default: break;
+    }
     Progress progress("generating", info.bytes());
     for (std::size_t z = 0; z < dims[2]; z += depth) {
         const std::size_t n = std::min(depth, dims[2] - z);
         source->read_slab(z, n, slab);
+        if (full_scale != 1)
+            for (float& v : std::span(slab).first(info.slice_voxels() * n)) v = static_cast<float>(std::round(v * full_scale));
         sink->write_slab(z, n, std::span(slab).first(info.slice_voxels() * n));
         progress.advance(info.slice_voxels() * n * dtype_size(info.dtype));
     }
@@ -67,7 +82,7 @@ void add_synth_command(CLI::App& app) {
         ->check(CLI::IsMember({"dental", "marschner-lobb", "procedural"}));
     cmd->add_option("--size", o->size, "Dims X,Y,Z")->required();
     cmd->add_option("-o,--output", o->output, "Output file: .raw .nrrd .nhdr .tif")->required();
-    cmd->add_option("--type", o->type, "Output sample type (values are in [0, 1]: f32 keeps them)")->capture_default_str();
+    cmd->add_option("--type", o->type, "Output sample type: f32/f64 keep the values in [0, 1], integer types scale them to [0, max]")->capture_default_str();
     cmd->add_option("--seed", o->seed, "Seed of the noise and the features")->capture_default_str();
     DentalParameters& dp = o->dental;
     cmd->add_option("--prism-diameter", dp.prism_diameter, "dental: voxels between prism axes")->capture_default_str();
