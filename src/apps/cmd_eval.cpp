@@ -16,6 +16,9 @@
 #include "tamr/eval/bar_chart.hpp"
 #include "tamr/eval/metrics.hpp"
 #include "tamr/eval/quantization_study.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
+#include "tamr/tucker/hooi.hpp"
+#include "tamr/tucker/reconstruct.hpp"
 
 namespace tamr::cli {
 
@@ -141,10 +144,118 @@ void run_levels(const LevelsOptions& o) {
     }
 }
 
+struct LodOptions {
+    std::vector<std::string> containers;
+    std::string output;
+};
+
+// Fig. 6.9: mean +- std of the brick LOD errors per level and rank, normalized by the range.
+void run_lod(const LodOptions& o) {
+    const std::filesystem::path dir(o.output);
+    std::filesystem::create_directories(dir);
+    std::string csv = "dataset,level,rank,bricks,mean,std,max\n";
+    for (const std::string& path : o.containers) {
+        const auto reader = ContainerReader::open(path);
+        const ContainerHeader& h = reader->header();
+        if (h.lod_ranks.empty()) throw InvalidArgument(path + " records no LOD errors (a model-1 container?)");
+        const double range = h.range.max > h.range.min ? h.range.max - h.range.min : 1.0;
+        const std::size_t levels = reader->octree().level_count(), ranks = h.lod_ranks.size();
+        std::vector<std::vector<double>> sum(levels, std::vector<double>(ranks)), squares = sum, max = sum;
+        std::vector<std::size_t> count(levels, 0);
+        for (std::uint64_t i = 0; i < reader->brick_count(); ++i) {
+            const BrickEntry& e = reader->entry(i);
+            count[e.brick.level]++;
+            for (std::size_t r = 0; r < ranks; ++r) {
+                const double v = e.lod_errors[r] / range;
+                sum[e.brick.level][r] += v;
+                squares[e.brick.level][r] += v * v;
+                max[e.brick.level][r] = std::max(max[e.brick.level][r], v);
+            }
+        }
+        const std::string name = std::filesystem::path(path).stem().string();
+        BarChart chart;
+        chart.title = name + ": mean normalized brick RMSE per level and rank (Fig. 6.9)";
+        chart.y_label = "brick RMSE / range";
+        for (const std::uint32_t r : h.lod_ranks) chart.categories.push_back(fmt::format("rank {}", r));
+        // Coarsest level first, as the thesis's chart (root ... leaves).
+        for (std::size_t l = levels; l-- > 0;) {
+            chart.series.push_back(l == levels - 1 ? fmt::format("level {} (root)", l) : fmt::format("level {}", l));
+            std::vector<double> means, stds;
+            for (std::size_t r = 0; r < ranks; ++r) {
+                const double n = double(std::max<std::size_t>(1, count[l]));
+                const double mean = sum[l][r] / n, sd = std::sqrt(std::max(0.0, squares[l][r] / n - mean * mean));
+                means.push_back(mean);
+                stds.push_back(sd);
+                csv += fmt::format("{},{},{},{},{:.6g},{:.6g},{:.6g}\n", name, l, h.lod_ranks[r], count[l], mean, sd, max[l][r]);
+            }
+            chart.values.push_back(std::move(means));
+            chart.errors.push_back(std::move(stds));
+        }
+        write_svg(chart, dir / ("lod_" + name + ".svg"));
+    }
+    std::ofstream out(dir / "lod.csv", std::ios::trunc);
+    out << csv;
+    if (!out) throw IoError("cannot write " + (dir / "lod.csv").string());
+    std::printf("%s", csv.c_str());
+    log_info("wrote " + (dir / "lod.csv").string() + " and one lod_<name>.svg per container");
+}
+
+struct MipmapOptions {
+    std::string input;
+    InputOptions in;
+    std::size_t rank = 32;
+    std::size_t levels = 4;
+    std::string csv;
+};
+
+// Fig. 4.7: level L from the mipmapped global factors (row pairs averaged L times) and the
+// global core, against a direct TA of the averaged data at the same rank.
+void run_mipmap(const MipmapOptions& o) {
+    auto source = open_input(o.input, o.in);
+    Tensor<float> level = source->read_all();
+    HooiOptions h;
+    h.init = Init::hosvd;
+    h.max_iterations = 3;
+    const std::size_t r = o.rank;
+    const auto ranks_for = [&](const Tensor<float>& t) {
+        std::vector<std::size_t> k(3);
+        for (std::size_t n = 0; n < 3; ++n) k[n] = std::min(r, t.dim(n));
+        return k;
+    };
+    const TuckerModel<float> global = hooi<float>(level.view(), ranks_for(level), h).model;
+    std::array<Tensor<double>, 3> factors;
+    for (std::size_t n = 0; n < 3; ++n) factors[n] = Tensor<double>::from(global.factors[n].view());
+    std::string csv = "level,dims,rank,rmse_mipmapped,rmse_direct,psnr_mipmapped_db,psnr_direct_db\n";
+    std::printf("%-6s %-14s %5s %15s %12s %10s %10s\n", "level", "dims", "rank", "rmse_mipmapped", "rmse_direct", "psnr_mip", "psnr_dir");
+    for (std::size_t l = 0; l < o.levels; ++l) {
+        if (l > 0) {
+            level = halve(level);
+            for (auto& f : factors) f = mipmap_rows(f);
+        }
+        if (level.dim(0) < 2 || level.dim(1) < 2 || level.dim(2) < 2) break;
+        TuckerModel<float> mip;
+        mip.core = global.core;
+        for (std::size_t n = 0; n < 3; ++n) mip.factors.push_back(Tensor<float>::from(factors[n].view()));
+        const ErrorAccumulator em = compare(level.view(), reconstruct(mip).view());
+        const auto direct_ranks = ranks_for(level);
+        const TuckerModel<float> direct = hooi<float>(level.view(), direct_ranks, h).model;
+        const ErrorAccumulator ed = compare(level.view(), reconstruct(direct).view());
+        const std::string dims = fmt::format("{}x{}x{}", level.dim(0), level.dim(1), level.dim(2));
+        std::printf("%-6zu %-14s %5zu %15.6g %12.6g %10.2f %10.2f\n", l, dims.c_str(), r, em.rmse(), ed.rmse(), em.psnr_db(),
+                    ed.psnr_db());
+        csv += fmt::format("{},{},{},{:.6g},{:.6g},{:.4f},{:.4f}\n", l, dims, r, em.rmse(), ed.rmse(), em.psnr_db(), ed.psnr_db());
+    }
+    if (!o.csv.empty()) {
+        std::ofstream out(o.csv, std::ios::trunc);
+        out << csv;
+        if (!out) throw IoError("cannot write " + o.csv);
+    }
+}
+
 }  // namespace
 
 void add_eval_command(CLI::App& app) {
-    CLI::App* eval = app.add_subcommand("eval", "Evaluation studies (quantization; more to come)");
+    CLI::App* eval = app.add_subcommand("eval", "Evaluation studies: quantization, levels, lod, mipmap");
     eval->require_subcommand(1);
     auto o = std::make_shared<QuantizationOptions>();
     CLI::App* q = eval->add_subcommand("quantization", "Error and size of each quantization setting (thesis Sec. 5.2.3, Fig. 5.3)");
@@ -167,6 +278,22 @@ void add_eval_command(CLI::App& app) {
     lv->add_option("--levels", l->levels, "Levels 0..N-1 to compare")->capture_default_str();
     lv->add_option("--csv", l->csv, "Also write the table as CSV");
     lv->callback([l] { run_levels(*l); });
+
+    auto d = std::make_shared<LodOptions>();
+    CLI::App* lod = eval->add_subcommand("lod", "Mean +- std of the brick LOD errors per level and rank of model-2 containers (Fig. 6.9)");
+    lod->add_option("containers", d->containers, "Model-2 .tamr containers")->required();
+    lod->add_option("-o,--output", d->output, "Directory for lod.csv and lod_<name>.svg")->required();
+    lod->callback([d] { run_lod(*d); });
+
+    auto m = std::make_shared<MipmapOptions>();
+    CLI::App* mip = eval->add_subcommand(
+        "mipmap", "Levels from mipmapped global factors vs a direct TA of the averaged data, RMSE (Fig. 4.7)");
+    mip->add_option("input", m->input, "Volume file (read into memory)")->required();
+    add_input_options(*mip, m->in);
+    mip->add_option("--rank", m->rank, "Rank per mode")->check(CLI::Range(1, 512))->capture_default_str();
+    mip->add_option("--levels", m->levels, "Levels 0..N-1")->check(CLI::Range(1, 12))->capture_default_str();
+    mip->add_option("--csv", m->csv, "Also write the table as CSV");
+    mip->callback([m] { run_mipmap(*m); });
 }
 
 }  // namespace tamr::cli

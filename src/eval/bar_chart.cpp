@@ -31,9 +31,14 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
     const double width = 80 + 60.0 * double(chart.categories.size()) * std::max<double>(1, double(chart.series.size()) / 3);
     const double height = 420, left = 70, right = 80, top = 40, bottom = 150;
     double lo = 0, hi = 0;
-    for (const auto& s : chart.values)
-        for (double v : s)
-            if (std::isfinite(v)) hi = std::max(hi, v), lo = std::min(lo, v);
+    const auto error_of = [&](std::size_t s, std::size_t c) {
+        return s < chart.errors.size() && c < chart.errors[s].size() && std::isfinite(chart.errors[s][c]) ? chart.errors[s][c] : 0.0;
+    };
+    for (std::size_t s = 0; s < chart.values.size(); ++s)
+        for (std::size_t c = 0; c < chart.values[s].size(); ++c) {
+            const double v = chart.values[s][c];
+            if (std::isfinite(v)) hi = std::max(hi, v + error_of(s, c)), lo = std::min(lo, v);
+        }
     if (hi <= lo) hi = lo + 1;
     const double plot_w = width - left - right, plot_h = height - top - bottom;
     auto y_of = [&](double v) { return top + plot_h * (hi - v) / (hi - lo); };
@@ -45,7 +50,7 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
     for (int i = 0; i <= 5; ++i) {
         const double v = lo + (hi - lo) * i / 5, y = y_of(v);
         char label[32];
-        std::snprintf(label, sizeof label, "%.1f", v);
+        std::snprintf(label, sizeof label, "%.3g", v);
         svg << "<line x1='" << left << "' x2='" << width - right << "' y1='" << y << "' y2='" << y << "' stroke='#eee'/>\n";
         svg << "<text x='" << left - 6 << "' y='" << y + 4 << "' text-anchor='end'>" << label << "</text>\n";
     }
@@ -62,6 +67,11 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
             svg << "<rect x='" << x0 + bar * double(s) << "' y='" << std::min(y, y0) << "' width='" << bar * 0.95
                 << "' height='" << std::abs(y0 - y) << "' fill='" << kColors[s % 6] << "' stroke='#333' stroke-width='0.5'>"
                 << "<title>" << escape(chart.series[s]) << " " << escape(chart.categories[c]) << ": " << v << "</title></rect>\n";
+            if (const double e = error_of(s, c); e > 0) {
+                const double cx = x0 + bar * (double(s) + 0.475);
+                svg << "<line x1='" << cx << "' x2='" << cx << "' y1='" << y_of(v + e) << "' y2='" << y_of(std::max(lo, v - e))
+                    << "' stroke='#000'/>\n";
+            }
         }
         const double cx = x0 + group * 0.4;
         svg << "<text transform='translate(" << cx << "," << height - bottom + 12 << ") rotate(45)'>" << escape(chart.categories[c])

@@ -256,6 +256,39 @@ TEST_F(CliTest, CompressesModelTwoWithLodErrors) {
                        "LOD rank 8 outside [1, 6]");
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --block-order random",
                        "--block-order random");
+    // Fig. 6.9's statistics: one row per level and rank, and a chart.
+    const auto lod = dir_ / "lod";
+    ASSERT_EQ(tamr("-q eval lod " + out.string() + " -o " + lod.string()).status, 0);
+    const std::string csv = test::read_bytes(lod / "lod.csv");
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 3 * 3) << csv;
+    EXPECT_TRUE(std::filesystem::exists(lod / "lod_g.svg"));
+    const auto m1 = dir_ / "m1.tamr";
+    ASSERT_EQ(tamr("-q compress " + nrrd.string() + " -o " + m1.string() + " --rank 4").status, 0);
+    expect_clear_error("eval lod " + m1.string() + " -o " + lod.string(), "records no LOD errors");
+}
+
+TEST_F(CliTest, EvalMipmapComparesMipmappedFactorsWithADirectDecomposition) {
+    const auto nrrd = dir_ / "m.nrrd";
+    ASSERT_EQ(tamr("-q synth marschner-lobb --size 24,20,16 -o " + nrrd.string()).status, 0);
+    const auto csv = dir_ / "mip.csv";
+    const Result r = tamr("-q eval mipmap " + nrrd.string() + " --rank 6 --levels 3 --csv " + csv.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    std::istringstream lines(test::read_bytes(csv));
+    std::string line;
+    std::getline(lines, line);
+    EXPECT_EQ(line, "level,dims,rank,rmse_mipmapped,rmse_direct,psnr_mipmapped_db,psnr_direct_db");
+    std::vector<std::vector<std::string>> rows;
+    while (std::getline(lines, line)) {
+        std::vector<std::string> cells;
+        std::stringstream cell(line);
+        for (std::string c; std::getline(cell, c, ',');) cells.push_back(c);
+        rows.push_back(cells);
+    }
+    ASSERT_EQ(rows.size(), 3u);
+    EXPECT_EQ(rows[0][3], rows[0][4]);  // level 0: the same model both ways
+    EXPECT_EQ(rows[1][1], "12x10x8");
+    // The direct decomposition of each level is HOOI-optimal at its rank; mipmapping is close.
+    for (std::size_t l = 1; l < 3; ++l) EXPECT_GE(std::stod(rows[l][3]) * 1.0001, std::stod(rows[l][4]));
 }
 
 TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {

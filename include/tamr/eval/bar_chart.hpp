@@ -14,6 +14,7 @@ struct BarChart {
     std::vector<std::string> categories;        ///< x axis groups (e.g. quantization schemes)
     std::vector<std::string> series;            ///< bars within a group (e.g. datasets)
     std::vector<std::vector<double>> values;    ///< values[series][category]; NaN = no bar
+    std::vector<std::vector<double>> errors;    ///< optional whiskers (+- errors[series][category])
 };
 
 /// Writes `chart` as SVG (temporary name, then renamed). Throws IoError.
