@@ -38,6 +38,7 @@ struct CompressOptions {
     std::size_t threads = 0;
     std::size_t iterations = 0;  // 0: 1 sweep per brick (bricked) or 2 passes (global)
     std::uint64_t seed = 1;
+    std::string init = "random";  // global only
 };
 
 std::vector<std::uint32_t> parse_rank_list(const std::string& text) {
@@ -81,6 +82,8 @@ void run_compress_global(const CompressOptions& o) {
     options.payload.lossless = o.zstd;
     options.hooi.iterations = o.iterations ? o.iterations : 2;
     options.hooi.seed = o.seed;
+    if (o.init != "random" && o.init != "hosvd") throw InvalidArgument("--init " + o.init + " is neither random nor hosvd");
+    options.hooi.init = o.init == "hosvd" ? Init::hosvd : Init::random;
     if (o.block_order != "weighted" && o.block_order != "plain")
         throw InvalidArgument("--block-order " + o.block_order + " is neither weighted nor plain");
     options.bases.weighted = o.block_order == "weighted";
@@ -100,7 +103,8 @@ void run_compress_global(const CompressOptions& o) {
                          dims_to_string(header.dims), dtype_name(header.dtype), o.output, octree.level_count(),
                          octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name()));
     const std::size_t depth = header.dims[2];
-    Progress hooi_progress("global HOOI", options.hooi.iterations * depth, "slices");
+    const std::size_t passes = options.hooi.iterations + (options.hooi.init == Init::hosvd ? 1 : 0);
+    Progress hooi_progress("global HOOI", passes * depth, "slices");
     std::size_t hooi_reported = 0;
     options.hooi.progress = [&](std::size_t pass, std::size_t, std::size_t done, std::size_t) {
         const std::size_t now = (pass - 1) * depth + done;
@@ -208,6 +212,10 @@ void add_compress_command(CLI::App& app) {
                     "global: order of the row-block bases, weighted (by the global mode energies) or plain (Alg. 9)")
         ->capture_default_str();
     cmd->add_option("--seed", o->seed, "global: seed of the random HOOI start")->capture_default_str();
+    cmd->add_option("--init", o->init,
+                    "global: HOOI start, random (the thesis) or hosvd (one more pass: modes 1 and 2 from their Gram "
+                    "matrices)")
+        ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
     cmd->add_option("--threads", o->threads, "Worker threads (default: all cores)");

@@ -189,19 +189,30 @@ private:
         Workspace& w = workspace();
         const std::size_t nx = fx[1] - fx[0], ny = yb - ya, nz = zb - za;
         w.block.resize(Shape{nx, ny, nz});
-        double squared = 0, sum = 0;
+        // Eight independent partial sums: the loop vectorizes (one chain would be latency bound).
+        double squared8[8] = {}, sum8[8] = {};
         const SliceRing& fine = rings_[0];
         for (std::size_t z = 0; z < nz; ++z)
             for (std::size_t y = 0; y < ny; ++y) {
                 const float* row = fine.slice(za + z) + fine.dims()[0] * (ya + y) + fx[0];
                 double* out = w.block.data() + nx * (y + ny * z);
-                for (std::size_t x = 0; x < nx; ++x) {
+                std::size_t x = 0;
+                for (; x + 8 <= nx; x += 8)
+                    for (std::size_t l = 0; l < 8; ++l) {
+                        const double v = double(row[x + l]) - mu_;
+                        out[x + l] = v;
+                        squared8[l] += v * v;
+                        sum8[l] += v;
+                    }
+                for (; x < nx; ++x) {
                     const double v = double(row[x]) - mu_;
                     out[x] = v;
-                    squared += v * v;
-                    sum += v;
+                    squared8[0] += v * v;
+                    sum8[0] += v;
                 }
             }
+        double squared = 0, sum = 0;
+        for (std::size_t l = 0; l < 8; ++l) squared += squared8[l], sum += sum8[l];
         const std::array<TensorView<const double>, 3> m{qx.q.view(), rows_of(qy.q, ya - fy[0], yb - fy[0]),
                                                         rows_of(qz.q, za - fz[0], zb - fz[0])};
         multi_ttm<double>(w.block.view(), m, Op::transpose, w.result, w.scratch);

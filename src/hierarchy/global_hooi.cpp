@@ -39,13 +39,61 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
     for (std::size_t n = 0; n < 3; ++n) result.factors[n] = random_orthonormal<double>(d[n], ranks[n], options.seed + n);
 
     std::vector<float> data(d[0] * d[1] * std::min(slab, d[2]));
+    bool have_statistics = false;
+    double squared = 0, sum = 0;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    // ||A||^2, the sum and the range, from the first pass that reads the source.
+    const auto statistics = [&](std::size_t count) {
+        if (have_statistics) return;
+        double squared8[8] = {}, sum8[8] = {};  // independent partial sums: the loop vectorizes
+        std::size_t i = 0;
+        for (; i + 8 <= count; i += 8)
+            for (std::size_t l = 0; l < 8; ++l) {
+                const double v = data[i + l];
+                squared8[l] += v * v;
+                sum8[l] += v;
+            }
+        for (; i < count; ++i) squared8[0] += double(data[i]) * data[i], sum8[0] += data[i];
+        for (std::size_t l = 0; l < 8; ++l) squared += squared8[l], sum += sum8[l];
+        const auto [mn, mx] = std::minmax_element(data.begin(), data.begin() + std::ptrdiff_t(count));
+        lo = std::min(lo, double(*mn));
+        hi = std::max(hi, double(*mx));
+    };
+    const auto finish_statistics = [&] {
+        if (have_statistics) return;
+        have_statistics = true;
+        result.squared_norm = squared;
+        result.mean = sum / double(d[0] * d[1] * d[2]);
+        result.range = {lo, hi};
+    };
+    const std::size_t passes = options.iterations + (options.init == Init::hosvd ? 1 : 0);
+    if (options.init == Init::hosvd) {
+        Tensor<double> g1(Shape{d[0], d[0]}), g2(Shape{d[1], d[1]});
+        for (std::size_t z = 0; z < d[2]; z += slab) {
+            const std::size_t c = std::min(slab, d[2] - z);
+            {
+                ScopedPhase p(&result.times, "read");
+                source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
+            }
+            ScopedPhase p(&result.times, "gram");
+            statistics(d[0] * d[1] * c);
+            const TensorView<const float> a(data.data(), Shape{d[0], d[1], c});
+            const Tensor<double> s1 = gram<float>(a, 0), s2 = gram<float>(a, 1);
+            for (std::size_t i = 0; i < g1.numel(); ++i) g1.data()[i] += s1.data()[i];
+            for (std::size_t i = 0; i < g2.numel(); ++i) g2.data()[i] += s2.data()[i];
+            if (options.progress) options.progress(1, passes, z + c, d[2]);
+        }
+        finish_statistics();
+        ScopedPhase p(&result.times, "eigen");
+        result.factors[0] = symmetric_eigen_top<double>(g1.view(), r1).vectors;
+        result.factors[1] = symmetric_eigen_top<double>(g2.view(), r2).vectors;
+    }
+    const std::size_t first_pass = passes - options.iterations;
     Tensor<float> xy_r2, r1_y, part;
     for (std::size_t pass = 0; pass < options.iterations; ++pass) {
         std::array<Tensor<float>, 3> u;
         for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(result.factors[n].view());
         Tensor<double> z1(Shape{d[0], r2, r3}), z2(Shape{r1, d[1], r3}), z3(Shape{r1, r2, d[2]});
-        double squared = 0, sum = 0;
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
         for (std::size_t z = 0; z < d[2]; z += slab) {
             const std::size_t c = std::min(slab, d[2] - z);
             {
@@ -54,15 +102,7 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
             }
             ScopedPhase p(&result.times, "project");
             const TensorView<const float> a(data.data(), Shape{d[0], d[1], c});
-            if (pass == 0) {
-                for (std::size_t i = 0, count = d[0] * d[1] * c; i < count; ++i) {
-                    const double v = data[i];
-                    squared += v * v;
-                    sum += v;
-                    lo = std::min(lo, v);
-                    hi = std::max(hi, v);
-                }
-            }
+            statistics(d[0] * d[1] * c);
             // The slab's z rows of U3 (c x R3, leading dimension I3).
             const std::array<std::size_t, 2> strides{1, d[2]};
             const TensorView<const float> u3(u[2].data() + z, Shape{c, r3}, strides);
@@ -73,13 +113,9 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
             add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2.data());
             part = ttm<float>(r1_y.view(), 1, u[1].view(), Op::transpose);
             for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] = part.data()[i];
-            if (options.progress) options.progress(pass + 1, options.iterations, z + c, d[2]);
+            if (options.progress) options.progress(first_pass + pass + 1, passes, z + c, d[2]);
         }
-        if (pass == 0) {
-            result.squared_norm = squared;
-            result.mean = sum / double(d[0] * d[1] * d[2]);
-            result.range = {lo, hi};
-        }
+        finish_statistics();
         // The fit of the bases that entered this pass: the core is Z3 x3 U3^T.
         const Tensor<double> core = ttm<double>(z3.view(), 2, result.factors[2].view(), Op::transpose);
         result.fits.push_back(tucker_fit(result.squared_norm, squared_norm<double>(core.view())));

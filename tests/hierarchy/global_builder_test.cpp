@@ -115,6 +115,32 @@ TEST(GlobalHooi, RecoversAnExactMultilinearRankVolumeFromAnySlabSize) {
     EXPECT_NEAR(whole.squared_norm, squared_norm<float>(v.view()), 1e-6 * whole.squared_norm);
 }
 
+TEST(GlobalHooi, HosvdStartNeedsOnePassOnAnExactRankVolume) {
+    // Modes 1 and 2 start from their HOSVD bases (exact here), so one Jacobi pass recovers mode 3
+    // and keeps the others: the final bases hold all of the volume.
+    test::TempDir dir;
+    const Tensor<float> v = test::planted_tensor<float>(Shape{30, 26, 22}, {4, 5, 3}, 8);
+    auto source = raw_source(dir, v, "v.raw");
+    GlobalHooiOptions o;
+    o.iterations = 1;
+    o.slab = 6;
+    o.init = Init::hosvd;
+    std::size_t calls = 0, last_pass = 0;
+    o.progress = [&](std::size_t pass, std::size_t passes, std::size_t, std::size_t) {
+        ++calls;
+        last_pass = pass;
+        EXPECT_EQ(passes, 2u);
+    };
+    const GlobalHooiResult r = global_hooi(*source, {4, 5, 3}, o);
+    EXPECT_EQ(calls, 2u * 4);  // two passes of four slabs
+    EXPECT_EQ(last_pass, 2u);
+    EXPECT_NEAR(r.squared_norm, squared_norm<float>(v.view()), 1e-6 * r.squared_norm);
+    Tensor<double> ad = Tensor<double>::from(v.view());
+    const std::array<TensorView<const double>, 3> m{r.factors[0].view(), r.factors[1].view(), r.factors[2].view()};
+    const Tensor<double> core = multi_ttm<double>(ad.view(), m, Op::transpose);
+    EXPECT_GT(tucker_fit(squared_norm<double>(ad.view()), squared_norm<double>(core.view())), 1 - 1e-4);
+}
+
 TEST(GlobalHooi, MatchesInCoreHooiOnStructuredData) {
     // Jacobi sweeps (all modes from one pass) reach the in-core Gauss-Seidel fit on data with
     // structure (on unstructured noise they stall lower: docs/decisions.md, "Global HOOI").

@@ -16,6 +16,7 @@
 
 #include "tamr/core/timer.hpp"
 #include "tamr/tensor/tensor.hpp"
+#include "tamr/tucker/hooi.hpp"
 #include "tamr/volume/volume_source.hpp"
 
 namespace tamr {
@@ -25,6 +26,10 @@ struct GlobalHooiOptions {
     /// starts from seeded random orthonormal bases, as the thesis does (Sec. 7.2).
     std::size_t iterations = 2;
     std::uint64_t seed = 1;
+    /// Init::hosvd: one more pass first, whose Gram matrices of modes 1 and 2 (sums over slabs)
+    /// give their HOSVD bases; mode 3 starts random even then (its Z x Z Gram pairs slices of
+    /// different slabs, which one streaming pass cannot form).
+    Init init = Init::random;
     /// z-slices read at once (memory: X * Y * slab floats).
     std::size_t slab = 32;
     /// Called after every slab with (pass, passes, slices done in this pass, slices).
@@ -34,12 +39,12 @@ struct GlobalHooiOptions {
 struct GlobalHooiResult {
     std::array<Tensor<double>, 3> factors;       ///< I_n x R_n, orthonormal columns
     std::array<std::vector<double>, 3> energies;  ///< per column: its eigenvalue, descending
-    /// fits[i]: fit (Eq. D.2) of the bases that entered pass i (fits[0]: the random start).
+    /// fits[i]: fit (Eq. D.2) of the bases that entered HOOI pass i (fits[0]: the start).
     std::vector<double> fits;
     double squared_norm = 0;  ///< ||A||^2
     double mean = 0;          ///< mean of A
     ValueRange range;
-    /// Wall seconds "read", "project" (the slab products), "eigen", "total".
+    /// Wall seconds "read", "project" (the slab products), "gram" (HOSVD init), "eigen", "total".
     PhaseTimes times;
 };
 
