@@ -46,10 +46,13 @@ tamr_add_module(decode
   SOURCES decode/extract.cpp decode/brick_decoder.cpp decode/brick_cache.cpp
   DEPENDS tamr::store)
 
+find_package(zfp REQUIRED)
 tamr_add_module(eval
-  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp
+  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp
   DEPENDS tamr::codec tamr::volume
-  PRIVATE_DEPENDS fmt::fmt)
+  PRIVATE_DEPENDS fmt::fmt zfp::zfp)
+# zfp must follow the static library on the link line.
+target_link_libraries(tamr_eval INTERFACE zfp::zfp)
 
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)

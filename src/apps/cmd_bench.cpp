@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -16,7 +17,11 @@
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/decode/brick_decoder.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/eval/metrics.hpp"
+#include "tamr/eval/zfp_codec.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/tensor/blas.hpp"
 
@@ -30,6 +35,9 @@ struct BenchOptions {
     std::size_t k = 32;
     std::size_t threads = 0;
     std::string backend = "cpu";
+    std::string model = "bricked";
+    std::string output = "f32";
+    bool zfp = true;
     double seconds = 2.0;
     bool json = false;
 };
@@ -58,40 +66,83 @@ void run_bench_decode(const BenchOptions& o) {
     }
     if (o.brick < 8 || o.rank < 1 || o.rank > o.brick) throw InvalidArgument("need 8 <= --brick and 1 <= --rank <= --brick");
     if (o.k < 1 || o.k > o.rank) throw InvalidArgument("--k must be in [1, --rank]");
+    if (o.model != "bricked" && o.model != "global") throw InvalidArgument("--model " + o.model + " is neither bricked nor global");
+    if (o.output != "f32" && o.output != "u16") throw InvalidArgument("--output " + o.output + " is neither f32 nor u16");
+    const bool global = o.model == "global";
+    if (global && o.brick < 2 * 6 + 8) throw InvalidArgument("--model global needs --brick >= 20 (64 inner + 2 x 6 border at 76)");
     // Realistic bricks: a generated dental volume compressed into a container.
     const TemporaryDirectory scratch("tamr_bench_");
     const std::filesystem::path& dir = scratch.path();
     const std::size_t edge = std::max<std::size_t>(2 * o.brick, 160);
     auto source = open_volume(fmt::format("synthetic:dental:{},{},{}", edge, edge, edge));
-    BrickedBuildOptions build;
-    build.inner = o.brick - 4;
-    build.rank = o.rank;
     ContainerHeader header;
     header.dims = source->dims();
-    header.inner = static_cast<std::uint32_t>(build.inner);
     header.rank = static_cast<std::uint32_t>(o.rank);
-    header.quantization = build.quantization;
-    log_info(fmt::format("building a container of {}^3 bricks at rank {} from {}", o.brick, o.rank, source->name()));
-    {
+    log_info(fmt::format("building a model-{} container of {}^3 bricks at rank {} from {}", global ? 2 : 1, o.brick, o.rank,
+                         source->name()));
+    if (global) {
+        GlobalBuildOptions build;
+        build.border = 6;
+        build.inner = o.brick - 2 * build.border;
+        build.rank = o.rank;
+        build.lod_ranks = {static_cast<std::uint32_t>(o.rank)};
+        header.model = ModelType::global;
+        header.inner = static_cast<std::uint32_t>(build.inner);
+        header.border = static_cast<std::uint32_t>(build.border);
+        header.quantization = build.quantization;
+        header.lod_ranks = build.lod_ranks;
+        ContainerWriter writer(dir / "bench.tamr", header);
+        build_global(*source, writer, build);
+        writer.finish();
+    } else {
+        BrickedBuildOptions build;
+        build.inner = o.brick - 4;
+        build.rank = o.rank;
+        header.inner = static_cast<std::uint32_t>(build.inner);
+        header.quantization = build.quantization;
         ContainerWriter writer(dir / "bench.tamr", header);
         build_bricked(*source, writer, build);
         writer.finish();
     }
     const auto reader = ContainerReader::open(dir / "bench.tamr");
-    std::vector<std::span<const unsigned char>> payloads;
-    for (std::uint64_t id = 0; id < reader->octree().brick_count(0); ++id)
-        if (!reader->entry(id).is_constant()) payloads.push_back(reader->payload(id));
-    if (payloads.empty()) throw Error("bench decode: the generated container has no non-constant bricks");
+    struct Job {
+        std::span<const unsigned char> payload;
+        std::array<TensorView<const float>, 3> factors;  // model 2: the brick's bases
+    };
+    std::vector<Job> jobs;
+    for (std::uint64_t id = 0; id < reader->octree().brick_count(0); ++id) {
+        if (reader->entry(id).is_constant()) continue;
+        Job job{reader->payload(id), {}};
+        if (global) {
+            const BrickId b = reader->octree().brick(id);
+            for (std::size_t n = 0; n < 3; ++n) job.factors[n] = reader->global_bases()->decode_factor(0, n, b.position[n]).view();
+        }
+        jobs.push_back(job);
+    }
+    if (jobs.empty()) throw Error("bench decode: the generated container has no non-constant bricks");
 
     const std::size_t s = o.brick, k = o.k;
     const std::size_t threads = default_thread_pool().size();
+    const bool u16 = o.output == "u16";
+    const double lo = reader->header().range.min, hi = reader->header().range.max;
+    const float to_u16 = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
     std::vector<BrickDecoder> decoders(threads);
     std::vector<std::vector<float>> outputs(threads, std::vector<float>(s * s * s));
+    std::vector<std::vector<std::uint16_t>> outputs16(threads, std::vector<std::uint16_t>(u16 ? s * s * s : 0));
     std::vector<std::size_t> next(threads, 0);
-    log_info(fmt::format("decoding {} bricks at K = {} on {} threads for {:.0f} s", payloads.size(), k, threads, o.seconds));
+    log_info(fmt::format("decoding {} bricks at K = {} to {} on {} threads for {:.0f} s", jobs.size(), k, o.output, threads, o.seconds));
     const auto [bricks, seconds] = run_for(o.seconds, [&](std::size_t t) {
-        const auto& p = payloads[(next[t]++ * threads + t) % payloads.size()];
-        decoders[t].decode(BrickPayload::parse(p), k, outputs[t].data());
+        const Job& job = jobs[(next[t]++ * threads + t) % jobs.size()];
+        const BrickPayload payload = BrickPayload::parse(job.payload);
+        float* out = outputs[t].data();
+        if (global) decoders[t].decode(payload, k, job.factors, out);
+        else decoders[t].decode(payload, k, out);
+        if (u16) {
+            // 16-bit output over the volume's range, as a renderer's texture would hold it.
+            std::uint16_t* o16 = outputs16[t].data();
+            for (std::size_t i = 0; i < s * s * s; ++i)
+                o16[i] = static_cast<std::uint16_t>(std::clamp((out[i] - float(lo)) * to_u16 + 0.5f, 0.f, 65535.f));
+        }
     });
     // The same three GEMM shapes, float inputs already there: the bound of this decoder.
     std::vector<std::array<Tensor<float>, 6>> shapes(threads);
@@ -116,6 +167,25 @@ void run_bench_decode(const BenchOptions& o) {
     const double flops_per_voxel = flops / double(s * s * s);
     const double gemm_rate = double(gemm_runs) * flops / gemm_seconds;
     const double efficiency = voxels_per_second * flops_per_voxel / gemm_rate;
+    // The same volume through ZFP at tamr's rate, decompressed whole on the same threads.
+    const Tensor<float> volume = source->read_all();
+    const double voxels = double(volume.numel());
+    const double tamr_bits = 8.0 * double(reader->file_size()) / voxels;
+    const ErrorAccumulator tamr_error = compare(volume.view(), extract_region(*reader, ExtractRequest{0, k, {}}).view());
+    double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
+    if (o.zfp) {
+        const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::rate, tamr_bits});
+        Tensor<float> back(volume.shape(), uninitialized);
+        std::uint64_t runs = 0;
+        Stopwatch watch;
+        while (runs == 0 || watch.seconds() < o.seconds / 2) {
+            zfp_decompress(z, back.data());
+            ++runs;
+        }
+        zfp_rate = double(runs) * voxels / watch.seconds();
+        zfp_bits = z.bits_per_voxel();
+        zfp_psnr = compare(volume.view(), back.view()).psnr_db();
+    }
     if (o.json) {
         nlohmann::json j;
         j["backend"] = o.backend;
@@ -128,14 +198,27 @@ void run_bench_decode(const BenchOptions& o) {
         j["flops_per_voxel"] = flops_per_voxel;
         j["gemm_flops_per_second"] = gemm_rate;
         j["efficiency"] = efficiency;
+        j["model"] = o.model;
+        j["output"] = o.output;
+        j["bits_per_voxel"] = tamr_bits;
+        j["psnr_db"] = tamr_error.psnr_db();
+        if (o.zfp) {
+            j["zfp_voxels_per_second"] = zfp_rate;
+            j["zfp_bits_per_voxel"] = zfp_bits;
+            j["zfp_psnr_db"] = zfp_psnr;
+        }
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
-    std::printf("decode %zu^3 bricks at K = %zu (stored rank %zu, %s), %zu threads:\n", s, k, o.rank,
-                build.quantization.name().c_str(), threads);
+    std::printf("decode %zu^3 model-%d bricks at K = %zu to %s (stored rank %zu, %s), %zu threads:\n", s, global ? 2 : 1, k,
+                o.output.c_str(), o.rank, reader->header().quantization.name().c_str(), threads);
     std::printf("  %.1f Mvoxel/s (%.0f bricks/s), %.1f FLOP/voxel, %.1f GFLOP/s useful\n", voxels_per_second / 1e6,
                 double(bricks) / seconds, flops_per_voxel, voxels_per_second * flops_per_voxel / 1e9);
     std::printf("  GEMMs of the same shapes: %.1f GFLOP/s -> efficiency %.2f\n", gemm_rate / 1e9, efficiency);
+    std::printf("  the volume (%zu^3): tamr %.3f bits/voxel, %.2f dB at K = %zu\n", edge, tamr_bits, tamr_error.psnr_db(), k);
+    if (o.zfp)
+        std::printf("  zfp at the same rate: %.3f bits/voxel, %.2f dB, decompressed at %.1f Mvoxel/s (%.1fx slower)\n", zfp_bits,
+                    zfp_psnr, zfp_rate / 1e6, voxels_per_second / zfp_rate);
 }
 
 }  // namespace
@@ -145,11 +228,14 @@ void add_bench_command(CLI::App& app) {
     bench->require_subcommand(1);
     auto o = std::make_shared<BenchOptions>();
     CLI::App* d = bench->add_subcommand("decode", "Brick reconstruction speed against the GEMM rate of the same shapes");
-    d->add_option("--brick", o->brick, "Stored brick edge")->capture_default_str();
+    d->add_option("--brick", o->brick, "Decoded brick edge (model 2: 12 of it are borders)")->capture_default_str();
     d->add_option("--rank", o->rank, "Stored rank per brick")->capture_default_str();
     d->add_option("--k", o->k, "Rank decoded at (<= --rank)")->capture_default_str();
     d->add_option("--threads", o->threads, "Threads (default: all cores)");
     d->add_option("--backend", o->backend, "cpu")->capture_default_str();
+    d->add_option("--model", o->model, "bricked (model 1) or global (model 2: cores on shared bases)")->capture_default_str();
+    d->add_option("--output", o->output, "f32, or u16 over the volume's range")->capture_default_str();
+    d->add_flag("!--no-zfp", o->zfp, "Skip the ZFP comparison");
     d->add_option("--seconds", o->seconds, "Seconds to decode")->check(CLI::Range(0.1, 600.0))->capture_default_str();
     d->add_flag("--json", o->json, "One JSON object on stdout");
     d->callback([o] { run_bench_decode(*o); });

@@ -300,8 +300,24 @@ TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {
     EXPECT_DOUBLE_EQ(j["flops_per_voxel"].get<double>(), 2.0 * (64 * 16 + 16 * 256 + 4 * 4096) / 4096.0);
     EXPECT_GT(j["gemm_flops_per_second"].get<double>(), 0);
     EXPECT_GT(j["efficiency"].get<double>(), 0);
+    // ZFP at the rate of the container, on the same volume.
+    EXPECT_NEAR(j["zfp_bits_per_voxel"].get<double>(), j["bits_per_voxel"].get<double>(), 0.05 * j["bits_per_voxel"].get<double>());
+    EXPECT_GT(j["zfp_voxels_per_second"].get<double>(), 0);
+    EXPECT_GT(j["psnr_db"].get<double>(), 10);
     expect_clear_error("bench decode --k 9 --rank 8 --brick 16", "--k");
     expect_clear_error("bench decode --backend cuda", "cuda");
+    expect_clear_error("bench decode --model octree", "--model octree");
+    expect_clear_error("bench decode --output u8", "--output u8");
+}
+
+TEST_F(CliTest, BenchDecodeRunsModelTwoWithSixteenBitOutput) {
+    const Result r = tamr("-q bench decode --model global --output u16 --brick 28 --rank 8 --k 8 --threads 1 --seconds 0.2 --no-zfp --json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["model"], "global");
+    EXPECT_EQ(j["output"], "u16");
+    EXPECT_GT(j["voxels_per_second"].get<double>(), 0);
+    EXPECT_FALSE(j.contains("zfp_voxels_per_second"));
 }
 
 }  // namespace

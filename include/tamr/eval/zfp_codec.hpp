@@ -1,0 +1,36 @@
+#pragma once
+// ZFP (Lindstrom 2014; Debian's libzfp 1.0), the standard random-access compressor of floating
+// point arrays, as a baseline for the evaluation and the decode benchmark. The volume is cut
+// into z-slabs compressed as separate streams, so decompression runs on every pool thread (zfp
+// itself decompresses serially); a slab of 64 slices costs nothing in rate (4^3 blocks).
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+struct ZfpSettings {
+    enum class Mode { rate, accuracy };
+    Mode mode = Mode::rate;
+    double value = 8;  ///< bits per value (rate) or the absolute error tolerance (accuracy)
+};
+
+struct ZfpVolume {
+    std::array<std::size_t, 3> dims{0, 0, 0};
+    std::size_t slab = 64;
+    ZfpSettings settings;
+    std::vector<std::vector<unsigned char>> chunks;  ///< one zfp stream per slab
+    std::size_t bytes() const;
+    double bits_per_voxel() const;
+};
+
+/// Compresses an order-3 float volume. Throws InvalidArgument for a bad setting, Error when
+/// zfp fails.
+ZfpVolume zfp_compress(TensorView<const float> volume, const ZfpSettings& settings, std::size_t slab = 64);
+/// Decompresses all of it into `out` (dims[0] * dims[1] * dims[2] floats, x fastest), slabs in
+/// parallel on the thread pool.
+void zfp_decompress(const ZfpVolume& volume, float* out);
+
+}  // namespace tamr

@@ -1,0 +1,89 @@
+#include "tamr/eval/zfp_codec.hpp"
+
+#include <zfp.h>
+
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+
+namespace tamr {
+
+namespace {
+
+struct StreamDeleter {
+    void operator()(zfp_stream* s) const { zfp_stream_close(s); }
+};
+struct FieldDeleter {
+    void operator()(zfp_field* f) const { zfp_field_free(f); }
+};
+struct BitstreamDeleter {
+    void operator()(bitstream* b) const { stream_close(b); }
+};
+
+std::unique_ptr<zfp_stream, StreamDeleter> make_stream(const ZfpSettings& s) {
+    std::unique_ptr<zfp_stream, StreamDeleter> stream(zfp_stream_open(nullptr));
+    if (s.mode == ZfpSettings::Mode::rate) zfp_stream_set_rate(stream.get(), s.value, zfp_type_float, 3, zfp_false);
+    else zfp_stream_set_accuracy(stream.get(), s.value);
+    return stream;
+}
+
+}  // namespace
+
+std::size_t ZfpVolume::bytes() const {
+    std::size_t total = 0;
+    for (const auto& c : chunks) total += c.size();
+    return total;
+}
+
+double ZfpVolume::bits_per_voxel() const {
+    return 8.0 * double(bytes()) / double(dims[0] * dims[1] * dims[2]);
+}
+
+ZfpVolume zfp_compress(TensorView<const float> volume, const ZfpSettings& settings, std::size_t slab) {
+    if (volume.order() != 3 || !volume.is_contiguous()) throw InvalidArgument("zfp: needs a contiguous order-3 volume");
+    if (!(settings.value > 0) || !std::isfinite(settings.value))
+        throw InvalidArgument("zfp: the rate or tolerance must be positive, not " + std::to_string(settings.value));
+    if (slab < 4) throw InvalidArgument("zfp: slabs of at least 4 slices");
+    ZfpVolume out;
+    out.dims = {volume.dim(0), volume.dim(1), volume.dim(2)};
+    out.slab = slab;
+    out.settings = settings;
+    const std::size_t slice = out.dims[0] * out.dims[1];
+    const std::size_t count = (out.dims[2] + slab - 1) / slab;
+    out.chunks.resize(count);
+    default_thread_pool().parallel_for(count, [&](std::size_t c) {
+        const std::size_t z = c * slab, depth = std::min(slab, out.dims[2] - z);
+        std::unique_ptr<zfp_field, FieldDeleter> field(zfp_field_3d(const_cast<float*>(volume.data() + z * slice), zfp_type_float,
+                                                                    out.dims[0], out.dims[1], depth));
+        auto stream = make_stream(settings);
+        std::vector<unsigned char> buffer(zfp_stream_maximum_size(stream.get(), field.get()));
+        std::unique_ptr<bitstream, BitstreamDeleter> bits(stream_open(buffer.data(), buffer.size()));
+        zfp_stream_set_bit_stream(stream.get(), bits.get());
+        zfp_stream_rewind(stream.get());
+        const std::size_t size = zfp_compress(stream.get(), field.get());
+        if (size == 0) throw Error("zfp: compression failed");
+        buffer.resize(size);
+        out.chunks[c] = std::move(buffer);
+    });
+    return out;
+}
+
+void zfp_decompress(const ZfpVolume& volume, float* out) {
+    const std::size_t slice = volume.dims[0] * volume.dims[1];
+    default_thread_pool().parallel_for(volume.chunks.size(), [&](std::size_t c) {
+        const std::size_t z = c * volume.slab, depth = std::min(volume.slab, volume.dims[2] - z);
+        std::unique_ptr<zfp_field, FieldDeleter> field(
+            zfp_field_3d(out + z * slice, zfp_type_float, volume.dims[0], volume.dims[1], depth));
+        auto stream = make_stream(volume.settings);
+        auto& chunk = const_cast<std::vector<unsigned char>&>(volume.chunks[c]);
+        std::unique_ptr<bitstream, BitstreamDeleter> bits(stream_open(chunk.data(), chunk.size()));
+        zfp_stream_set_bit_stream(stream.get(), bits.get());
+        zfp_stream_rewind(stream.get());
+        if (!zfp_decompress(stream.get(), field.get())) throw Error("zfp: decompression failed");
+    });
+}
+
+}  // namespace tamr
