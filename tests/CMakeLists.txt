@@ -45,7 +45,7 @@ tamr_add_test_suite(tamr_hierarchy_tests
   LIBS tamr::decode tamr::eval)
 
 tamr_add_test_suite(tamr_decode_tests
-  SOURCES decode/brick_decoder_test.cpp decode/brick_cache_test.cpp
+  SOURCES decode/brick_decoder_test.cpp decode/brick_cache_test.cpp decode/decode_batch_test.cpp
   LIBS tamr::decode)
 
 tamr_add_test_suite(tamr_store_tests

@@ -72,7 +72,9 @@ void ThreadPool::worker_loop() {
 
 void ThreadPool::parallel_for(std::size_t count, const std::function<void(std::size_t)>& body) {
     if (count == 0) return;
-    if (workers_.empty() || count == 1 || in_parallel_region()) {
+    std::unique_lock submit(submit_, std::defer_lock);
+    if (workers_.empty() || count == 1 || in_parallel_region() || !submit.try_lock()) {
+        // Nested, trivial, or the pool is busy with another thread's loop: run it here.
         ParallelRegion region;
         for (std::size_t i = 0; i < count; ++i) body(i);
         return;
@@ -103,14 +105,22 @@ std::unique_ptr<ThreadPool>& default_pool_slot() {
     static std::unique_ptr<ThreadPool> pool;
     return pool;
 }
+std::mutex& default_pool_mutex() {
+    static std::mutex m;
+    return m;
+}
 }  // namespace
 
 ThreadPool& default_thread_pool() {
+    std::lock_guard lock(default_pool_mutex());  // the first use may come from several threads
     auto& pool = default_pool_slot();
     if (!pool) pool = std::make_unique<ThreadPool>();
     return *pool;
 }
 
-void set_default_thread_count(std::size_t threads) { default_pool_slot() = std::make_unique<ThreadPool>(threads); }
+void set_default_thread_count(std::size_t threads) {
+    std::lock_guard lock(default_pool_mutex());
+    default_pool_slot() = std::make_unique<ThreadPool>(threads);
+}
 
 }  // namespace tamr

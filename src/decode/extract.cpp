@@ -12,20 +12,18 @@
 
 namespace tamr {
 
-Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {
+void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out) {
     const BrickEntry& e = reader.entry(node_id);
     const std::size_t size = reader.octree().brick_size();
     if (e.is_constant()) {
-        Tensor<float> t(Shape{size, size, size}, uninitialized);
-        t.fill(e.constant);
-        return t;
+        std::fill(out, out + size * size * size, e.constant);
+        return;
     }
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
     // One decoder per thread: its work buffers are reused from brick to brick.
     thread_local BrickDecoder decoder;
-    Tensor<float> out(Shape{size, size, size}, uninitialized);
     if (const GlobalBases* bases = reader.global_bases()) {
         const BrickId id = reader.octree().brick(node_id);
         if (payload.kind() != PayloadKind::core_only || !(payload.base() == BaseReference{id.level, id.position}))
@@ -38,15 +36,62 @@ Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id,
                 throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": core does not fit its bases");
             factors[n] = f.view();
         }
-        decoder.decode(payload, rank, factors, out.data());
-        return out;
+        decoder.decode(payload, rank, factors, out);
+        return;
     }
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
     const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end()));
-    decoder.decode(payload, k, out.data());
+    decoder.decode(payload, k, out);
+}
+
+Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {
+    const std::size_t size = reader.octree().brick_size();
+    Tensor<float> out(Shape{size, size, size}, uninitialized);
+    decode_brick_into(reader, node_id, rank, out.data());
     return out;
+}
+
+namespace {
+
+void check_batch(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank, std::size_t outputs) {
+    const std::size_t size = reader.octree().brick_size();
+    if (outputs != nodes.size() * size * size * size)
+        throw InvalidArgument("decode_bricks: the output holds " + std::to_string(outputs) + " values, " +
+                              std::to_string(nodes.size()) + " bricks need " + std::to_string(nodes.size() * size * size * size));
+    if (rank > reader.header().rank)
+        throw InvalidArgument("rank " + std::to_string(rank) + " exceeds the stored rank " + std::to_string(reader.header().rank));
+    for (const std::uint64_t n : nodes)
+        if (n >= reader.brick_count()) throw InvalidArgument("decode_bricks: no brick " + std::to_string(n));
+}
+
+}  // namespace
+
+void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank, std::span<float> out) {
+    check_batch(reader, nodes, rank, out.size());
+    const std::size_t voxels = reader.octree().brick_size() * reader.octree().brick_size() * reader.octree().brick_size();
+    ScopedBlasThreads single(1);
+    default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
+        decode_brick_into(reader, nodes[i], rank, out.data() + i * voxels);
+    });
+}
+
+void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank,
+                   std::span<std::uint16_t> out) {
+    check_batch(reader, nodes, rank, out.size());
+    const std::size_t voxels = reader.octree().brick_size() * reader.octree().brick_size() * reader.octree().brick_size();
+    const double lo = reader.header().range.min, hi = reader.header().range.max;
+    const float scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
+    ScopedBlasThreads single(1);
+    default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
+        thread_local std::vector<float> decoded;
+        decoded.resize(voxels);
+        decode_brick_into(reader, nodes[i], rank, decoded.data());
+        std::uint16_t* o = out.data() + i * voxels;
+        for (std::size_t v = 0; v < voxels; ++v)
+            o[v] = static_cast<std::uint16_t>(std::clamp((decoded[v] - float(lo)) * scale + 0.5f, 0.f, 65535.f));
+    });
 }
 
 void extract(const ContainerReader& reader, const ExtractRequest& request,

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include <atomic>
 #include <stdexcept>
 #include <vector>
@@ -40,4 +42,24 @@ TEST(ThreadPool, NestedParallelForRunsSequentiallyInsideATask) {
 }
 
 }  // namespace
+TEST(ThreadPool, LoopsSubmittedFromSeveralThreadsAtOnceEachVisitEveryIndexOnce) {
+    // One pool, four outside threads submitting loops concurrently (a renderer and loaders):
+    // each loop must see exactly its own indices.
+    ThreadPool pool(3);
+    std::vector<std::thread> callers;
+    std::vector<int> ok(4, 0);
+    for (int c = 0; c < 4; ++c)
+        callers.emplace_back([&, c] {
+            bool good = true;
+            for (int round = 0; round < 50; ++round) {
+                std::vector<std::atomic<int>> seen(200 + c);
+                pool.parallel_for(seen.size(), [&](std::size_t i) { seen[i]++; });
+                for (const auto& s : seen) good = good && s.load() == 1;
+            }
+            ok[c] = good;
+        });
+    for (auto& t : callers) t.join();
+    for (int c = 0; c < 4; ++c) EXPECT_TRUE(ok[c]) << "caller " << c;
+}
+
 }  // namespace tamr

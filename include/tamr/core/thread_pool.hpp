@@ -30,7 +30,9 @@ public:
     /// Calls body(i) for every i in [0, count), spread over the workers and the calling
     /// thread, and returns when all are done. The first exception thrown by a body is
     /// rethrown here (the remaining indices are still consumed but skipped).
-    /// Not reentrant: a body must not call parallel_for on the same pool.
+    /// A body that calls parallel_for runs that loop sequentially. Thread safe: while one
+    /// caller's loop runs on the pool, a loop submitted by another thread runs sequentially on
+    /// that thread (the pool runs one loop at a time).
     void parallel_for(std::size_t count, const std::function<void(std::size_t)>& body);
 
 private:
@@ -39,6 +41,7 @@ private:
 
     std::vector<std::thread> workers_;
     std::mutex mutex_;
+    std::mutex submit_;  // held by the one caller whose loop the workers run
     std::condition_variable wake_;
     std::condition_variable done_;
     const std::function<void(std::size_t)>* body_ = nullptr;

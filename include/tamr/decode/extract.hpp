@@ -3,6 +3,7 @@
 // bricks (the inner regions tile each level exactly), streamed one brick row at a time.
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <span>
 
@@ -21,6 +22,16 @@ struct ExtractRequest {
 /// The decoded brick (stored size^3 voxels) of an entry at rank k (0: stored; <= stored), by a
 /// per-thread BrickDecoder; a constant brick is its value everywhere.
 Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank);
+/// The same into `out` (size^3 floats), allocating nothing in steady state.
+void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out);
+/// A batch: brick i of `nodes` into out[i * size^3, (i + 1) * size^3), the bricks spread over the
+/// thread pool with single-threaded BLAS per task. Throws InvalidArgument when `out` does not
+/// hold the batch, for an unknown node or a rank above the stored one.
+void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank, std::span<float> out);
+/// The same as 16-bit values over the volume's range (header().range -> 0..65535), the form a
+/// renderer's texture atlas holds.
+void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank,
+                   std::span<std::uint16_t> out);
 
 /// Calls `slab(z0, depth, data)` for consecutive slabs of the box (x fastest, box.size()[0] *
 /// box.size()[1] * depth floats), in order. Throws InvalidArgument for a level, rank or box

@@ -1,0 +1,155 @@
+// Batched decoding of both models against the reference reconstruction, 16-bit output, and
+// many threads decoding through one cache at once (this suite also runs under ThreadSanitizer:
+// make test-tsan).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <thread>
+
+#include "support/planted.hpp"
+#include "support/temp_dir.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/decode/brick_cache.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+std::shared_ptr<const ContainerReader> build(const test::TempDir& dir, const char* name, bool global, std::size_t border) {
+    const Tensor<float> v = blobs_volume(Shape{45, 38, 33}, 4);
+    write_raw(dir / "v.raw", v.view(), DType::f32);
+    OpenOptions o;
+    o.dims = {45, 38, 33};
+    o.dtype = DType::f32;
+    auto source = open_volume((dir / "v.raw").string(), o);
+    ContainerHeader h;
+    h.dims = {45, 38, 33};
+    h.rank = 6;
+    const auto path = dir / name;
+    if (global) {
+        GlobalBuildOptions b;
+        b.inner = 16;
+        b.border = border;
+        b.rank = 6;
+        b.lod_ranks = {6};
+        h.model = ModelType::global;
+        h.inner = 16;
+        h.border = static_cast<std::uint32_t>(border);
+        h.quantization = b.quantization;
+        h.lod_ranks = b.lod_ranks;
+        ContainerWriter w(path, h);
+        build_global(*source, w, b);
+        w.finish();
+    } else {
+        BrickedBuildOptions b;
+        b.inner = 12;
+        b.border = 2;
+        b.rank = 6;
+        h.inner = 12;
+        h.border = 2;
+        h.quantization = b.quantization;
+        ContainerWriter w(path, h);
+        build_bricked(*source, w, b);
+        w.finish();
+    }
+    return ContainerReader::open(path);
+}
+
+// The reference: the payload's float model (dequantized), truncated, reconstructed by the
+// TTM chain of module tucker; model 2 with its bases as the factors.
+Tensor<float> reference(const ContainerReader& r, std::uint64_t node, std::size_t k) {
+    const BrickEntry& e = r.entry(node);
+    const std::size_t s = r.octree().brick_size();
+    if (e.is_constant()) {
+        Tensor<float> t(Shape{s, s, s});
+        t.fill(e.constant);
+        return t;
+    }
+    const BrickPayload p = BrickPayload::parse(r.payload(node));
+    TuckerModel<float> m = p.model();
+    if (r.global_bases()) {
+        const BrickId id = r.octree().brick(node);
+        for (std::size_t n = 0; n < 3; ++n) m.factors.push_back(r.global_bases()->decode_factor(id.level, n, id.position[n]));
+    }
+    std::vector<std::size_t> ks(3);
+    for (std::size_t n = 0; n < 3; ++n) ks[n] = std::min(k == 0 ? m.core.dim(n) : k, m.core.dim(n));
+    return reconstruct(m.truncated(ks));
+}
+
+struct Case {
+    const char* name;
+    bool global;
+    std::size_t border;
+};
+
+class DecodeBatch : public ::testing::TestWithParam<Case> {};
+
+TEST_P(DecodeBatch, EqualsTheReferenceAtEveryRankAndInSixteenBits) {
+    test::TempDir dir;
+    const auto r = build(dir, "c.tamr", GetParam().global, GetParam().border);
+    const std::size_t s = r->octree().brick_size(), voxels = s * s * s;
+    std::vector<std::uint64_t> nodes(r->brick_count());
+    for (std::uint64_t i = 0; i < nodes.size(); ++i) nodes[i] = i;
+    std::reverse(nodes.begin(), nodes.end());  // any order
+    std::vector<float> out(nodes.size() * voxels);
+    std::vector<std::uint16_t> out16(nodes.size() * voxels);
+    const double lo = r->header().range.min, hi = r->header().range.max;
+    for (const std::size_t k : {std::size_t{0}, std::size_t{1}, std::size_t{3}, std::size_t{6}}) {
+        decode_bricks(*r, nodes, k, std::span<float>(out));
+        decode_bricks(*r, nodes, k, std::span<std::uint16_t>(out16));
+        for (std::size_t i = 0; i < nodes.size(); ++i) {
+            const Tensor<float> want = reference(*r, nodes[i], k);
+            const TensorView<const float> got(out.data() + i * voxels, Shape{s, s, s});
+            EXPECT_LT(test::max_abs_difference<float>(got, want.view()), 1e-4 * (hi - lo)) << "brick " << nodes[i] << " rank " << k;
+            for (std::size_t v = 0; v < voxels; v += 97) {
+                const double code = std::clamp((double(want.data()[v]) - lo) / (hi - lo) * 65535.0, 0.0, 65535.0);
+                EXPECT_NEAR(out16[i * voxels + v], code, 1.0);
+            }
+        }
+    }
+    std::vector<float> small(voxels);
+    EXPECT_THROW(decode_bricks(*r, nodes, 0, std::span<float>(small)), InvalidArgument);
+    const std::uint64_t missing[] = {r->brick_count()};
+    EXPECT_THROW(decode_bricks(*r, missing, 0, std::span<float>(small)), InvalidArgument);
+    const std::uint64_t one[] = {0};
+    EXPECT_THROW(decode_bricks(*r, one, 7, std::span<float>(small)), InvalidArgument);
+}
+
+TEST_P(DecodeBatch, ManyThreadsExtractingThroughOneSmallCacheAgreeWithOneThread) {
+    test::TempDir dir;
+    const auto r = build(dir, "c.tamr", GetParam().global, GetParam().border);
+    const Tensor<float> serial = extract_region(*r, ExtractRequest{0, 4, {}});
+    const std::size_t s = r->octree().brick_size();
+    DecodedBrickCache cache(5 * s * s * s * sizeof(float));  // far fewer than the bricks: constant eviction
+    std::vector<std::thread> threads;
+    std::vector<double> worst(6, 0);
+    for (std::size_t t = 0; t < worst.size(); ++t)
+        threads.emplace_back([&, t] {
+            for (int repeat = 0; repeat < 3; ++repeat) {
+                const std::size_t rank = (t + repeat) % 2 ? 4 : 2;
+                const Tensor<float> got = extract_region(*r, ExtractRequest{0, rank, {}}, &cache);
+                if (rank == 4) worst[t] = std::max(worst[t], test::max_abs_difference<float>(got.view(), serial.view()));
+            }
+        });
+    for (auto& t : threads) t.join();
+    for (const double w : worst) EXPECT_EQ(w, 0.0);
+    const DecodedBrickCache::Counters c = cache.counters();
+    EXPECT_GT(c.evictions, 0u);
+    EXPECT_GT(c.hits, 0u);
+    EXPECT_LE(c.bytes, cache.budget());
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, DecodeBatch,
+                         ::testing::Values(Case{"bricked", false, 2}, Case{"global_border6", true, 6},
+                                           Case{"global_border3", true, 3}, Case{"global_border0", true, 0}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+}  // namespace
+}  // namespace tamr
