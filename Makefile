@@ -5,7 +5,7 @@
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all demo test setup build build-sanitize test-sanitize test-fuzz bench clean
+.PHONY: all demo test setup build build-sanitize test-sanitize test-tsan test-fuzz bench clean
 
 all: build
 
@@ -19,7 +19,7 @@ build: setup
 demo: build
 	./build/release/src/apps/tamr demo
 
-test: build test-sanitize test-fuzz
+test: build test-sanitize test-tsan test-fuzz
 	ctest --test-dir build/release --output-on-failure -j $(JOBS)
 
 build-sanitize: setup
@@ -31,6 +31,19 @@ build-sanitize: setup
 test-sanitize: build-sanitize
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir build/sanitize --output-on-failure -j $(JOBS) -L unit
+
+# The code that threads share (thread pool, decoded-brick cache, concurrent extraction through
+# one cache, both models) under ThreadSanitizer. OpenBLAS is not instrumented: its own threads
+# stay off (every decode calls it single-threaded anyway).
+TSAN_TESTS = ThreadPool.*:DecodedBrickCache.*:Models/DecodeBatch.ManyThreads*
+test-tsan: setup
+	@cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTAMR_SANITIZE=thread \
+	  -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build/tsan -j $(JOBS) --target tamr_core_tests tamr_decode_tests
+	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	  ./build/tsan/tests/tamr_core_tests --gtest_filter='$(TSAN_TESTS)'
+	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	  ./build/tsan/tests/tamr_decode_tests --gtest_filter='$(TSAN_TESTS)'
 
 # The container reader's libFuzzer target (clang, ASan + UBSan), run briefly from a valid seed
 # and the kept regression inputs. A crash leaves its input in tests/store/regressions/ and fails.
