@@ -2,4 +2,4 @@
 add_executable(tamr_fuzz_container container_fuzzer.cpp)
 target_compile_options(tamr_fuzz_container PRIVATE -fsanitize=fuzzer)
 target_link_options(tamr_fuzz_container PRIVATE -fsanitize=fuzzer)
-target_link_libraries(tamr_fuzz_container PRIVATE tamr::store tamr::codec)
+target_link_libraries(tamr_fuzz_container PRIVATE tamr::decode tamr::store tamr::codec)

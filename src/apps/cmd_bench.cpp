@@ -125,7 +125,7 @@ void run_bench_decode(const BenchOptions& o) {
     const std::size_t threads = default_thread_pool().size();
     const bool u16 = o.output == "u16";
     const double lo = reader->header().range.min, hi = reader->header().range.max;
-    const float to_u16 = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
+    const float u16_scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
     std::vector<BrickDecoder> decoders(threads);
     std::vector<std::vector<float>> outputs(threads, std::vector<float>(s * s * s));
     std::vector<std::vector<std::uint16_t>> outputs16(threads, std::vector<std::uint16_t>(u16 ? s * s * s : 0));
@@ -135,13 +135,14 @@ void run_bench_decode(const BenchOptions& o) {
         const Job& job = jobs[(next[t]++ * threads + t) % jobs.size()];
         const BrickPayload payload = BrickPayload::parse(job.payload);
         float* out = outputs[t].data();
-        if (global) decoders[t].decode(payload, k, job.factors, out);
-        else decoders[t].decode(payload, k, out);
         if (u16) {
             // 16-bit output over the volume's range, as a renderer's texture would hold it.
-            std::uint16_t* o16 = outputs16[t].data();
-            for (std::size_t i = 0; i < s * s * s; ++i)
-                o16[i] = static_cast<std::uint16_t>(std::clamp((out[i] - float(lo)) * to_u16 + 0.5f, 0.f, 65535.f));
+            if (global) decoders[t].decode_u16(payload, k, job.factors, float(lo), u16_scale, outputs16[t].data());
+            else decoders[t].decode_u16(payload, k, float(lo), u16_scale, outputs16[t].data());
+        } else if (global) {
+            decoders[t].decode(payload, k, job.factors, out);
+        } else {
+            decoders[t].decode(payload, k, out);
         }
     });
     // The same three GEMM shapes, float inputs already there: the bound of this decoder.

@@ -12,13 +12,15 @@
 
 namespace tamr {
 
-void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out) {
+namespace {
+
+// Validates a node's entry and payload and hands them to the matching decoder call:
+// to.constant(value), to.model1(decoder, payload, k) or to.model2(decoder, payload, rank, bases).
+template <class To>
+void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, To&& to) {
     const BrickEntry& e = reader.entry(node_id);
     const std::size_t size = reader.octree().brick_size();
-    if (e.is_constant()) {
-        std::fill(out, out + size * size * size, e.constant);
-        return;
-    }
+    if (e.is_constant()) return to.constant(e.constant);
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
@@ -36,14 +38,40 @@ void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std
                 throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": core does not fit its bases");
             factors[n] = f.view();
         }
-        decoder.decode(payload, rank, factors, out);
-        return;
+        return to.model2(decoder, payload, rank, factors);
     }
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
-    const std::size_t k = std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end()));
-    decoder.decode(payload, k, out);
+    to.model1(decoder, payload, std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end())));
+}
+
+struct ToFloat {
+    float* out;
+    std::size_t voxels;
+    void constant(float v) { std::fill(out, out + voxels, v); }
+    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k) { d.decode(p, k, out); }
+    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f) {
+        d.decode(p, k, f, out);
+    }
+};
+
+struct ToU16 {
+    std::uint16_t* out;
+    std::size_t voxels;
+    float lo, scale;
+    void constant(float v) { to_u16(&v, 1, lo, scale, out), std::fill(out + 1, out + voxels, out[0]); }
+    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k) { d.decode_u16(p, k, lo, scale, out); }
+    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f) {
+        d.decode_u16(p, k, f, lo, scale, out);
+    }
+};
+
+}  // namespace
+
+void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out) {
+    const std::size_t s = reader.octree().brick_size();
+    decode_node(reader, node_id, rank, ToFloat{out, s * s * s});
 }
 
 Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {
@@ -85,12 +113,7 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
     const float scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
     ScopedBlasThreads single(1);
     default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
-        thread_local std::vector<float> decoded;
-        decoded.resize(voxels);
-        decode_brick_into(reader, nodes[i], rank, decoded.data());
-        std::uint16_t* o = out.data() + i * voxels;
-        for (std::size_t v = 0; v < voxels; ++v)
-            o[v] = static_cast<std::uint16_t>(std::clamp((decoded[v] - float(lo)) * scale + 0.5f, 0.f, 65535.f));
+        decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, voxels, float(lo), scale});
     });
 }
 

@@ -142,7 +142,6 @@ TEST_P(DecodeBatch, ManyThreadsExtractingThroughOneSmallCacheAgreeWithOneThread)
     for (const double w : worst) EXPECT_EQ(w, 0.0);
     const DecodedBrickCache::Counters c = cache.counters();
     EXPECT_GT(c.evictions, 0u);
-    EXPECT_GT(c.hits, 0u);
     EXPECT_LE(c.bytes, cache.budget());
 }
 

@@ -5,13 +5,19 @@
 // A decoder owns its work buffers: decoding bricks of one size allocates nothing after the
 // first. One decoder per thread (not thread safe); call from pool tasks with single-threaded BLAS.
 
+#include <array>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/tensor/tensor.hpp"
 
 namespace tamr {
+
+/// 16-bit codes of decoded values over [lo, lo + 65535 / scale]: round((v - lo) * scale),
+/// clamped to 0..65535 (the form a renderer's texture atlas holds). Vectorizes.
+void to_u16(const float* in, std::size_t count, float lo, float scale, std::uint16_t* out);
 
 class BrickDecoder {
 public:
@@ -24,10 +30,24 @@ public:
     /// (S_1 S_2 S_3 floats). Throws InvalidArgument when the bases do not fit the core.
     void decode(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float* out);
 
+    /// The same straight to 16-bit codes (to_u16 with lo and scale), the last product in
+    /// cache-sized z-chunks converted as they come.
+    void decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out);
+    void decode_u16(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float lo,
+                    float scale, std::uint16_t* out);
     /// Useful FLOPs of the three products for an S^3 brick at rank K: 2 S K^3 + 2 S^2 K^2 + 2 S^3 K.
     static double flops(std::size_t size, std::size_t k);
 
 private:
+    struct Prepared {
+        TensorView<const float> last;  // the factor of the last product, S3 x K3
+        std::array<std::size_t, 3> dims;
+    };
+    Prepared prepare(const BrickPayload& payload, std::size_t k);
+    Prepared prepare(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors);
+    void finish(const Prepared& p, float* out);
+    void finish(const Prepared& p, float lo, float scale, std::uint16_t* out);
+    Tensor<float> chunk_;
     Tensor<float> core_;
     Tensor<float> factors_[3];
     Tensor<float> first_, second_;
