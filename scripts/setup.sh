@@ -6,7 +6,7 @@ packages=(
   libopenblas-dev liblapacke-dev
   libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  zlib1g-dev libtiff-dev libhdf5-dev libzstd-dev libxxhash-dev libzfp-dev
+  zlib1g-dev libtiff-dev libhdf5-dev libzstd-dev libxxhash-dev libzfp-dev libpng-dev
   clang-14 libclang-rt-14-dev
 )
 missing=()

@@ -47,12 +47,13 @@ tamr_add_module(decode
   DEPENDS tamr::store)
 
 find_package(zfp REQUIRED)
+find_package(PNG REQUIRED)
 tamr_add_module(eval
-  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp
-  DEPENDS tamr::codec tamr::volume
-  PRIVATE_DEPENDS fmt::fmt zfp::zfp)
-# zfp must follow the static library on the link line.
-target_link_libraries(tamr_eval INTERFACE zfp::zfp)
+  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp eval/line_chart.cpp eval/studies.cpp
+  DEPENDS tamr::decode tamr::hierarchy
+  PRIVATE_DEPENDS fmt::fmt zfp::zfp PNG::PNG)
+# zfp and libpng must follow the static library on the link line.
+target_link_libraries(tamr_eval INTERFACE zfp::zfp PNG::PNG)
 
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)

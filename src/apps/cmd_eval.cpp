@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
+#include <sstream>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -16,6 +18,7 @@
 #include "tamr/eval/bar_chart.hpp"
 #include "tamr/eval/metrics.hpp"
 #include "tamr/eval/quantization_study.hpp"
+#include "tamr/eval/studies.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
@@ -252,10 +255,110 @@ void run_mipmap(const MipmapOptions& o) {
     }
 }
 
+struct StudyOptions {
+    std::string input;
+    InputOptions in;
+    std::string output;
+    std::string ta_ranks, bricked_ranks = "6,10,16", global_ranks = "16,24,32", zfp_rates = "0.25,0.5,1,2,4,8";
+    std::string wavelets = "haar,d4,cdf97";
+    std::string ranks, range;
+    std::size_t slice = std::size_t(-1);
+};
+
+std::vector<Wavelet> parse_wavelets(const std::string& text) {
+    std::vector<Wavelet> out;
+    std::stringstream in(text);
+    for (std::string name; std::getline(in, name, ',');)
+        if (!name.empty()) out.push_back(parse_wavelet(name));
+    return out;
+}
+
+std::vector<double> parse_rates(const std::string& text) {
+    std::vector<double> out;
+    std::stringstream in(text);
+    for (std::string item; std::getline(in, item, ',');) {
+        if (item.empty()) continue;
+        std::size_t used = 0;
+        double v = 0;
+        try {
+            v = std::stod(item, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != item.size() || !(v > 0)) throw InvalidArgument("--zfp-rates: '" + item + "' is not a positive number");
+        out.push_back(v);
+    }
+    return out;
+}
+
+std::vector<std::size_t> optional_sizes(const std::string& text, const std::string& what) {
+    return text.empty() || text == "none" ? std::vector<std::size_t>{} : parse_size_list(text, what);
+}
+
+void run_rd(const StudyOptions& o) {
+    auto source = open_input(o.input, o.in);
+    RdOptions r;
+    r.ta_ranks = optional_sizes(o.ta_ranks, "--ta-ranks");
+    r.bricked_ranks = optional_sizes(o.bricked_ranks, "--bricked-ranks");
+    r.global_ranks = optional_sizes(o.global_ranks, "--global-ranks");
+    r.zfp_rates = o.zfp_rates == "none" ? std::vector<double>{} : parse_rates(o.zfp_rates);
+    r.wavelets = o.wavelets == "none" ? std::vector<Wavelet>{} : parse_wavelets(o.wavelets);
+    const TemporaryDirectory scratch("tamr_rd_");
+    r.scratch = scratch.path();
+    r.progress = [](const std::string& step) { log_info("rd: " + step); };
+    const auto points = rd_study(*source, r);
+    write_rd(points, o.output, std::filesystem::path(o.input).filename().string());
+    std::printf("%-13s %-6s %14s %12s %12s %9s\n", "method", "param", "bits_per_voxel", "nnc", "rmse", "psnr_db");
+    for (const RdPoint& p : points)
+        std::printf("%-13s %-6s %14.4f %12llu %12.6g %9.2f\n", p.method.c_str(), p.param.c_str(), p.bits_per_voxel,
+                    static_cast<unsigned long long>(p.nnc), p.rmse, p.psnr_db);
+    log_info("wrote " + (std::filesystem::path(o.output) / "rd.csv").string() + ", rd_rmse_nnc.svg and rd_psnr_bpv.svg");
+}
+
+std::optional<std::pair<double, double>> parse_range(const std::string& text) {
+    if (text.empty()) return std::nullopt;
+    const auto comma = text.find(',');
+    try {
+        if (comma != std::string::npos) {
+            std::size_t a = 0, b = 0;
+            const double lo = std::stod(text.substr(0, comma), &a), hi = std::stod(text.substr(comma + 1), &b);
+            if (a == comma && b == text.size() - comma - 1 && lo <= hi) return std::pair{lo, hi};
+        }
+    } catch (const std::exception&) {
+    }
+    throw InvalidArgument("--feature-range: '" + text + "' is not lo,hi with lo <= hi");
+}
+
+void run_features(const StudyOptions& o) {
+    auto source = open_input(o.input, o.in);
+    FeatureOptions f;
+    if (!o.ranks.empty()) f.ranks = parse_size_list(o.ranks, "--ranks");
+    f.wavelets = parse_wavelets(o.wavelets);
+    f.range = parse_range(o.range);
+    if (o.slice != std::size_t(-1)) f.slice = o.slice;
+    const Tensor<float> volume = source->read_all();
+    const auto panels = feature_study(volume.view(), f, o.output);
+    std::printf("%-10s %5s %10s %12s %14s\n", "method", "rank", "nnc", "rmse", "feature_rmse");
+    for (const FeaturePanel& p : panels)
+        std::printf("%-10s %5zu %10llu %12.6g %14.6g\n", p.method.c_str(), p.rank, static_cast<unsigned long long>(p.nnc), p.rmse,
+                    p.feature_rmse);
+    log_info("wrote " + (std::filesystem::path(o.output) / "features.md").string() + " with its PNG panels");
+}
+
+void run_truncation(const StudyOptions& o) {
+    auto source = open_input(o.input, o.in);
+    const Tensor<float> volume = source->read_all();
+    const auto rows = truncation_study(volume.view(), o.ranks.empty() ? std::vector<std::size_t>{} : parse_size_list(o.ranks, "--ranks"),
+                                       o.output);
+    std::printf("%5s %16s %12s\n", "rank", "rmse_truncated", "rmse_direct");
+    for (const TruncationRow& r : rows) std::printf("%5zu %16.6g %12.6g\n", r.rank, r.rmse_truncated, r.rmse_direct);
+    log_info("wrote " + (std::filesystem::path(o.output) / "truncation.md").string() + " with its PNG panels");
+}
+
 }  // namespace
 
 void add_eval_command(CLI::App& app) {
-    CLI::App* eval = app.add_subcommand("eval", "Evaluation studies: quantization, levels, lod, mipmap");
+    CLI::App* eval = app.add_subcommand("eval", "Evaluation studies: quantization, levels, lod, mipmap, rd, features, truncation");
     eval->require_subcommand(1);
     auto o = std::make_shared<QuantizationOptions>();
     CLI::App* q = eval->add_subcommand("quantization", "Error and size of each quantization setting (thesis Sec. 5.2.3, Fig. 5.3)");
@@ -294,6 +397,38 @@ void add_eval_command(CLI::App& app) {
     mip->add_option("--levels", m->levels, "Levels 0..N-1")->check(CLI::Range(1, 12))->capture_default_str();
     mip->add_option("--csv", m->csv, "Also write the table as CSV");
     mip->callback([m] { run_mipmap(*m); });
+
+    auto rd = std::make_shared<StudyOptions>();
+    CLI::App* r = eval->add_subcommand(
+        "rd", "Rate-distortion of TA, tamr's models, wavelets at equal NNC and ZFP: rd.csv and two charts (Fig. 6.7)");
+    r->add_option("input", rd->input, "Volume file (read into memory)")->required();
+    add_input_options(*r, rd->in);
+    r->add_option("-o,--output", rd->output, "Directory for rd.csv, rd_rmse_nnc.svg, rd_psnr_bpv.svg")->required();
+    r->add_option("--ta-ranks", rd->ta_ranks, "Whole-volume TA ranks (default 8,16,32,64 up to the dims); the wavelets match their NNC");
+    r->add_option("--bricked-ranks", rd->bricked_ranks, "Model-1 ranks as stored, or none")->capture_default_str();
+    r->add_option("--global-ranks", rd->global_ranks, "Model-2 ranks as stored, or none")->capture_default_str();
+    r->add_option("--wavelets", rd->wavelets, "haar,d4,cdf97 or a subset, or none")->capture_default_str();
+    r->add_option("--zfp-rates", rd->zfp_rates, "ZFP fixed rates in bits per value, or none")->capture_default_str();
+    r->callback([rd] { run_rd(*rd); });
+
+    auto fe = std::make_shared<StudyOptions>();
+    CLI::App* f = eval->add_subcommand("features", "Slices and MIPs of TA at several ranks and wavelets at equal NNC (Figs. 6.4-6.6)");
+    f->add_option("input", fe->input, "Volume file (read into memory), e.g. synthetic:dental:256,256,256")->required();
+    add_input_options(*f, fe->in);
+    f->add_option("-o,--output", fe->output, "Directory for the PNG panels, features.csv and features.md")->required();
+    f->add_option("--ranks", fe->ranks, "TA ranks (default 128,64,32,16)");
+    f->add_option("--wavelets", fe->wavelets, "haar,d4,cdf97 or a subset")->capture_default_str();
+    f->add_option("--feature-range", fe->range, "lo,hi: the feature's values (default: the top quarter of the range)");
+    f->add_option("--slice", fe->slice, "z of the slice panels (default: the middle)");
+    f->callback([fe] { run_features(*fe); });
+
+    auto tr = std::make_shared<StudyOptions>();
+    CLI::App* t = eval->add_subcommand("truncation", "Progressive truncation of a rank-(I/2) TA against direct decompositions (Fig. 6.2)");
+    t->add_option("input", tr->input, "Volume file (read into memory)")->required();
+    add_input_options(*t, tr->in);
+    t->add_option("-o,--output", tr->output, "Directory for truncation.csv, truncation.md and slices")->required();
+    t->add_option("--ranks", tr->ranks, "Ranks (default I/4, I/8, ... down to 4)");
+    t->callback([tr] { run_truncation(*tr); });
 }
 
 }  // namespace tamr::cli

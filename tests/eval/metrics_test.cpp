@@ -36,5 +36,18 @@ TEST(Metrics, SlabByslabAccumulationEqualsTheWhole) {
     EXPECT_EQ(parts.value_max(), 4.0);
 }
 
+TEST(Metrics, FeatureRangeRmseCountsTheVoxelsWhoseReconstructionIsInTheRange) {
+    Tensor<float> a{5, 1, 1}, b{5, 1, 1};
+    const float va[] = {0, 10, 20, 30, 40}, vb[] = {1, 12, 19, 35, 40};
+    for (int i = 0; i < 5; ++i) a.data()[i] = va[i], b.data()[i] = vb[i];
+    // Reconstructions 12 and 19 lie in [10, 20]; errors 2 and 1.
+    const ErrorAccumulator e = compare(a.view(), b.view(), 10, 20);
+    EXPECT_EQ(e.feature_count(), 2u);
+    EXPECT_DOUBLE_EQ(e.feature_rmse(), std::sqrt((4.0 + 1.0) / 2));
+    EXPECT_DOUBLE_EQ(e.rmse(), std::sqrt((1 + 4 + 1 + 25 + 0) / 5.0));
+    EXPECT_EQ(compare(a.view(), b.view()).feature_count(), 0u);
+    EXPECT_THROW(ErrorAccumulator(3, 2), InvalidArgument);
+}
+
 }  // namespace
 }  // namespace tamr

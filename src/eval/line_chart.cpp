@@ -1,0 +1,159 @@
+#include "tamr/eval/line_chart.hpp"
+
+#include <png.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+namespace {
+
+std::string escape(const std::string& s) {
+    std::string out;
+    for (char c : s) {
+        if (c == '<') out += "&lt;";
+        else if (c == '>') out += "&gt;";
+        else if (c == '&') out += "&amp;";
+        else out += c;
+    }
+    return out;
+}
+
+const char* kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
+
+void write_atomically(const std::filesystem::path& path, const std::string& text) {
+    std::filesystem::path temporary = path;
+    temporary += ".partial";
+    {
+        std::ofstream out(temporary, std::ios::trunc | std::ios::binary);
+        out << text;
+        if (!out) throw IoError("cannot write " + temporary.string());
+    }
+    std::filesystem::rename(temporary, path);
+}
+
+}  // namespace
+
+void write_svg(const LineChart& chart, const std::filesystem::path& path) {
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    for (const LineSeries& s : chart.series) {
+        if (s.x.size() != s.y.size()) throw InvalidArgument("line chart: series " + s.name + " has x and y of different lengths");
+        for (std::size_t i = 0; i < s.x.size(); ++i) {
+            if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
+            if ((chart.log_x && s.x[i] <= 0) || (chart.log_y && s.y[i] <= 0))
+                throw InvalidArgument("line chart: a non-positive value on a logarithmic axis in " + s.name);
+            x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]), y0 = std::min(y0, s.y[i]), y1 = std::max(y1, s.y[i]);
+        }
+    }
+    if (!(x1 >= x0)) x0 = 0, x1 = 1;
+    if (!(y1 >= y0)) y0 = 0, y1 = 1;
+    const auto axis = [](double v, bool log) { return log ? std::log10(v) : v; };
+    double ax0 = axis(x0, chart.log_x), ax1 = axis(x1, chart.log_x), ay0 = axis(y0, chart.log_y), ay1 = axis(y1, chart.log_y);
+    if (ax1 - ax0 < 1e-12) ax0 -= 0.5, ax1 += 0.5;
+    if (ay1 - ay0 < 1e-12) ay0 -= 0.5, ay1 += 0.5;
+    const double pad_y = 0.05 * (ay1 - ay0);
+    ay0 -= pad_y, ay1 += pad_y;
+    const double width = 640, height = 420, left = 70, right = 170, top = 40, bottom = 50;
+    const double pw = width - left - right, ph = height - top - bottom;
+    const auto px = [&](double v) { return left + pw * (axis(v, chart.log_x) - ax0) / (ax1 - ax0); };
+    const auto py = [&](double v) { return top + ph * (ay1 - axis(v, chart.log_y)) / (ay1 - ay0); };
+    std::ostringstream svg;
+    svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='" << height
+        << "' font-family='sans-serif' font-size='11'>\n<rect width='100%' height='100%' fill='white'/>\n";
+    svg << "<text x='" << (left + pw / 2) << "' y='20' text-anchor='middle' font-size='14'>" << escape(chart.title) << "</text>\n";
+    svg << "<rect x='" << left << "' y='" << top << "' width='" << pw << "' height='" << ph << "' fill='none' stroke='#999'/>\n";
+    for (int i = 0; i <= 5; ++i) {
+        const double fx = ax0 + (ax1 - ax0) * i / 5, fy = ay0 + (ay1 - ay0) * i / 5;
+        const double vx = chart.log_x ? std::pow(10.0, fx) : fx, vy = chart.log_y ? std::pow(10.0, fy) : fy;
+        char lx[32], ly[32];
+        std::snprintf(lx, sizeof lx, "%.3g", vx);
+        std::snprintf(ly, sizeof ly, "%.3g", vy);
+        const double gx = left + pw * i / 5, gy = top + ph * (5 - i) / 5;
+        svg << "<line x1='" << gx << "' x2='" << gx << "' y1='" << top << "' y2='" << top + ph << "' stroke='#eee'/>\n";
+        svg << "<line x1='" << left << "' x2='" << left + pw << "' y1='" << gy << "' y2='" << gy << "' stroke='#eee'/>\n";
+        svg << "<text x='" << gx << "' y='" << top + ph + 14 << "' text-anchor='middle'>" << lx << "</text>\n";
+        svg << "<text x='" << left - 6 << "' y='" << gy + 4 << "' text-anchor='end'>" << ly << "</text>\n";
+    }
+    svg << "<text x='" << left + pw / 2 << "' y='" << height - 12 << "' text-anchor='middle'>" << escape(chart.x_label) << "</text>\n";
+    svg << "<text transform='translate(16," << top + ph / 2 << ") rotate(-90)' text-anchor='middle'>" << escape(chart.y_label)
+        << "</text>\n";
+    for (std::size_t k = 0; k < chart.series.size(); ++k) {
+        const LineSeries& s = chart.series[k];
+        const char* color = kColors[k % 8];
+        std::ostringstream points;
+        for (std::size_t i = 0; i < s.x.size(); ++i)
+            if (std::isfinite(s.x[i]) && std::isfinite(s.y[i])) points << px(s.x[i]) << "," << py(s.y[i]) << " ";
+        svg << "<polyline fill='none' stroke='" << color << "' stroke-width='1.5' points='" << points.str() << "'/>\n";
+        for (std::size_t i = 0; i < s.x.size(); ++i)
+            if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]))
+                svg << "<circle cx='" << px(s.x[i]) << "' cy='" << py(s.y[i]) << "' r='2.5' fill='" << color << "'><title>"
+                    << escape(s.name) << ": " << s.x[i] << ", " << s.y[i] << "</title></circle>\n";
+        const double ly = top + 12 + 16.0 * double(k);
+        svg << "<line x1='" << width - right + 10 << "' x2='" << width - right + 30 << "' y1='" << ly << "' y2='" << ly
+            << "' stroke='" << color << "' stroke-width='2'/><text x='" << width - right + 36 << "' y='" << ly + 4 << "'>"
+            << escape(s.name) << "</text>\n";
+    }
+    svg << "</svg>\n";
+    write_atomically(path, svg.str());
+}
+
+void write_png(const std::filesystem::path& path, TensorView<const float> image, float lo, float hi) {
+    if (image.order() != 2) throw InvalidArgument("write_png: a 2-D image, got order " + std::to_string(image.order()));
+    const std::size_t w = image.dim(0), h = image.dim(1);
+    std::vector<unsigned char> pixels(w * h);
+    const float scale = hi > lo ? 255.f / (hi - lo) : 0.f;
+    for (std::size_t y = 0; y < h; ++y)
+        for (std::size_t x = 0; x < w; ++x)
+            pixels[x + w * y] = static_cast<unsigned char>(std::clamp((image(x, y) - lo) * scale + 0.5f, 0.f, 255.f));
+    std::filesystem::path temporary = path;
+    temporary += ".partial";
+    FILE* f = std::fopen(temporary.c_str(), "wb");
+    if (!f) throw IoError("cannot write " + temporary.string());
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    if (!png || !info || setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        std::fclose(f);
+        std::filesystem::remove(temporary);
+        throw IoError("libpng failed writing " + path.string());
+    }
+    png_init_io(png, f);
+    png_set_IHDR(png, info, static_cast<png_uint_32>(w), static_cast<png_uint_32>(h), 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    // Image y grows downward in PNG; volume y grows upward in the viewer convention: flip.
+    for (std::size_t y = 0; y < h; ++y) png_write_row(png, pixels.data() + w * (h - 1 - y));
+    png_write_end(png, nullptr);
+    png_destroy_write_struct(&png, &info);
+    const bool ok = std::fclose(f) == 0;
+    if (!ok) throw IoError("cannot write " + temporary.string());
+    std::filesystem::rename(temporary, path);
+}
+
+Tensor<float> volume_slice(TensorView<const float> volume, std::size_t z) {
+    if (volume.order() != 3 || z >= volume.dim(2)) throw InvalidArgument("volume_slice: slice outside the volume");
+    Tensor<float> out(Shape{volume.dim(0), volume.dim(1)}, uninitialized);
+    for (std::size_t y = 0; y < volume.dim(1); ++y)
+        for (std::size_t x = 0; x < volume.dim(0); ++x) out(x, y) = volume(x, y, z);
+    return out;
+}
+
+Tensor<float> max_projection(TensorView<const float> volume) {
+    if (volume.order() != 3) throw InvalidArgument("max_projection: an order-3 volume");
+    Tensor<float> out(Shape{volume.dim(0), volume.dim(1)}, uninitialized);
+    for (std::size_t y = 0; y < volume.dim(1); ++y)
+        for (std::size_t x = 0; x < volume.dim(0); ++x) {
+            float m = -INFINITY;
+            for (std::size_t z = 0; z < volume.dim(2); ++z) m = std::max(m, volume(x, y, z));
+            out(x, y) = m;
+        }
+    return out;
+}
+
+}  // namespace tamr
