@@ -78,7 +78,7 @@ set(TAMR_PUBLIC_HEADERS
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
   codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp eval/zfp_codec.hpp eval/wavelet.hpp eval/line_chart.hpp eval/studies.hpp
   hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
-  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp decode/extract.hpp
+  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp decode/extract.hpp
   decode/brick_decoder.hpp decode/brick_cache.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})

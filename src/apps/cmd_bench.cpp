@@ -22,7 +22,7 @@
 #include "tamr/eval/zfp_codec.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
-#include "tamr/store/container.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr::cli {
@@ -75,9 +75,6 @@ void run_bench_decode(const BenchOptions& o) {
     const std::filesystem::path& dir = scratch.path();
     const std::size_t edge = std::max<std::size_t>(2 * o.brick, 160);
     auto source = open_volume(fmt::format("synthetic:dental:{},{},{}", edge, edge, edge));
-    ContainerHeader header;
-    header.dims = source->dims();
-    header.rank = static_cast<std::uint32_t>(o.rank);
     log_info(fmt::format("building a model-{} container of {}^3 bricks at rank {} from {}", global ? 2 : 1, o.brick, o.rank,
                          source->name()));
     if (global) {
@@ -86,21 +83,14 @@ void run_bench_decode(const BenchOptions& o) {
         build.inner = o.brick - 2 * build.border;
         build.rank = o.rank;
         build.lod_ranks = {static_cast<std::uint32_t>(o.rank)};
-        header.model = ModelType::global;
-        header.inner = static_cast<std::uint32_t>(build.inner);
-        header.border = static_cast<std::uint32_t>(build.border);
-        header.quantization = build.quantization;
-        header.lod_ranks = build.lod_ranks;
-        ContainerWriter writer(dir / "bench.tamr", header);
+        ContainerWriter writer(dir / "bench.tamr", container_header(source->info(), build));
         build_global(*source, writer, build);
         writer.finish();
     } else {
         BrickedBuildOptions build;
         build.inner = o.brick - 4;
         build.rank = o.rank;
-        header.inner = static_cast<std::uint32_t>(build.inner);
-        header.quantization = build.quantization;
-        ContainerWriter writer(dir / "bench.tamr", header);
+        ContainerWriter writer(dir / "bench.tamr", container_header(source->info(), build));
         build_bricked(*source, writer, build);
         writer.finish();
     }

@@ -16,7 +16,7 @@
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/core/thread_pool.hpp"
-#include "tamr/store/container.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr::cli {
@@ -87,16 +87,7 @@ void run_compress_global(const CompressOptions& o) {
     if (o.block_order != "weighted" && o.block_order != "plain")
         throw InvalidArgument("--block-order " + o.block_order + " is neither weighted nor plain");
     options.bases.weighted = o.block_order == "weighted";
-    ContainerHeader header;
-    header.model = ModelType::global;
-    header.dtype = source->info().dtype;
-    header.dims = source->dims();
-    header.spacing = source->info().spacing;
-    header.inner = static_cast<std::uint32_t>(options.inner);
-    header.border = static_cast<std::uint32_t>(options.border);
-    header.rank = static_cast<std::uint32_t>(options.rank);
-    header.quantization = options.quantization;
-    header.lod_ranks = options.lod_ranks;
+    const ContainerHeader header = container_header(source->info(), options);
     ContainerWriter writer(o.output, header);
     const Octree octree = header.octree();
     log_info(fmt::format("{} {} {} -> {}: model 2, {} levels, {} bricks of {}^3 (+{} border), rank {}, {}", o.input,
@@ -155,15 +146,7 @@ void run_compress(const CompressOptions& o) {
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
     options.hooi_iterations = o.iterations ? o.iterations : 1;
-    ContainerHeader header;
-    header.model = ModelType::bricked;
-    header.dtype = source->info().dtype;
-    header.dims = source->dims();
-    header.spacing = source->info().spacing;
-    header.inner = static_cast<std::uint32_t>(options.inner);
-    header.border = static_cast<std::uint32_t>(options.border);
-    header.rank = static_cast<std::uint32_t>(options.rank);
-    header.quantization = options.quantization;
+    const ContainerHeader header = container_header(source->info(), options);
     ContainerWriter writer(o.output, header);
     const Octree octree = header.octree();
     log_info(fmt::format("{} {} {} -> {}: {} levels, {} bricks of {}^3, rank {}, {}", o.input, dims_to_string(header.dims),

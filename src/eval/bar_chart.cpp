@@ -7,21 +7,11 @@
 #include <sstream>
 
 #include "tamr/core/error.hpp"
+#include "text_output.hpp"
 
 namespace tamr {
 
 namespace {
-
-std::string escape(const std::string& s) {
-    std::string out;
-    for (char c : s) {
-        if (c == '<') out += "&lt;";
-        else if (c == '>') out += "&gt;";
-        else if (c == '&') out += "&amp;";
-        else out += c;
-    }
-    return out;
-}
 
 const char* kColors[] = {"#d9d9d9", "#4d4d4d", "#969696", "#6baed6", "#fd8d3c", "#74c476"};
 
@@ -45,7 +35,7 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
     std::ostringstream svg;
     svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='" << height
         << "' font-family='sans-serif' font-size='11'>\n<rect width='100%' height='100%' fill='white'/>\n";
-    svg << "<text x='" << width / 2 << "' y='20' text-anchor='middle' font-size='14'>" << escape(chart.title) << "</text>\n";
+    svg << "<text x='" << width / 2 << "' y='20' text-anchor='middle' font-size='14'>" << detail::xml_escape(chart.title) << "</text>\n";
     // Grid lines and y labels at 5 steps.
     for (int i = 0; i <= 5; ++i) {
         const double v = lo + (hi - lo) * i / 5, y = y_of(v);
@@ -54,7 +44,7 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
         svg << "<line x1='" << left << "' x2='" << width - right << "' y1='" << y << "' y2='" << y << "' stroke='#eee'/>\n";
         svg << "<text x='" << left - 6 << "' y='" << y + 4 << "' text-anchor='end'>" << label << "</text>\n";
     }
-    svg << "<text transform='translate(16," << top + plot_h / 2 << ") rotate(-90)' text-anchor='middle'>" << escape(chart.y_label)
+    svg << "<text transform='translate(16," << top + plot_h / 2 << ") rotate(-90)' text-anchor='middle'>" << detail::xml_escape(chart.y_label)
         << "</text>\n";
     const double group = plot_w / double(std::max<std::size_t>(1, chart.categories.size()));
     const double bar = group * 0.8 / double(std::max<std::size_t>(1, chart.series.size()));
@@ -66,7 +56,7 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
             const double y = y_of(std::max(v, lo)), y0 = y_of(std::max(0.0, lo));
             svg << "<rect x='" << x0 + bar * double(s) << "' y='" << std::min(y, y0) << "' width='" << bar * 0.95
                 << "' height='" << std::abs(y0 - y) << "' fill='" << kColors[s % 6] << "' stroke='#333' stroke-width='0.5'>"
-                << "<title>" << escape(chart.series[s]) << " " << escape(chart.categories[c]) << ": " << v << "</title></rect>\n";
+                << "<title>" << detail::xml_escape(chart.series[s]) << " " << detail::xml_escape(chart.categories[c]) << ": " << v << "</title></rect>\n";
             if (const double e = error_of(s, c); e > 0) {
                 const double cx = x0 + bar * (double(s) + 0.475);
                 svg << "<line x1='" << cx << "' x2='" << cx << "' y1='" << y_of(v + e) << "' y2='" << y_of(std::max(lo, v - e))
@@ -74,24 +64,17 @@ void write_svg(const BarChart& chart, const std::filesystem::path& path) {
             }
         }
         const double cx = x0 + group * 0.4;
-        svg << "<text transform='translate(" << cx << "," << height - bottom + 12 << ") rotate(45)'>" << escape(chart.categories[c])
+        svg << "<text transform='translate(" << cx << "," << height - bottom + 12 << ") rotate(45)'>" << detail::xml_escape(chart.categories[c])
             << "</text>\n";
     }
     for (std::size_t s = 0; s < chart.series.size(); ++s) {
         const double x = left + 10 + 130.0 * double(s);
         svg << "<rect x='" << x << "' y='" << height - 22 << "' width='12' height='12' fill='" << kColors[s % 6]
             << "' stroke='#333' stroke-width='0.5'/><text x='" << x + 16 << "' y='" << height - 12 << "'>"
-            << escape(chart.series[s]) << "</text>\n";
+            << detail::xml_escape(chart.series[s]) << "</text>\n";
     }
     svg << "</svg>\n";
-    std::filesystem::path temporary = path;
-    temporary += ".partial";
-    {
-        std::ofstream out(temporary, std::ios::trunc);
-        out << svg.str();
-        if (!out) throw IoError("cannot write " + temporary.string());
-    }
-    std::filesystem::rename(temporary, path);
+    detail::write_text_file(path, svg.str());
 }
 
 }  // namespace tamr

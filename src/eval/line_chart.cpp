@@ -9,34 +9,14 @@
 #include <sstream>
 
 #include "tamr/core/error.hpp"
+#include "text_output.hpp"
 
 namespace tamr {
 
 namespace {
 
-std::string escape(const std::string& s) {
-    std::string out;
-    for (char c : s) {
-        if (c == '<') out += "&lt;";
-        else if (c == '>') out += "&gt;";
-        else if (c == '&') out += "&amp;";
-        else out += c;
-    }
-    return out;
-}
-
 const char* kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
 
-void write_atomically(const std::filesystem::path& path, const std::string& text) {
-    std::filesystem::path temporary = path;
-    temporary += ".partial";
-    {
-        std::ofstream out(temporary, std::ios::trunc | std::ios::binary);
-        out << text;
-        if (!out) throw IoError("cannot write " + temporary.string());
-    }
-    std::filesystem::rename(temporary, path);
-}
 
 }  // namespace
 
@@ -66,7 +46,7 @@ void write_svg(const LineChart& chart, const std::filesystem::path& path) {
     std::ostringstream svg;
     svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='" << height
         << "' font-family='sans-serif' font-size='11'>\n<rect width='100%' height='100%' fill='white'/>\n";
-    svg << "<text x='" << (left + pw / 2) << "' y='20' text-anchor='middle' font-size='14'>" << escape(chart.title) << "</text>\n";
+    svg << "<text x='" << (left + pw / 2) << "' y='20' text-anchor='middle' font-size='14'>" << detail::xml_escape(chart.title) << "</text>\n";
     svg << "<rect x='" << left << "' y='" << top << "' width='" << pw << "' height='" << ph << "' fill='none' stroke='#999'/>\n";
     for (int i = 0; i <= 5; ++i) {
         const double fx = ax0 + (ax1 - ax0) * i / 5, fy = ay0 + (ay1 - ay0) * i / 5;
@@ -80,8 +60,8 @@ void write_svg(const LineChart& chart, const std::filesystem::path& path) {
         svg << "<text x='" << gx << "' y='" << top + ph + 14 << "' text-anchor='middle'>" << lx << "</text>\n";
         svg << "<text x='" << left - 6 << "' y='" << gy + 4 << "' text-anchor='end'>" << ly << "</text>\n";
     }
-    svg << "<text x='" << left + pw / 2 << "' y='" << height - 12 << "' text-anchor='middle'>" << escape(chart.x_label) << "</text>\n";
-    svg << "<text transform='translate(16," << top + ph / 2 << ") rotate(-90)' text-anchor='middle'>" << escape(chart.y_label)
+    svg << "<text x='" << left + pw / 2 << "' y='" << height - 12 << "' text-anchor='middle'>" << detail::xml_escape(chart.x_label) << "</text>\n";
+    svg << "<text transform='translate(16," << top + ph / 2 << ") rotate(-90)' text-anchor='middle'>" << detail::xml_escape(chart.y_label)
         << "</text>\n";
     for (std::size_t k = 0; k < chart.series.size(); ++k) {
         const LineSeries& s = chart.series[k];
@@ -93,14 +73,14 @@ void write_svg(const LineChart& chart, const std::filesystem::path& path) {
         for (std::size_t i = 0; i < s.x.size(); ++i)
             if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]))
                 svg << "<circle cx='" << px(s.x[i]) << "' cy='" << py(s.y[i]) << "' r='2.5' fill='" << color << "'><title>"
-                    << escape(s.name) << ": " << s.x[i] << ", " << s.y[i] << "</title></circle>\n";
+                    << detail::xml_escape(s.name) << ": " << s.x[i] << ", " << s.y[i] << "</title></circle>\n";
         const double ly = top + 12 + 16.0 * double(k);
         svg << "<line x1='" << width - right + 10 << "' x2='" << width - right + 30 << "' y1='" << ly << "' y2='" << ly
             << "' stroke='" << color << "' stroke-width='2'/><text x='" << width - right + 36 << "' y='" << ly + 4 << "'>"
-            << escape(s.name) << "</text>\n";
+            << detail::xml_escape(s.name) << "</text>\n";
     }
     svg << "</svg>\n";
-    write_atomically(path, svg.str());
+    detail::write_text_file(path, svg.str());
 }
 
 void write_png(const std::filesystem::path& path, TensorView<const float> image, float lo, float hi) {

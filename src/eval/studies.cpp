@@ -11,9 +11,10 @@
 #include "tamr/eval/line_chart.hpp"
 #include "tamr/eval/metrics.hpp"
 #include "tamr/eval/zfp_codec.hpp"
+#include "text_output.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
-#include "tamr/store/container.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
 
@@ -21,16 +22,6 @@ namespace tamr {
 
 namespace {
 
-void write_text(const std::filesystem::path& path, const std::string& text) {
-    std::filesystem::path temporary = path;
-    temporary += ".partial";
-    {
-        std::ofstream out(temporary, std::ios::trunc);
-        out << text;
-        if (!out) throw IoError("cannot write " + temporary.string());
-    }
-    std::filesystem::rename(temporary, path);
-}
 
 std::vector<std::size_t> clipped_ranks(const Shape& dims, std::size_t r) {
     std::vector<std::size_t> k(3);
@@ -121,52 +112,30 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         if (o.scratch.empty()) throw InvalidArgument("rd: a scratch directory for the containers");
         std::filesystem::create_directories(o.scratch);
     }
-    for (const std::size_t r : o.bricked_ranks) {
-        say(fmt::format("tamr-bricked rank {}", r));
-        const auto path = o.scratch / fmt::format("bricked_{}.tamr", r);
-        BrickedBuildOptions b;
-        b.rank = r;
-        ContainerHeader h;
-        h.dtype = source.info().dtype;
-        h.dims = source.dims();
-        h.inner = static_cast<std::uint32_t>(b.inner);
-        h.border = static_cast<std::uint32_t>(b.border);
-        h.rank = static_cast<std::uint32_t>(r);
-        h.quantization = b.quantization;
+    // tamr's containers as stored: built by streaming, read back whole at level 0.
+    const auto stored = [&](const std::string& method, std::size_t r, const auto& build_options, const auto& build) {
+        say(fmt::format("{} rank {}", method, r));
+        const auto path = o.scratch / fmt::format("{}_{}.tamr", method, r);
         {
-            ContainerWriter w(path, h);
-            build_bricked(source, w, b);
+            ContainerWriter w(path, container_header(source.info(), build_options));
+            build(source, w, build_options);
             w.finish();
         }
         const auto reader = ContainerReader::open(path);
-        points.push_back(point("tamr-bricked", std::to_string(r), 8.0 * double(reader->file_size()) / double(voxels),
-                               container_nnc(*reader), compare(volume.view(), extract_region(*reader, ExtractRequest{}).view())));
+        points.push_back(point(method, std::to_string(r), 8.0 * double(reader->file_size()) / double(voxels), container_nnc(*reader),
+                               compare(volume.view(), extract_region(*reader, ExtractRequest{}).view())));
         std::filesystem::remove(path);
+    };
+    for (const std::size_t r : o.bricked_ranks) {
+        BrickedBuildOptions b;
+        b.rank = r;
+        stored("tamr-bricked", r, b, build_bricked);
     }
     for (const std::size_t r : o.global_ranks) {
-        say(fmt::format("tamr-global rank {}", r));
-        const auto path = o.scratch / fmt::format("global_{}.tamr", r);
         GlobalBuildOptions b;
         b.rank = r;
         b.lod_ranks = {static_cast<std::uint32_t>(r)};
-        ContainerHeader h;
-        h.model = ModelType::global;
-        h.dtype = source.info().dtype;
-        h.dims = source.dims();
-        h.inner = static_cast<std::uint32_t>(b.inner);
-        h.border = static_cast<std::uint32_t>(b.border);
-        h.rank = static_cast<std::uint32_t>(r);
-        h.quantization = b.quantization;
-        h.lod_ranks = b.lod_ranks;
-        {
-            ContainerWriter w(path, h);
-            build_global(source, w, b);
-            w.finish();
-        }
-        const auto reader = ContainerReader::open(path);
-        points.push_back(point("tamr-global", std::to_string(r), 8.0 * double(reader->file_size()) / double(voxels),
-                               container_nnc(*reader), compare(volume.view(), extract_region(*reader, ExtractRequest{}).view())));
-        std::filesystem::remove(path);
+        stored("tamr-global", r, b, build_global);
     }
     for (const Wavelet w : o.wavelets) {
         say(wavelet_name(w));
@@ -194,7 +163,7 @@ void write_rd(const std::vector<RdPoint>& points, const std::filesystem::path& d
     for (const RdPoint& p : points)
         csv += fmt::format("{},{},{:.6f},{},{:.6g},{:.4f},{:.6g}\n", p.method, p.param, p.bits_per_voxel, p.nnc, p.rmse, p.psnr_db,
                            p.max_error);
-    write_text(dir / "rd.csv", csv);
+    detail::write_text_file(dir / "rd.csv", csv);
     LineChart nnc_chart{name + ": RMSE against the number of coefficients (Fig. 6.7)", "NNC", "RMSE", true, true, {}};
     LineChart bpv_chart{name + ": PSNR against bits per voxel", "bits per voxel", "PSNR (dB)", true, false, {}};
     std::vector<std::string> methods;
@@ -264,8 +233,8 @@ std::vector<FeaturePanel> feature_study(TensorView<const float> volume, const Fe
         md += fmt::format("| {} | {} ({}) | {:.4g} | {:.4g} | ![]({}) | ![]({}) |\n", p.method, p.rank, p.nnc, p.rmse, p.feature_rmse,
                           p.slice_png, p.mip_png);
     }
-    write_text(dir / "features.csv", csv);
-    write_text(dir / "features.md", md);
+    detail::write_text_file(dir / "features.csv", csv);
+    detail::write_text_file(dir / "features.md", md);
     return panels;
 }
 
@@ -301,8 +270,8 @@ std::vector<TruncationRow> truncation_study(TensorView<const float> volume, std:
         csv += fmt::format("{},{:.6g},{:.6g},{:.4f},{:.4f}\n", r, et.rmse(), ed.rmse(), et.psnr_db(), ed.psnr_db());
         md += fmt::format("| {} | {:.4g} | {:.4g} | ![]({}) | ![]({}) |\n", r, et.rmse(), ed.rmse(), t, d);
     }
-    write_text(dir / "truncation.csv", csv);
-    write_text(dir / "truncation.md", md);
+    detail::write_text_file(dir / "truncation.csv", csv);
+    detail::write_text_file(dir / "truncation.md", md);
     return rows;
 }
 

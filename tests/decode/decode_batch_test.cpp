@@ -7,31 +7,21 @@
 #include <thread>
 
 #include "support/planted.hpp"
-#include "support/temp_dir.hpp"
+#include "support/raw_source.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/brick_cache.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
-#include "tamr/store/container.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/tucker/reconstruct.hpp"
-#include "tamr/volume/open_volume.hpp"
-#include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
 
 std::shared_ptr<const ContainerReader> build(const test::TempDir& dir, const char* name, bool global, std::size_t border) {
-    const Tensor<float> v = blobs_volume(Shape{45, 38, 33}, 4);
-    write_raw(dir / "v.raw", v.view(), DType::f32);
-    OpenOptions o;
-    o.dims = {45, 38, 33};
-    o.dtype = DType::f32;
-    auto source = open_volume((dir / "v.raw").string(), o);
-    ContainerHeader h;
-    h.dims = {45, 38, 33};
-    h.rank = 6;
+    auto source = test::raw_source(dir, blobs_volume(Shape{45, 38, 33}, 4));
     const auto path = dir / name;
     if (global) {
         GlobalBuildOptions b;
@@ -39,12 +29,7 @@ std::shared_ptr<const ContainerReader> build(const test::TempDir& dir, const cha
         b.border = border;
         b.rank = 6;
         b.lod_ranks = {6};
-        h.model = ModelType::global;
-        h.inner = 16;
-        h.border = static_cast<std::uint32_t>(border);
-        h.quantization = b.quantization;
-        h.lod_ranks = b.lod_ranks;
-        ContainerWriter w(path, h);
+        ContainerWriter w(path, container_header(source->info(), b));
         build_global(*source, w, b);
         w.finish();
     } else {
@@ -52,10 +37,7 @@ std::shared_ptr<const ContainerReader> build(const test::TempDir& dir, const cha
         b.inner = 12;
         b.border = 2;
         b.rank = 6;
-        h.inner = 12;
-        h.border = 2;
-        h.quantization = b.quantization;
-        ContainerWriter w(path, h);
+        ContainerWriter w(path, container_header(source->info(), b));
         build_bricked(*source, w, b);
         w.finish();
     }

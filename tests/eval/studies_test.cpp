@@ -9,11 +9,9 @@
 #include <map>
 #include <sstream>
 
-#include "support/temp_dir.hpp"
+#include "support/raw_source.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/eval/line_chart.hpp"
-#include "tamr/volume/open_volume.hpp"
-#include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
@@ -41,12 +39,7 @@ std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& p, s
 
 TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
     test::TempDir dir;
-    const Tensor<float> v = blobs_volume(Shape{40, 36, 34}, 9);
-    write_raw(dir / "v.raw", v.view(), DType::f32);
-    OpenOptions o;
-    o.dims = {40, 36, 34};
-    o.dtype = DType::f32;
-    auto source = open_volume((dir / "v.raw").string(), o);
+    auto source = test::raw_source(dir, blobs_volume(Shape{40, 36, 34}, 9));
     RdOptions r;
     r.ta_ranks = {4, 8, 16};
     r.bricked_ranks = {4, 10};

@@ -8,28 +8,19 @@
 #include <cstring>
 
 #include "support/planted.hpp"
-#include "support/temp_dir.hpp"
+#include "support/raw_source.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
-#include "tamr/store/container.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tensor/ttm.hpp"
 #include "tamr/tucker/hooi.hpp"
-#include "tamr/volume/open_volume.hpp"
-#include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
 
-std::unique_ptr<VolumeSource> raw_source(const test::TempDir& dir, const Tensor<float>& volume, const char* name) {
-    write_raw(dir / name, volume.view(), DType::f32);
-    OpenOptions o;
-    o.dims = {volume.dim(0), volume.dim(1), volume.dim(2)};
-    o.dtype = DType::f32;
-    return open_volume((dir / name).string(), o);
-}
 
 // The 2x2x2 average of a volume (odd edges averaged alone), as the octree's level 1.
 Tensor<float> downsample(const Tensor<float>& a) {
@@ -52,16 +43,8 @@ struct Built {
     BuildReport report;
 
     Built(Tensor<float> v, GlobalBuildOptions options) : volume(std::move(v)) {
-        auto source = raw_source(dir, volume, "v.raw");
-        ContainerHeader h;
-        h.model = ModelType::global;
-        h.dims = source->dims();
-        h.inner = static_cast<std::uint32_t>(options.inner);
-        h.border = static_cast<std::uint32_t>(options.border);
-        h.rank = static_cast<std::uint32_t>(options.rank);
-        h.quantization = options.quantization;
-        h.lod_ranks = options.lod_ranks;
-        ContainerWriter writer(dir / "v.tamr", h);
+        auto source = test::raw_source(dir, volume);
+        ContainerWriter writer(dir / "v.tamr", container_header(source->info(), options));
         report = build_global(*source, writer, options);
         writer.finish();
         reader = ContainerReader::open(dir / "v.tamr");
@@ -94,7 +77,7 @@ TEST(MipmapRows, AveragesPairsAndKeepsAnOddLastRow) {
 TEST(GlobalHooi, RecoversAnExactMultilinearRankVolumeFromAnySlabSize) {
     test::TempDir dir;
     const Tensor<float> v = test::planted_tensor<float>(Shape{40, 33, 29}, {5, 4, 6}, 3);
-    auto source = raw_source(dir, v, "v.raw");
+    auto source = test::raw_source(dir, v, "v.raw");
     GlobalHooiOptions o;
     o.iterations = 2;
     o.slab = 5;
@@ -120,7 +103,7 @@ TEST(GlobalHooi, HosvdStartNeedsOnePassOnAnExactRankVolume) {
     // and keeps the others: the final bases hold all of the volume.
     test::TempDir dir;
     const Tensor<float> v = test::planted_tensor<float>(Shape{30, 26, 22}, {4, 5, 3}, 8);
-    auto source = raw_source(dir, v, "v.raw");
+    auto source = test::raw_source(dir, v, "v.raw");
     GlobalHooiOptions o;
     o.iterations = 1;
     o.slab = 6;
@@ -146,7 +129,7 @@ TEST(GlobalHooi, MatchesInCoreHooiOnStructuredData) {
     // structure (on unstructured noise they stall lower: docs/decisions.md, "Global HOOI").
     test::TempDir dir;
     const Tensor<float> v = blobs_volume(Shape{40, 36, 30}, 5);
-    auto source = raw_source(dir, v, "v.raw");
+    auto source = test::raw_source(dir, v, "v.raw");
     GlobalHooiOptions o;
     o.iterations = 8;
     const GlobalHooiResult r = global_hooi(*source, {6, 6, 6}, o);
@@ -325,7 +308,7 @@ TEST(GlobalBuilder, LodErrorsEqualTheDirectComputationAndFallWithRank) {
 TEST(GlobalBuilder, RefusesBadOptions) {
     test::TempDir dir;
     const Tensor<float> v = blobs_volume(Shape{20, 20, 20}, 1);
-    auto source = raw_source(dir, v, "v.raw");
+    auto source = test::raw_source(dir, v, "v.raw");
     struct Null : BrickSink {
         void add_brick(const BrickId&, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {}
         void add_constant_brick(const BrickId&, float, const std::array<float, kMaxLodRanks>&) override {}
