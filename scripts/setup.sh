@@ -7,6 +7,7 @@ packages=(
   libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   zlib1g-dev libtiff-dev libhdf5-dev libzstd-dev libxxhash-dev libzfp-dev libpng-dev
+  libepoxy-dev libegl-mesa0 libgl1-mesa-dri
   clang-14 libclang-rt-14-dev
 )
 missing=()

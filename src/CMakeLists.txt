@@ -55,8 +55,15 @@ tamr_add_module(eval
 # zfp and libpng must follow the static library on the link line.
 target_link_libraries(tamr_eval INTERFACE zfp::zfp PNG::PNG)
 
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+tamr_add_module(render
+  SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
+  DEPENDS tamr::tensor
+  PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG)
+target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
+
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
 target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::hierarchy tamr::store
-  tamr::decode tamr::eval)
+  tamr::decode tamr::eval tamr::render)

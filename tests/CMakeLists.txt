@@ -52,6 +52,10 @@ tamr_add_test_suite(tamr_store_tests
   SOURCES store/container_test.cpp
   LIBS tamr::store)
 
+tamr_add_test_suite(tamr_render_tests
+  SOURCES render/raycaster_test.cpp
+  LIBS tamr::render tamr::decode)
+
 tamr_add_test_suite(tamr_eval_tests
   SOURCES eval/metrics_test.cpp eval/quantization_study_test.cpp eval/zfp_codec_test.cpp eval/wavelet_test.cpp eval/studies_test.cpp
   LIBS tamr::eval)
@@ -76,7 +80,8 @@ set(TAMR_PUBLIC_HEADERS
   volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
   volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
-  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp eval/zfp_codec.hpp eval/wavelet.hpp eval/line_chart.hpp eval/studies.hpp
+  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp eval/zfp_codec.hpp eval/wavelet.hpp eval/line_chart.hpp eval/studies.hpp render/render_types.hpp render/cpu_raycaster.hpp
+  render/gl_context.hpp render/gl_raycaster.hpp
   hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
   hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp decode/extract.hpp
   decode/brick_decoder.hpp decode/brick_cache.hpp)

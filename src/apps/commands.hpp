@@ -17,5 +17,6 @@ void add_synth_command(CLI::App& app);
 void add_compress_command(CLI::App& app);
 void add_extract_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
+void add_render_command(CLI::App& app);
 
 }  // namespace tamr::cli

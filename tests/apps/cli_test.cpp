@@ -321,4 +321,27 @@ TEST_F(CliTest, BenchDecodeRunsModelTwoWithSixteenBitOutput) {
 }
 
 }  // namespace
+TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
+    const auto nrrd = dir_ / "r.nrrd";
+    ASSERT_EQ(tamr("-q synth procedural --size 40,33,29 -o " + nrrd.string()).status, 0);
+    const auto out = dir_ / "r.tamr";
+    ASSERT_EQ(tamr("-q compress " + nrrd.string() + " -o " + out.string() + " --rank 6").status, 0);
+    // The CPU reference always works; the GL path needs EGL (Mesa llvmpipe in CI).
+    const Result cpu = tamr("-q render " + out.string() + " -o " + (dir_ / "cpu.png").string() + " --size 64x48 --cpu --rank 4");
+    ASSERT_EQ(cpu.status, 0) << cpu.err;
+    EXPECT_EQ(test::read_bytes(dir_ / "cpu.png").substr(1, 3), "PNG");
+    EXPECT_NE(cpu.out.find("CPU reference"), std::string::npos);
+    const Result gl = tamr("-q render " + out.string() + " -o " + (dir_ / "gl.png").string() + " --size 64x48 --mode iso --iso 0.3");
+    if (gl.status == 0) EXPECT_EQ(test::read_bytes(dir_ / "gl.png").substr(1, 3), "PNG");
+    else EXPECT_NE(gl.err.find("EGL"), std::string::npos) << gl.err;  // no GL here: the reason, not a crash
+    const Result sl = tamr("-q slice " + out.string() + " --axis y --at 0.25 --level 1 -o " + (dir_ / "s.png").string());
+    ASSERT_EQ(sl.status, 0) << sl.err;
+    EXPECT_NE(sl.out.find("y = 4 of 17"), std::string::npos) << sl.out;
+    expect_clear_error("render " + out.string() + " -o x.png --mode xray", "unknown render mode 'xray'");
+    expect_clear_error("render " + out.string() + " -o x.png --size 0x10", "--size '0x10'");
+    expect_clear_error("render " + out.string() + " -o x.png --camera 1,2", "camera '1,2'");
+    expect_clear_error("render " + out.string() + " -o x.png --level 5", "--level 5 outside [0, 1]");
+    expect_clear_error("slice " + out.string() + " -o x.png --axis w", "--axis w");
+}
+
 }  // namespace tamr

@@ -1,0 +1,41 @@
+#pragma once
+// The GPU ray caster (Sec. 7.5): one compute-shader invocation per pixel over a resident 3D
+// texture, the definitions of render_types.hpp sample for sample (the reference is
+// cpu_raycaster.hpp). This first version holds one level of the volume as a single float
+// texture decoded on the CPU; the brick atlas with its page table, GPU reconstruction from the
+// coefficients and per-brick LOD selection (Alg. 12-15) build on it.
+#include <array>
+#include <cstdint>
+
+#include "tamr/render/gl_context.hpp"
+#include "tamr/render/render_types.hpp"
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+class GlRaycaster {
+public:
+    /// Compiles the shaders in the current context. Throws Error with the compiler's log.
+    explicit GlRaycaster(GlContext& context);
+    ~GlRaycaster();
+    GlRaycaster(const GlRaycaster&) = delete;
+    GlRaycaster& operator=(const GlRaycaster&) = delete;
+
+    /// Uploads a volume of values normalized to [0, 1] (order 3, x fastest) as the texture to render.
+    void upload(TensorView<const float> volume, const std::array<double, 3>& spacing);
+    /// Renders and reads the image back. Throws InvalidArgument before an upload.
+    Image render(const RenderSettings& settings);
+    /// Milliseconds of the last render's dispatch: GPU time by a timer query where the driver
+    /// measures it, else the wall clock to its completion.
+    double last_render_ms() const { return last_ms_; }
+
+private:
+    GlContext& context_;
+    unsigned program_ = 0, volume_ = 0, tf_ = 0, target_ = 0, query_ = 0;
+    std::array<std::size_t, 3> dims_{0, 0, 0};
+    std::array<double, 3> spacing_{1, 1, 1};
+    std::size_t target_w_ = 0, target_h_ = 0;
+    double last_ms_ = 0;
+};
+
+}  // namespace tamr

@@ -1,0 +1,77 @@
+#pragma once
+// What every renderer shares (Sec. 3.1, 7.5): the camera, the transfer function, the render
+// settings and the image. The CPU reference ray caster (cpu_raycaster.hpp) and the GL one
+// (gl_raycaster.hpp) follow the same definitions sample for sample:
+//  - the volume fills a box centred at the origin whose longest physical edge (dims x spacing)
+//    is 1; a sample at box point p reads texture coordinate (p + e/2) / e with texel centres at
+//    (i + 1/2) / n, trilinear, clamped to the edge (OpenGL's GL_LINEAR + CLAMP_TO_EDGE);
+//  - rays from an orbit camera; samples at t0 + (k + 1/2) dt inside the box, dt = voxel / rate;
+//  - values normalized to [0, 1] over the volume's range before anything else.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tamr {
+
+enum class RenderMode { dvr, mip, iso, normals };
+std::string render_mode_name(RenderMode m);
+RenderMode parse_render_mode(const std::string& name);  ///< InvalidArgument listing the modes
+
+struct Camera {
+    double azimuth_deg = 30, elevation_deg = 20;  ///< orbit angles around the box centre
+    double distance = 2.2;                        ///< from the centre, in box units (longest edge 1)
+    double fov_deg = 30;                          ///< vertical field of view
+    /// Parses "az,el,dist" (degrees, degrees, box units). Throws InvalidArgument.
+    static Camera parse(const std::string& text);
+};
+
+/// A 1D transfer function: 256 RGBA entries (straight alpha, each in [0, 1]) over the normalized
+/// value [0, 1], linearly interpolated; alpha is the opacity of one voxel-length step.
+struct TransferFunction {
+    std::vector<std::array<float, 4>> table;
+    /// "grey" (ramp), "bone" (soft tissue faint, bone opaque), "hot" (black-red-yellow-white).
+    static TransferFunction preset(const std::string& name);
+    std::array<float, 4> at(float v) const;
+};
+
+struct RenderSettings {
+    std::size_t width = 512, height = 512;
+    Camera camera;
+    TransferFunction tf = TransferFunction::preset("grey");
+    RenderMode mode = RenderMode::dvr;
+    double samples_per_voxel = 2;  ///< dt = (shortest voxel edge in box units) / this
+    float iso = 0.5f;              ///< iso mode: the normalized threshold
+    float termination = 0.99f;     ///< early ray termination at this opacity
+};
+
+/// RGBA8, rows from the top, x fastest.
+struct Image {
+    std::size_t width = 0, height = 0;
+    std::vector<std::uint8_t> rgba;
+    /// Fraction of pixels with any colour: a quick "is something there".
+    double coverage() const;
+};
+
+/// Writes an RGBA PNG (libpng). Throws IoError.
+void write_png(const std::string& path, const Image& image);
+
+}  // namespace tamr
+
+namespace tamr {
+
+/// The frame both ray casters compute from: camera basis, box half-extent and step, in box
+/// units. Pixel (x, y) (y from the top) shoots from `eye` along
+/// forward + ((x + 1/2) / w * 2 - 1) * tan_half * aspect * right + (1 - (y + 1/2) / h * 2) * tan_half * up.
+struct RayFrame {
+    std::array<float, 3> eye, forward, right, up;
+    float tan_half = 0, aspect = 1;
+    std::array<float, 3> half_extent;  ///< the box is [-half, half]
+    float dt = 0;                      ///< sample spacing
+    float step_scale = 1;              ///< dt in units of the shortest voxel edge (opacity correction)
+};
+
+RayFrame ray_frame(const RenderSettings& settings, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing);
+
+}  // namespace tamr

@@ -1,0 +1,171 @@
+// tamr render / tamr slice: images of a .tamr (or of any volume) at a chosen level and rank.
+// This first renderer decodes the level on the CPU and ray casts it on the GPU (EGL: NVIDIA or
+// Mesa llvmpipe); the paged brick atlas, GPU reconstruction and feature-scale LOD selection
+// come next (see the renderer issue).
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/log.hpp"
+#include "tamr/core/timer.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/render/cpu_raycaster.hpp"
+#include "tamr/render/gl_raycaster.hpp"
+#include "tamr/store/container.hpp"
+
+namespace tamr::cli {
+
+namespace {
+
+struct RenderOptions {
+    std::string input;
+    InputOptions in;
+    std::string output;
+    std::string size = "512x512";
+    std::string camera = "30,20,2.2";
+    std::string tf = "grey";
+    std::string mode = "dvr";
+    std::size_t level = 0;
+    std::size_t rank = 0;
+    double samples = 2;
+    float iso = 0.5f;
+    bool cpu = false;
+    std::string axis = "z";
+    double at = 0.5;
+};
+
+// The volume to show, normalized to [0, 1] over the source's range, and its voxel spacing.
+struct Shown {
+    Tensor<float> volume;
+    std::array<double, 3> spacing{1, 1, 1};
+};
+
+Shown load(const RenderOptions& o) {
+    Shown s;
+    double lo = 0, hi = 1;
+    if (is_container(o.input)) {
+        const auto reader = ContainerReader::open(o.input);
+        if (o.level >= reader->octree().level_count())
+            throw InvalidArgument(fmt::format("--level {} outside [0, {}]", o.level, reader->octree().level_count() - 1));
+        s.volume = extract_region(*reader, ExtractRequest{o.level, o.rank, {}});
+        lo = reader->header().range.min, hi = reader->header().range.max;
+        for (std::size_t n = 0; n < 3; ++n) s.spacing[n] = reader->header().spacing[n] * double(std::size_t(1) << o.level);
+    } else {
+        if (o.level || o.rank) throw InvalidArgument("--level and --rank are for .tamr containers");
+        auto source = open_input(o.input, o.in);
+        s.volume = source->read_all();
+        s.spacing = source->info().spacing;
+        const ValueRange r = source->value_range();
+        lo = r.min, hi = r.max;
+    }
+    const float scale = hi > lo ? float(1.0 / (hi - lo)) : 0.f;
+    for (std::size_t i = 0; i < s.volume.numel(); ++i) s.volume.data()[i] = (s.volume.data()[i] - float(lo)) * scale;
+    return s;
+}
+
+std::pair<std::size_t, std::size_t> parse_size(const std::string& text) {
+    std::size_t w = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%zux%zu%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
+        throw InvalidArgument("--size '" + text + "': expected WIDTHxHEIGHT, each in [1, 16384]");
+    return {w, h};
+}
+
+void run_render(const RenderOptions& o) {
+    RenderSettings s;
+    std::tie(s.width, s.height) = parse_size(o.size);
+    s.camera = Camera::parse(o.camera);
+    s.tf = TransferFunction::preset(o.tf);
+    s.mode = parse_render_mode(o.mode);
+    s.samples_per_voxel = o.samples;
+    s.iso = o.iso;
+    Stopwatch watch;
+    const Shown shown = load(o);
+    const double load_ms = watch.seconds() * 1e3;
+    Image image;
+    std::string device = "CPU reference";
+    double upload_ms = 0, render_ms = 0;
+    if (o.cpu) {
+        watch.restart();
+        image = render_cpu(shown.volume.view(), shown.spacing, s);
+        render_ms = watch.seconds() * 1e3;
+    } else {
+        auto context = GlContext::create_headless();
+        device = context->description();
+        GlRaycaster gpu(*context);
+        watch.restart();
+        gpu.upload(shown.volume.view(), shown.spacing);
+        upload_ms = watch.seconds() * 1e3;
+        image = gpu.render(s);
+        render_ms = gpu.last_render_ms();
+    }
+    write_png(o.output, image);
+    std::printf("tamr render: %s -> %s (%zux%zu, %s, %s)\n", o.input.c_str(), o.output.c_str(), s.width, s.height,
+                render_mode_name(s.mode).c_str(), device.c_str());
+    std::printf("  volume %s: decode %.1f ms, upload %.1f ms, ray casting %.1f ms; %.0f%% of the pixels lit\n",
+                shown.volume.shape().to_string().c_str(), load_ms, upload_ms, render_ms, 100 * image.coverage());
+}
+
+void run_slice(const RenderOptions& o) {
+    if (o.axis != "x" && o.axis != "y" && o.axis != "z") throw InvalidArgument("--axis " + o.axis + " is not x, y or z");
+    if (!(o.at >= 0 && o.at <= 1)) throw InvalidArgument("--at must be in [0, 1]");
+    const TransferFunction tf = TransferFunction::preset(o.tf);
+    const Shown shown = load(o);
+    const Tensor<float>& v = shown.volume;
+    const std::size_t axis = o.axis == "x" ? 0 : o.axis == "y" ? 1 : 2;
+    const std::size_t a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;  // the image's horizontal and vertical axes
+    const std::size_t index = std::min(v.dim(axis) - 1, static_cast<std::size_t>(std::lround(o.at * double(v.dim(axis) - 1))));
+    Image image{v.dim(a), v.dim(b), std::vector<std::uint8_t>(4 * v.dim(a) * v.dim(b))};
+    for (std::size_t r = 0; r < image.height; ++r)
+        for (std::size_t c = 0; c < image.width; ++c) {
+            std::array<std::size_t, 3> p{};
+            p[axis] = index, p[a] = c, p[b] = image.height - 1 - r;  // rows from the top
+            const auto e = tf.at(v(p[0], p[1], p[2]));
+            std::uint8_t* px = image.rgba.data() + 4 * (c + image.width * r);
+            for (std::size_t ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(std::clamp(e[ch], 0.f, 1.f) * 255.f + 0.5f);
+            px[3] = 255;
+        }
+    write_png(o.output, image);
+    std::printf("tamr slice: %s %s = %zu of %zu -> %s (%zux%zu)\n", o.input.c_str(), o.axis.c_str(), index, v.dim(axis), o.output.c_str(),
+                image.width, image.height);
+}
+
+void add_level_options(CLI::App& cmd, RenderOptions& o) {
+    cmd.add_option("input", o.input, ".tamr container (or any volume)")->required();
+    add_input_options(cmd, o.in);
+    cmd.add_option("-o,--output", o.output, "Output .png")->required();
+    cmd.add_option("--level", o.level, "Octree level to show (0 = full resolution)")->capture_default_str();
+    cmd.add_option("--rank", o.rank, "Truncate every brick to rank K (default: the stored rank)");
+    cmd.add_option("--tf", o.tf, "Transfer function preset: grey, bone, hot")->capture_default_str();
+}
+
+}  // namespace
+
+void add_render_command(CLI::App& app) {
+    auto o = std::make_shared<RenderOptions>();
+    CLI::App* cmd = app.add_subcommand("render", "Ray cast a .tamr (or a volume) to a PNG, on the GPU through EGL (or --cpu)");
+    add_level_options(*cmd, *o);
+    cmd->add_option("--size", o->size, "Image WIDTHxHEIGHT")->capture_default_str();
+    cmd->add_option("--camera", o->camera, "Orbit camera az,el,dist (degrees, degrees, box units: the longest edge is 1)")
+        ->capture_default_str();
+    cmd->add_option("--mode", o->mode, "dvr (emission-absorption), mip, iso (shaded first hit), normals")->capture_default_str();
+    cmd->add_option("--iso", o->iso, "iso/normals: threshold in [0, 1] of the value range")->capture_default_str();
+    cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
+    cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");
+    cmd->callback([o] { run_render(*o); });
+
+    auto s = std::make_shared<RenderOptions>();
+    CLI::App* sl = app.add_subcommand("slice", "A 2-D section of a .tamr (or a volume) through the transfer function, as PNG");
+    add_level_options(*sl, *s);
+    sl->add_option("--axis", s->axis, "Normal of the section: x, y or z")->capture_default_str();
+    sl->add_option("--at", s->at, "Position along the axis, 0..1")->capture_default_str();
+    sl->callback([s] { run_slice(*s); });
+}
+
+}  // namespace tamr::cli

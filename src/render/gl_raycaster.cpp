@@ -1,0 +1,186 @@
+#include "tamr/render/gl_raycaster.hpp"
+
+#include <epoxy/gl.h>
+
+#include <string>
+
+#include "tamr/core/error.hpp"
+#include "tamr/core/timer.hpp"
+
+namespace tamr {
+
+namespace {
+
+// The same loop as render_cpu(), in GLSL 4.50.
+const char* kShader = R"(#version 450
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(rgba8, binding = 0) uniform writeonly image2D target;
+layout(binding = 0) uniform sampler3D volume;
+layout(binding = 1) uniform sampler1D tf;
+uniform vec3 eye, fwd, right_v, up_v, half_extent;
+uniform float tan_half, aspect, dt, step_scale, iso_value, termination;
+uniform int mode;  // 0 dvr, 1 mip, 2 iso, 3 normals
+uniform ivec2 size;
+uniform ivec3 dims;
+
+float sample_at(vec3 p) { return texture(volume, (p + half_extent) / (2.0 * half_extent)).r; }
+
+vec4 shade_hit(vec3 p, vec3 d, bool as_normal) {
+    vec3 g;
+    for (int n = 0; n < 3; ++n) {
+        vec3 h = vec3(0.0);
+        h[n] = 2.0 * half_extent[n] / float(dims[n]);
+        g[n] = sample_at(p + h) - sample_at(p - h);
+    }
+    float gl = length(g);
+    vec3 nrm = gl > 0.0 ? -g / gl : vec3(0.0);
+    if (as_normal) return vec4(0.5 + 0.5 * nrm, 1.0);
+    float shade = 0.2 + 0.8 * max(0.0, -dot(nrm, d));
+    return vec4(shade * vec3(0.95, 0.9, 0.8), 1.0);
+}
+
+void main() {
+    ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+    if (px.x >= size.x || px.y >= size.y) return;
+    float sx = (float(px.x) + 0.5) / float(size.x) * 2.0 - 1.0;
+    float sy = 1.0 - (float(px.y) + 0.5) / float(size.y) * 2.0;
+    vec3 d = normalize(fwd + sx * tan_half * aspect * right_v + sy * tan_half * up_v);
+    vec3 inv = 1.0 / d;
+    vec3 a = (-half_extent - eye) * inv, b = (half_extent - eye) * inv;
+    vec3 lo = min(a, b), hi = max(a, b);
+    float t0 = max(max(lo.x, lo.y), max(lo.z, 0.0)), t1 = min(min(hi.x, hi.y), hi.z);
+    vec4 c = vec4(0.0);
+    if (t1 > t0) {
+        float previous = 0.0;
+        for (int k = 0;; ++k) {
+            float t = t0 + (float(k) + 0.5) * dt;
+            if (t >= t1) break;
+            float v = sample_at(eye + t * d);
+            if (mode == 0) {
+                vec4 e = texture(tf, (clamp(v, 0.0, 1.0) * 255.0 + 0.5) / 256.0);
+                float alpha = 1.0 - pow(1.0 - min(e.a, 0.9999), step_scale);
+                c.rgb += (1.0 - c.a) * alpha * e.rgb;
+                c.a += (1.0 - c.a) * alpha;
+                if (c.a >= termination) break;
+            } else if (mode == 1) {
+                c.r = max(c.r, v);
+            } else if (v >= iso_value) {
+                float t_hit = k == 0 ? t : t - dt * (v - iso_value) / max(v - previous, 1e-6);
+                c = shade_hit(eye + t_hit * d, d, mode == 3);
+                break;
+            }
+            previous = v;
+        }
+        if (mode == 1) c = vec4(c.rrr, 1.0);
+    }
+    imageStore(target, px, clamp(c, 0.0, 1.0));
+}
+)";
+
+}  // namespace
+
+GlRaycaster::GlRaycaster(GlContext& context) : context_(context) {
+    context_.make_current();
+    const GLuint shader = glCreateShader(GL_COMPUTE_SHADER);
+    glShaderSource(shader, 1, &kShader, nullptr);
+    glCompileShader(shader);
+    GLint ok = 0;
+    glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+        char log[4096];
+        glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+        glDeleteShader(shader);
+        throw Error(std::string("ray caster: the compute shader does not compile: ") + log);
+    }
+    program_ = glCreateProgram();
+    glAttachShader(program_, shader);
+    glLinkProgram(program_);
+    glDeleteShader(shader);
+    glGetProgramiv(program_, GL_LINK_STATUS, &ok);
+    if (!ok) {
+        char log[4096];
+        glGetProgramInfoLog(program_, sizeof log, nullptr, log);
+        throw Error(std::string("ray caster: the program does not link: ") + log);
+    }
+    glCreateQueries(GL_TIME_ELAPSED, 1, &query_);
+}
+
+GlRaycaster::~GlRaycaster() {
+    context_.make_current();
+    if (volume_) glDeleteTextures(1, &volume_);
+    if (tf_) glDeleteTextures(1, &tf_);
+    if (target_) glDeleteTextures(1, &target_);
+    if (query_) glDeleteQueries(1, &query_);
+    if (program_) glDeleteProgram(program_);
+}
+
+void GlRaycaster::upload(TensorView<const float> volume, const std::array<double, 3>& spacing) {
+    if (volume.order() != 3 || !volume.is_contiguous()) throw InvalidArgument("ray caster: a contiguous order-3 volume");
+    context_.make_current();
+    if (volume_) glDeleteTextures(1, &volume_);
+    glCreateTextures(GL_TEXTURE_3D, 1, &volume_);
+    const auto w = GLsizei(volume.dim(0)), h = GLsizei(volume.dim(1)), d = GLsizei(volume.dim(2));
+    glTextureStorage3D(volume_, 1, GL_R32F, w, h, d);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage3D(volume_, 0, 0, 0, 0, w, h, d, GL_RED, GL_FLOAT, volume.data());
+    for (const GLenum wrap : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) glTextureParameteri(volume_, wrap, GL_CLAMP_TO_EDGE);
+    glTextureParameteri(volume_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(volume_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    if (glGetError() != GL_NO_ERROR) throw Error("ray caster: the volume texture could not be created (too large for this GL?)");
+    dims_ = {volume.dim(0), volume.dim(1), volume.dim(2)};
+    spacing_ = spacing;
+}
+
+Image GlRaycaster::render(const RenderSettings& s) {
+    if (!volume_) throw InvalidArgument("ray caster: nothing uploaded to render");
+    context_.make_current();
+    const RayFrame f = ray_frame(s, dims_, spacing_);
+    if (!target_ || target_w_ != s.width || target_h_ != s.height) {
+        if (target_) glDeleteTextures(1, &target_);
+        glCreateTextures(GL_TEXTURE_2D, 1, &target_);
+        glTextureStorage2D(target_, 1, GL_RGBA8, GLsizei(s.width), GLsizei(s.height));
+        target_w_ = s.width, target_h_ = s.height;
+    }
+    if (!tf_) glCreateTextures(GL_TEXTURE_1D, 1, &tf_), glTextureStorage1D(tf_, 1, GL_RGBA32F, 256);
+    glTextureSubImage1D(tf_, 0, 0, GLsizei(s.tf.table.size()), GL_RGBA, GL_FLOAT, s.tf.table.data());
+    glTextureParameteri(tf_, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTextureParameteri(tf_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(tf_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glUseProgram(program_);
+    const auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
+    glUniform3fv(loc("eye"), 1, f.eye.data());
+    glUniform3fv(loc("fwd"), 1, f.forward.data());
+    glUniform3fv(loc("right_v"), 1, f.right.data());
+    glUniform3fv(loc("up_v"), 1, f.up.data());
+    glUniform3fv(loc("half_extent"), 1, f.half_extent.data());
+    glUniform1f(loc("tan_half"), f.tan_half);
+    glUniform1f(loc("aspect"), f.aspect);
+    glUniform1f(loc("dt"), f.dt);
+    glUniform1f(loc("step_scale"), f.step_scale);
+    glUniform1f(loc("iso_value"), s.iso);
+    glUniform1f(loc("termination"), s.termination);
+    glUniform1i(loc("mode"), static_cast<int>(s.mode));
+    glUniform2i(loc("size"), GLint(s.width), GLint(s.height));
+    glUniform3i(loc("dims"), GLint(dims_[0]), GLint(dims_[1]), GLint(dims_[2]));
+    glBindTextureUnit(0, volume_);
+    glBindTextureUnit(1, tf_);
+    glBindImageTexture(0, target_, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+    Stopwatch watch;
+    glBeginQuery(GL_TIME_ELAPSED, query_);
+    glDispatchCompute(GLuint((s.width + 7) / 8), GLuint((s.height + 7) / 8), 1);
+    glEndQuery(GL_TIME_ELAPSED);
+    glMemoryBarrier(GL_TEXTURE_UPDATE_BARRIER_BIT);
+    glFinish();
+    const double wall_ms = watch.seconds() * 1e3;
+    Image image{s.width, s.height, std::vector<std::uint8_t>(4 * s.width * s.height)};
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glGetTextureImage(target_, 0, GL_RGBA, GL_UNSIGNED_BYTE, GLsizei(image.rgba.size()), image.rgba.data());
+    GLuint64 ns = 0;
+    glGetQueryObjectui64v(query_, GL_QUERY_RESULT, &ns);
+    // The GPU timer where the driver has one (llvmpipe reports 0), else the wall clock.
+    last_ms_ = ns > 0 ? double(ns) / 1e6 : wall_ms;
+    if (const GLenum e = glGetError(); e != GL_NO_ERROR) throw Error("ray caster: GL error " + std::to_string(e) + " while rendering");
+    return image;
+}
+
+}  // namespace tamr

@@ -1,0 +1,142 @@
+#include "tamr/render/render_types.hpp"
+
+#include <png.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+std::string render_mode_name(RenderMode m) {
+    switch (m) {
+        case RenderMode::dvr: return "dvr";
+        case RenderMode::mip: return "mip";
+        case RenderMode::iso: return "iso";
+        case RenderMode::normals: return "normals";
+    }
+    return "?";
+}
+
+RenderMode parse_render_mode(const std::string& name) {
+    for (const RenderMode m : {RenderMode::dvr, RenderMode::mip, RenderMode::iso, RenderMode::normals})
+        if (render_mode_name(m) == name) return m;
+    throw InvalidArgument("unknown render mode '" + name + "' (dvr, mip, iso or normals)");
+}
+
+Camera Camera::parse(const std::string& text) {
+    Camera c;
+    double v[3];
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &tail) != 3 || !(v[2] > 0) || std::abs(v[1]) > 89.9)
+        throw InvalidArgument("camera '" + text + "': expected az,el,dist with |el| < 90 degrees and dist > 0");
+    c.azimuth_deg = v[0];
+    c.elevation_deg = v[1];
+    c.distance = v[2];
+    return c;
+}
+
+TransferFunction TransferFunction::preset(const std::string& name) {
+    TransferFunction tf;
+    tf.table.resize(256);
+    for (std::size_t i = 0; i < 256; ++i) {
+        const float v = float(i) / 255.f;
+        std::array<float, 4>& e = tf.table[i];
+        if (name == "grey") {
+            e = {v, v, v, v * v * 0.5f};
+        } else if (name == "bone") {
+            // Soft tissue (about 0.3-0.5 of a CT range) faint and reddish, bone (above 0.6) opaque and bright.
+            const float soft = std::clamp((v - 0.3f) / 0.2f, 0.f, 1.f) * (1 - std::clamp((v - 0.55f) / 0.1f, 0.f, 1.f));
+            const float bone = std::clamp((v - 0.6f) / 0.15f, 0.f, 1.f);
+            e = {0.9f * soft + bone, 0.5f * soft + 0.95f * bone, 0.4f * soft + 0.85f * bone, 0.03f * soft + 0.6f * bone};
+        } else if (name == "hot") {
+            e = {std::clamp(3 * v, 0.f, 1.f), std::clamp(3 * v - 1, 0.f, 1.f), std::clamp(3 * v - 2, 0.f, 1.f), v * 0.4f};
+        } else {
+            throw InvalidArgument("unknown transfer function preset '" + name + "' (grey, bone or hot)");
+        }
+    }
+    return tf;
+}
+
+std::array<float, 4> TransferFunction::at(float v) const {
+    const float x = std::clamp(v, 0.f, 1.f) * float(table.size() - 1);
+    const std::size_t i = std::min<std::size_t>(static_cast<std::size_t>(x), table.size() - 2);
+    const float t = x - float(i);
+    std::array<float, 4> out;
+    for (std::size_t c = 0; c < 4; ++c) out[c] = table[i][c] + t * (table[i + 1][c] - table[i][c]);
+    return out;
+}
+
+double Image::coverage() const {
+    std::size_t lit = 0;
+    for (std::size_t i = 0; i < width * height; ++i)
+        if (rgba[4 * i] || rgba[4 * i + 1] || rgba[4 * i + 2]) ++lit;
+    return width != 0 && height != 0 ? double(lit) / double(width * height) : 0.0;
+}
+
+void write_png(const std::string& path, const Image& image) {
+    const std::string temporary = path + ".partial";
+    FILE* f = std::fopen(temporary.c_str(), "wb");
+    if (!f) throw IoError("cannot write " + temporary);
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    if (!png || !info || setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        std::fclose(f);
+        std::filesystem::remove(temporary);
+        throw IoError("libpng failed writing " + path);
+    }
+    png_init_io(png, f);
+    png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), 8, PNG_COLOR_TYPE_RGBA,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (std::size_t y = 0; y < image.height; ++y) png_write_row(png, image.rgba.data() + 4 * image.width * y);
+    png_write_end(png, nullptr);
+    png_destroy_write_struct(&png, &info);
+    if (std::fclose(f) != 0) throw IoError("cannot write " + temporary);
+    std::filesystem::rename(temporary, path);
+}
+
+RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing) {
+    if (s.width < 1 || s.height < 1) throw InvalidArgument("render: an image of at least 1 x 1");
+    if (!(s.samples_per_voxel > 0)) throw InvalidArgument("render: samples per voxel must be positive");
+    RayFrame f;
+    std::array<double, 3> extent;
+    double longest = 0, shortest_voxel = 1e300;
+    for (std::size_t n = 0; n < 3; ++n) {
+        extent[n] = double(dims[n]) * spacing[n];
+        longest = std::max(longest, extent[n]);
+    }
+    for (std::size_t n = 0; n < 3; ++n) {
+        f.half_extent[n] = float(0.5 * extent[n] / longest);
+        shortest_voxel = std::min(shortest_voxel, spacing[n] / longest);
+    }
+    f.dt = float(shortest_voxel / s.samples_per_voxel);
+    f.step_scale = float(1.0 / s.samples_per_voxel);
+    const double az = s.camera.azimuth_deg * M_PI / 180, el = s.camera.elevation_deg * M_PI / 180;
+    const std::array<double, 3> eye{s.camera.distance * std::cos(el) * std::sin(az), s.camera.distance * std::sin(el),
+                                    s.camera.distance * std::cos(el) * std::cos(az)};
+    std::array<double, 3> fw{-eye[0], -eye[1], -eye[2]};
+    const double fl = std::sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2]);
+    for (double& c : fw) c /= fl;
+    // right = forward x world-up (0, 1, 0), up = right x forward.
+    std::array<double, 3> rt{-fw[2], 0, fw[0]};
+    const double rl = std::sqrt(rt[0] * rt[0] + rt[2] * rt[2]);
+    for (double& c : rt) c /= rl;
+    const std::array<double, 3> up{rt[1] * fw[2] - rt[2] * fw[1], rt[2] * fw[0] - rt[0] * fw[2], rt[0] * fw[1] - rt[1] * fw[0]};
+    for (std::size_t n = 0; n < 3; ++n) {
+        f.eye[n] = float(eye[n]);
+        f.forward[n] = float(fw[n]);
+        f.right[n] = float(rt[n]);
+        f.up[n] = float(up[n]);
+    }
+    f.tan_half = float(std::tan(0.5 * s.camera.fov_deg * M_PI / 180));
+    f.aspect = float(double(s.width) / double(s.height));
+    return f;
+}
+
+}  // namespace tamr

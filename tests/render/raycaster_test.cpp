@@ -1,0 +1,177 @@
+// The GL ray caster against the CPU reference (on Mesa llvmpipe in CI), rank convergence of the
+// image, every mode non-trivial, and a clear error without GL.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <optional>
+
+#include "support/raw_source.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/render/cpu_raycaster.hpp"
+#include "tamr/render/gl_raycaster.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+Tensor<float> normalized(Tensor<float> v) {
+    float lo = v.data()[0], hi = lo;
+    for (std::size_t i = 0; i < v.numel(); ++i) lo = std::min(lo, v.data()[i]), hi = std::max(hi, v.data()[i]);
+    for (std::size_t i = 0; i < v.numel(); ++i) v.data()[i] = (v.data()[i] - lo) / (hi - lo);
+    return v;
+}
+
+// One context for the suite; tests skip (with the reason) where no GL can be had.
+GlContext* context() {
+    static std::unique_ptr<GlContext> c;
+    static std::optional<std::string> failure;
+    if (!c && !failure) {
+        try {
+            c = GlContext::create_headless();
+        } catch (const Error& e) {
+            failure = e.what();
+        }
+    }
+    return c.get();
+}
+
+#define REQUIRE_GL()                                                       \
+    if (!context()) GTEST_SKIP() << "no OpenGL 4.5 through EGL on this machine"
+
+struct Difference {
+    double mean = 0, worst = 0, share_above = 0;  // in 1/255 steps; share of channels > 8 steps off
+};
+
+Difference difference(const Image& a, const Image& b) {
+    Difference d;
+    std::size_t above = 0;
+    for (std::size_t i = 0; i < a.rgba.size(); ++i) {
+        const double e = std::abs(double(a.rgba[i]) - double(b.rgba[i]));
+        d.mean += e;
+        d.worst = std::max(d.worst, e);
+        above += e > 8;
+    }
+    d.mean /= double(a.rgba.size());
+    d.share_above = double(above) / double(a.rgba.size());
+    return d;
+}
+
+RenderSettings small(RenderMode mode) {
+    RenderSettings s;
+    s.width = 72;
+    s.height = 60;
+    s.mode = mode;
+    s.iso = 0.35f;
+    s.tf = TransferFunction::preset("hot");
+    return s;
+}
+
+TEST(GlRaycaster, MatchesTheCpuReferenceInEveryMode) {
+    REQUIRE_GL();
+    const Tensor<float> v = normalized(blobs_volume(Shape{40, 36, 30}, 3));
+    const std::array<double, 3> spacing{1, 1, 1.5};
+    GlRaycaster gpu(*context());
+    gpu.upload(v.view(), spacing);
+    for (const RenderMode mode : {RenderMode::dvr, RenderMode::mip, RenderMode::iso, RenderMode::normals}) {
+        const RenderSettings s = small(mode);
+        const Image want = render_cpu(v.view(), spacing, s);
+        const Image got = gpu.render(s);
+        ASSERT_EQ(got.rgba.size(), want.rgba.size());
+        const Difference d = difference(got, want);
+        // Texture filtering and float order differ a little; a wrong ray, step or blend would not.
+        EXPECT_LT(d.mean, 1.0) << render_mode_name(mode);
+        EXPECT_LT(d.share_above, 0.01) << render_mode_name(mode);
+        EXPECT_GT(want.coverage(), 0.2) << render_mode_name(mode);
+    }
+}
+
+TEST(GlRaycaster, EveryModeRendersSomethingAndTheModesDiffer) {
+    REQUIRE_GL();
+    const Tensor<float> v = normalized(make_dental_source({48, 48, 48})->read_all());
+    GlRaycaster gpu(*context());
+    gpu.upload(v.view(), {1, 1, 1});
+    std::vector<Image> images;
+    for (const RenderMode mode : {RenderMode::dvr, RenderMode::mip, RenderMode::iso, RenderMode::normals}) {
+        images.push_back(gpu.render(small(mode)));
+        EXPECT_GT(images.back().coverage(), 0.2) << render_mode_name(mode);
+        EXPECT_GT(gpu.last_render_ms(), 0.0);
+    }
+    for (std::size_t a = 0; a < images.size(); ++a)
+        for (std::size_t b = a + 1; b < images.size(); ++b) EXPECT_GT(difference(images[a], images[b]).mean, 2.0) << a << " " << b;
+    // The camera moves the picture.
+    RenderSettings turned = small(RenderMode::dvr);
+    turned.camera.azimuth_deg += 60;
+    EXPECT_GT(difference(gpu.render(turned), images[0]).mean, 1.0);
+}
+
+TEST(GlRaycaster, TheImageApproachesFullRankAsTheRankGrows) {
+    REQUIRE_GL();
+    test::TempDir dir;
+    auto source = test::raw_source(dir, blobs_volume(Shape{40, 40, 40}, 7));
+    BrickedBuildOptions b;
+    b.rank = 12;
+    {
+        ContainerWriter w(dir / "v.tamr", container_header(source->info(), b));
+        build_bricked(*source, w, b);
+        w.finish();
+    }
+    const auto reader = ContainerReader::open(dir / "v.tamr");
+    GlRaycaster gpu(*context());
+    const auto image_at = [&](std::size_t k) {
+        Tensor<float> level = extract_region(*reader, ExtractRequest{0, k, {}});
+        const double lo = reader->header().range.min, hi = reader->header().range.max;
+        for (std::size_t i = 0; i < level.numel(); ++i) level.data()[i] = float((level.data()[i] - lo) / (hi - lo));
+        gpu.upload(level.view(), {1, 1, 1});
+        return gpu.render(small(RenderMode::dvr));
+    };
+    const Image full = image_at(12);
+    double previous = 1e9;
+    for (const std::size_t k : {2u, 4u, 8u}) {
+        const double d = difference(image_at(k), full).mean;
+        EXPECT_LT(d, previous) << "rank " << k;
+        previous = d;
+    }
+    EXPECT_GT(previous, 0.0);
+}
+
+TEST(GlContext, WithoutAUsablePlatformTheErrorSaysWhatIsMissing) {
+    const char* before = std::getenv("EGL_PLATFORM");
+    const std::string saved = before ? before : "";
+    setenv("EGL_PLATFORM", "no-such-platform", 1);
+    try {
+        GlContext::create_headless();
+        ADD_FAILURE() << "a context on a platform that does not exist";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("no EGL display"), std::string::npos) << e.what();
+    }
+    if (before) setenv("EGL_PLATFORM", saved.c_str(), 1);
+    else unsetenv("EGL_PLATFORM");
+}
+
+TEST(RenderTypes, CamerasModesAndTransferFunctionsParseOrSayWhy) {
+    const Camera c = Camera::parse("45,10,3");
+    EXPECT_EQ(c.azimuth_deg, 45);
+    EXPECT_EQ(c.distance, 3);
+    EXPECT_THROW(Camera::parse("45,10"), InvalidArgument);
+    EXPECT_THROW(Camera::parse("45,95,3"), InvalidArgument);
+    EXPECT_EQ(parse_render_mode("mip"), RenderMode::mip);
+    EXPECT_THROW(parse_render_mode("xray"), InvalidArgument);
+    const TransferFunction tf = TransferFunction::preset("grey");
+    EXPECT_FLOAT_EQ(tf.at(1.f)[0], 1.f);
+    EXPECT_NEAR(tf.at(0.5f)[0], 0.5f, 1e-3);
+    EXPECT_THROW(TransferFunction::preset("rainbow"), InvalidArgument);
+    // The frame: the eye sits at the distance, the basis is orthonormal.
+    RenderSettings s;
+    const RayFrame f = ray_frame(s, {10, 20, 40}, {1, 1, 1});
+    EXPECT_NEAR(std::sqrt(f.eye[0] * f.eye[0] + f.eye[1] * f.eye[1] + f.eye[2] * f.eye[2]), s.camera.distance, 1e-5);
+    EXPECT_NEAR(f.right[0] * f.forward[0] + f.right[1] * f.forward[1] + f.right[2] * f.forward[2], 0, 1e-6);
+    EXPECT_FLOAT_EQ(f.half_extent[2], 0.5f);
+    EXPECT_FLOAT_EQ(f.half_extent[0], 0.125f);
+}
+
+}  // namespace
+}  // namespace tamr
