@@ -177,8 +177,10 @@ Image GlRaycaster::render(const RenderSettings& s) {
     glGetTextureImage(target_, 0, GL_RGBA, GL_UNSIGNED_BYTE, GLsizei(image.rgba.size()), image.rgba.data());
     GLuint64 ns = 0;
     glGetQueryObjectui64v(query_, GL_QUERY_RESULT, &ns);
-    // The GPU timer where the driver has one (llvmpipe reports 0), else the wall clock.
-    last_ms_ = ns > 0 ? double(ns) / 1e6 : wall_ms;
+    // The wall clock to completion: llvmpipe's timer queries report next to nothing, and on a
+    // GPU the two agree once glFinish has returned.
+    (void)ns;
+    last_ms_ = wall_ms;
     if (const GLenum e = glGetError(); e != GL_NO_ERROR) throw Error("ray caster: GL error " + std::to_string(e) + " while rendering");
     return image;
 }

@@ -25,8 +25,7 @@ public:
     void upload(TensorView<const float> volume, const std::array<double, 3>& spacing);
     /// Renders and reads the image back. Throws InvalidArgument before an upload.
     Image render(const RenderSettings& settings);
-    /// Milliseconds of the last render's dispatch: GPU time by a timer query where the driver
-    /// measures it, else the wall clock to its completion.
+    /// Milliseconds of the last render's dispatch, wall clock to its completion (glFinish).
     double last_render_ms() const { return last_ms_; }
 
 private:
