@@ -17,7 +17,7 @@ build: setup
 	@cmake --build build/release -j $(JOBS)
 
 demo: build
-	./build/release/src/apps/tamr demo
+	./build/release/src/apps/tamr demo --images build/demo
 
 test: build test-sanitize test-tsan test-fuzz
 	ctest --test-dir build/release --output-on-failure -j $(JOBS)

@@ -16,6 +16,8 @@
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
 #include "tamr/decode/extract.hpp"
+#include "tamr/render/cpu_raycaster.hpp"
+#include "tamr/render/gl_raycaster.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/volume/open_volume.hpp"
@@ -31,6 +33,7 @@ namespace {
 struct DemoOptions {
     std::size_t size = 128;
     std::size_t rank = 32;
+    std::string images = "tamr_demo";
 };
 
 void run_demo(const DemoOptions& o) {
@@ -102,6 +105,9 @@ void run_demo(const DemoOptions& o) {
     std::printf("  file %.2f MB = %.3f bytes per voxel (%.1f:1 against float32)\n", double(reader->file_size()) / 1e6,
                 double(reader->file_size()) / double(volume.numel()), 4.0 * double(volume.numel()) / double(reader->file_size()));
     std::printf("  %-6s %-6s %-14s %10s\n", "level", "rank", "dims", "psnr_db");
+    std::unique_ptr<GlContext> gl;
+    std::unique_ptr<GlRaycaster> raycaster;
+    std::vector<std::string> rendered;
     for (std::size_t k : {4u, 8u, 16u}) {
         ExtractRequest request;
         request.rank = k;
@@ -110,6 +116,32 @@ void run_demo(const DemoOptions& o) {
         const ErrorAccumulator f = compare(volume.view(), back.view());
         std::printf("  %-6d %-6zu %-14s %10.2f   (extracted in %.3f s)\n", 0, k, dims_to_string(reader->octree().level_dims(0)).c_str(),
                     f.psnr_db(), watch.seconds());
+        if (o.images.empty()) continue;
+        // Ray cast the extraction: the rank slider of the thesis's viewer, on the GPU through EGL
+        // where there is GL (Mesa llvmpipe without a GPU), else the CPU reference.
+        std::filesystem::create_directories(o.images);
+        Tensor<float> shown = back;
+        const double lo = reader->header().range.min, hi = reader->header().range.max;
+        for (std::size_t i = 0; i < shown.numel(); ++i) shown.data()[i] = float((shown.data()[i] - lo) / (hi - lo));
+        RenderSettings settings;
+        settings.width = settings.height = 256;
+        settings.tf = TransferFunction::preset("hot");
+        const std::string path = (std::filesystem::path(o.images) / fmt::format("demo_rank{}.png", k)).string();
+        watch.restart();
+        std::string how = "GL";
+        try {
+            if (!gl) gl = GlContext::create_headless(), raycaster = std::make_unique<GlRaycaster>(*gl);
+            raycaster->upload(shown.view(), {1, 1, 1});
+            write_png(path, raycaster->render(settings));
+        } catch (const Error& e) {
+            how = "CPU reference (no GL: " + std::string(e.what()).substr(0, 60) + "...)";
+            write_png(path, render_cpu(shown.view(), {1, 1, 1}, settings));
+        }
+        rendered.push_back(fmt::format("  {} ({}, {:.2f} s)", path, how, watch.seconds()));
+    }
+    if (!rendered.empty()) {
+        std::printf("\n  rendered at ranks 4, 8, 16:\n");
+        for (const std::string& line : rendered) std::printf("%s\n", line.c_str());
     }
     (void)report;
 }
@@ -121,6 +153,7 @@ void add_demo_command(CLI::App& app) {
     CLI::App* cmd = app.add_subcommand("demo", "Decompose and reconstruct a generated volume, print the figures");
     cmd->add_option("--size", o->size, "Edge of the generated cube")->check(CLI::Range(8, 1024))->capture_default_str();
     cmd->add_option("--rank", o->rank, "HOOI rank per mode")->check(CLI::Range(1, 1024))->capture_default_str();
+    cmd->add_option("--images", o->images, "Directory for the rendered PNGs (empty: render nothing)")->capture_default_str();
     cmd->callback([o] { run_demo(*o); });
 }
 

@@ -344,4 +344,14 @@ TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
     expect_clear_error("slice " + out.string() + " -o x.png --axis w", "--axis w");
 }
 
+TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeRanks) {
+    const auto images = dir_ / "demo";
+    const Result r = tamr("-q demo --size 40 --rank 8 --images " + images.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("bytes per voxel"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("rendered at ranks 4, 8, 16"), std::string::npos) << r.out;
+    for (const char* k : {"4", "8", "16"})
+        EXPECT_EQ(test::read_bytes(images / (std::string("demo_rank") + k + ".png")).substr(1, 3), "PNG") << k;
+}
+
 }  // namespace tamr
