@@ -58,7 +58,8 @@ target_link_libraries(tamr_eval INTERFACE zfp::zfp PNG::PNG)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 tamr_add_module(render
   SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
-  DEPENDS tamr::tensor
+          render/lod_selection.cpp
+  DEPENDS tamr::decode
   PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG)
 target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
 

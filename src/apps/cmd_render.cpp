@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -17,6 +18,7 @@
 #include "tamr/decode/extract.hpp"
 #include "tamr/render/cpu_raycaster.hpp"
 #include "tamr/render/gl_raycaster.hpp"
+#include "tamr/render/lod_selection.hpp"
 #include "tamr/store/container.hpp"
 
 namespace tamr::cli {
@@ -36,28 +38,47 @@ struct RenderOptions {
     double samples = 2;
     float iso = 0.5f;
     bool cpu = false;
+    double feature_scale = -1;  // < 0: not given
     std::string axis = "z";
     double at = 0.5;
 };
 
-// The volume to show, normalized to [0, 1] over the source's range, and its voxel spacing.
+// The volume to show, normalized to [0, 1] over the source's range, and its voxel spacing;
+// with a feature scale, the bricks chosen for it.
 struct Shown {
     Tensor<float> volume;
     std::array<double, 3> spacing{1, 1, 1};
+    std::shared_ptr<const ContainerReader> reader;
+    std::vector<LodChoice> choices;
 };
 
-Shown load(const RenderOptions& o) {
+Shown load(const RenderOptions& o, const RenderSettings* view = nullptr) {
     Shown s;
     double lo = 0, hi = 1;
     if (is_container(o.input)) {
         const auto reader = ContainerReader::open(o.input);
+        s.reader = reader;
         if (o.level >= reader->octree().level_count())
             throw InvalidArgument(fmt::format("--level {} outside [0, {}]", o.level, reader->octree().level_count() - 1));
-        s.volume = extract_region(*reader, ExtractRequest{o.level, o.rank, {}});
+        if (o.feature_scale >= 0) {
+            if (o.level || o.rank) throw InvalidArgument("--feature-scale chooses the level and rank of every brick: no --level or --rank");
+            LodOptions lod;
+            lod.feature_scale = o.feature_scale;
+            s.choices = select_lod(*reader, lod, view);
+            s.volume = compose_lod(*reader, s.choices);
+        } else {
+            s.volume = extract_region(*reader, ExtractRequest{o.level, o.rank, {}});
+            if (o.mode == "bricks") {
+                const Octree& oc = reader->octree();
+                for (std::uint64_t i = 0; i < oc.total_bricks(); ++i)
+                    if (oc.brick(i).level == o.level) s.choices.push_back({oc.brick(i), std::uint32_t(o.rank ? o.rank : reader->header().rank)});
+            }
+        }
         lo = reader->header().range.min, hi = reader->header().range.max;
         for (std::size_t n = 0; n < 3; ++n) s.spacing[n] = reader->header().spacing[n] * double(std::size_t(1) << o.level);
     } else {
-        if (o.level || o.rank) throw InvalidArgument("--level and --rank are for .tamr containers");
+        if (o.level || o.rank || o.feature_scale >= 0) throw InvalidArgument("--level, --rank and --feature-scale are for .tamr containers");
+        if (o.mode == "bricks") throw InvalidArgument("--mode bricks shows the bricks of a .tamr container");
         auto source = open_input(o.input, o.in);
         s.volume = source->read_all();
         s.spacing = source->info().spacing;
@@ -82,11 +103,12 @@ void run_render(const RenderOptions& o) {
     std::tie(s.width, s.height) = parse_size(o.size);
     s.camera = Camera::parse(o.camera);
     s.tf = TransferFunction::preset(o.tf);
-    s.mode = parse_render_mode(o.mode);
+    const bool bricks = o.mode == "bricks";  // dvr with the chosen bricks drawn over it (Fig. 6.10)
+    s.mode = bricks ? RenderMode::dvr : parse_render_mode(o.mode);
     s.samples_per_voxel = o.samples;
     s.iso = o.iso;
     Stopwatch watch;
-    const Shown shown = load(o);
+    const Shown shown = load(o, &s);
     const double load_ms = watch.seconds() * 1e3;
     Image image;
     std::string device = "CPU reference";
@@ -105,9 +127,18 @@ void run_render(const RenderOptions& o) {
         image = gpu.render(s);
         render_ms = gpu.last_render_ms();
     }
+    if (bricks) draw_brick_boxes(image, *shown.reader, shown.choices, s);
     write_png(o.output, image);
     std::printf("tamr render: %s -> %s (%zux%zu, %s, %s)\n", o.input.c_str(), o.output.c_str(), s.width, s.height,
-                render_mode_name(s.mode).c_str(), device.c_str());
+                bricks ? "bricks" : render_mode_name(s.mode).c_str(), device.c_str());
+    if (o.feature_scale >= 0) {
+        // The selection: bricks per level and rank.
+        std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> histogram;
+        for (const LodChoice& c : shown.choices) histogram[{c.brick.level, c.rank}]++;
+        std::printf("  feature scale %g: %zu bricks;", o.feature_scale, shown.choices.size());
+        for (const auto& [key, count] : histogram) std::printf(" level %u rank %u: %zu;", key.first, key.second, count);
+        std::printf("\n");
+    }
     std::printf("  volume %s: decode %.1f ms, upload %.1f ms, ray casting %.1f ms; %.0f%% of the pixels lit\n",
                 shown.volume.shape().to_string().c_str(), load_ms, upload_ms, render_ms, 100 * image.coverage());
 }
@@ -154,7 +185,13 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--size", o->size, "Image WIDTHxHEIGHT")->capture_default_str();
     cmd->add_option("--camera", o->camera, "Orbit camera az,el,dist (degrees, degrees, box units: the longest edge is 1)")
         ->capture_default_str();
-    cmd->add_option("--mode", o->mode, "dvr (emission-absorption), mip, iso (shaded first hit), normals")->capture_default_str();
+    cmd->add_option("--mode", o->mode,
+                    "dvr (emission-absorption), mip, iso (shaded first hit), normals, bricks (dvr with the bricks drawn, "
+                    "coloured by rank)")
+        ->capture_default_str();
+    cmd->add_option("--feature-scale", o->feature_scale,
+                    "Target RMSE (value units): each brick at the coarsest level and smallest rank whose stored LOD error "
+                    "meets it (Alg. 15; model 2)");
     cmd->add_option("--iso", o->iso, "iso/normals: threshold in [0, 1] of the value range")->capture_default_str();
     cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
     cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");

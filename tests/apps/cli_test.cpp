@@ -342,6 +342,23 @@ TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
     expect_clear_error("render " + out.string() + " -o x.png --camera 1,2", "camera '1,2'");
     expect_clear_error("render " + out.string() + " -o x.png --level 5", "--level 5 outside [0, 1]");
     expect_clear_error("slice " + out.string() + " -o x.png --axis w", "--axis w");
+    expect_clear_error("render " + out.string() + " -o x.png --feature-scale 0.1", "records no LOD errors");
+}
+
+TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
+    const auto nrrd = dir_ / "f.nrrd";
+    ASSERT_EQ(tamr("-q synth procedural --size 48,40,36 -o " + nrrd.string()).status, 0);
+    const auto out = dir_ / "f.tamr";
+    ASSERT_EQ(tamr("-q compress " + nrrd.string() + " -o " + out.string() + " --model global --brick 16 --border 3 --rank 8 "
+                   "--lod-ranks 2,4,8").status, 0);
+    const auto coarse = tamr("-q render " + out.string() + " -o " + (dir_ / "c.png").string() +
+                             " --size 48x48 --cpu --feature-scale 1e9 --mode bricks");
+    ASSERT_EQ(coarse.status, 0) << coarse.err;
+    EXPECT_NE(coarse.out.find("feature scale 1e+09: 1 bricks; level 2 rank 2: 1;"), std::string::npos) << coarse.out;
+    const auto fine = tamr("-q render " + out.string() + " -o " + (dir_ / "f.png").string() + " --size 48x48 --cpu --feature-scale 0");
+    ASSERT_EQ(fine.status, 0) << fine.err;
+    EXPECT_NE(fine.out.find("feature scale 0: 27 bricks; level 0 rank 8: 27;"), std::string::npos) << fine.out;
+    expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --rank 4", "no --level or --rank");
 }
 
 TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeRanks) {

@@ -1,0 +1,44 @@
+#pragma once
+// Level-of-detail selection by feature scale (Sec. 6.3, Alg. 15): from the root down, a brick is
+// used as it is when the target error eps (the user's feature scale) is met at the smallest LOD
+// rank, or met at its full rank while it is small on the screen; otherwise it is refined into its
+// children, down to the leaves. Each chosen brick gets the smallest LOD rank whose stored error
+// meets eps (its stored rank when none does). Needs a model-2 container (model 1 records no LOD
+// errors).
+#include <cstdint>
+#include <vector>
+
+#include "tamr/render/render_types.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+struct LodChoice {
+    BrickId brick;
+    std::uint32_t rank = 0;
+};
+
+struct LodOptions {
+    double feature_scale = 0;  ///< eps, in the volume's value units (an RMSE)
+    /// With a view: a brick whose inner edge covers fewer pixels than this many voxels counts as
+    /// small (Alg. 15's screen-size test); without one, only the error decides.
+    double pixels_per_voxel = 1.0;
+    std::size_t max_bricks = 1 << 20;  ///< render budget: refinement stops when it would exceed it
+};
+
+/// The chosen bricks; their inner regions tile the volume exactly once. Throws InvalidArgument
+/// for a container without LOD errors or a negative scale.
+std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOptions& options, const RenderSettings* view = nullptr);
+
+/// The full-resolution volume the selection shows: every chosen brick decoded at its rank and,
+/// at coarser levels, trilinearly interpolated over its inner region (the LOD errors'
+/// definition, so the stored errors are the errors of this volume).
+Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodChoice>& choices);
+
+/// Draws the chosen bricks' boxes over an image rendered with the same settings and volume,
+/// coloured by rank (red few, blue more, green many: Fig. 6.10).
+void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::vector<LodChoice>& choices,
+                      const RenderSettings& settings);
+
+}  // namespace tamr

@@ -1,0 +1,181 @@
+#include "tamr/render/lod_selection.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <optional>
+
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/tensor/blas.hpp"
+
+namespace tamr {
+
+namespace {
+
+// The full-resolution rows of a brick's inner region along one axis.
+std::array<std::size_t, 2> fine_rows(const Octree& o, const BrickId& b, std::size_t n) {
+    const std::size_t span = o.inner() << b.level;
+    return {b.position[n] * span, std::min(o.dims()[n], (b.position[n] + 1) * span)};
+}
+
+// Box-unit coordinates of a full-resolution voxel boundary (the box of render_types.hpp).
+std::array<float, 3> to_box(const RayFrame& f, const Dims3& dims, const std::array<double, 3>& voxel) {
+    std::array<float, 3> p;
+    for (std::size_t n = 0; n < 3; ++n) p[n] = float(voxel[n] / double(dims[n]) * 2 * f.half_extent[n] - f.half_extent[n]);
+    return p;
+}
+
+}  // namespace
+
+std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOptions& o, const RenderSettings* view) {
+    const ContainerHeader& h = reader.header();
+    if (h.lod_ranks.empty())
+        throw InvalidArgument(reader.name() + " records no LOD errors: the feature scale needs a model-2 container "
+                                              "(tamr compress --model global)");
+    if (!(o.feature_scale >= 0)) throw InvalidArgument("the feature scale must be >= 0");
+    const Octree& octree = reader.octree();
+    std::optional<RayFrame> frame;
+    if (view) frame = ray_frame(*view, octree.dims(), h.spacing);
+    // Alg. 15's "small on screen": the projected diameter of the brick's bounding sphere covers
+    // fewer pixels than its voxels do, so refining it could not show more.
+    const auto small_on_screen = [&](const BrickId& b) {
+        if (!frame) return false;
+        std::array<double, 3> lo, hi;
+        for (std::size_t n = 0; n < 3; ++n) {
+            const auto f = fine_rows(octree, b, n);
+            lo[n] = double(f[0]), hi[n] = double(f[1]);
+        }
+        const auto a = to_box(*frame, octree.dims(), lo), c = to_box(*frame, octree.dims(), hi);
+        double radius = 0, distance = 0;
+        for (std::size_t n = 0; n < 3; ++n) {
+            radius += 0.25 * double(c[n] - a[n]) * double(c[n] - a[n]);
+            const double centre = 0.5 * double(a[n] + c[n]) - double(frame->eye[n]);
+            distance += centre * centre;
+        }
+        radius = std::sqrt(radius), distance = std::max(std::sqrt(distance), 1e-6);
+        const double pixels = 2 * radius / (distance * double(frame->tan_half)) * 0.5 * double(view->height);
+        return pixels < o.pixels_per_voxel * double(octree.inner()) * std::sqrt(3.0);
+    };
+    const std::size_t ranks = h.lod_ranks.size();
+    std::vector<LodChoice> out;
+    std::size_t pending = 1;  // bricks chosen or still waiting: the budget test
+    std::function<void(const BrickId&)> visit = [&](const BrickId& b) {
+        const BrickEntry& e = reader.entry(b);
+        std::size_t meets = ranks;
+        for (std::size_t r = 0; r < ranks; ++r)
+            if (e.lod_errors[r] <= o.feature_scale) {
+                meets = r;
+                break;
+            }
+        const std::uint32_t rank = meets < ranks ? std::min<std::uint32_t>(h.lod_ranks[meets], h.rank) : h.rank;
+        const auto children = b.level > 0 ? octree.children(b) : std::vector<BrickId>{};
+        const bool good_at_least_rank = meets == 0;
+        const bool good_and_small = meets < ranks && small_on_screen(b);
+        const bool over_budget = pending - 1 + children.size() > o.max_bricks;
+        if (children.empty() || good_at_least_rank || good_and_small || over_budget) {
+            out.push_back({b, rank});
+            return;
+        }
+        pending += children.size() - 1;
+        for (const BrickId& c : children) visit(c);
+    };
+    visit(BrickId{static_cast<std::uint32_t>(octree.level_count() - 1), {0, 0, 0}});
+    return out;
+}
+
+Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodChoice>& choices) {
+    const Octree& octree = reader.octree();
+    const Dims3& d = octree.dims();
+    Tensor<float> out(Shape{d[0], d[1], d[2]});
+    const std::size_t size = octree.brick_size();
+    ScopedBlasThreads single(1);
+    default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
+        const BrickId& b = choices[i].brick;
+        const std::uint64_t node = octree.node_id(b);
+        thread_local std::vector<float> cube;
+        cube.resize(size * size * size);
+        decode_brick_into(reader, node, choices[i].rank, cube.data());
+        const auto origin = octree.stored_origin(b);
+        const double scale = double(std::size_t(1) << b.level);
+        // Per axis: the two samples (indices into the decoded cube) and the weight of the second.
+        std::array<std::vector<std::size_t>, 3> i0, i1;
+        std::array<std::vector<float>, 3> w;
+        std::array<std::array<std::size_t, 2>, 3> f;
+        for (std::size_t n = 0; n < 3; ++n) {
+            f[n] = fine_rows(octree, b, n);
+            const std::int64_t level_dim = std::int64_t(octree.level_dims(b.level)[n]);
+            const std::int64_t first = std::max<std::int64_t>(0, origin[n]);
+            const std::int64_t last = std::min<std::int64_t>(level_dim - 1, origin[n] + std::int64_t(size) - 1);
+            for (std::size_t x = f[n][0]; x < f[n][1]; ++x) {
+                const double c = (double(x) + 0.5) / scale - 0.5, c0 = std::floor(c);
+                const auto at = [&](double v) {
+                    return std::size_t(std::clamp<std::int64_t>(std::int64_t(v), first, last) - origin[n]);
+                };
+                i0[n].push_back(at(c0));
+                i1[n].push_back(at(c0 + 1));
+                w[n].push_back(float(c - c0));
+            }
+        }
+        const auto cube_at = [&](std::size_t x, std::size_t y, std::size_t z) { return cube[x + size * (y + size * z)]; };
+        for (std::size_t z = 0; z < i0[2].size(); ++z)
+            for (std::size_t y = 0; y < i0[1].size(); ++y)
+                for (std::size_t x = 0; x < i0[0].size(); ++x) {
+                    const float wx = w[0][x], wy = w[1][y], wz = w[2][z];
+                    const auto lerp_x = [&](std::size_t yy, std::size_t zz) {
+                        return cube_at(i0[0][x], yy, zz) + wx * (cube_at(i1[0][x], yy, zz) - cube_at(i0[0][x], yy, zz));
+                    };
+                    const float c0 = lerp_x(i0[1][y], i0[2][z]) + wy * (lerp_x(i1[1][y], i0[2][z]) - lerp_x(i0[1][y], i0[2][z]));
+                    const float c1 = lerp_x(i0[1][y], i1[2][z]) + wy * (lerp_x(i1[1][y], i1[2][z]) - lerp_x(i0[1][y], i1[2][z]));
+                    out(f[0][0] + x, f[1][0] + y, f[2][0] + z) = c0 + wz * (c1 - c0);
+                }
+    });
+    return out;
+}
+
+void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::vector<LodChoice>& choices, const RenderSettings& s) {
+    const Octree& octree = reader.octree();
+    const RayFrame f = ray_frame(s, octree.dims(), reader.header().spacing);
+    std::uint32_t lo = ~0u, hi = 0;
+    for (const LodChoice& c : choices) lo = std::min(lo, c.rank), hi = std::max(hi, c.rank);
+    const auto project = [&](const std::array<float, 3>& p, double& px, double& py) {
+        double v[3], z = 0, x = 0, y = 0;
+        for (std::size_t n = 0; n < 3; ++n) v[n] = double(p[n] - f.eye[n]);
+        for (std::size_t n = 0; n < 3; ++n) z += v[n] * f.forward[n], x += v[n] * f.right[n], y += v[n] * f.up[n];
+        if (z < 1e-3) return false;
+        px = (x / (z * f.tan_half * f.aspect) + 1) * 0.5 * double(image.width);
+        py = (1 - y / (z * f.tan_half)) * 0.5 * double(image.height);
+        return true;
+    };
+    for (const LodChoice& c : choices) {
+        // Red (few ranks) through blue to green (many), as in Fig. 6.10.
+        const float t = hi > lo ? float(c.rank - lo) / float(hi - lo) : 1.f;
+        const float rgb[3] = {std::max(0.f, 1 - 2 * t), t < 0.5f ? 2 * t : 2 - 2 * t, std::max(0.f, 2 * t - 1)};
+        std::array<double, 3> a, b;
+        for (std::size_t n = 0; n < 3; ++n) {
+            const auto r = fine_rows(octree, c.brick, n);
+            a[n] = double(r[0]), b[n] = double(r[1]);
+        }
+        for (int edge = 0; edge < 12; ++edge) {
+            // Edge `edge` runs along axis edge / 4; the other two axes pick a corner.
+            const int axis = edge / 4, u = (axis + 1) % 3, v = (axis + 2) % 3;
+            std::array<double, 3> p0, p1;
+            p0[axis] = a[axis], p1[axis] = b[axis];
+            p0[u] = p1[u] = edge & 1 ? b[u] : a[u];
+            p0[v] = p1[v] = edge & 2 ? b[v] : a[v];
+            double x0, y0, x1, y1;
+            if (!project(to_box(f, octree.dims(), p0), x0, y0) || !project(to_box(f, octree.dims(), p1), x1, y1)) continue;
+            const int steps = int(std::ceil(std::max(std::abs(x1 - x0), std::abs(y1 - y0)))) + 1;
+            for (int k = 0; k <= steps && steps < 100000; ++k) {
+                const double x = x0 + (x1 - x0) * k / steps, y = y0 + (y1 - y0) * k / steps;
+                if (x < 0 || y < 0 || x >= double(image.width) || y >= double(image.height)) continue;
+                std::uint8_t* px = image.rgba.data() + 4 * (std::size_t(x) + image.width * std::size_t(y));
+                for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(rgb[ch] * 255.f + 0.5f);
+                px[3] = 255;
+            }
+        }
+    }
+}
+
+}  // namespace tamr

@@ -1,0 +1,153 @@
+// Feature-scale LOD selection (Alg. 15) and the composed volume it shows.
+#include "tamr/render/lod_selection.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "support/raw_source.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+struct Model2Data {
+    test::TempDir dir;
+    Tensor<float> volume = blobs_volume(Shape{70, 60, 50}, 6);
+    std::shared_ptr<const ContainerReader> reader;
+    Model2Data() {
+        auto source = test::raw_source(dir, volume);
+        GlobalBuildOptions b;
+        b.inner = 16;
+        b.border = 3;
+        b.rank = 8;
+        b.lod_ranks = {2, 4, 6, 8};
+        ContainerWriter w(dir / "g.tamr", container_header(source->info(), b));
+        build_global(*source, w, b);
+        w.finish();
+        reader = ContainerReader::open(dir / "g.tamr");
+    }
+};
+
+// One container for the suite (its build is the slow part).
+const Model2Data& model2() {
+    static const Model2Data m;
+    return m;
+}
+
+// Every full-resolution voxel lies in exactly one chosen brick's inner region.
+void expect_tiling(const ContainerReader& r, const std::vector<LodChoice>& choices) {
+    const Octree& o = r.octree();
+    std::uint64_t covered = 0;
+    for (const LodChoice& c : choices) {
+        std::uint64_t n = 1;
+        for (std::size_t a = 0; a < 3; ++a) {
+            const std::size_t span = o.inner() << c.brick.level;
+            n *= std::min(o.dims()[a], (c.brick.position[a] + 1) * span) - c.brick.position[a] * span;
+        }
+        covered += n;
+    }
+    EXPECT_EQ(covered, std::uint64_t(o.dims()[0]) * o.dims()[1] * o.dims()[2]);
+    std::set<std::uint64_t> nodes;
+    for (const LodChoice& c : choices) EXPECT_TRUE(nodes.insert(o.node_id(c.brick)).second);
+}
+
+TEST(LodSelection, TheFeatureScaleMovesBetweenTheRootAndTheLeaves) {
+    const Model2Data& m = model2();
+    const ContainerReader& r = *m.reader;
+    const auto coarse = select_lod(r, {1e9});
+    ASSERT_EQ(coarse.size(), 1u);
+    EXPECT_EQ(coarse[0].brick.level, r.octree().level_count() - 1);
+    EXPECT_EQ(coarse[0].rank, 2u);
+    const auto fine = select_lod(r, {0.0});
+    EXPECT_EQ(fine.size(), r.octree().brick_count(0));
+    for (const auto& c : fine) EXPECT_EQ(c.brick.level, 0u);
+    // In between: a mixture, and each brick at the smallest LOD rank that meets the scale.
+    double mean = 0;
+    for (std::uint64_t i = 0; i < r.brick_count(); ++i) mean += r.entry(i).lod_errors[1];
+    mean /= double(r.brick_count());
+    const auto mid = select_lod(r, {mean});
+    std::set<std::uint32_t> levels;
+    for (const auto& c : mid) {
+        levels.insert(c.brick.level);
+        const BrickEntry& e = r.entry(c.brick);
+        for (std::size_t k = 0; k < 4; ++k)
+            if (r.header().lod_ranks[k] < c.rank) EXPECT_GT(e.lod_errors[k], mean);
+    }
+    EXPECT_GE(levels.size(), 2u);
+    for (const auto* s : {&coarse, &fine, &mid}) expect_tiling(r, *s);
+    // The render budget caps the refinement.
+    LodOptions capped{0.0};
+    capped.max_bricks = 10;
+    EXPECT_LE(select_lod(r, capped).size(), 10u);
+    EXPECT_THROW(select_lod(r, {-1.0}), InvalidArgument);
+}
+
+TEST(LodSelection, SmallOnScreenBricksStayCoarse) {
+    const Model2Data& m = model2();
+    RenderSettings far;
+    far.width = far.height = 64;
+    far.camera.distance = 40;  // the volume is a few pixels wide
+    // The root meets this scale at its full rank but not at the smallest: without a view it is
+    // refined, seen from far away it is small on the screen and stays.
+    const BrickEntry& root = m.reader->entry(m.reader->brick_count() - 1);
+    ASSERT_GT(root.lod_errors[0], root.lod_errors[3]);
+    const double eps = root.lod_errors[3];
+    EXPECT_GT(select_lod(*m.reader, {eps}).size(), 1u);
+    const auto far_view = select_lod(*m.reader, {eps}, &far);
+    ASSERT_EQ(far_view.size(), 1u);
+    EXPECT_EQ(far_view[0].rank, 8u);
+}
+
+TEST(LodSelection, TheComposedVolumeHasTheStoredErrorsOfItsBricks) {
+    const Model2Data& m = model2();
+    const ContainerReader& r = *m.reader;
+    double mean = 0;
+    for (std::uint64_t i = 0; i < r.brick_count(); ++i) mean += r.entry(i).lod_errors[2];
+    mean /= double(r.brick_count());
+    const auto choices = select_lod(r, {mean});
+    const Tensor<float> shown = compose_lod(r, choices);
+    for (const LodChoice& c : choices) {
+        const auto& ranks = r.header().lod_ranks;
+        const std::size_t k = std::find(ranks.begin(), ranks.end(), c.rank) - ranks.begin();
+        ASSERT_LT(k, ranks.size());
+        double sum = 0;
+        std::size_t n = 0;
+        const std::size_t span = r.octree().inner() << c.brick.level;
+        for (std::size_t z = c.brick.position[2] * span; z < std::min<std::size_t>(50, (c.brick.position[2] + 1) * span); ++z)
+            for (std::size_t y = c.brick.position[1] * span; y < std::min<std::size_t>(60, (c.brick.position[1] + 1) * span); ++y)
+                for (std::size_t x = c.brick.position[0] * span; x < std::min<std::size_t>(70, (c.brick.position[0] + 1) * span); ++x) {
+                    const double d = double(shown(x, y, z)) - m.volume(x, y, z);
+                    sum += d * d, ++n;
+                }
+        EXPECT_NEAR(std::sqrt(sum / double(n)), r.entry(c.brick).lod_errors[k], 1e-3 * r.entry(c.brick).lod_errors[k] + 1e-5)
+            << "level " << c.brick.level;
+    }
+}
+
+TEST(LodSelection, BrickBoxesAreDrawnAndModelOneIsRefused) {
+    const Model2Data& m = model2();
+    RenderSettings s;
+    s.width = s.height = 96;
+    Image image{96, 96, std::vector<std::uint8_t>(4 * 96 * 96, 0)};
+    draw_brick_boxes(image, *m.reader, select_lod(*m.reader, {0.0}), s);
+    EXPECT_GT(image.coverage(), 0.05);
+    test::TempDir dir;
+    auto source = test::raw_source(dir, blobs_volume(Shape{20, 20, 20}, 1));
+    BrickedBuildOptions b;
+    b.rank = 4;
+    {
+        ContainerWriter w(dir / "b.tamr", container_header(source->info(), b));
+        build_bricked(*source, w, b);
+        w.finish();
+    }
+    EXPECT_THROW(select_lod(*ContainerReader::open(dir / "b.tamr"), {1.0}), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace tamr
