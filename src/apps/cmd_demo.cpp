@@ -18,6 +18,9 @@
 #include "tamr/decode/extract.hpp"
 #include "tamr/render/cpu_raycaster.hpp"
 #include "tamr/render/gl_raycaster.hpp"
+#include "tamr/render/lod_selection.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/store/build_header.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/volume/open_volume.hpp"
@@ -35,6 +38,65 @@ struct DemoOptions {
     std::size_t rank = 32;
     std::string images = "tamr_demo";
 };
+
+// Model 2 of the same volume rendered at three feature scales with its bricks drawn (Fig. 6.10):
+// the root alone, a mixture, every leaf at full rank. GL through EGL where there is GL (Mesa
+// llvmpipe without a GPU), else the CPU reference.
+void render_feature_scales(const DemoOptions& o, VolumeSource& source, const Tensor<float>& volume, const std::filesystem::path& dir) {
+    GlobalBuildOptions build;
+    build.inner = std::max<std::size_t>(16, o.size / 4);
+    build.rank = std::min<std::size_t>(32, build.inner);
+    build.lod_ranks.clear();
+    for (const std::uint32_t r : kDefaultLodRanks)
+        if (r <= build.rank) build.lod_ranks.push_back(r);
+    {
+        ContainerWriter writer(dir / "volume2.tamr", container_header(source.info(), build));
+        build_global(source, writer, build);
+        writer.finish();
+    }
+    const auto reader = ContainerReader::open(dir / "volume2.tamr");
+    // Three scales from the stored errors: what the root meets at rank 8, the median rank-8 error
+    // of level 1 (about half of it stays coarse), and zero.
+    const Octree& octree = reader->octree();
+    std::vector<double> level1;
+    for (std::uint64_t i = 0; i < octree.total_bricks(); ++i)
+        if (octree.brick(i).level == std::min<std::size_t>(1, octree.level_count() - 1)) level1.push_back(reader->entry(i).lod_errors[0]);
+    std::nth_element(level1.begin(), level1.begin() + std::ptrdiff_t(level1.size() / 2), level1.end());
+    const double scales[3] = {reader->entry(reader->brick_count() - 1).lod_errors[0] * 1.001, level1[level1.size() / 2], 0.0};
+    std::filesystem::create_directories(o.images);
+    RenderSettings settings;
+    settings.width = settings.height = 256;
+    settings.camera.distance = 2.8;
+    settings.tf = TransferFunction::preset("hot");
+    std::unique_ptr<GlContext> gl;
+    std::unique_ptr<GlRaycaster> raycaster;
+    std::printf("\n  model 2 (%zu^3 bricks, rank %zu) rendered at three feature scales, bricks drawn:\n", build.inner, build.rank);
+    const double lo = reader->header().range.min, hi = reader->header().range.max;
+    for (int i = 0; i < 3; ++i) {
+        Stopwatch watch;
+        LodOptions lod;
+        lod.feature_scale = scales[i];
+        const auto choices = select_lod(*reader, lod, &settings);
+        Tensor<float> shown = compose_lod(*reader, choices);
+        const ErrorAccumulator e = compare(volume.view(), shown.view());
+        for (std::size_t v = 0; v < shown.numel(); ++v) shown.data()[v] = float((shown.data()[v] - lo) / (hi - lo));
+        std::string how = "GL";
+        Image image;
+        try {
+            if (!gl) gl = GlContext::create_headless(), raycaster = std::make_unique<GlRaycaster>(*gl);
+            raycaster->upload(shown.view(), {1, 1, 1});
+            image = raycaster->render(settings);
+        } catch (const Error& err) {
+            how = "CPU reference: " + std::string(err.what()).substr(0, 40) + "...";
+            image = render_cpu(shown.view(), {1, 1, 1}, settings);
+        }
+        draw_brick_boxes(image, *reader, choices, settings);
+        const std::string path = (std::filesystem::path(o.images) / fmt::format("demo_feature_scale{}.png", i + 1)).string();
+        write_png(path, image);
+        std::printf("  %s: scale %.4g, %zu bricks, PSNR %.2f dB (%s, %.2f s)\n", path.c_str(), scales[i], choices.size(), e.psnr_db(),
+                    how.c_str(), watch.seconds());
+    }
+}
 
 void run_demo(const DemoOptions& o) {
     const Shape dims{o.size, o.size, o.size};
@@ -105,9 +167,6 @@ void run_demo(const DemoOptions& o) {
     std::printf("  file %.2f MB = %.3f bytes per voxel (%.1f:1 against float32)\n", double(reader->file_size()) / 1e6,
                 double(reader->file_size()) / double(volume.numel()), 4.0 * double(volume.numel()) / double(reader->file_size()));
     std::printf("  %-6s %-6s %-14s %10s\n", "level", "rank", "dims", "psnr_db");
-    std::unique_ptr<GlContext> gl;
-    std::unique_ptr<GlRaycaster> raycaster;
-    std::vector<std::string> rendered;
     for (std::size_t k : {4u, 8u, 16u}) {
         ExtractRequest request;
         request.rank = k;
@@ -116,33 +175,8 @@ void run_demo(const DemoOptions& o) {
         const ErrorAccumulator f = compare(volume.view(), back.view());
         std::printf("  %-6d %-6zu %-14s %10.2f   (extracted in %.3f s)\n", 0, k, dims_to_string(reader->octree().level_dims(0)).c_str(),
                     f.psnr_db(), watch.seconds());
-        if (o.images.empty()) continue;
-        // Ray cast the extraction: the rank slider of the thesis's viewer, on the GPU through EGL
-        // where there is GL (Mesa llvmpipe without a GPU), else the CPU reference.
-        std::filesystem::create_directories(o.images);
-        Tensor<float> shown = back;
-        const double lo = reader->header().range.min, hi = reader->header().range.max;
-        for (std::size_t i = 0; i < shown.numel(); ++i) shown.data()[i] = float((shown.data()[i] - lo) / (hi - lo));
-        RenderSettings settings;
-        settings.width = settings.height = 256;
-        settings.tf = TransferFunction::preset("hot");
-        const std::string path = (std::filesystem::path(o.images) / fmt::format("demo_rank{}.png", k)).string();
-        watch.restart();
-        std::string how = "GL";
-        try {
-            if (!gl) gl = GlContext::create_headless(), raycaster = std::make_unique<GlRaycaster>(*gl);
-            raycaster->upload(shown.view(), {1, 1, 1});
-            write_png(path, raycaster->render(settings));
-        } catch (const Error& e) {
-            how = "CPU reference (no GL: " + std::string(e.what()).substr(0, 60) + "...)";
-            write_png(path, render_cpu(shown.view(), {1, 1, 1}, settings));
-        }
-        rendered.push_back(fmt::format("  {} ({}, {:.2f} s)", path, how, watch.seconds()));
     }
-    if (!rendered.empty()) {
-        std::printf("\n  rendered at ranks 4, 8, 16:\n");
-        for (const std::string& line : rendered) std::printf("%s\n", line.c_str());
-    }
+    if (!o.images.empty()) render_feature_scales(o, *source, volume, dir);
     (void)report;
 }
 

@@ -361,14 +361,15 @@ TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --rank 4", "no --level or --rank");
 }
 
-TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeRanks) {
+TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeFeatureScales) {
     const auto images = dir_ / "demo";
     const Result r = tamr("-q demo --size 40 --rank 8 --images " + images.string());
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find("bytes per voxel"), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("rendered at ranks 4, 8, 16"), std::string::npos) << r.out;
-    for (const char* k : {"4", "8", "16"})
-        EXPECT_EQ(test::read_bytes(images / (std::string("demo_rank") + k + ".png")).substr(1, 3), "PNG") << k;
+    EXPECT_NE(r.out.find("rendered at three feature scales"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("scale 0, 27 bricks"), std::string::npos) << r.out;  // 40^3 in 16^3 bricks: every leaf
+    for (const char* k : {"1", "2", "3"})
+        EXPECT_EQ(test::read_bytes(images / (std::string("demo_feature_scale") + k + ".png")).substr(1, 3), "PNG") << k;
 }
 
 }  // namespace tamr
