@@ -130,6 +130,43 @@ TEST(LodSelection, TheComposedVolumeHasTheStoredErrorsOfItsBricks) {
     }
 }
 
+TEST(LodSelection, BoundariesBetweenLevelsShowNoSeam) {
+    // Where a coarse brick meets a finer one, the step across the boundary in the composed volume
+    // is no larger than the steps of the original there (plus the approximation error): coarse
+    // bricks are interpolated from samples their borders hold, not from their inner voxels only.
+    const Model2Data& m = model2();
+    const ContainerReader& r = *m.reader;
+    double mean = 0;
+    for (std::uint64_t i = 0; i < r.brick_count(); ++i) mean += r.entry(i).lod_errors[1];
+    mean /= double(r.brick_count());
+    const auto choices = select_lod(r, {mean});
+    const Tensor<float> shown = compose_lod(r, choices);
+    // The level of the chosen brick that holds each voxel.
+    Tensor<float> level(shown.shape());
+    for (const LodChoice& c : choices) {
+        const std::size_t span = r.octree().inner() << c.brick.level;
+        for (std::size_t z = c.brick.position[2] * span; z < std::min<std::size_t>(50, (c.brick.position[2] + 1) * span); ++z)
+            for (std::size_t y = c.brick.position[1] * span; y < std::min<std::size_t>(60, (c.brick.position[1] + 1) * span); ++y)
+                for (std::size_t x = c.brick.position[0] * span; x < std::min<std::size_t>(70, (c.brick.position[0] + 1) * span); ++x)
+                    level(x, y, z) = float(c.brick.level);
+    }
+    // Mean |step| along x of the composed volume over that of the original, at pairs across a
+    // level boundary and at pairs inside one brick: a seam makes the first far larger.
+    double across[2] = {0, 0}, inside[2] = {0, 0};
+    std::size_t pairs = 0;
+    for (std::size_t z = 0; z < 50; ++z)
+        for (std::size_t y = 0; y < 60; ++y)
+            for (std::size_t x = 0; x + 1 < 70; ++x) {
+                const double s = std::abs(shown(x + 1, y, z) - shown(x, y, z)), o = std::abs(m.volume(x + 1, y, z) - m.volume(x, y, z));
+                double* sum = level(x, y, z) != level(x + 1, y, z) ? across : inside;
+                sum[0] += s, sum[1] += o;
+                pairs += sum == across;
+            }
+    ASSERT_GT(pairs, 100u);  // the selection mixes levels along x
+    const double ratio_across = across[0] / across[1], ratio_inside = inside[0] / inside[1];
+    EXPECT_LT(ratio_across, 1.25 * std::max(1.0, ratio_inside)) << "across " << ratio_across << ", inside " << ratio_inside;
+}
+
 TEST(LodSelection, BrickBoxesAreDrawnAndModelOneIsRefused) {
     const Model2Data& m = model2();
     RenderSettings s;
