@@ -39,6 +39,7 @@ struct RenderOptions {
     float iso = 0.5f;
     bool cpu = false;
     double feature_scale = -1;  // < 0: not given
+    std::string clip, clip_plane;
     std::string axis = "z";
     double at = 0.5;
 };
@@ -107,6 +108,8 @@ void run_render(const RenderOptions& o) {
     s.mode = bricks ? RenderMode::dvr : parse_render_mode(o.mode);
     s.samples_per_voxel = o.samples;
     s.iso = o.iso;
+    if (!o.clip.empty()) s.clip_box = RenderSettings::parse_clip_box(o.clip);
+    if (!o.clip_plane.empty()) s.clip_plane = RenderSettings::parse_clip_plane(o.clip_plane);
     Stopwatch watch;
     const Shown shown = load(o, &s);
     const double load_ms = watch.seconds() * 1e3;
@@ -195,6 +198,8 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--iso", o->iso, "iso/normals: threshold in [0, 1] of the value range")->capture_default_str();
     cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
     cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");
+    cmd->add_option("--clip", o->clip, "Clip box x0,y0,z0,x1,y1,z1 in [0, 1] volume coordinates");
+    cmd->add_option("--clip-plane", o->clip_plane, "Clip plane nx,ny,nz,d: keep the points u (in [0, 1]^3) with n . u <= d");
     cmd->callback([o] { run_render(*o); });
 
     auto s = std::make_shared<RenderOptions>();

@@ -53,14 +53,7 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
             for (std::size_t n = 0; n < 3; ++n) d[n] = f.forward[n] + px * f.tan_half * f.aspect * f.right[n] + py * f.tan_half * f.up[n];
             const float dl = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
             for (float& c : d) c /= dl;
-            // Slab intersection with the box.
-            float t0 = 0, t1 = 1e30f;
-            for (std::size_t n = 0; n < 3; ++n) {
-                const float inv = 1.f / d[n];
-                float a = (-f.half_extent[n] - f.eye[n]) * inv, b = (f.half_extent[n] - f.eye[n]) * inv;
-                if (a > b) std::swap(a, b);
-                t0 = std::max(t0, a), t1 = std::min(t1, b);
-            }
+            const auto [t0, t1] = ray_interval(f, s, d);
             if (!(t1 > t0)) continue;
             float rgba[4] = {0, 0, 0, 0};
             const auto point = [&](float t) { return Vec{f.eye[0] + t * d[0], f.eye[1] + t * d[1], f.eye[2] + t * d[2]}; };

@@ -17,7 +17,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(rgba8, binding = 0) uniform writeonly image2D target;
 layout(binding = 0) uniform sampler3D volume;
 layout(binding = 1) uniform sampler1D tf;
-uniform vec3 eye, fwd, right_v, up_v, half_extent;
+uniform vec3 eye, fwd, right_v, up_v, half_extent, clip_lo, clip_hi;
+uniform vec4 clip_plane;
 uniform float tan_half, aspect, dt, step_scale, iso_value, termination;
 uniform int mode;  // 0 dvr, 1 mip, 2 iso, 3 normals
 uniform ivec2 size;
@@ -45,10 +46,18 @@ void main() {
     float sx = (float(px.x) + 0.5) / float(size.x) * 2.0 - 1.0;
     float sy = 1.0 - (float(px.y) + 0.5) / float(size.y) * 2.0;
     vec3 d = normalize(fwd + sx * tan_half * aspect * right_v + sy * tan_half * up_v);
+    // ray_interval() of render_types.cpp: the clip box, then the clip plane.
     vec3 inv = 1.0 / d;
-    vec3 a = (-half_extent - eye) * inv, b = (half_extent - eye) * inv;
+    vec3 a = (clip_lo - eye) * inv, b = (clip_hi - eye) * inv;
     vec3 lo = min(a, b), hi = max(a, b);
     float t0 = max(max(lo.x, lo.y), max(lo.z, 0.0)), t1 = min(min(hi.x, hi.y), hi.z);
+    if (clip_plane.xyz != vec3(0.0)) {
+        float pa = dot(clip_plane.xyz, (eye + half_extent) / (2.0 * half_extent));
+        float pb = dot(clip_plane.xyz, d / (2.0 * half_extent));
+        if (pb > 0.0) t1 = min(t1, (clip_plane.w - pa) / pb);
+        else if (pb < 0.0) t0 = max(t0, (clip_plane.w - pa) / pb);
+        else if (pa > clip_plane.w) t1 = t0;
+    }
     vec4 c = vec4(0.0);
     if (t1 > t0) {
         float previous = 0.0;
@@ -153,6 +162,9 @@ Image GlRaycaster::render(const RenderSettings& s) {
     glUniform3fv(loc("right_v"), 1, f.right.data());
     glUniform3fv(loc("up_v"), 1, f.up.data());
     glUniform3fv(loc("half_extent"), 1, f.half_extent.data());
+    glUniform3fv(loc("clip_lo"), 1, f.clip_lo.data());
+    glUniform3fv(loc("clip_hi"), 1, f.clip_hi.data());
+    glUniform4fv(loc("clip_plane"), 1, s.clip_plane.data());
     glUniform1f(loc("tan_half"), f.tan_half);
     glUniform1f(loc("aspect"), f.aspect);
     glUniform1f(loc("dt"), f.dt);

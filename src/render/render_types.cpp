@@ -134,9 +134,54 @@ RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& di
         f.right[n] = float(rt[n]);
         f.up[n] = float(up[n]);
     }
+    for (std::size_t n = 0; n < 3; ++n) {
+        f.clip_lo[n] = -f.half_extent[n] + 2 * f.half_extent[n] * s.clip_box[n];
+        f.clip_hi[n] = -f.half_extent[n] + 2 * f.half_extent[n] * s.clip_box[n + 3];
+    }
     f.tan_half = float(std::tan(0.5 * s.camera.fov_deg * M_PI / 180));
     f.aspect = float(double(s.width) / double(s.height));
     return f;
+}
+
+std::array<float, 2> ray_interval(const RayFrame& f, const RenderSettings& s, const std::array<float, 3>& d) {
+    float t0 = 0, t1 = 1e30f;
+    for (std::size_t n = 0; n < 3; ++n) {
+        const float inv = 1.f / d[n];
+        float a = (f.clip_lo[n] - f.eye[n]) * inv, b = (f.clip_hi[n] - f.eye[n]) * inv;
+        if (a > b) std::swap(a, b);
+        t0 = std::max(t0, a), t1 = std::min(t1, b);
+    }
+    // n . u(t) <= d with u(t) = (eye + t dir + half) / (2 half): a + b t <= d.
+    const auto& p = s.clip_plane;
+    if (p[0] != 0 || p[1] != 0 || p[2] != 0) {
+        float a = 0, b = 0;
+        for (std::size_t n = 0; n < 3; ++n) {
+            a += p[n] * (f.eye[n] + f.half_extent[n]) / (2 * f.half_extent[n]);
+            b += p[n] * d[n] / (2 * f.half_extent[n]);
+        }
+        if (b > 0) t1 = std::min(t1, (p[3] - a) / b);
+        else if (b < 0) t0 = std::max(t0, (p[3] - a) / b);
+        else if (a > p[3]) t1 = t0;
+    }
+    return {t0, t1};
+}
+
+std::array<float, 6> RenderSettings::parse_clip_box(const std::string& text) {
+    std::array<float, 6> b;
+    char tail = 0;
+    const bool read = std::sscanf(text.c_str(), "%f,%f,%f,%f,%f,%f%c", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &tail) == 6;
+    bool ok = read;
+    for (std::size_t n = 0; n < 3 && ok; ++n) ok = b[n] >= 0 && b[n + 3] <= 1 && b[n] < b[n + 3];
+    if (!ok) throw InvalidArgument("clip box '" + text + "': expected x0,y0,z0,x1,y1,z1 in [0, 1] with x0 < x1, y0 < y1, z0 < z1");
+    return b;
+}
+
+std::array<float, 4> RenderSettings::parse_clip_plane(const std::string& text) {
+    std::array<float, 4> p;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%f,%f,%f,%f%c", &p[0], &p[1], &p[2], &p[3], &tail) != 4 || (p[0] == 0 && p[1] == 0 && p[2] == 0))
+        throw InvalidArgument("clip plane '" + text + "': expected nx,ny,nz,d with a non-zero normal");
+    return p;
 }
 
 }  // namespace tamr

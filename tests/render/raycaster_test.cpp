@@ -89,6 +89,28 @@ TEST(GlRaycaster, MatchesTheCpuReferenceInEveryMode) {
     }
 }
 
+TEST(GlRaycaster, ClipBoxAndPlaneCutTheSameWayOnBothPaths) {
+    REQUIRE_GL();
+    const Tensor<float> v = normalized(blobs_volume(Shape{40, 36, 30}, 3));
+    GlRaycaster gpu(*context());
+    gpu.upload(v.view(), {1, 1, 1});
+    RenderSettings whole = small(RenderMode::iso);
+    RenderSettings cut = whole;
+    cut.clip_box = RenderSettings::parse_clip_box("0,0,0,0.5,1,1");
+    cut.clip_plane = RenderSettings::parse_clip_plane("0,0,1,0.6");
+    const Image want = render_cpu(v.view(), {1, 1, 1}, cut);
+    const Image got = gpu.render(cut);
+    EXPECT_LT(difference(got, want).mean, 1.0);
+    EXPECT_LT(difference(got, want).share_above, 0.01);
+    // Half the box and part of the depth gone: less is drawn, and the picture changes.
+    const Image full = render_cpu(v.view(), {1, 1, 1}, whole);
+    EXPECT_LT(want.coverage(), full.coverage());
+    EXPECT_GT(difference(want, full).mean, 2.0);
+    EXPECT_THROW(RenderSettings::parse_clip_box("0,0,0,1,1"), InvalidArgument);
+    EXPECT_THROW(RenderSettings::parse_clip_box("0.6,0,0,0.5,1,1"), InvalidArgument);
+    EXPECT_THROW(RenderSettings::parse_clip_plane("0,0,0,1"), InvalidArgument);
+}
+
 TEST(GlRaycaster, EveryModeRendersSomethingAndTheModesDiffer) {
     REQUIRE_GL();
     const Tensor<float> v = normalized(make_dental_source({48, 48, 48})->read_all());

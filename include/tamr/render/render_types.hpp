@@ -44,6 +44,15 @@ struct RenderSettings {
     double samples_per_voxel = 2;  ///< dt = (shortest voxel edge in box units) / this
     float iso = 0.5f;              ///< iso mode: the normalized threshold
     float termination = 0.99f;     ///< early ray termination at this opacity
+    /// Clip box in normalized volume coordinates [0, 1]^3: x0, y0, z0, x1, y1, z1.
+    std::array<float, 6> clip_box{0, 0, 0, 1, 1, 1};
+    /// Clip plane nx, ny, nz, d in normalized coordinates: only points u with n . u <= d are
+    /// drawn; a zero normal draws everything.
+    std::array<float, 4> clip_plane{0, 0, 0, 0};
+    /// Parses "x0,y0,z0,x1,y1,z1" (each in [0, 1], x0 <= x1, ...). Throws InvalidArgument.
+    static std::array<float, 6> parse_clip_box(const std::string& text);
+    /// Parses "nx,ny,nz,d". Throws InvalidArgument.
+    static std::array<float, 4> parse_clip_plane(const std::string& text);
 };
 
 /// RGBA8, rows from the top, x fastest.
@@ -70,7 +79,12 @@ struct RayFrame {
     std::array<float, 3> half_extent;  ///< the box is [-half, half]
     float dt = 0;                      ///< sample spacing
     float step_scale = 1;              ///< dt in units of the shortest voxel edge (opacity correction)
+    std::array<float, 3> clip_lo, clip_hi;  ///< the clip box in box units
 };
+
+/// The part [t0, t1] of a ray (origin eye, unit direction d) inside the clip box and on the kept
+/// side of the clip plane; t1 <= t0 when it misses. The one definition both ray casters use.
+std::array<float, 2> ray_interval(const RayFrame& frame, const RenderSettings& settings, const std::array<float, 3>& d);
 
 RayFrame ray_frame(const RenderSettings& settings, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing);
 
