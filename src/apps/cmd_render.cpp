@@ -6,8 +6,10 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <map>
 
 #include "cli_common.hpp"
@@ -40,6 +42,8 @@ struct RenderOptions {
     bool cpu = false;
     double feature_scale = -1;  // < 0: not given
     std::string clip, clip_plane;
+    std::size_t frames = 1;
+    std::string path = "orbit", stats;
     std::string axis = "z";
     double at = 0.5;
 };
@@ -99,6 +103,22 @@ std::pair<std::size_t, std::size_t> parse_size(const std::string& text) {
     return {w, h};
 }
 
+// The camera of frame f of a path: an orbit turns the azimuth through 360 degrees, a zoom moves
+// to a third of the distance.
+Camera path_camera(const RenderOptions& o, const Camera& start, std::size_t f) {
+    Camera c = start;
+    const double t = o.frames > 1 ? double(f) / double(o.frames) : 0.0;
+    if (o.path == "orbit") c.azimuth_deg += 360.0 * t;
+    else if (o.path == "zoom") c.distance *= 1.0 - (2.0 / 3.0) * (o.frames > 1 ? double(f) / double(o.frames - 1) : 0.0);
+    return c;
+}
+
+std::string frame_path(const std::string& pattern, std::size_t f) {
+    char name[4096];
+    std::snprintf(name, sizeof name, pattern.c_str(), static_cast<int>(f));
+    return name;
+}
+
 void run_render(const RenderOptions& o) {
     RenderSettings s;
     std::tie(s.width, s.height) = parse_size(o.size);
@@ -110,40 +130,90 @@ void run_render(const RenderOptions& o) {
     s.iso = o.iso;
     if (!o.clip.empty()) s.clip_box = RenderSettings::parse_clip_box(o.clip);
     if (!o.clip_plane.empty()) s.clip_plane = RenderSettings::parse_clip_plane(o.clip_plane);
-    Stopwatch watch;
-    const Shown shown = load(o, &s);
-    const double load_ms = watch.seconds() * 1e3;
-    Image image;
+    if (o.path != "orbit" && o.path != "zoom") throw InvalidArgument("--path " + o.path + " is neither orbit nor zoom");
+    const std::size_t frames = std::max<std::size_t>(1, o.frames);
+    if (frames > 1) {
+        const auto percent = o.output.find('%');
+        if (percent == std::string::npos || o.output.find('%', percent + 1) != std::string::npos ||
+            o.output.find_first_of("diu", percent) == std::string::npos)
+            throw InvalidArgument("--frames needs -o with one %d-style field, e.g. frame_%04d.png");
+    }
+    const Camera start = s.camera;
+    std::unique_ptr<GlContext> context;
+    std::unique_ptr<GlRaycaster> gpu;
     std::string device = "CPU reference";
-    double upload_ms = 0, render_ms = 0;
-    if (o.cpu) {
-        watch.restart();
-        image = render_cpu(shown.volume.view(), shown.spacing, s);
-        render_ms = watch.seconds() * 1e3;
-    } else {
-        auto context = GlContext::create_headless();
+    if (!o.cpu) {
+        context = GlContext::create_headless();
         device = context->description();
-        GlRaycaster gpu(*context);
+        gpu = std::make_unique<GlRaycaster>(*context);
+    }
+    std::string csv = "frame,azimuth_deg,distance,select_ms,decode_ms,upload_ms,render_ms,bricks,coverage\n";
+    Shown shown;
+    std::vector<LodChoice> previous;
+    for (std::size_t f = 0; f < frames; ++f) {
+        s.camera = path_camera(o, start, f);
+        Stopwatch watch;
+        // A frame decodes and uploads only when its selection changed (a view-dependent feature
+        // scale) or on the first frame.
+        double select_ms = 0, decode_ms = 0, upload_ms = 0;
+        bool changed = f == 0;
+        if (f > 0 && o.feature_scale >= 0) {
+            LodOptions lod;
+            lod.feature_scale = o.feature_scale;
+            const auto choices = select_lod(*shown.reader, lod, &s);
+            select_ms = watch.seconds() * 1e3;
+            changed = choices.size() != previous.size() ||
+                      !std::equal(choices.begin(), choices.end(), previous.begin(), [](const LodChoice& a, const LodChoice& b) {
+                          return a.brick == b.brick && a.rank == b.rank;
+                      });
+        }
+        if (changed) {
+            watch.restart();
+            shown = load(o, &s);
+            decode_ms = watch.seconds() * 1e3;
+            previous = shown.choices;
+            if (gpu) {
+                watch.restart();
+                gpu->upload(shown.volume.view(), shown.spacing);
+                upload_ms = watch.seconds() * 1e3;
+            }
+        }
+        Image image;
+        double render_ms = 0;
         watch.restart();
-        gpu.upload(shown.volume.view(), shown.spacing);
-        upload_ms = watch.seconds() * 1e3;
-        image = gpu.render(s);
-        render_ms = gpu.last_render_ms();
+        if (gpu) {
+            image = gpu->render(s);
+            render_ms = gpu->last_render_ms();
+        } else {
+            image = render_cpu(shown.volume.view(), shown.spacing, s);
+            render_ms = watch.seconds() * 1e3;
+        }
+        if (bricks) draw_brick_boxes(image, *shown.reader, shown.choices, s);
+        const std::string path = frames > 1 ? frame_path(o.output, f) : o.output;
+        write_png(path, image);
+        csv += fmt::format("{},{:.3f},{:.4f},{:.2f},{:.2f},{:.2f},{:.2f},{},{:.4f}\n", f, s.camera.azimuth_deg, s.camera.distance,
+                           select_ms, decode_ms, upload_ms, render_ms, shown.choices.size(), image.coverage());
+        if (frames == 1 || f + 1 == frames) {
+            std::printf("tamr render: %s -> %s (%zu frame%s, %zux%zu, %s, %s)\n", o.input.c_str(), path.c_str(), frames,
+                        frames > 1 ? "s" : "", s.width, s.height, bricks ? "bricks" : render_mode_name(s.mode).c_str(), device.c_str());
+            if (o.feature_scale >= 0) {
+                // The selection: bricks per level and rank.
+                std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> histogram;
+                for (const LodChoice& c : shown.choices) histogram[{c.brick.level, c.rank}]++;
+                std::printf("  feature scale %g: %zu bricks;", o.feature_scale, shown.choices.size());
+                for (const auto& [key, count] : histogram) std::printf(" level %u rank %u: %zu;", key.first, key.second, count);
+                std::printf("\n");
+            }
+            std::printf("  volume %s: decode %.1f ms, upload %.1f ms, ray casting %.1f ms; %.0f%% of the pixels lit\n",
+                        shown.volume.shape().to_string().c_str(), decode_ms, upload_ms, render_ms, 100 * image.coverage());
+        }
     }
-    if (bricks) draw_brick_boxes(image, *shown.reader, shown.choices, s);
-    write_png(o.output, image);
-    std::printf("tamr render: %s -> %s (%zux%zu, %s, %s)\n", o.input.c_str(), o.output.c_str(), s.width, s.height,
-                bricks ? "bricks" : render_mode_name(s.mode).c_str(), device.c_str());
-    if (o.feature_scale >= 0) {
-        // The selection: bricks per level and rank.
-        std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> histogram;
-        for (const LodChoice& c : shown.choices) histogram[{c.brick.level, c.rank}]++;
-        std::printf("  feature scale %g: %zu bricks;", o.feature_scale, shown.choices.size());
-        for (const auto& [key, count] : histogram) std::printf(" level %u rank %u: %zu;", key.first, key.second, count);
-        std::printf("\n");
+    if (!o.stats.empty()) {
+        std::ofstream out(o.stats, std::ios::trunc);
+        out << csv;
+        if (!out) throw IoError("cannot write " + o.stats);
+        log_info("wrote per-frame statistics to " + o.stats);
     }
-    std::printf("  volume %s: decode %.1f ms, upload %.1f ms, ray casting %.1f ms; %.0f%% of the pixels lit\n",
-                shown.volume.shape().to_string().c_str(), load_ms, upload_ms, render_ms, 100 * image.coverage());
 }
 
 void run_slice(const RenderOptions& o) {
@@ -198,6 +268,9 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--iso", o->iso, "iso/normals: threshold in [0, 1] of the value range")->capture_default_str();
     cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
     cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");
+    cmd->add_option("--frames", o->frames, "Frames along --path (-o then needs a %d field, e.g. frame_%04d.png)")->capture_default_str();
+    cmd->add_option("--path", o->path, "Camera path: orbit (a full turn) or zoom (to a third of the distance)")->capture_default_str();
+    cmd->add_option("--stats", o->stats, "Per-frame statistics CSV: select, decode, upload, render ms, bricks");
     cmd->add_option("--clip", o->clip, "Clip box x0,y0,z0,x1,y1,z1 in [0, 1] volume coordinates");
     cmd->add_option("--clip-plane", o->clip_plane, "Clip plane nx,ny,nz,d: keep the points u (in [0, 1]^3) with n . u <= d");
     cmd->callback([o] { run_render(*o); });

@@ -359,6 +359,26 @@ TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     ASSERT_EQ(fine.status, 0) << fine.err;
     EXPECT_NE(fine.out.find("feature scale 0: 27 bricks; level 0 rank 8: 27;"), std::string::npos) << fine.out;
     expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --rank 4", "no --level or --rank");
+    // A zoom path: a frame per step, statistics per frame, the selection refining as the camera
+    // comes closer (Alg. 15's screen size).
+    // The scale: what the root meets at its full rank (it does not at rank 2).
+    const nlohmann::json j = nlohmann::json::parse(tamr("info " + out.string() + " --json").out);
+    const double eps = j["levels"].back()["lod_errors"].back()["mean"].get<double>() * 1.0001;
+    const auto stats = dir_ / "frames.csv";
+    const auto path = tamr("-q render " + out.string() + " -o " + (dir_ / "z_%02d.png").string() + " --size 40x40 --cpu --feature-scale " +
+                           std::to_string(eps) + " --path zoom --frames 4 --camera 0,10,9 --stats " + stats.string());
+    ASSERT_EQ(path.status, 0) << path.err;
+    for (int f = 0; f < 4; ++f) EXPECT_TRUE(std::filesystem::exists(dir_ / ("z_0" + std::to_string(f) + ".png"))) << f;
+    std::istringstream lines(test::read_bytes(stats));
+    std::string line;
+    std::getline(lines, line);
+    EXPECT_EQ(line, "frame,azimuth_deg,distance,select_ms,decode_ms,upload_ms,render_ms,bricks,coverage");
+    std::vector<int> bricks;
+    while (std::getline(lines, line)) bricks.push_back(std::stoi(line.substr(line.rfind(',', line.rfind(',') - 1) + 1)));
+    ASSERT_EQ(bricks.size(), 4u);
+    EXPECT_LT(bricks.front(), bricks.back());
+    expect_clear_error("render " + out.string() + " -o x.png --frames 3", "--frames needs -o with one %d-style field");
+    expect_clear_error("render " + out.string() + " -o x%d.png --frames 3 --path spiral", "--path spiral");
 }
 
 TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeFeatureScales) {
