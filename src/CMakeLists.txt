@@ -46,15 +46,7 @@ tamr_add_module(decode
   SOURCES decode/extract.cpp decode/brick_decoder.cpp decode/brick_cache.cpp
   DEPENDS tamr::store)
 
-find_package(zfp REQUIRED)
 find_package(PNG REQUIRED)
-tamr_add_module(eval
-  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp eval/line_chart.cpp eval/studies.cpp
-  DEPENDS tamr::decode tamr::hierarchy
-  PRIVATE_DEPENDS fmt::fmt zfp::zfp PNG::PNG)
-# zfp and libpng must follow the static library on the link line.
-target_link_libraries(tamr_eval INTERFACE zfp::zfp PNG::PNG)
-
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 tamr_add_module(render
   SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
@@ -62,6 +54,14 @@ tamr_add_module(render
   DEPENDS tamr::decode
   PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG)
 target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
+
+find_package(zfp REQUIRED)
+tamr_add_module(eval
+  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp eval/line_chart.cpp eval/studies.cpp
+  DEPENDS tamr::render tamr::hierarchy
+  PRIVATE_DEPENDS fmt::fmt zfp::zfp)
+# zfp must follow the static library on the link line.
+target_link_libraries(tamr_eval INTERFACE zfp::zfp)
 
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)

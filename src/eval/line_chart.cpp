@@ -1,7 +1,5 @@
 #include "tamr/eval/line_chart.hpp"
 
-#include <png.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -9,6 +7,7 @@
 #include <sstream>
 
 #include "tamr/core/error.hpp"
+#include "tamr/render/render_types.hpp"
 #include "text_output.hpp"
 
 namespace tamr {
@@ -86,34 +85,16 @@ void write_svg(const LineChart& chart, const std::filesystem::path& path) {
 void write_png(const std::filesystem::path& path, TensorView<const float> image, float lo, float hi) {
     if (image.order() != 2) throw InvalidArgument("write_png: a 2-D image, got order " + std::to_string(image.order()));
     const std::size_t w = image.dim(0), h = image.dim(1);
-    std::vector<unsigned char> pixels(w * h);
+    Image out{w, h, std::vector<std::uint8_t>(4 * w * h, 255)};
     const float scale = hi > lo ? 255.f / (hi - lo) : 0.f;
+    // Image rows run downward; volume y grows upward in the viewer convention: flip.
     for (std::size_t y = 0; y < h; ++y)
-        for (std::size_t x = 0; x < w; ++x)
-            pixels[x + w * y] = static_cast<unsigned char>(std::clamp((image(x, y) - lo) * scale + 0.5f, 0.f, 255.f));
-    std::filesystem::path temporary = path;
-    temporary += ".partial";
-    FILE* f = std::fopen(temporary.c_str(), "wb");
-    if (!f) throw IoError("cannot write " + temporary.string());
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-    png_infop info = png ? png_create_info_struct(png) : nullptr;
-    if (!png || !info || setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &info);
-        std::fclose(f);
-        std::filesystem::remove(temporary);
-        throw IoError("libpng failed writing " + path.string());
-    }
-    png_init_io(png, f);
-    png_set_IHDR(png, info, static_cast<png_uint_32>(w), static_cast<png_uint_32>(h), 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
-                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_write_info(png, info);
-    // Image y grows downward in PNG; volume y grows upward in the viewer convention: flip.
-    for (std::size_t y = 0; y < h; ++y) png_write_row(png, pixels.data() + w * (h - 1 - y));
-    png_write_end(png, nullptr);
-    png_destroy_write_struct(&png, &info);
-    const bool ok = std::fclose(f) == 0;
-    if (!ok) throw IoError("cannot write " + temporary.string());
-    std::filesystem::rename(temporary, path);
+        for (std::size_t x = 0; x < w; ++x) {
+            const auto grey = static_cast<std::uint8_t>(std::clamp((image(x, y) - lo) * scale + 0.5f, 0.f, 255.f));
+            std::uint8_t* px = out.rgba.data() + 4 * (x + w * (h - 1 - y));
+            px[0] = px[1] = px[2] = grey;
+        }
+    write_png(path.string(), out);
 }
 
 Tensor<float> volume_slice(TensorView<const float> volume, std::size_t z) {
