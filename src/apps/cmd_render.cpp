@@ -40,6 +40,7 @@ struct RenderOptions {
     double samples = 2;
     float iso = 0.5f;
     bool cpu = false;
+    bool skipping = true;
     double feature_scale = -1;  // < 0: not given
     std::string clip, clip_plane;
     std::size_t frames = 1;
@@ -128,6 +129,7 @@ void run_render(const RenderOptions& o) {
     s.mode = bricks ? RenderMode::dvr : parse_render_mode(o.mode);
     s.samples_per_voxel = o.samples;
     s.iso = o.iso;
+    s.empty_space_skipping = o.skipping;
     if (!o.clip.empty()) s.clip_box = RenderSettings::parse_clip_box(o.clip);
     if (!o.clip_plane.empty()) s.clip_plane = RenderSettings::parse_clip_plane(o.clip_plane);
     if (o.path != "orbit" && o.path != "zoom") throw InvalidArgument("--path " + o.path + " is neither orbit nor zoom");
@@ -268,6 +270,7 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--iso", o->iso, "iso/normals: threshold in [0, 1] of the value range")->capture_default_str();
     cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
     cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");
+    cmd->add_flag("!--no-skipping", o->skipping, "dvr: sample the empty 8^3 blocks too (for comparison; the image is the same)");
     cmd->add_option("--frames", o->frames, "Frames along --path (-o then needs a %d field, e.g. frame_%04d.png)")->capture_default_str();
     cmd->add_option("--path", o->path, "Camera path: orbit (a full turn) or zoom (to a third of the distance)")->capture_default_str();
     cmd->add_option("--stats", o->stats, "Per-frame statistics CSV: select, decode, upload, render ms, bricks");

@@ -2,9 +2,12 @@
 
 #include <epoxy/gl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
 #include "tamr/core/timer.hpp"
 
 namespace tamr {
@@ -23,6 +26,18 @@ uniform float tan_half, aspect, dt, step_scale, iso_value, termination;
 uniform int mode;  // 0 dvr, 1 mip, 2 iso, 3 normals
 uniform ivec2 size;
 uniform ivec3 dims;
+layout(binding = 2) uniform usampler3D occupancy;  // per 8^3 block: 1 where the TF is not transparent
+uniform int skipping;
+
+// The parameter where the ray leaves the 8^3 block that holds p (box units).
+float block_exit(vec3 p, vec3 d) {
+    vec3 u = (p + half_extent) / (2.0 * half_extent) * vec3(dims) / 8.0;  // block coordinates
+    vec3 cell = floor(u);
+    vec3 next = cell + step(vec3(0.0), d);                                 // the face ahead per axis
+    vec3 tb = (next - u) * 8.0 / vec3(dims) * (2.0 * half_extent) / d;     // parameter to reach it
+    tb = mix(tb, vec3(1e30), equal(d, vec3(0.0)));
+    return min(min(tb.x, tb.y), tb.z);
+}
 
 float sample_at(vec3 p) { return texture(volume, (p + half_extent) / (2.0 * half_extent)).r; }
 
@@ -64,6 +79,17 @@ void main() {
         for (int k = 0;; ++k) {
             float t = t0 + (float(k) + 0.5) * dt;
             if (t >= t1) break;
+            if (mode == 0 && skipping != 0) {
+                vec3 p = eye + t * d;
+                ivec3 block = clamp(ivec3((p + half_extent) / (2.0 * half_extent) * vec3(dims) / 8.0), ivec3(0),
+                                    textureSize(occupancy, 0) - 1);
+                if (texelFetch(occupancy, block, 0).r == 0u) {
+                    // Every sample in this block adds nothing: continue at the first one past it.
+                    int next = int(ceil((t + block_exit(p, d) - t0) / dt - 0.5));
+                    k = max(k, next - 1);
+                    continue;
+                }
+            }
             float v = sample_at(eye + t * d);
             if (mode == 0) {
                 vec4 e = texture(tf, (clamp(v, 0.0, 1.0) * 255.0 + 0.5) / 256.0);
@@ -120,6 +146,7 @@ GlRaycaster::~GlRaycaster() {
     if (tf_) glDeleteTextures(1, &tf_);
     if (target_) glDeleteTextures(1, &target_);
     if (query_) glDeleteQueries(1, &query_);
+    if (occupancy_) glDeleteTextures(1, &occupancy_);
     if (program_) glDeleteProgram(program_);
 }
 
@@ -138,6 +165,26 @@ void GlRaycaster::upload(TensorView<const float> volume, const std::array<double
     if (glGetError() != GL_NO_ERROR) throw Error("ray caster: the volume texture could not be created (too large for this GL?)");
     dims_ = {volume.dim(0), volume.dim(1), volume.dim(2)};
     spacing_ = spacing;
+    // Min and max per 8^3 block, one voxel of margin (trilinear samples reach that far).
+    for (std::size_t n = 0; n < 3; ++n) blocks_[n] = (dims_[n] + 7) / 8;
+    block_min_.assign(blocks_[0] * blocks_[1] * blocks_[2], 1e30f);
+    block_max_.assign(block_min_.size(), -1e30f);
+    default_thread_pool().parallel_for(blocks_[2], [&](std::size_t bz) {
+        for (std::size_t by = 0; by < blocks_[1]; ++by)
+            for (std::size_t bx = 0; bx < blocks_[0]; ++bx) {
+                const std::size_t b[3] = {bx, by, bz};
+                std::size_t lo[3], hi[3];
+                for (std::size_t n = 0; n < 3; ++n) lo[n] = b[n] * 8 > 0 ? b[n] * 8 - 1 : 0, hi[n] = std::min(dims_[n], b[n] * 8 + 9);
+                float mn = 1e30f, mx = -1e30f;
+                for (std::size_t z = lo[2]; z < hi[2]; ++z)
+                    for (std::size_t y = lo[1]; y < hi[1]; ++y) {
+                        const float* row = volume.data() + dims_[0] * (y + dims_[1] * z);
+                        for (std::size_t x = lo[0]; x < hi[0]; ++x) mn = std::min(mn, row[x]), mx = std::max(mx, row[x]);
+                    }
+                const std::size_t at = bx + blocks_[0] * (by + blocks_[1] * bz);
+                block_min_[at] = mn, block_max_[at] = mx;
+            }
+    });
 }
 
 Image GlRaycaster::render(const RenderSettings& s) {
@@ -155,6 +202,32 @@ Image GlRaycaster::render(const RenderSettings& s) {
     glTextureParameteri(tf_, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     glTextureParameteri(tf_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTextureParameteri(tf_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    // Occupancy for this transfer function: a block is empty when alpha is zero over its whole
+    // value range (the table is interpolated linearly, so the entries around the range count).
+    std::vector<std::uint8_t> occupied(block_min_.size(), 1);
+    if (s.mode == RenderMode::dvr && s.empty_space_skipping) {
+        const std::size_t last = s.tf.table.size() - 1;
+        for (std::size_t b = 0; b < occupied.size(); ++b) {
+            const auto index = [&](float v) { return std::clamp(v, 0.f, 1.f) * float(last); };
+            const std::size_t i0 = static_cast<std::size_t>(std::floor(index(block_min_[b])));
+            const std::size_t i1 = std::min(last, static_cast<std::size_t>(std::ceil(index(block_max_[b]))));
+            bool any = false;
+            for (std::size_t i = i0; i <= i1 && !any; ++i) any = s.tf.table[i][3] > 0;
+            occupied[b] = any;
+        }
+    }
+    if (!occupancy_) {
+        glCreateTextures(GL_TEXTURE_3D, 1, &occupancy_);
+    } else {
+        glDeleteTextures(1, &occupancy_);
+        glCreateTextures(GL_TEXTURE_3D, 1, &occupancy_);
+    }
+    glTextureStorage3D(occupancy_, 1, GL_R8UI, GLsizei(blocks_[0]), GLsizei(blocks_[1]), GLsizei(blocks_[2]));
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage3D(occupancy_, 0, 0, 0, 0, GLsizei(blocks_[0]), GLsizei(blocks_[1]), GLsizei(blocks_[2]), GL_RED_INTEGER,
+                        GL_UNSIGNED_BYTE, occupied.data());
+    glTextureParameteri(occupancy_, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTextureParameteri(occupancy_, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     glUseProgram(program_);
     const auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
     glUniform3fv(loc("eye"), 1, f.eye.data());
@@ -174,6 +247,8 @@ Image GlRaycaster::render(const RenderSettings& s) {
     glUniform1i(loc("mode"), static_cast<int>(s.mode));
     glUniform2i(loc("size"), GLint(s.width), GLint(s.height));
     glUniform3i(loc("dims"), GLint(dims_[0]), GLint(dims_[1]), GLint(dims_[2]));
+    glUniform1i(loc("skipping"), s.mode == RenderMode::dvr && s.empty_space_skipping ? 1 : 0);
+    glBindTextureUnit(2, occupancy_);
     glBindTextureUnit(0, volume_);
     glBindTextureUnit(1, tf_);
     glBindImageTexture(0, target_, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);

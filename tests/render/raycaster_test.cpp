@@ -111,6 +111,25 @@ TEST(GlRaycaster, ClipBoxAndPlaneCutTheSameWayOnBothPaths) {
     EXPECT_THROW(RenderSettings::parse_clip_plane("0,0,0,1"), InvalidArgument);
 }
 
+TEST(GlRaycaster, EmptySpaceSkippingLeavesTheImageAsItIs) {
+    REQUIRE_GL();
+    // A transfer function transparent below 0.45: most 8^3 blocks of the blobs are empty.
+    const Tensor<float> v = normalized(blobs_volume(Shape{64, 56, 48}, 5));
+    GlRaycaster gpu(*context());
+    gpu.upload(v.view(), {1, 1, 1});
+    RenderSettings s = small(RenderMode::dvr);
+    for (std::size_t i = 0; i < s.tf.table.size(); ++i)
+        if (i < 115) s.tf.table[i][3] = 0;
+    const Image skipped = gpu.render(s);
+    s.empty_space_skipping = false;
+    const Image full = gpu.render(s);
+    EXPECT_EQ(skipped.rgba, full.rgba);  // the skipped samples add exactly nothing
+    EXPECT_GT(full.coverage(), 0.05);
+    const Difference d = difference(skipped, render_cpu(v.view(), {1, 1, 1}, s));
+    EXPECT_LT(d.mean, 1.0);
+    EXPECT_LT(d.share_above, 0.01);
+}
+
 TEST(GlRaycaster, EveryModeRendersSomethingAndTheModesDiffer) {
     REQUIRE_GL();
     const Tensor<float> v = normalized(make_dental_source({48, 48, 48})->read_all());

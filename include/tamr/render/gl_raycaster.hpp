@@ -6,6 +6,7 @@
 // coefficients and per-brick LOD selection (Alg. 12-15) build on it.
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include "tamr/render/gl_context.hpp"
 #include "tamr/render/render_types.hpp"
@@ -30,7 +31,10 @@ public:
 
 private:
     GlContext& context_;
-    unsigned program_ = 0, volume_ = 0, tf_ = 0, target_ = 0, query_ = 0;
+    unsigned program_ = 0, volume_ = 0, tf_ = 0, target_ = 0, query_ = 0, occupancy_ = 0;
+    // Per 8^3 block (with a voxel of margin for the trilinear footprint): min and max value.
+    std::vector<float> block_min_, block_max_;
+    std::array<std::size_t, 3> blocks_{0, 0, 0};
     std::array<std::size_t, 3> dims_{0, 0, 0};
     std::array<double, 3> spacing_{1, 1, 1};
     std::size_t target_w_ = 0, target_h_ = 0;

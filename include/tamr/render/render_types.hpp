@@ -49,6 +49,9 @@ struct RenderSettings {
     /// Clip plane nx, ny, nz, d in normalized coordinates: only points u with n . u <= d are
     /// drawn; a zero normal draws everything.
     std::array<float, 4> clip_plane{0, 0, 0, 0};
+    /// dvr on the GPU: jump over 8^3 blocks in which the transfer function is transparent for
+    /// every value (the image does not change: those samples add nothing).
+    bool empty_space_skipping = true;
     /// Parses "x0,y0,z0,x1,y1,z1" (each in [0, 1], x0 <= x1, ...). Throws InvalidArgument.
     static std::array<float, 6> parse_clip_box(const std::string& text);
     /// Parses "nx,ny,nz,d". Throws InvalidArgument.
