@@ -71,13 +71,7 @@ void run_compress_global(const CompressOptions& o) {
     options.border = o.border;
     options.rank = o.rank ? o.rank : 32;
     if (!o.lod_ranks.empty()) options.lod_ranks = parse_rank_list(o.lod_ranks);
-    else {
-        options.lod_ranks.clear();
-        for (const std::uint32_t r : kDefaultLodRanks)
-            if (r <= options.rank) options.lod_ranks.push_back(r);
-        if (options.lod_ranks.empty() || options.lod_ranks.back() != options.rank)
-            if (options.lod_ranks.size() < kMaxLodRanks) options.lod_ranks.push_back(static_cast<std::uint32_t>(options.rank));
-    }
+    else options.lod_ranks = default_lod_ranks(options.rank);
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
     options.hooi.iterations = o.iterations ? o.iterations : 2;

@@ -46,9 +46,7 @@ void render_feature_scales(const DemoOptions& o, VolumeSource& source, const Ten
     GlobalBuildOptions build;
     build.inner = std::max<std::size_t>(16, o.size / 4);
     build.rank = std::min<std::size_t>(32, build.inner);
-    build.lod_ranks.clear();
-    for (const std::uint32_t r : kDefaultLodRanks)
-        if (r <= build.rank) build.lod_ranks.push_back(r);
+    build.lod_ranks = default_lod_ranks(build.rank);
     {
         ContainerWriter writer(dir / "volume2.tamr", container_header(source.info(), build));
         build_global(source, writer, build);

@@ -82,6 +82,7 @@ void run_container_info(const InfoOptions& o) {
         j["quantization"] = h.quantization.name();
         j["bytes"] = reader->file_size();
         j["bytes_per_voxel"] = double(reader->file_size()) / voxels;
+        j["bases_bytes"] = reader->bases().size();
         nlohmann::json levels = nlohmann::json::array();
         for (std::size_t l = 0; l < octree.level_count(); ++l) {
             const Dims3& d = octree.level_dims(l);
@@ -127,7 +128,9 @@ void run_container_info(const InfoOptions& o) {
                 std::string(dtype_name(h.dtype)).c_str(), h.spacing[0], h.spacing[1], h.spacing[2], h.range.min, h.range.max);
     std::printf("bricks:       %zu^3 (%u inner + %u border), rank %u, %s\n", octree.brick_size(), h.inner, h.border, h.rank,
                 h.quantization.name().c_str());
-    std::printf("size:         %.2f MB, %.4f bytes per voxel\n", double(reader->file_size()) / 1e6, double(reader->file_size()) / voxels);
+    std::printf("size:         %.2f MB, %.4f bytes per voxel", double(reader->file_size()) / 1e6, double(reader->file_size()) / voxels);
+    if (reader->global_bases()) std::printf(" (global bases %.3f MB)", double(reader->bases().size()) / 1e6);
+    std::printf("\n");
     std::printf("  level  dims            grid          bricks  constant  payload MB\n");
     for (std::size_t l = 0; l < octree.level_count(); ++l) {
         const auto& g = octree.grid(l);

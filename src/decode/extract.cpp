@@ -60,7 +60,11 @@ struct ToU16 {
     std::uint16_t* out;
     std::size_t voxels;
     float lo, scale;
-    void constant(float v) { to_u16(&v, 1, lo, scale, out), std::fill(out + 1, out + voxels, out[0]); }
+    void constant(float v) {
+        std::uint16_t code;
+        to_u16(&v, 1, lo, scale, &code);
+        std::fill(out, out + voxels, code);
+    }
     void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k) { d.decode_u16(p, k, lo, scale, out); }
     void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f) {
         d.decode_u16(p, k, f, lo, scale, out);

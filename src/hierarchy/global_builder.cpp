@@ -22,11 +22,6 @@ namespace {
 
 using detail::SliceRing;
 
-// The full-resolution rows of brick `index` along `mode` at `level`: its inner region there.
-std::array<std::size_t, 2> fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
-    const std::size_t span = octree.inner() << level;
-    return {index * span, std::min(octree.dims()[mode], (index + 1) * span)};
-}
 
 // A matrix view of rows [begin, end) of a column-major matrix.
 template <class T>
@@ -180,9 +175,9 @@ private:
     // LOD sums of a brick of `level`.
     void accumulate(const BrickId& id, std::size_t ya, std::size_t yb, std::size_t za, std::size_t zb, LodSums& into) {
         const std::size_t level = id.level;
-        const auto fx = fine_rows(octree_, level, 0, id.position[0]);
-        const auto fy = fine_rows(octree_, level, 1, id.position[1]);
-        const auto fz = fine_rows(octree_, level, 2, id.position[2]);
+        const auto fx = brick_fine_rows(octree_, level, 0, id.position[0]);
+        const auto fy = brick_fine_rows(octree_, level, 1, id.position[1]);
+        const auto fz = brick_fine_rows(octree_, level, 2, id.position[2]);
         const Interpolation& qx = interp(level, 0, id.position[0]);
         const Interpolation& qy = interp(level, 1, id.position[1]);
         const Interpolation& qz = interp(level, 2, id.position[2]);
@@ -239,7 +234,7 @@ private:
                 for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
                     BrickId id{static_cast<std::uint32_t>(level), {bx, by, row}};
                     LodSums* sums = &pending_[octree_.node_id(id)];
-                    const auto fy = fine_rows(octree_, level, 1, by);
+                    const auto fy = brick_fine_rows(octree_, level, 1, by);
                     for (std::size_t y = fy[0]; y < fy[1]; y += 32) tasks.push_back({id, sums, y, std::min(fy[1], y + 32)});
                 }
         }
@@ -351,26 +346,25 @@ private:
         }
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
         // slices went by.
-        LodSums local;
-        LodSums* sums = &local;
+        LodSums sums;
         if (level == 0) {
-            const auto fy = fine_rows(octree_, 0, 1, id.position[1]);
-            const auto fz = fine_rows(octree_, 0, 2, id.position[2]);
-            accumulate(id, fy[0], fy[1], fz[0], fz[1], local);
+            const auto fy = brick_fine_rows(octree_, 0, 1, id.position[1]);
+            const auto fz = brick_fine_rows(octree_, 0, 2, id.position[2]);
+            accumulate(id, fy[0], fy[1], fz[0], fz[1], sums);
         } else {
             std::lock_guard lock(lod_mutex_);
             const auto it = pending_.find(octree_.node_id(id));
             if (it == pending_.end()) throw Error("global build: no LOD sums for a brick of level " + std::to_string(level));
-            local = std::move(it->second);
+            sums = std::move(it->second);
             pending_.erase(it);
         }
         std::uint64_t expected = 1;
         for (std::size_t n = 0; n < 3; ++n) {
-            const auto f = fine_rows(octree_, level, n, id.position[n]);
+            const auto f = brick_fine_rows(octree_, level, n, id.position[n]);
             expected *= f[1] - f[0];
         }
-        if (sums->count != expected) throw Error("global build: LOD sums of a brick are incomplete");
-        const auto errors = lod_errors(id, *sums, constant ? nullptr : &core, value);
+        if (sums.count != expected) throw Error("global build: LOD sums of a brick are incomplete");
+        const auto errors = lod_errors(id, sums, constant ? nullptr : &core, value);
         const double lod_seconds = watch.seconds();
         if (constant) {
             sink_.add_constant_brick(id, value, errors);
@@ -451,27 +445,51 @@ private:
 
 }  // namespace
 
-Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases, std::size_t level, std::size_t mode,
-                                 std::size_t index) {
-    const auto f = fine_rows(octree, level, mode, index);
+std::vector<std::uint32_t> default_lod_ranks(std::size_t rank) {
+    std::vector<std::uint32_t> out;
+    for (const std::uint32_t r : kDefaultLodRanks)
+        if (r <= rank) out.push_back(r);
+    if ((out.empty() || out.back() != rank) && out.size() < kMaxLodRanks) out.push_back(static_cast<std::uint32_t>(rank));
+    return out;
+}
+
+std::array<std::size_t, 2> brick_fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
+    const std::size_t span = octree.inner() << level;
+    return {index * span, std::min(octree.dims()[mode], (index + 1) * span)};
+}
+
+LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
+    LodTaps t;
+    t.fine = brick_fine_rows(octree, level, mode, index);
     const auto b = GlobalBases::block_rows(octree, level, mode, index);
-    const Tensor<float>& p = bases.block(level, mode, index).basis;
-    const std::size_t cols = p.dim(1);
+    t.block_first = b[0];
     const double scale = double(std::size_t(1) << level);
-    Tensor<double> q(Shape{f[1] - f[0], cols}, uninitialized);
-    for (std::size_t x = f[0]; x < f[1]; ++x) {
-        // The fine voxel's centre in level coordinates; samples clamp to the block (whose
-        // borders hold the neighbours at every inner edge, and which ends at the volume's).
-        const double c = (double(x) + 0.5) / scale - 0.5;
-        const double c0 = std::floor(c), t = c - c0;
-        const auto clamp = [&](double v) {
+    for (std::size_t x = t.fine[0]; x < t.fine[1]; ++x) {
+        // Samples clamp to the block, whose borders hold the neighbours at every inner edge and
+        // which ends where the volume does.
+        const double c = (double(x) + 0.5) / scale - 0.5, c0 = std::floor(c);
+        const auto row = [&](double v) {
             return static_cast<std::size_t>(std::clamp<double>(v, double(b[0]), double(b[1] - 1)) - double(b[0]));
         };
-        const std::size_t i0 = clamp(c0), i1 = clamp(c0 + 1);
-        for (std::size_t j = 0; j < cols; ++j) q(x - f[0], j) = (1 - t) * double(p(i0, j)) + t * double(p(i1, j));
+        t.lo.push_back(row(c0));
+        t.hi.push_back(row(c0 + 1));
+        t.weight.push_back(c - c0);
     }
+    return t;
+}
+
+Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases, std::size_t level, std::size_t mode,
+                                 std::size_t index) {
+    const LodTaps t = lod_taps(octree, level, mode, index);
+    const Tensor<float>& p = bases.block(level, mode, index).basis;
+    const std::size_t cols = p.dim(1), rows = t.lo.size();
+    Tensor<double> q(Shape{rows, cols}, uninitialized);
+    for (std::size_t j = 0; j < cols; ++j)
+        for (std::size_t r = 0; r < rows; ++r)
+            q(r, j) = (1 - t.weight[r]) * double(p(t.lo[r], j)) + t.weight[r] * double(p(t.hi[r], j));
     return q;
 }
+
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
     GlobalBuilder builder(source, sink, options);

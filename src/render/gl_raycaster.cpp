@@ -185,6 +185,12 @@ void GlRaycaster::upload(TensorView<const float> volume, const std::array<double
                 block_min_[at] = mn, block_max_[at] = mx;
             }
     });
+    // The occupancy of those blocks under the transfer function: storage here, contents per render.
+    if (occupancy_) glDeleteTextures(1, &occupancy_);
+    glCreateTextures(GL_TEXTURE_3D, 1, &occupancy_);
+    glTextureStorage3D(occupancy_, 1, GL_R8UI, GLsizei(blocks_[0]), GLsizei(blocks_[1]), GLsizei(blocks_[2]));
+    glTextureParameteri(occupancy_, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTextureParameteri(occupancy_, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
 }
 
 Image GlRaycaster::render(const RenderSettings& s) {
@@ -216,18 +222,9 @@ Image GlRaycaster::render(const RenderSettings& s) {
             occupied[b] = any;
         }
     }
-    if (!occupancy_) {
-        glCreateTextures(GL_TEXTURE_3D, 1, &occupancy_);
-    } else {
-        glDeleteTextures(1, &occupancy_);
-        glCreateTextures(GL_TEXTURE_3D, 1, &occupancy_);
-    }
-    glTextureStorage3D(occupancy_, 1, GL_R8UI, GLsizei(blocks_[0]), GLsizei(blocks_[1]), GLsizei(blocks_[2]));
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glTextureSubImage3D(occupancy_, 0, 0, 0, 0, GLsizei(blocks_[0]), GLsizei(blocks_[1]), GLsizei(blocks_[2]), GL_RED_INTEGER,
                         GL_UNSIGNED_BYTE, occupied.data());
-    glTextureParameteri(occupancy_, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    glTextureParameteri(occupancy_, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     glUseProgram(program_);
     const auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
     glUniform3fv(loc("eye"), 1, f.eye.data());

@@ -8,17 +8,13 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr {
 
 namespace {
 
-// The full-resolution rows of a brick's inner region along one axis.
-std::array<std::size_t, 2> fine_rows(const Octree& o, const BrickId& b, std::size_t n) {
-    const std::size_t span = o.inner() << b.level;
-    return {b.position[n] * span, std::min(o.dims()[n], (b.position[n] + 1) * span)};
-}
 
 // Box-unit coordinates of a full-resolution voxel boundary (the box of render_types.hpp).
 std::array<float, 3> to_box(const RayFrame& f, const Dims3& dims, const std::array<double, 3>& voxel) {
@@ -44,7 +40,7 @@ std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOption
         if (!frame) return false;
         std::array<double, 3> lo, hi;
         for (std::size_t n = 0; n < 3; ++n) {
-            const auto f = fine_rows(octree, b, n);
+            const auto f = brick_fine_rows(octree, b.level, n, b.position[n]);
             lo[n] = double(f[0]), hi[n] = double(f[1]);
         }
         const auto a = to_box(*frame, octree.dims(), lo), c = to_box(*frame, octree.dims(), hi);
@@ -97,37 +93,32 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
         thread_local std::vector<float> cube;
         cube.resize(size * size * size);
         decode_brick_into(reader, node, choices[i].rank, cube.data());
+        // The taps of the LOD errors (lod_taps), shifted from block rows to rows of the decoded
+        // cube, which starts at the stored origin (inner - border, not clamped).
         const auto origin = octree.stored_origin(b);
-        const double scale = double(std::size_t(1) << b.level);
-        // Per axis: the two samples (indices into the decoded cube) and the weight of the second.
-        std::array<std::vector<std::size_t>, 3> i0, i1;
-        std::array<std::vector<float>, 3> w;
+        std::array<LodTaps, 3> taps;
         std::array<std::array<std::size_t, 2>, 3> f;
         for (std::size_t n = 0; n < 3; ++n) {
-            f[n] = fine_rows(octree, b, n);
-            const std::int64_t level_dim = std::int64_t(octree.level_dims(b.level)[n]);
-            const std::int64_t first = std::max<std::int64_t>(0, origin[n]);
-            const std::int64_t last = std::min<std::int64_t>(level_dim - 1, origin[n] + std::int64_t(size) - 1);
-            for (std::size_t x = f[n][0]; x < f[n][1]; ++x) {
-                const double c = (double(x) + 0.5) / scale - 0.5, c0 = std::floor(c);
-                const auto at = [&](double v) {
-                    return std::size_t(std::clamp<std::int64_t>(std::int64_t(v), first, last) - origin[n]);
-                };
-                i0[n].push_back(at(c0));
-                i1[n].push_back(at(c0 + 1));
-                w[n].push_back(float(c - c0));
-            }
+            taps[n] = lod_taps(octree, b.level, n, b.position[n]);
+            f[n] = taps[n].fine;
+            const auto shift = std::int64_t(taps[n].block_first) - origin[n];
+            for (auto* rows : {&taps[n].lo, &taps[n].hi})
+                for (std::size_t& r : *rows) r = std::size_t(std::int64_t(r) + shift);
         }
+        const auto& i0 = [&] { return std::array{&taps[0].lo, &taps[1].lo, &taps[2].lo}; }();
+        const auto& i1 = [&] { return std::array{&taps[0].hi, &taps[1].hi, &taps[2].hi}; }();
         const auto cube_at = [&](std::size_t x, std::size_t y, std::size_t z) { return cube[x + size * (y + size * z)]; };
-        for (std::size_t z = 0; z < i0[2].size(); ++z)
-            for (std::size_t y = 0; y < i0[1].size(); ++y)
-                for (std::size_t x = 0; x < i0[0].size(); ++x) {
-                    const float wx = w[0][x], wy = w[1][y], wz = w[2][z];
+        for (std::size_t z = 0; z < i0[2]->size(); ++z)
+            for (std::size_t y = 0; y < i0[1]->size(); ++y)
+                for (std::size_t x = 0; x < i0[0]->size(); ++x) {
+                    const float wx = float(taps[0].weight[x]), wy = float(taps[1].weight[y]), wz = float(taps[2].weight[z]);
+                    const std::size_t x0 = (*i0[0])[x], x1 = (*i1[0])[x];
                     const auto lerp_x = [&](std::size_t yy, std::size_t zz) {
-                        return cube_at(i0[0][x], yy, zz) + wx * (cube_at(i1[0][x], yy, zz) - cube_at(i0[0][x], yy, zz));
+                        return cube_at(x0, yy, zz) + wx * (cube_at(x1, yy, zz) - cube_at(x0, yy, zz));
                     };
-                    const float c0 = lerp_x(i0[1][y], i0[2][z]) + wy * (lerp_x(i1[1][y], i0[2][z]) - lerp_x(i0[1][y], i0[2][z]));
-                    const float c1 = lerp_x(i0[1][y], i1[2][z]) + wy * (lerp_x(i1[1][y], i1[2][z]) - lerp_x(i0[1][y], i1[2][z]));
+                    const std::size_t y0 = (*i0[1])[y], y1 = (*i1[1])[y], z0 = (*i0[2])[z], z1 = (*i1[2])[z];
+                    const float c0 = lerp_x(y0, z0) + wy * (lerp_x(y1, z0) - lerp_x(y0, z0));
+                    const float c1 = lerp_x(y0, z1) + wy * (lerp_x(y1, z1) - lerp_x(y0, z1));
                     out(f[0][0] + x, f[1][0] + y, f[2][0] + z) = c0 + wz * (c1 - c0);
                 }
     });
@@ -154,7 +145,7 @@ void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::ve
         const float rgb[3] = {std::max(0.f, 1 - 2 * t), t < 0.5f ? 2 * t : 2 - 2 * t, std::max(0.f, 2 * t - 1)};
         std::array<double, 3> a, b;
         for (std::size_t n = 0; n < 3; ++n) {
-            const auto r = fine_rows(octree, c.brick, n);
+            const auto r = brick_fine_rows(octree, c.brick.level, n, c.brick.position[n]);
             a[n] = double(r[0]), b[n] = double(r[1]);
         }
         for (int edge = 0; edge < 12; ++edge) {

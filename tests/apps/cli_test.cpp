@@ -239,6 +239,8 @@ TEST_F(CliTest, CompressesModelTwoWithLodErrors) {
     EXPECT_NE(c.out.find("global HOOI fit"), std::string::npos) << c.out;
     const nlohmann::json j = nlohmann::json::parse(tamr("info " + out.string() + " --json --bricks").out);
     EXPECT_EQ(j["model"], "global");
+    EXPECT_GT(j["bases_bytes"].get<std::size_t>(), 0u);
+    EXPECT_LT(j["bases_bytes"].get<std::size_t>(), j["bytes"].get<std::size_t>());
     EXPECT_EQ(j["lod_ranks"], (std::vector<int>{2, 4, 6}));
     ASSERT_EQ(j["levels"].size(), 3u);
     const auto& errors = j["levels"][0]["lod_errors"];

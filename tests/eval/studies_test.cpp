@@ -85,7 +85,7 @@ TEST(FeatureStudy, PanelsForEveryMethodAndRankWithFeatureErrors) {
     ASSERT_EQ(panels.size(), 1u + 2 + 3 * 2);
     EXPECT_EQ(panels[0].method, "original");
     EXPECT_EQ(panels[0].rmse, 0.0);
-    EXPECT_GT(panels[0].feature_rmse + 1, 0.0);
+    EXPECT_EQ(panels[0].feature_rmse, 0.0);  // the original against itself
     // TA panels come largest rank first; more rank, less error.
     EXPECT_EQ(panels[1].rank, 16u);
     EXPECT_LT(panels[1].rmse, panels[2].rmse);
@@ -123,7 +123,6 @@ TEST(Charts, LineChartsAndPngsAreWrittenAndBadInputRefused) {
     LineChart c{"t", "x", "y", true, false, {{"a", {1, 10, 100}, {3, 2, 1}}, {"b", {2, 20}, {1, 0.5}}}};
     write_svg(c, dir / "c.svg");
     const std::string svg = read_text(dir / "c.svg");
-    EXPECT_EQ(std::count(svg.begin(), svg.end(), 'p') > 0, true);
     std::size_t polylines = 0;
     for (std::size_t at = svg.find("<polyline"); at != std::string::npos; at = svg.find("<polyline", at + 1)) ++polylines;
     EXPECT_EQ(polylines, 2u);

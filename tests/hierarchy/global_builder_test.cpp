@@ -207,7 +207,6 @@ TEST(GlobalBuilder, TruncatedCoresAreOrthogonalProjections) {
     GlobalBuildOptions o = small_options("U:32 B:32", 10);
     Built b(v, o);
     const GlobalBases& bases = *b.reader->global_bases();
-    const BrickId id{0, {1, 1, 1}};
     std::array<Tensor<float>, 3> p;
     std::array<std::array<std::size_t, 2>, 3> rows;
     for (std::size_t n = 0; n < 3; ++n) {
@@ -232,7 +231,6 @@ TEST(GlobalBuilder, TruncatedCoresAreOrthogonalProjections) {
         EXPECT_NEAR(lost * lost, squared_norm<double>(x.view()) - squared_norm<double>(core.view()),
                     1e-6 * squared_norm<double>(x.view()));
     }
-    (void)id;
 }
 
 // The LOD error of a brick computed the direct way: decode it at rank K, interpolate it

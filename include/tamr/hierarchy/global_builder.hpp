@@ -18,6 +18,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <array>
 #include <vector>
 
 #include "tamr/codec/brick_payload.hpp"
@@ -29,6 +30,10 @@ namespace tamr {
 
 /// The thesis's LOD rank list (Sec. 6.3).
 inline const std::vector<std::uint32_t> kDefaultLodRanks{8, 10, 12, 16, 24, 32};
+
+/// That list for a stored rank: its ranks up to `rank`, then `rank` itself if it is not there
+/// (at most kMaxLodRanks entries).
+std::vector<std::uint32_t> default_lod_ranks(std::size_t rank);
 
 struct GlobalBuildOptions {
     std::size_t inner = 64;   ///< B, inner voxels per brick axis
@@ -48,6 +53,22 @@ struct GlobalBuildOptions {
 /// the global HOOI fit per pass and, last, the fit of the final bases. Throws InvalidArgument on
 /// bad options; whatever the source or sink throw.
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options = {});
+
+/// The full-resolution rows [first, end) of the inner region of brick `index` along `mode` at `level`.
+std::array<std::size_t, 2> brick_fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
+
+/// The interpolation behind the LOD errors (and the LOD composition that shows them), one brick
+/// and mode: the full-resolution rows `fine` of the brick's inner region and, for each, the two
+/// level samples as rows of the brick's block (relative to its first row `block_first`, clamped
+/// to the block) and the weight of the second. A fine voxel x sits at level coordinate
+/// (x + 1/2) / 2^level - 1/2.
+struct LodTaps {
+    std::array<std::size_t, 2> fine{0, 0};
+    std::size_t block_first = 0;
+    std::vector<std::size_t> lo, hi;
+    std::vector<double> weight;
+};
+LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
 
 /// The LOD-error geometry of one brick along one mode: rows `fine` of the full-resolution
 /// volume (the brick's inner region there) and the interpolation from its block rows, Q = Up P
