@@ -266,6 +266,7 @@ BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std
         b.external_ = p + at;
     }
     b.core_offset_ = expected_factors;
+    b.body_size_ = raw_size;
     if (core_bits <= 12 && b.scheme_.core != CoreQuantization::float32) {
         b.core_table_.resize(std::size_t{1} << core_bits);
         for (std::uint32_t c = 0; c < b.core_table_.size(); ++c)

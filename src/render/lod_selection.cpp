@@ -27,23 +27,32 @@ std::array<float, 3> to_box(const RayFrame& f, const Dims3& dims, const std::arr
 
 std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOptions& o, const RenderSettings* view) {
     const ContainerHeader& h = reader.header();
-    if (h.lod_ranks.empty())
+    const bool by_error = o.by == LodOptions::By::feature_scale;
+    if (by_error && h.lod_ranks.empty())
         throw InvalidArgument(reader.name() + " records no LOD errors: the feature scale needs a model-2 container "
-                                              "(tamr compress --model global)");
-    if (!(o.feature_scale >= 0)) throw InvalidArgument("the feature scale must be >= 0");
+                                              "(tamr compress --model global); choose a rank or a level instead");
+    if (by_error && !(o.feature_scale >= 0)) throw InvalidArgument("the feature scale must be >= 0");
     const Octree& octree = reader.octree();
+    if (o.by == LodOptions::By::level && o.level >= octree.level_count())
+        throw InvalidArgument("level " + std::to_string(o.level) + " outside the octree's 0.." + std::to_string(octree.level_count() - 1));
+    const std::uint32_t fixed_rank = std::uint32_t(o.rank == 0 ? h.rank : std::min<std::size_t>(o.rank, h.rank));
     std::optional<RayFrame> frame;
     if (view) frame = ray_frame(*view, octree.dims(), h.spacing);
-    // Alg. 15's "small on screen": the projected diameter of the brick's bounding sphere covers
-    // fewer pixels than its voxels do, so refining it could not show more.
-    const auto small_on_screen = [&](const BrickId& b) {
-        if (!frame) return false;
+    // A brick's bounding box in box units.
+    const auto box_of = [&](const BrickId& b, std::array<float, 3>& a, std::array<float, 3>& c) {
         std::array<double, 3> lo, hi;
         for (std::size_t n = 0; n < 3; ++n) {
             const auto f = brick_fine_rows(octree, b.level, n, b.position[n]);
             lo[n] = double(f[0]), hi[n] = double(f[1]);
         }
-        const auto a = to_box(*frame, octree.dims(), lo), c = to_box(*frame, octree.dims(), hi);
+        a = to_box(*frame, octree.dims(), lo), c = to_box(*frame, octree.dims(), hi);
+    };
+    // Alg. 15's "small on screen": the projected diameter of the brick's bounding sphere covers
+    // fewer pixels than its voxels do, so refining it could not show more.
+    const auto small_on_screen = [&](const BrickId& b) {
+        if (!frame) return false;
+        std::array<float, 3> a, c;
+        box_of(b, a, c);
         double radius = 0, distance = 0;
         for (std::size_t n = 0; n < 3; ++n) {
             radius += 0.25 * double(c[n] - a[n]) * double(c[n] - a[n]);
@@ -54,23 +63,87 @@ std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOption
         const double pixels = 2 * radius / (distance * double(frame->tan_half)) * 0.5 * double(view->height);
         return pixels < o.pixels_per_voxel * double(octree.inner()) * std::sqrt(3.0);
     };
+    // Culling: the box, grown by two fine voxels (gradients and trilinear samples reach past the
+    // rays), entirely outside the clip box, on the cut side of the clip plane, or outside one
+    // of the frustum's planes.
+    const auto culled = [&](const BrickId& b) {
+        if (!frame || !o.cull) return false;
+        std::array<float, 3> a, c;
+        box_of(b, a, c);
+        for (std::size_t n = 0; n < 3; ++n) {
+            const float margin = 2 * 2 * frame->half_extent[n] / float(octree.dims()[n]);
+            a[n] -= margin, c[n] += margin;
+            if (c[n] < frame->clip_lo[n] || a[n] > frame->clip_hi[n]) return true;
+        }
+        std::array<std::array<float, 3>, 8> corners;
+        for (std::size_t k = 0; k < 8; ++k)
+            for (std::size_t n = 0; n < 3; ++n) corners[k][n] = (k >> n) & 1 ? c[n] : a[n];
+        const auto all_outside = [&](auto&& distance) {
+            for (const auto& q : corners)
+                if (distance(q) <= 0) return false;
+            return true;
+        };
+        const auto& plane = view->clip_plane;
+        if (plane[0] != 0 || plane[1] != 0 || plane[2] != 0) {
+            const bool cut = all_outside([&](const std::array<float, 3>& q) {
+                double d = -double(plane[3]);
+                for (std::size_t n = 0; n < 3; ++n) d += double(plane[n]) * (double(q[n]) + frame->half_extent[n]) / (2.0 * frame->half_extent[n]);
+                return d;
+            });
+            if (cut) return true;
+        }
+        const auto camera = [&](const std::array<float, 3>& q, double& x, double& y, double& z) {
+            x = y = z = 0;
+            for (std::size_t n = 0; n < 3; ++n) {
+                const double v = double(q[n] - frame->eye[n]);
+                x += v * frame->right[n], y += v * frame->up[n], z += v * frame->forward[n];
+            }
+        };
+        const double tx = double(frame->tan_half) * double(frame->aspect), ty = double(frame->tan_half);
+        for (int side = 0; side < 5; ++side) {
+            const bool out = all_outside([&](const std::array<float, 3>& q) {
+                double x, y, z;
+                camera(q, x, y, z);
+                switch (side) {
+                    case 0: return x - z * tx;
+                    case 1: return -x - z * tx;
+                    case 2: return y - z * ty;
+                    case 3: return -y - z * ty;
+                    default: return -z;
+                }
+            });
+            if (out) return true;
+        }
+        return false;
+    };
     const std::size_t ranks = h.lod_ranks.size();
     std::vector<LodChoice> out;
     std::size_t pending = 1;  // bricks chosen or still waiting: the budget test
     std::function<void(const BrickId&)> visit = [&](const BrickId& b) {
-        const BrickEntry& e = reader.entry(b);
-        std::size_t meets = ranks;
-        for (std::size_t r = 0; r < ranks; ++r)
-            if (e.lod_errors[r] <= o.feature_scale) {
-                meets = r;
-                break;
-            }
-        const std::uint32_t rank = meets < ranks ? std::min<std::uint32_t>(h.lod_ranks[meets], h.rank) : h.rank;
+        if (culled(b)) {
+            --pending;
+            return;
+        }
         const auto children = b.level > 0 ? octree.children(b) : std::vector<BrickId>{};
-        const bool good_at_least_rank = meets == 0;
-        const bool good_and_small = meets < ranks && small_on_screen(b);
         const bool over_budget = pending - 1 + children.size() > o.max_bricks;
-        if (children.empty() || good_at_least_rank || good_and_small || over_budget) {
+        bool keep = false;
+        std::uint32_t rank = fixed_rank;
+        if (o.by == LodOptions::By::level) {
+            keep = b.level == o.level;
+        } else if (o.by == LodOptions::By::rank) {
+            keep = small_on_screen(b);
+        } else {
+            const BrickEntry& e = reader.entry(b);
+            std::size_t meets = ranks;
+            for (std::size_t r = 0; r < ranks; ++r)
+                if (e.lod_errors[r] <= o.feature_scale) {
+                    meets = r;
+                    break;
+                }
+            rank = meets < ranks ? std::min<std::uint32_t>(h.lod_ranks[meets], h.rank) : h.rank;
+            keep = meets == 0 || (meets < ranks && small_on_screen(b));
+        }
+        if (children.empty() || keep || over_budget) {
             out.push_back({b, rank});
             return;
         }

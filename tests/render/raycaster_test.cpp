@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <optional>
 
+#include "support/gl_support.hpp"
 #include "support/raw_source.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
@@ -25,40 +26,9 @@ Tensor<float> normalized(Tensor<float> v) {
     return v;
 }
 
-// One context for the suite; tests skip (with the reason) where no GL can be had.
-GlContext* context() {
-    static std::unique_ptr<GlContext> c;
-    static std::optional<std::string> failure;
-    if (!c && !failure) {
-        try {
-            c = GlContext::create_headless();
-        } catch (const Error& e) {
-            failure = e.what();
-        }
-    }
-    return c.get();
-}
-
-#define REQUIRE_GL()                                                       \
-    if (!context()) GTEST_SKIP() << "no OpenGL 4.5 through EGL on this machine"
-
-struct Difference {
-    double mean = 0, worst = 0, share_above = 0;  // in 1/255 steps; share of channels > 8 steps off
-};
-
-Difference difference(const Image& a, const Image& b) {
-    Difference d;
-    std::size_t above = 0;
-    for (std::size_t i = 0; i < a.rgba.size(); ++i) {
-        const double e = std::abs(double(a.rgba[i]) - double(b.rgba[i]));
-        d.mean += e;
-        d.worst = std::max(d.worst, e);
-        above += e > 8;
-    }
-    d.mean /= double(a.rgba.size());
-    d.share_above = double(above) / double(a.rgba.size());
-    return d;
-}
+using test::Difference;
+using test::difference;
+GlContext* context() { return test::gl_context(); }
 
 RenderSettings small(RenderMode mode) {
     RenderSettings s;

@@ -74,8 +74,15 @@ public:
     /// All of it as a float model (model 1: factors and core; model 2: core only, no factors).
     TuckerModel<float> model() const;
 
-private:
+    // For decoders that dequantize elsewhere (the GPU reconstruction): the raw body as
+    // docs/format.md lays it out (after the zstd stage), where its core codes start, the value
+    // of a core code and the factors' quantizer (factor_bits 8 or 16).
+    std::span<const unsigned char> raw_body() const { return {body(), body_size_}; }
+    std::size_t core_offset() const { return core_offset_; }
     float core_value(std::uint32_t code) const;
+    const LinearQuantizer& factor_quantizer() const { return factor_q_; }
+
+private:
     PayloadKind kind_ = PayloadKind::factors_and_core;
     QuantizationScheme scheme_;
     std::array<std::uint32_t, 3> dims_{};
@@ -91,6 +98,7 @@ private:
     std::vector<unsigned char> owned_;     // the decompressed body when the zstd stage was used
     const unsigned char* external_ = nullptr;  // else the body inside the caller's bytes
     std::size_t core_offset_ = 0;          // where the core codes start in the body
+    std::size_t body_size_ = 0;            // raw body bytes
 };
 
 }  // namespace tamr

@@ -1,11 +1,12 @@
 #pragma once
 // The GPU ray caster (Sec. 7.5): one compute-shader invocation per pixel over a resident 3D
 // texture, the definitions of render_types.hpp sample for sample (the reference is
-// cpu_raycaster.hpp). This first version holds one level of the volume as a single float
-// texture decoded on the CPU; the brick atlas with its page table, GPU reconstruction from the
-// coefficients and per-brick LOD selection (Alg. 12-15) build on it.
+// cpu_raycaster.hpp), over one float texture holding a volume in memory: for volumes that are
+// not containers, and the reference of the brick-atlas renderer (volume_renderer.hpp), which
+// shares its shader.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "tamr/render/gl_context.hpp"
@@ -13,6 +14,10 @@
 #include "tamr/tensor/tensor.hpp"
 
 namespace tamr {
+
+namespace detail {
+class RaycastPass;
+}
 
 class GlRaycaster {
 public:
@@ -31,13 +36,13 @@ public:
 
 private:
     GlContext& context_;
-    unsigned program_ = 0, volume_ = 0, tf_ = 0, target_ = 0, query_ = 0, occupancy_ = 0;
+    std::unique_ptr<detail::RaycastPass> pass_;
+    unsigned volume_ = 0, occupancy_ = 0;
     // Per 8^3 block (with a voxel of margin for the trilinear footprint): min and max value.
     std::vector<float> block_min_, block_max_;
     std::array<std::size_t, 3> blocks_{0, 0, 0};
     std::array<std::size_t, 3> dims_{0, 0, 0};
     std::array<double, 3> spacing_{1, 1, 1};
-    std::size_t target_w_ = 0, target_h_ = 0;
     double last_ms_ = 0;
 };
 

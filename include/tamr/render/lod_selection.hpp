@@ -1,10 +1,12 @@
 #pragma once
-// Level-of-detail selection by feature scale (Sec. 6.3, Alg. 15): from the root down, a brick is
-// used as it is when the target error eps (the user's feature scale) is met at the smallest LOD
-// rank, or met at its full rank while it is small on the screen; otherwise it is refined into its
-// children, down to the leaves. Each chosen brick gets the smallest LOD rank whose stored error
-// meets eps (its stored rank when none does). Needs a model-2 container (model 1 records no LOD
-// errors).
+// Level-of-detail selection (Sec. 6.3, Alg. 15). By feature scale: from the root down, a brick
+// is used as it is when the target error eps (the user's feature scale) is met at the smallest
+// LOD rank, or met at its full rank while it is small on the screen; otherwise it is refined
+// into its children, down to the leaves. Each chosen brick gets the smallest LOD rank whose
+// stored error meets eps (its stored rank when none does); this needs a model-2 container
+// (model 1 records no LOD errors). By rank (the thesis's rank slider, both models): every brick
+// at rank K, refined until it is small on the screen. By level: every brick of one level.
+// With a view, bricks outside the view frustum, the clip box or the clip plane are culled.
 #include <cstdint>
 #include <vector>
 
@@ -21,14 +23,20 @@ struct LodChoice {
 
 struct LodOptions {
     double feature_scale = 0;  ///< eps, in the volume's value units (an RMSE)
+    enum class By { feature_scale, rank, level };
+    By by = By::feature_scale;
+    std::size_t rank = 0;      ///< By::rank and By::level: K for every brick (0: the stored rank)
+    std::size_t level = 0;     ///< By::level: the octree level
     /// With a view: a brick whose inner edge covers fewer pixels than this many voxels counts as
     /// small (Alg. 15's screen-size test); without one, only the error decides.
     double pixels_per_voxel = 1.0;
     std::size_t max_bricks = 1 << 20;  ///< render budget: refinement stops when it would exceed it
+    bool cull = true;                  ///< with a view: drop bricks it cannot see
 };
 
-/// The chosen bricks; their inner regions tile the volume exactly once. Throws InvalidArgument
-/// for a container without LOD errors or a negative scale.
+/// The chosen bricks; their inner regions tile the volume exactly once (without a view or
+/// culling; culled bricks are left out). Throws InvalidArgument for a feature scale on a
+/// container without LOD errors, a negative scale or a level outside the octree.
 std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOptions& options, const RenderSettings* view = nullptr);
 
 /// The full-resolution volume the selection shows: every chosen brick decoded at its rank and,

@@ -1,0 +1,358 @@
+#include "tamr/render/volume_renderer.hpp"
+
+#include <epoxy/gl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <exception>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <unordered_set>
+
+#include "raycast_pass.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/core/timer.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/render/brick_atlas.hpp"
+#include "tamr/render/gpu_reconstruct.hpp"
+
+namespace tamr {
+
+namespace {
+
+// Sampling through the page table (the header's step 5). A page entry holds the atlas slot of
+// the brick covering a cell of the finest brick grid and its level + 1 (0: nothing resident).
+const char* kAtlasSampling = R"(
+layout(binding = 0) uniform sampler3D atlas;
+layout(binding = 3) uniform usampler3D page;
+uniform ivec3 grid;
+uniform int inner, border, slot_size;
+uniform vec3 atlas_texels;
+uniform ivec3 level_dims[32];
+float sample_at(vec3 p) {
+    vec3 u = (p + half_extent) / (2.0 * half_extent) * vec3(dims);  // full-resolution voxel coordinates
+    ivec3 cell = clamp(clamp(ivec3(floor(u)), ivec3(0), dims - 1) / inner, ivec3(0), grid - 1);
+    uvec4 e = texelFetch(page, cell, 0);
+    if (e.w == 0u) return 0.0;
+    int level = int(e.w) - 1;
+    // Texel-centre coordinates at the brick's level, clamped to the level's edge (lod_taps()).
+    vec3 ul = clamp(u / float(1 << level), vec3(0.5), vec3(level_dims[level]) - 0.5);
+    vec3 local = clamp(ul - vec3((cell >> level) * inner - border), vec3(0.5), vec3(float(slot_size) - 0.5));
+    return texture(atlas, (vec3(e.xyz) * float(slot_size) + local) / atlas_texels).r;
+}
+)";
+
+struct Job {
+    std::uint64_t key = 0, node = 0;
+    std::uint32_t rank = 0;
+};
+
+// A brick the worker has read (and checked, parsed; on the CPU path decoded).
+struct Loaded {
+    Job job;
+    std::exception_ptr error;
+    bool constant = false;
+    float value = 0;                        // a constant brick's value
+    std::optional<BrickPayload> payload;    // GPU path
+    std::vector<std::uint16_t> voxels;      // CPU path
+    std::uint16_t min = 0, max = 0;         // CPU path: the decoded range
+    double decode_ms = 0;                   // CPU path: this brick's decode
+};
+
+std::uint16_t to_code(double v, const ValueRange& r) {
+    const double t = r.max > r.min ? (v - r.min) / (r.max - r.min) : 0.0;
+    return static_cast<std::uint16_t>(std::clamp(t, 0.0, 1.0) * 65535.0 + 0.5);
+}
+
+}  // namespace
+
+struct VolumeRenderer::Impl {
+    GlContext& context;
+    std::shared_ptr<const ContainerReader> reader;
+    VolumeRendererOptions options;
+    std::unique_ptr<BrickAtlas> atlas;
+    std::unique_ptr<GpuReconstructor> gpu;
+    std::unique_ptr<detail::RaycastPass> pass;
+    unsigned page = 0, occupancy = 0;
+    std::vector<std::uint16_t> slot_min, slot_max;
+    std::deque<Loaded> ready;  // loaded, waiting for a frame's budget
+
+    // The loader: jobs in, loaded bricks out; `requested` holds the keys queued, loading or ready.
+    std::thread worker;
+    std::mutex mutex;
+    std::condition_variable wake, arrived;
+    std::deque<Job> queue;
+    std::vector<Loaded> done;
+    std::unordered_set<std::uint64_t> requested;
+    bool stop = false;
+
+    Impl(GlContext& c, std::shared_ptr<const ContainerReader> r, const VolumeRendererOptions& o)
+        : context(c), reader(std::move(r)), options(o) {}
+
+    void load(Loaded& out) const {
+        const BrickEntry& e = reader->entry(out.job.node);
+        if (e.is_constant()) {
+            out.constant = true, out.value = e.constant;
+            return;
+        }
+        if (options.upload == UploadPath::gpu) {
+            // The payload points into the reader's mapping, which lives as long as the renderer.
+            out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node)));
+            return;
+        }
+        const std::size_t s = reader->octree().brick_size();
+        out.voxels.resize(s * s * s);
+        Stopwatch watch;
+        decode_bricks(*reader, std::span(&out.job.node, 1), out.job.rank, std::span(out.voxels));
+        out.decode_ms = watch.seconds() * 1e3;
+        const auto [lo, hi] = std::minmax_element(out.voxels.begin(), out.voxels.end());
+        out.min = *lo, out.max = *hi;
+    }
+
+    void run_worker() {
+        for (;;) {
+            std::vector<Loaded> batch;
+            {
+                std::unique_lock lock(mutex);
+                wake.wait(lock, [&] { return stop || !queue.empty(); });
+                if (stop) return;
+                while (!queue.empty() && batch.size() < std::max<std::size_t>(1, options.batch)) {
+                    Loaded l;
+                    l.job = queue.front();
+                    batch.push_back(std::move(l));
+                    queue.pop_front();
+                }
+            }
+            default_thread_pool().parallel_for(batch.size(), [&](std::size_t i) {
+                try {
+                    load(batch[i]);
+                } catch (...) {
+                    batch[i].error = std::current_exception();
+                }
+            });
+            {
+                std::lock_guard lock(mutex);
+                for (Loaded& l : batch) done.push_back(std::move(l));
+            }
+            arrived.notify_all();
+        }
+    }
+};
+
+VolumeRenderer::VolumeRenderer(GlContext& context, std::shared_ptr<const ContainerReader> reader, const VolumeRendererOptions& options)
+    : impl_(std::make_unique<Impl>(context, std::move(reader), options)) {
+    Impl& m = *impl_;
+    if (!m.reader) throw InvalidArgument("volume renderer: no container");
+    context.make_current();
+    const Octree& octree = m.reader->octree();
+    if (octree.level_count() > 32) throw InvalidArgument("volume renderer: more than 32 octree levels");
+    m.atlas = std::make_unique<BrickAtlas>(octree.brick_size(), options.gpu_budget_bytes, 1);
+    if (options.upload == UploadPath::gpu) m.gpu = std::make_unique<GpuReconstructor>(*m.reader);
+    m.pass = std::make_unique<detail::RaycastPass>(kAtlasSampling, "brick ray caster");
+    m.slot_min.assign(m.atlas->cache().size(), 0);
+    m.slot_max.assign(m.atlas->cache().size(), 0);
+    const auto& grid = octree.grid(0);
+    glCreateTextures(GL_TEXTURE_3D, 1, &m.page);
+    glTextureStorage3D(m.page, 1, GL_RGBA16UI, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]));
+    glCreateTextures(GL_TEXTURE_3D, 1, &m.occupancy);
+    glTextureStorage3D(m.occupancy, 1, GL_R8UI, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]));
+    for (unsigned t : {m.page, m.occupancy}) {
+        glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    }
+    if (glGetError() != GL_NO_ERROR) throw Error("volume renderer: the page table could not be created");
+    m.worker = std::thread([&m] { m.run_worker(); });
+}
+
+VolumeRenderer::~VolumeRenderer() {
+    Impl& m = *impl_;
+    {
+        std::lock_guard lock(m.mutex);
+        m.stop = true;
+    }
+    m.wake.notify_all();
+    if (m.worker.joinable()) m.worker.join();
+    m.context.make_current();
+    for (unsigned t : {m.page, m.occupancy})
+        if (t) glDeleteTextures(1, &t);
+}
+
+std::size_t VolumeRenderer::slots() const { return impl_->atlas->cache().size(); }
+
+Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& lod_options, bool converge) {
+    Impl& m = *impl_;
+    m.context.make_current();
+    const ContainerReader& reader = *m.reader;
+    const Octree& octree = reader.octree();
+    SlotCache& cache = m.atlas->cache();
+    stats_ = FrameStats{};
+    Stopwatch watch;
+    cache.begin_frame();
+
+    // 1. Selection, within the atlas; coarse bricks first so the stand-ins arrive early.
+    LodOptions lod = lod_options;
+    lod.max_bricks = std::min(lod.max_bricks, cache.size());
+    selection_ = select_lod(reader, lod, &settings);
+    std::stable_sort(selection_.begin(), selection_.end(), [](const LodChoice& a, const LodChoice& b) { return a.brick.level > b.brick.level; });
+    const auto key_of = [&](const LodChoice& c) {
+        const std::uint64_t node = octree.node_id(c.brick);
+        return SlotCache::key(node, reader.entry(node).is_constant() ? 0 : c.rank);
+    };
+    std::vector<std::uint64_t> keys(selection_.size());
+    for (std::size_t i = 0; i < selection_.size(); ++i) keys[i] = key_of(selection_[i]);
+    {
+        // Queued bricks this view no longer wants are dropped (not yet loading: no work lost).
+        const std::unordered_set<std::uint64_t> wanted(keys.begin(), keys.end());
+        std::lock_guard lock(m.mutex);
+        std::erase_if(m.queue, [&](const Job& j) {
+            if (wanted.count(j.key)) return false;
+            m.requested.erase(j.key);
+            return true;
+        });
+        for (std::size_t i = 0; i < selection_.size(); ++i) {
+            if (const auto slot = cache.find(keys[i])) {
+                cache.touch(*slot);
+            } else if (m.requested.insert(keys[i]).second) {
+                m.queue.push_back(Job{keys[i], SlotCache::node_of(keys[i]), std::uint32_t(keys[i] & 0xffff)});
+            }
+        }
+    }
+    m.wake.notify_all();
+    stats_.wanted = selection_.size();
+    stats_.select_ms = watch.seconds() * 1e3;
+
+    // 2-3. Loaded bricks into the cache, within the frame's budget (all of them when converging).
+    const ValueRange& range = reader.header().range;
+    double gpu_ms = 0, upload_ms = 0;
+    const auto flush = [&] {
+        if (!m.gpu || m.gpu->pending() == 0) return;
+        double up = 0, ms = 0;
+        stats_.uploaded_bytes += m.gpu->pending_bytes();
+        for (const auto& r : m.gpu->run(*m.atlas, &up, &ms)) m.slot_min[r.slot] = r.min, m.slot_max[r.slot] = r.max;
+        upload_ms += up, gpu_ms += ms;
+    };
+    const auto insert = [&](Loaded& l) {
+        {
+            std::lock_guard lock(m.mutex);
+            m.requested.erase(l.job.key);
+        }
+        if (l.error) std::rethrow_exception(l.error);
+        const auto slot = cache.allocate(l.job.key);
+        if (!slot) return false;  // every slot is this frame's: drop it (asked for again when wanted)
+        ++stats_.decoded;
+        if (l.constant) {
+            m.atlas->fill(*slot, to_code(l.value, range));
+            m.slot_min[*slot] = m.slot_max[*slot] = to_code(l.value, range);
+        } else if (m.gpu) {
+            m.gpu->add(l.job.node, *l.payload, l.job.rank, *slot);
+            if (m.gpu->pending() >= std::max<std::size_t>(1, m.options.batch) || m.gpu->scratch_bytes() > (std::size_t{256} << 20)) flush();
+        } else {
+            Stopwatch up;
+            m.atlas->write(*slot, l.voxels.data());
+            upload_ms += up.seconds() * 1e3;
+            stats_.uploaded_bytes += 2 * l.voxels.size();
+            m.slot_min[*slot] = l.min, m.slot_max[*slot] = l.max;
+            gpu_ms += l.decode_ms;  // the CPU path's decode, on the worker
+        }
+        return true;
+    };
+    const auto all_resident = [&] {
+        for (const std::uint64_t k : keys)
+            if (!cache.find(k)) return false;
+        return true;
+    };
+    std::size_t budget = converge ? ~std::size_t{0} : m.options.bricks_per_frame;
+    for (;;) {
+        {
+            std::lock_guard lock(m.mutex);
+            for (Loaded& l : m.done) m.ready.push_back(std::move(l));
+            m.done.clear();
+        }
+        bool dropped = false;
+        while (!m.ready.empty() && budget > 0) {
+            Loaded l = std::move(m.ready.front());
+            m.ready.pop_front();
+            dropped |= !insert(l);
+            --budget;
+        }
+        if (!converge || all_resident() || dropped) break;
+        // Wait for the loader (what it still has for this frame is queued or loading).
+        Stopwatch wait;
+        std::unique_lock lock(m.mutex);
+        m.arrived.wait_for(lock, std::chrono::milliseconds(50), [&] { return !m.done.empty(); });
+        stats_.wait_ms += wait.seconds() * 1e3;
+    }
+    flush();
+    stats_.decode_ms = gpu_ms, stats_.upload_ms = upload_ms;
+
+    // 4. The page table and occupancy: each chosen brick's cells point at it, or at its nearest
+    // resident stand-in (another rank of it, else an ancestor).
+    watch.restart();
+    const auto& grid = octree.grid(0);
+    const std::size_t cells = std::size_t(grid[0]) * grid[1] * grid[2];
+    std::vector<std::uint16_t> page(4 * cells, 0);
+    std::vector<float> lo(cells, 1.f), hi(cells, 0.f);
+    std::unordered_set<std::uint32_t> used_slots;
+    for (std::size_t i = 0; i < selection_.size(); ++i) {
+        const BrickId& b = selection_[i].brick;
+        std::optional<std::uint32_t> slot = cache.find(keys[i]);
+        BrickId holder = b;
+        if (!slot) {
+            ++stats_.missing;
+            for (;;) {
+                if ((slot = cache.find_node(octree.node_id(holder)))) break;
+                if (holder.level + 1 >= octree.level_count()) break;
+                holder = octree.parent(holder);
+            }
+        }
+        if (!slot) continue;
+        cache.touch(*slot);
+        used_slots.insert(*slot);
+        const auto p = m.atlas->slot_position(*slot);
+        const std::uint32_t scale = 1u << b.level;
+        for (std::uint32_t z = b.position[2] * scale; z < std::min(grid[2], (b.position[2] + 1) * scale); ++z)
+            for (std::uint32_t y = b.position[1] * scale; y < std::min(grid[1], (b.position[1] + 1) * scale); ++y)
+                for (std::uint32_t x = b.position[0] * scale; x < std::min(grid[0], (b.position[0] + 1) * scale); ++x) {
+                    const std::size_t c = x + std::size_t(grid[0]) * (y + std::size_t(grid[1]) * z);
+                    page[4 * c] = std::uint16_t(p[0]), page[4 * c + 1] = std::uint16_t(p[1]), page[4 * c + 2] = std::uint16_t(p[2]);
+                    page[4 * c + 3] = std::uint16_t(holder.level + 1);
+                    lo[c] = float(m.slot_min[*slot]) / 65535.f, hi[c] = float(m.slot_max[*slot]) / 65535.f;
+                }
+    }
+    const std::vector<std::uint8_t> occupied = detail::RaycastPass::occupancy(settings, lo, hi);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage3D(m.page, 0, 0, 0, 0, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]), GL_RGBA_INTEGER, GL_UNSIGNED_SHORT, page.data());
+    glTextureSubImage3D(m.occupancy, 0, 0, 0, 0, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]), GL_RED_INTEGER, GL_UNSIGNED_BYTE,
+                        occupied.data());
+    stats_.select_ms += watch.seconds() * 1e3;
+    stats_.rendered = used_slots.size();
+    stats_.converged = stats_.missing == 0;
+    stats_.cache_used = cache.used(), stats_.cache_slots = cache.size(), stats_.cache_bytes = m.atlas->bytes();
+
+    // 5. Ray casting through the page table.
+    const GLuint program = m.pass->program();
+    glUseProgram(program);
+    const auto loc = [&](const char* name) { return glGetUniformLocation(program, name); };
+    glUniform3i(loc("grid"), GLint(grid[0]), GLint(grid[1]), GLint(grid[2]));
+    glUniform1i(loc("inner"), GLint(octree.inner()));
+    glUniform1i(loc("border"), GLint(octree.border()));
+    glUniform1i(loc("slot_size"), GLint(octree.brick_size()));
+    const auto& per_axis = m.atlas->slots_per_axis();
+    glUniform3f(loc("atlas_texels"), float(per_axis[0] * octree.brick_size()), float(per_axis[1] * octree.brick_size()),
+                float(per_axis[2] * octree.brick_size()));
+    std::vector<GLint> level_dims;
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n) level_dims.push_back(GLint(octree.level_dims(l)[n]));
+    glUniform3iv(loc("level_dims"), GLsizei(octree.level_count()), level_dims.data());
+    glBindTextureUnit(0, m.atlas->texture());
+    glBindTextureUnit(2, m.occupancy);
+    glBindTextureUnit(3, m.page);
+    const RayFrame frame = ray_frame(settings, octree.dims(), reader.header().spacing);
+    return m.pass->run(frame, settings, octree.dims(), octree.inner(), &stats_.render_ms);
+}
+
+}  // namespace tamr
