@@ -45,6 +45,8 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
     if (volume.order() != 3) throw InvalidArgument("render: an order-3 volume");
     const RayFrame f = ray_frame(s, {volume.dim(0), volume.dim(1), volume.dim(2)}, spacing);
     const Sampler sample{volume, f.half_extent};
+    const bool preintegrated = s.mode == RenderMode::dvr && s.preintegrated;
+    const PreintegratedTable table = preintegrated ? PreintegratedTable::build(s.tf, f.step_scale) : PreintegratedTable{};
     Image image{s.width, s.height, std::vector<std::uint8_t>(4 * s.width * s.height, 0)};
     default_thread_pool().parallel_for(s.height, [&](std::size_t y) {
         for (std::size_t x = 0; x < s.width; ++x) {
@@ -84,8 +86,9 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
                 if (t >= t1) break;
                 const float v = sample(point(t));
                 if (s.mode == RenderMode::dvr) {
-                    const auto c = s.tf.at(v);
-                    const float a = 1 - std::pow(1 - std::min(c[3], 0.9999f), f.step_scale);
+                    // The segment from the previous sample (the first: from itself) to this one.
+                    const auto c = preintegrated ? table.at(k == 0 ? v : previous, v) : s.tf.at(v);
+                    const float a = preintegrated ? c[3] : 1 - std::pow(1 - std::min(c[3], 0.9999f), f.step_scale);
                     for (std::size_t ch = 0; ch < 3; ++ch) rgba[ch] += (1 - rgba[3]) * a * c[ch];
                     rgba[3] += (1 - rgba[3]) * a;
                     if (rgba[3] >= s.termination) break;

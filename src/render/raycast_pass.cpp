@@ -17,6 +17,7 @@ RaycastPass::RaycastPass(const char* sampling, const char* what) { program_ = co
 
 RaycastPass::~RaycastPass() {
     if (tf_) glDeleteTextures(1, &tf_);
+    if (preintegrated_) glDeleteTextures(1, &preintegrated_);
     if (target_) glDeleteTextures(1, &target_);
     if (program_) glDeleteProgram(program_);
 }
@@ -56,6 +57,22 @@ Image RaycastPass::run(const RayFrame& f, const RenderSettings& s, const std::ar
         glTextureParameteri(tf_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     }
     glTextureSubImage1D(tf_, 0, 0, GLsizei(s.tf.table.size()), GL_RGBA, GL_FLOAT, s.tf.table.data());
+    const bool preintegrated = s.mode == RenderMode::dvr && s.preintegrated;
+    if (!preintegrated_) {
+        const auto n = GLsizei(PreintegratedTable::kSize);
+        glCreateTextures(GL_TEXTURE_2D, 1, &preintegrated_);
+        glTextureStorage2D(preintegrated_, 1, GL_RGBA32F, n, n);
+        glTextureParameteri(preintegrated_, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+        glTextureParameteri(preintegrated_, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+        glTextureParameteri(preintegrated_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+        glTextureParameteri(preintegrated_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    }
+    if (preintegrated && (table_step_ != f.step_scale || table_tf_ != s.tf.table)) {
+        const PreintegratedTable table = PreintegratedTable::build(s.tf, f.step_scale);
+        const auto n = GLsizei(PreintegratedTable::kSize);
+        glTextureSubImage2D(preintegrated_, 0, 0, 0, n, n, GL_RGBA, GL_FLOAT, table.rgba.data());
+        table_step_ = f.step_scale, table_tf_ = s.tf.table;
+    }
     glUseProgram(program_);
     const auto loc = [&](const char* name) { return glGetUniformLocation(program_, name); };
     glUniform3fv(loc("eye"), 1, f.eye.data());
@@ -77,7 +94,9 @@ Image RaycastPass::run(const RayFrame& f, const RenderSettings& s, const std::ar
     glUniform3i(loc("dims"), GLint(dims[0]), GLint(dims[1]), GLint(dims[2]));
     glUniform1i(loc("skipping"), s.mode == RenderMode::dvr && s.empty_space_skipping ? 1 : 0);
     glUniform1i(loc("block_size"), GLint(block_size));
+    glUniform1i(loc("use_preintegrated"), preintegrated ? 1 : 0);
     glBindTextureUnit(1, tf_);
+    glBindTextureUnit(4, preintegrated_);
     glBindImageTexture(0, target_, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
     Stopwatch watch;
     glDispatchCompute(GLuint((s.width + 7) / 8), GLuint((s.height + 7) / 8), 1);

@@ -31,7 +31,10 @@ public:
               double* ms);
 
 private:
-    unsigned program_ = 0, tf_ = 0, target_ = 0;
+    unsigned program_ = 0, tf_ = 0, target_ = 0, preintegrated_ = 0;
+    // The transfer function and step the preintegrated table was built for.
+    std::vector<std::array<float, 4>> table_tf_;
+    float table_step_ = -1;
     std::size_t target_w_ = 0, target_h_ = 0;
 };
 

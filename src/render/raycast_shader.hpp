@@ -11,6 +11,8 @@ inline const char* kRaycastHead = R"(#version 450
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(rgba8, binding = 0) uniform writeonly image2D target;
 layout(binding = 1) uniform sampler1D tf;
+layout(binding = 4) uniform sampler2D preintegrated;  // (front, back) -> segment colour and opacity
+uniform int use_preintegrated;
 uniform vec3 eye, fwd, right_v, up_v, half_extent, clip_lo, clip_hi;
 uniform vec4 clip_plane;
 uniform float tan_half, aspect, dt, step_scale, iso_value, termination;
@@ -73,6 +75,7 @@ void main() {
     vec4 c = vec4(0.0);
     if (t1 > t0) {
         float previous = 0.0;
+        bool resample = false;  // after a skip: the sample before this one was not taken
         for (int k = 0;; ++k) {
             float t = t0 + (float(k) + 0.5) * dt;
             if (t >= t1) break;
@@ -84,13 +87,25 @@ void main() {
                     // Every sample in this block adds nothing: continue at the first one past it.
                     int next = int(ceil((t + block_exit(p, d) - t0) / dt - 0.5));
                     k = max(k, next - 1);
+                    resample = true;
                     continue;
                 }
             }
             float v = sample_at(eye + t * d);
             if (mode == 0) {
-                vec4 e = texture(tf, (clamp(v, 0.0, 1.0) * 255.0 + 0.5) / 256.0);
-                float alpha = 1.0 - pow(1.0 - min(e.a, 0.9999), step_scale);
+                vec4 e;
+                float alpha;
+                if (use_preintegrated != 0) {
+                    // The segment from the previous sample (the first: from itself) to this one.
+                    if (resample && k > 0) previous = sample_at(eye + (t0 + (float(k) - 0.5) * dt) * d);
+                    float front = k == 0 ? v : previous;
+                    e = texture(preintegrated, (vec2(clamp(front, 0.0, 1.0), clamp(v, 0.0, 1.0)) * 255.0 + 0.5) / 256.0);
+                    alpha = e.a;
+                } else {
+                    e = texture(tf, (clamp(v, 0.0, 1.0) * 255.0 + 0.5) / 256.0);
+                    alpha = 1.0 - pow(1.0 - min(e.a, 0.9999), step_scale);
+                }
+                resample = false;
                 c.rgb += (1.0 - c.a) * alpha * e.rgb;
                 c.a += (1.0 - c.a) * alpha;
                 if (c.a >= termination) break;

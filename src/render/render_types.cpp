@@ -71,6 +71,75 @@ std::array<float, 4> TransferFunction::at(float v) const {
     return out;
 }
 
+PreintegratedTable PreintegratedTable::build(const TransferFunction& tf, float step) {
+    const std::size_t n = kSize, m = tf.table.size();
+    if (m < 2) throw InvalidArgument("preintegration: a transfer function of at least 2 entries");
+    // Prefix integrals over the entries (trapezoids in table-index units) of the extinction and
+    // of colour times extinction; the table's value v sits at index v (n - 1).
+    std::vector<double> tau(m), big_t(m, 0.0);
+    std::vector<std::array<double, 3>> big_c(m, {0, 0, 0});
+    for (std::size_t i = 0; i < m; ++i) tau[i] = -std::log(1.0 - std::min(double(tf.table[i][3]), 0.9999));
+    for (std::size_t i = 1; i < m; ++i) {
+        big_t[i] = big_t[i - 1] + 0.5 * (tau[i - 1] + tau[i]);
+        for (std::size_t c = 0; c < 3; ++c)
+            big_c[i][c] = big_c[i - 1][c] + 0.5 * (tau[i - 1] * tf.table[i - 1][c] + tau[i] * tf.table[i][c]);
+    }
+    // The integrals at any index x, linear inside an interval (the trapezoid of a linear
+    // function, close enough at 256 entries).
+    const auto integral = [&](double x, std::array<double, 4>& out) {
+        x = std::clamp(x, 0.0, double(m - 1));
+        const std::size_t i = std::min<std::size_t>(static_cast<std::size_t>(x), m - 2);
+        const double w = x - double(i);
+        out[3] = big_t[i] + w * (big_t[i + 1] - big_t[i]);
+        for (std::size_t c = 0; c < 3; ++c) out[c] = big_c[i][c] + w * (big_c[i + 1][c] - big_c[i][c]);
+    };
+    PreintegratedTable p;
+    p.rgba.resize(n * n);
+    for (std::size_t b = 0; b < n; ++b)
+        for (std::size_t f = 0; f < n; ++f) {
+            const double xf = double(f) / double(n - 1) * double(m - 1), xb = double(b) / double(n - 1) * double(m - 1);
+            std::array<float, 4>& e = p.rgba[f + n * b];
+            double mean_tau = 0;
+            std::array<double, 3> colour{};
+            if (f == b) {
+                const auto c = tf.at(float(f) / float(n - 1));
+                mean_tau = -std::log(1.0 - std::min(double(c[3]), 0.9999));
+                for (std::size_t ch = 0; ch < 3; ++ch) colour[ch] = c[ch];
+            } else {
+                std::array<double, 4> a, z;
+                integral(xf, a), integral(xb, z);
+                const double span = xb - xf, dt = z[3] - a[3];
+                mean_tau = dt / span;
+                for (std::size_t ch = 0; ch < 3; ++ch) {
+                    if (std::abs(dt) > 1e-12) colour[ch] = (z[ch] - a[ch]) / dt;
+                    else colour[ch] = 0.5 * (tf.at(float(f) / float(n - 1))[ch] + tf.at(float(b) / float(n - 1))[ch]);
+                }
+            }
+            e[3] = float(1.0 - std::exp(-double(step) * std::max(mean_tau, 0.0)));
+            for (std::size_t ch = 0; ch < 3; ++ch) e[ch] = float(std::clamp(colour[ch], 0.0, 1.0));
+        }
+    return p;
+}
+
+std::array<float, 4> PreintegratedTable::at(float front, float back) const {
+    // GL_LINEAR at texel centres, clamped to the edge.
+    const auto coordinate = [](float v, std::size_t& i, float& w) {
+        const float x = std::clamp(v, 0.f, 1.f) * float(kSize - 1);
+        i = std::min<std::size_t>(static_cast<std::size_t>(x), kSize - 2);
+        w = x - float(i);
+    };
+    std::size_t i, j;
+    float u, w;
+    coordinate(front, i, u), coordinate(back, j, w);
+    std::array<float, 4> out;
+    for (std::size_t c = 0; c < 4; ++c) {
+        const float a = rgba[i + kSize * j][c] + u * (rgba[i + 1 + kSize * j][c] - rgba[i + kSize * j][c]);
+        const float b = rgba[i + kSize * (j + 1)][c] + u * (rgba[i + 1 + kSize * (j + 1)][c] - rgba[i + kSize * (j + 1)][c]);
+        out[c] = a + w * (b - a);
+    }
+    return out;
+}
+
 double Image::coverage() const {
     std::size_t lit = 0;
     for (std::size_t i = 0; i < width * height; ++i)

@@ -186,3 +186,51 @@ TEST(RenderTypes, CamerasModesAndTransferFunctionsParseOrSayWhy) {
 
 }  // namespace
 }  // namespace tamr
+
+namespace tamr {
+namespace {
+
+TEST(Preintegration, SegmentsSeeWhatTheirEndPointsMiss) {
+    // Transparent except a narrow opaque band around 0.5.
+    TransferFunction tf = TransferFunction::preset("grey");
+    for (std::size_t i = 0; i < tf.table.size(); ++i) tf.table[i][3] = (i >= 126 && i <= 129) ? 0.9f : 0.f;
+    const PreintegratedTable t = PreintegratedTable::build(tf, 0.5f);
+    EXPECT_EQ(tf.at(0.3f)[3], 0.f);
+    EXPECT_EQ(tf.at(0.7f)[3], 0.f);
+    const float across = t.at(0.3f, 0.7f)[3];
+    EXPECT_GT(across, 0.02f);                          // the band between the samples counts
+    EXPECT_NEAR(t.at(0.7f, 0.3f)[3], across, 1e-6f);   // no direction without self-attenuation
+    EXPECT_LT(t.at(0.3f, 0.45f)[3], 1e-6f);            // a segment short of it does not
+    EXPECT_LT(t.at(0.1f, 0.9f)[3], across);            // the same band over a longer value span: thinner
+    // At front == back: the entry with the step's opacity correction.
+    for (const std::size_t i : {std::size_t{0}, std::size_t{127}, std::size_t{128}, std::size_t{200}}) {
+        const float v = float(i) / 255.f;
+        EXPECT_NEAR(t.at(v, v)[3], 1 - std::pow(1 - std::min(tf.at(v)[3], 0.9999f), 0.5f), 1e-4f) << i;
+    }
+    // On a ramp sampled two voxels apart the band falls between samples: post-classification
+    // loses it, preintegration shows it.
+    Tensor<float> ramp(Shape{32, 32, 32});
+    for (std::size_t z = 0; z < 32; ++z)
+        for (std::size_t y = 0; y < 32; ++y)
+            for (std::size_t x = 0; x < 32; ++x) ramp(x, y, z) = float(x) / 31.f;
+    RenderSettings s;
+    s.width = s.height = 32;
+    s.tf = tf;
+    s.camera = Camera::parse("90,0,2.5");  // looking along x, through the ramp
+    s.samples_per_voxel = 0.37;
+    s.preintegrated = false;
+    const double plain = render_cpu(ramp.view(), {1, 1, 1}, s).coverage();
+    s.preintegrated = true;
+    const Image with = render_cpu(ramp.view(), {1, 1, 1}, s);
+    EXPECT_GT(with.coverage(), 0.3);
+    EXPECT_GT(with.coverage(), 2 * plain);
+    if (context()) {
+        GlRaycaster gpu(*context());
+        gpu.upload(ramp.view(), {1, 1, 1});
+        const auto d = difference(gpu.render(s), with);
+        EXPECT_LT(d.mean, 1.0);
+    }
+}
+
+}  // namespace
+}  // namespace tamr

@@ -36,6 +36,21 @@ struct TransferFunction {
     std::array<float, 4> at(float v) const;
 };
 
+/// The preintegrated transfer function (Engel et al. 2001; Sec. 3.1's emission-absorption over
+/// a ray segment instead of at its end point): for a segment whose values run linearly from
+/// `front` to `back` over `step` voxel lengths, the opacity 1 - exp(-step * mean extinction),
+/// extinction tau = -ln(1 - alpha) per voxel length, and the extinction-weighted mean colour
+/// (self-attenuation inside the segment neglected). At front == back it is the post-classified
+/// entry with the step's opacity correction, so thin features between two samples are no
+/// longer missed. 256 x 256 entries, front fastest, looked up bilinearly at texel centres (as
+/// a GL_LINEAR 2D texture).
+struct PreintegratedTable {
+    static constexpr std::size_t kSize = 256;
+    std::vector<std::array<float, 4>> rgba;  ///< kSize x kSize
+    static PreintegratedTable build(const TransferFunction& tf, float step);
+    std::array<float, 4> at(float front, float back) const;
+};
+
 struct RenderSettings {
     std::size_t width = 512, height = 512;
     Camera camera;
@@ -52,6 +67,8 @@ struct RenderSettings {
     /// dvr on the GPU: jump over 8^3 blocks in which the transfer function is transparent for
     /// every value (the image does not change: those samples add nothing).
     bool empty_space_skipping = true;
+    /// dvr: classify ray segments with the preintegrated table (else each sample on its own).
+    bool preintegrated = true;
     /// Parses "x0,y0,z0,x1,y1,z1" (each in [0, 1], x0 <= x1, ...). Throws InvalidArgument.
     static std::array<float, 6> parse_clip_box(const std::string& text);
     /// Parses "nx,ny,nz,d". Throws InvalidArgument.
