@@ -48,12 +48,13 @@ tamr_add_module(decode
 
 find_package(PNG REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+find_package(nlohmann_json REQUIRED)
 tamr_add_module(render
   SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
           render/lod_selection.cpp render/raycast_pass.cpp render/brick_atlas.cpp render/gpu_reconstruct.cpp
-          render/volume_renderer.cpp
+          render/volume_renderer.cpp render/render_files.cpp
   DEPENDS tamr::decode
-  PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG)
+  PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG nlohmann_json::nlohmann_json)
 target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
 
 find_package(zfp REQUIRED)

@@ -187,9 +187,10 @@ RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& di
     f.dt = float(shortest_voxel / s.samples_per_voxel);
     f.step_scale = float(1.0 / s.samples_per_voxel);
     const double az = s.camera.azimuth_deg * M_PI / 180, el = s.camera.elevation_deg * M_PI / 180;
-    const std::array<double, 3> eye{s.camera.distance * std::cos(el) * std::sin(az), s.camera.distance * std::sin(el),
-                                    s.camera.distance * std::cos(el) * std::cos(az)};
-    std::array<double, 3> fw{-eye[0], -eye[1], -eye[2]};
+    const std::array<double, 3> offset{s.camera.distance * std::cos(el) * std::sin(az), s.camera.distance * std::sin(el),
+                                       s.camera.distance * std::cos(el) * std::cos(az)};
+    std::array<double, 3> eye, fw{-offset[0], -offset[1], -offset[2]};
+    for (std::size_t n = 0; n < 3; ++n) eye[n] = s.camera.target[n] + offset[n];
     const double fl = std::sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2]);
     for (double& c : fw) c /= fl;
     // right = forward x world-up (0, 1, 0), up = right x forward.

@@ -23,6 +23,7 @@ struct Camera {
     double azimuth_deg = 30, elevation_deg = 20;  ///< orbit angles around the box centre
     double distance = 2.2;                        ///< from the centre, in box units (longest edge 1)
     double fov_deg = 30;                          ///< vertical field of view
+    std::array<double, 3> target{0, 0, 0};        ///< the point orbited and looked at (box units; 0 = centre)
     /// Parses "az,el,dist" (degrees, degrees, box units). Throws InvalidArgument.
     static Camera parse(const std::string& text);
 };
