@@ -17,7 +17,7 @@
 #include "tamr/tucker/reconstruct.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/render/cpu_raycaster.hpp"
-#include "tamr/render/gl_raycaster.hpp"
+#include "tamr/render/volume_renderer.hpp"
 #include "tamr/render/lod_selection.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
@@ -67,25 +67,33 @@ void render_feature_scales(const DemoOptions& o, VolumeSource& source, const Ten
     settings.camera.distance = 2.8;
     settings.tf = TransferFunction::preset("hot");
     std::unique_ptr<GlContext> gl;
-    std::unique_ptr<GlRaycaster> raycaster;
+    std::unique_ptr<VolumeRenderer> renderer;
+    std::string gl_failure;
+    try {
+        gl = GlContext::create_headless();
+        renderer = std::make_unique<VolumeRenderer>(*gl, reader);
+    } catch (const Error& err) {
+        gl_failure = err.what();
+    }
     std::printf("\n  model 2 (%zu^3 bricks, rank %zu) rendered at three feature scales, bricks drawn:\n", build.inner, build.rank);
     const double lo = reader->header().range.min, hi = reader->header().range.max;
     for (int i = 0; i < 3; ++i) {
         Stopwatch watch;
         LodOptions lod;
         lod.feature_scale = scales[i];
+        // The quality of what is shown: the selection's volume against the original.
         const auto choices = select_lod(*reader, lod, &settings);
         Tensor<float> shown = compose_lod(*reader, choices);
         const ErrorAccumulator e = compare(volume.view(), shown.view());
-        for (std::size_t v = 0; v < shown.numel(); ++v) shown.data()[v] = float((shown.data()[v] - lo) / (hi - lo));
-        std::string how = "GL";
+        std::string how;
         Image image;
-        try {
-            if (!gl) gl = GlContext::create_headless(), raycaster = std::make_unique<GlRaycaster>(*gl);
-            raycaster->upload(shown.view(), {1, 1, 1});
-            image = raycaster->render(settings);
-        } catch (const Error& err) {
-            how = "CPU reference: " + std::string(err.what()).substr(0, 40) + "...";
+        if (renderer) {
+            image = renderer->render(settings, lod);
+            how = fmt::format("GL, {} upload, {:.0f} ms ray casting", renderer->upload_path() == UploadPath::gpu ? "GPU" : "CPU",
+                              renderer->stats().render_ms);
+        } else {
+            for (std::size_t v = 0; v < shown.numel(); ++v) shown.data()[v] = float((shown.data()[v] - lo) / (hi - lo));
+            how = "CPU reference: " + gl_failure.substr(0, 40) + "...";
             image = render_cpu(shown.view(), {1, 1, 1}, settings);
         }
         draw_brick_boxes(image, *reader, choices, settings);

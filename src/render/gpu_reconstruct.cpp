@@ -54,7 +54,11 @@ uint word_at(uint o) {  // four bytes at any byte offset, little endian
 }
 uint code_at(uint at, uint i, uint bits) {
     if (bits == 8u) return byte_at(at + i);
-    if (bits == 16u) return byte_at(at + 2u * i) | (byte_at(at + 2u * i + 1u) << 8u);
+    if (bits == 16u) {
+        uint o = at + 2u * i;
+        if ((o & 1u) == 0u) return (words[o >> 2u] >> ((o & 2u) * 8u)) & 0xffffu;  // within one word
+        return byte_at(o) | (byte_at(o + 1u) << 8u);  // after an odd count of 8-bit factor codes
+    }
     uint p = at + 3u * (i >> 1u);  // 12 bits: two codes in three bytes, the first in the low bits
     uint w = byte_at(p) | (byte_at(p + 1u) << 8u) | (byte_at(p + 2u) << 16u);
     return (i & 1u) == 0u ? (w & 0xfffu) : (w >> 12u);

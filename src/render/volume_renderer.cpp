@@ -24,25 +24,32 @@ namespace tamr {
 
 namespace {
 
-// Sampling through the page table (the header's step 5). A page entry holds the atlas slot of
-// the brick covering a cell of the finest brick grid and its level + 1 (0: nothing resident).
+// Sampling through the page table (the header's step 5). The table holds, per cell of the
+// finest brick grid, where its brick's samples are in the atlas: atlas = u * scale + offset
+// for full-resolution coordinates u (scale = 2^-level; 0: nothing resident), clamped to
+// [lo, hi], which is the slot shrunk by half a texel and the level's edge (lod_taps() clamps
+// there). Three RGBA32F planes stacked in z: (offset, scale), lo, hi.
 const char* kAtlasSampling = R"(
 layout(binding = 0) uniform sampler3D atlas;
-layout(binding = 3) uniform usampler3D page;
+layout(binding = 3) uniform sampler3D page;
 uniform ivec3 grid;
-uniform int inner, border, slot_size;
-uniform vec3 atlas_texels;
-uniform ivec3 level_dims[32];
+uniform int inner;
+uniform vec3 inverse_atlas;
+// The entry of the last cell sampled: a ray stays in one cell for many samples.
+ivec3 cached_cell = ivec3(-1);
+vec4 cached_map;
+vec3 cached_lo, cached_hi;
 float sample_at(vec3 p) {
     vec3 u = (p + half_extent) / (2.0 * half_extent) * vec3(dims);  // full-resolution voxel coordinates
     ivec3 cell = clamp(clamp(ivec3(floor(u)), ivec3(0), dims - 1) / inner, ivec3(0), grid - 1);
-    uvec4 e = texelFetch(page, cell, 0);
-    if (e.w == 0u) return 0.0;
-    int level = int(e.w) - 1;
-    // Texel-centre coordinates at the brick's level, clamped to the level's edge (lod_taps()).
-    vec3 ul = clamp(u / float(1 << level), vec3(0.5), vec3(level_dims[level]) - 0.5);
-    vec3 local = clamp(ul - vec3((cell >> level) * inner - border), vec3(0.5), vec3(float(slot_size) - 0.5));
-    return texture(atlas, (vec3(e.xyz) * float(slot_size) + local) / atlas_texels).r;
+    if (cell != cached_cell) {
+        cached_cell = cell;
+        cached_map = texelFetch(page, cell, 0);
+        cached_lo = texelFetch(page, cell + ivec3(0, 0, grid.z), 0).xyz;
+        cached_hi = texelFetch(page, cell + ivec3(0, 0, 2 * grid.z), 0).xyz;
+    }
+    if (cached_map.w == 0.0) return 0.0;
+    return texture(atlas, clamp(u * cached_map.w + cached_map.xyz, cached_lo, cached_hi) * inverse_atlas).r;
 }
 )";
 
@@ -150,14 +157,19 @@ VolumeRenderer::VolumeRenderer(GlContext& context, std::shared_ptr<const Contain
     context.make_current();
     const Octree& octree = m.reader->octree();
     if (octree.level_count() > 32) throw InvalidArgument("volume renderer: more than 32 octree levels");
+    if (m.options.upload == UploadPath::automatic) {
+        const std::string& d = context.description();
+        const bool software = d.find("llvmpipe") != std::string::npos || d.find("softpipe") != std::string::npos;
+        m.options.upload = software ? UploadPath::cpu : UploadPath::gpu;
+    }
     m.atlas = std::make_unique<BrickAtlas>(octree.brick_size(), options.gpu_budget_bytes, 1);
-    if (options.upload == UploadPath::gpu) m.gpu = std::make_unique<GpuReconstructor>(*m.reader);
+    if (m.options.upload == UploadPath::gpu) m.gpu = std::make_unique<GpuReconstructor>(*m.reader);
     m.pass = std::make_unique<detail::RaycastPass>(kAtlasSampling, "brick ray caster");
     m.slot_min.assign(m.atlas->cache().size(), 0);
     m.slot_max.assign(m.atlas->cache().size(), 0);
     const auto& grid = octree.grid(0);
     glCreateTextures(GL_TEXTURE_3D, 1, &m.page);
-    glTextureStorage3D(m.page, 1, GL_RGBA16UI, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]));
+    glTextureStorage3D(m.page, 1, GL_RGBA32F, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(3 * grid[2]));
     glCreateTextures(GL_TEXTURE_3D, 1, &m.occupancy);
     glTextureStorage3D(m.occupancy, 1, GL_R8UI, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]));
     for (unsigned t : {m.page, m.occupancy}) {
@@ -182,6 +194,8 @@ VolumeRenderer::~VolumeRenderer() {
 }
 
 std::size_t VolumeRenderer::slots() const { return impl_->atlas->cache().size(); }
+
+UploadPath VolumeRenderer::upload_path() const { return impl_->options.upload; }
 
 Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& lod_options, bool converge) {
     Impl& m = *impl_;
@@ -294,9 +308,10 @@ Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& l
     watch.restart();
     const auto& grid = octree.grid(0);
     const std::size_t cells = std::size_t(grid[0]) * grid[1] * grid[2];
-    std::vector<std::uint16_t> page(4 * cells, 0);
+    std::vector<float> page(3 * 4 * cells, 0.f);  // the three planes
     std::vector<float> lo(cells, 1.f), hi(cells, 0.f);
     std::unordered_set<std::uint32_t> used_slots;
+    const std::size_t size = octree.brick_size(), inner = octree.inner(), border = octree.border();
     for (std::size_t i = 0; i < selection_.size(); ++i) {
         const BrickId& b = selection_[i].brick;
         std::optional<std::uint32_t> slot = cache.find(keys[i]);
@@ -318,14 +333,22 @@ Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& l
             for (std::uint32_t y = b.position[1] * scale; y < std::min(grid[1], (b.position[1] + 1) * scale); ++y)
                 for (std::uint32_t x = b.position[0] * scale; x < std::min(grid[0], (b.position[0] + 1) * scale); ++x) {
                     const std::size_t c = x + std::size_t(grid[0]) * (y + std::size_t(grid[1]) * z);
-                    page[4 * c] = std::uint16_t(p[0]), page[4 * c + 1] = std::uint16_t(p[1]), page[4 * c + 2] = std::uint16_t(p[2]);
-                    page[4 * c + 3] = std::uint16_t(holder.level + 1);
+                    // The cell's brick (level of holder) in slot p: atlas = u 2^-level + slot start - stored origin.
+                    const float scale = 1.f / float(1u << holder.level);
+                    for (std::size_t n = 0; n < 3; ++n) {
+                        const float slot_lo = float(p[n] * size);
+                        const float offset = slot_lo - float(std::int64_t(holder.position[n]) * std::int64_t(inner) - std::int64_t(border));
+                        page[4 * c + n] = offset;
+                        page[4 * (cells + c) + n] = std::max(slot_lo + 0.5f, 0.5f + offset);
+                        page[4 * (2 * cells + c) + n] = std::min(slot_lo + float(size) - 0.5f, float(octree.level_dims(holder.level)[n]) - 0.5f + offset);
+                    }
+                    page[4 * c + 3] = scale;
                     lo[c] = float(m.slot_min[*slot]) / 65535.f, hi[c] = float(m.slot_max[*slot]) / 65535.f;
                 }
     }
     const std::vector<std::uint8_t> occupied = detail::RaycastPass::occupancy(settings, lo, hi);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    glTextureSubImage3D(m.page, 0, 0, 0, 0, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]), GL_RGBA_INTEGER, GL_UNSIGNED_SHORT, page.data());
+    glTextureSubImage3D(m.page, 0, 0, 0, 0, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(3 * grid[2]), GL_RGBA, GL_FLOAT, page.data());
     glTextureSubImage3D(m.occupancy, 0, 0, 0, 0, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(grid[2]), GL_RED_INTEGER, GL_UNSIGNED_BYTE,
                         occupied.data());
     stats_.select_ms += watch.seconds() * 1e3;
@@ -339,15 +362,8 @@ Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& l
     const auto loc = [&](const char* name) { return glGetUniformLocation(program, name); };
     glUniform3i(loc("grid"), GLint(grid[0]), GLint(grid[1]), GLint(grid[2]));
     glUniform1i(loc("inner"), GLint(octree.inner()));
-    glUniform1i(loc("border"), GLint(octree.border()));
-    glUniform1i(loc("slot_size"), GLint(octree.brick_size()));
     const auto& per_axis = m.atlas->slots_per_axis();
-    glUniform3f(loc("atlas_texels"), float(per_axis[0] * octree.brick_size()), float(per_axis[1] * octree.brick_size()),
-                float(per_axis[2] * octree.brick_size()));
-    std::vector<GLint> level_dims;
-    for (std::size_t l = 0; l < octree.level_count(); ++l)
-        for (std::size_t n = 0; n < 3; ++n) level_dims.push_back(GLint(octree.level_dims(l)[n]));
-    glUniform3iv(loc("level_dims"), GLsizei(octree.level_count()), level_dims.data());
+    glUniform3f(loc("inverse_atlas"), 1.f / float(per_axis[0] * size), 1.f / float(per_axis[1] * size), 1.f / float(per_axis[2] * size));
     glBindTextureUnit(0, m.atlas->texture());
     glBindTextureUnit(2, m.occupancy);
     glBindTextureUnit(3, m.page);

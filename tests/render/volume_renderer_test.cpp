@@ -185,7 +185,10 @@ TEST(VolumeRenderer, AConvergedFrameShowsTheSelectedVolumeInEveryMode) {
     const ContainerReader& r = *model2().reader;
     LodOptions lod;
     lod.feature_scale = mean_lod_error(r, 1);
-    VolumeRenderer renderer(*test::gl_context(), model2().reader);
+    VolumeRendererOptions gpu_upload;
+    gpu_upload.upload = UploadPath::gpu;
+    VolumeRenderer renderer(*test::gl_context(), model2().reader, gpu_upload);
+    EXPECT_EQ(renderer.upload_path(), UploadPath::gpu);
     for (const RenderMode mode : {RenderMode::dvr, RenderMode::mip, RenderMode::iso, RenderMode::normals}) {
         RenderSettings s = view();
         s.mode = mode;
@@ -212,9 +215,10 @@ TEST(VolumeRenderer, TheCpuAndGpuUploadPathsGiveTheSameImage) {
     REQUIRE_GL();
     LodOptions lod;
     lod.feature_scale = mean_lod_error(*model2().reader, 2);
-    VolumeRendererOptions cpu_options;
+    VolumeRendererOptions cpu_options, gpu_options;
     cpu_options.upload = UploadPath::cpu;
-    VolumeRenderer gpu(*test::gl_context(), model2().reader), cpu(*test::gl_context(), model2().reader, cpu_options);
+    gpu_options.upload = UploadPath::gpu;
+    VolumeRenderer gpu(*test::gl_context(), model2().reader, gpu_options), cpu(*test::gl_context(), model2().reader, cpu_options);
     const Image a = gpu.render(view(), lod), b = cpu.render(view(), lod);
     EXPECT_LT(difference(a, b).mean, 0.1);
     EXPECT_LE(difference(a, b).worst, 2.0);

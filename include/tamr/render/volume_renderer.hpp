@@ -30,13 +30,14 @@
 namespace tamr {
 
 enum class UploadPath {
-    gpu,  ///< quantized coefficients to the GPU, reconstructed there (the default)
-    cpu,  ///< decoded on the CPU to 16 bits, voxels uploaded (for comparison)
+    automatic,  ///< gpu, except on software GL (llvmpipe), whose "GPU" is the CPU: there cpu is faster
+    gpu,        ///< quantized coefficients to the GPU, reconstructed there
+    cpu,        ///< decoded on the CPU (BLAS) to 16 bits, voxels uploaded
 };
 
 struct VolumeRendererOptions {
     std::size_t gpu_budget_bytes = std::size_t{1} << 30;  ///< the brick atlas (2 bytes a voxel)
-    UploadPath upload = UploadPath::gpu;
+    UploadPath upload = UploadPath::automatic;
     /// Bricks entering the cache per interactive frame (decode and upload budget); a converged
     /// frame takes all.
     std::size_t bricks_per_frame = 64;
@@ -80,6 +81,8 @@ public:
     /// Whether every brick the last frame wanted was resident (nothing more to refine).
     bool converged() const { return stats_.converged; }
     std::size_t slots() const;
+    /// The upload path in use (automatic resolved).
+    UploadPath upload_path() const;
 
 private:
     struct Impl;
