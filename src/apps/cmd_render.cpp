@@ -141,10 +141,13 @@ std::string frame_path(const std::string& pattern, std::size_t f) {
     return name;
 }
 
-void print_selection(const std::vector<LodChoice>& choices) {
+void print_selection(const LodOptions& lod, const std::vector<LodChoice>& choices) {
     std::map<std::pair<std::uint32_t, std::uint32_t>, std::size_t> histogram;
     for (const LodChoice& c : choices) histogram[{c.brick.level, c.rank}]++;
-    std::printf("  %zu bricks:", choices.size());
+    if (lod.by == LodOptions::By::feature_scale) std::printf("  feature scale %g:", lod.feature_scale);
+    else if (lod.by == LodOptions::By::level) std::printf("  level %zu:", lod.level);
+    else std::printf("  levels by screen size:");
+    std::printf(" %zu bricks;", choices.size());
     for (const auto& [key, count] : histogram) std::printf(" level %u rank %u: %zu;", key.first, key.second, count);
     std::printf("\n");
 }
@@ -265,7 +268,7 @@ void run_render(const RenderOptions& o) {
         if (frames == 1 || f + 1 == frames) {
             std::printf("tamr render: %s -> %s (%zu frame%s, %zux%zu, %s, %s)\n", o.input.c_str(), path.c_str(), frames,
                         frames > 1 ? "s" : "", s.width, s.height, bricks ? "bricks" : render_mode_name(s.mode).c_str(), device.c_str());
-            if (container) print_selection(choices);
+            if (container) print_selection(lod, choices);
             std::printf("  last frame: select %.1f ms, decode %.1f ms, upload %.1f ms, ray casting %.1f ms; %zu bricks decoded, "
                         "%zu missing; %.0f%% of the pixels lit\n",
                         st.select_ms, st.decode_ms, st.upload_ms, st.render_ms, st.decoded, st.missing, 100 * image.coverage());

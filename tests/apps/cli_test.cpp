@@ -360,7 +360,8 @@ TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     const auto fine = tamr("-q render " + out.string() + " -o " + (dir_ / "f.png").string() + " --size 48x48 --cpu --feature-scale 0");
     ASSERT_EQ(fine.status, 0) << fine.err;
     EXPECT_NE(fine.out.find("feature scale 0: 27 bricks; level 0 rank 8: 27;"), std::string::npos) << fine.out;
-    expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --rank 4", "no --level or --rank");
+    expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --rank 4", "no --rank with it");
+    expect_clear_error("render " + out.string() + " -o x.png --feature-scale 1 --level 0", "give one of them");
     // A zoom path: a frame per step, statistics per frame, the selection refining as the camera
     // comes closer (Alg. 15's screen size).
     // The scale: what the root meets at its full rank (it does not at rank 2).
@@ -374,13 +375,54 @@ TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     std::istringstream lines(test::read_bytes(stats));
     std::string line;
     std::getline(lines, line);
-    EXPECT_EQ(line, "frame,azimuth_deg,distance,select_ms,decode_ms,upload_ms,render_ms,bricks,coverage");
+    EXPECT_EQ(line, "frame,azimuth_deg,elevation_deg,distance,select_ms,decode_ms,upload_ms,render_ms,wait_ms,wanted,rendered,missing,"
+                    "decoded,uploaded_bytes,cache_used,cache_slots,converged,coverage");
     std::vector<int> bricks;
-    while (std::getline(lines, line)) bricks.push_back(std::stoi(line.substr(line.rfind(',', line.rfind(',') - 1) + 1)));
+    while (std::getline(lines, line)) {
+        std::vector<std::string> fields;
+        std::istringstream cells(line);
+        for (std::string cell; std::getline(cells, cell, ',');) fields.push_back(cell);
+        ASSERT_EQ(fields.size(), 18u) << line;
+        bricks.push_back(std::stoi(fields[9]));  // wanted
+        EXPECT_EQ(fields[16], "1") << line;      // converged
+    }
     ASSERT_EQ(bricks.size(), 4u);
     EXPECT_LT(bricks.front(), bricks.back());
     expect_clear_error("render " + out.string() + " -o x.png --frames 3", "--frames needs -o with one %d-style field");
     expect_clear_error("render " + out.string() + " -o x%d.png --frames 3 --path spiral", "--path spiral");
+}
+
+TEST_F(CliTest, RenderReadsCameraTransferFunctionAndPathFiles) {
+    const auto nrrd = dir_ / "p.nrrd";
+    ASSERT_EQ(tamr("-q synth procedural --size 40,36,30 -o " + nrrd.string()).status, 0);
+    const auto out = dir_ / "p.tamr";
+    ASSERT_EQ(tamr("-q compress " + nrrd.string() + " -o " + out.string() + " --model global --brick 16 --border 3 --rank 8 "
+                   "--lod-ranks 2,4,8").status, 0);
+    std::ofstream(dir_ / "cam.json") << R"({"cameras": [{"name": "side", "azimuth_deg": 90, "elevation_deg": 0, "distance": 2.5}]})";
+    std::ofstream(dir_ / "tf.json") << R"({"points": [[0, 0, 0, 0, 0], [0.5, 1, 0.5, 0, 0.3], [1, 1, 1, 1, 0.8]]})";
+    std::ofstream(dir_ / "path.json") << R"({"keyframes": [{"time": 0, "azimuth_deg": 0}, {"time": 1, "azimuth_deg": 90, "distance": 1.5}]})";
+    const std::string common = "-q render " + out.string() + " --size 40x32 --cpu --camera-file " + (dir_ / "cam.json").string() +
+                               " --tf " + (dir_ / "tf.json").string();
+    const Result one = tamr(common + " -o " + (dir_ / "one.png").string() + " --camera-name side");
+    ASSERT_EQ(one.status, 0) << one.err;
+    EXPECT_NE(one.out.find("levels by screen size"), std::string::npos) << one.out;
+    const auto stats = dir_ / "path.csv";
+    const Result path = tamr(common + " -o " + (dir_ / "k_%d.png").string() + " --path " + (dir_ / "path.json").string() +
+                             " --frames 3 --stats " + stats.string());
+    ASSERT_EQ(path.status, 0) << path.err;
+    const std::string csv = test::read_bytes(stats);
+    EXPECT_NE(csv.find("\n2,90.000,"), std::string::npos) << csv;  // the last frame at the last keyframe
+    EXPECT_NE(csv.find("\n1,45.000,"), std::string::npos) << csv;
+    // GL, out of core, when the machine has it: a budget of a few bricks still renders.
+    const Result gl = tamr("-q render " + out.string() + " --size 40x32 --gpu-budget 2MiB --interactive --bricks-per-frame 2 --frames 2 -o " + (dir_ / "i_%d.png").string());
+    if (gl.status == 0) EXPECT_NE(gl.out.find("brick cache"), std::string::npos) << gl.out;
+    else EXPECT_NE(gl.err.find("EGL"), std::string::npos) << gl.err;
+    expect_clear_error("render " + out.string() + " -o x.png --gpu-budget lots", "--gpu-budget 'lots'");
+    expect_clear_error("render " + out.string() + " -o x.png --upload disk", "--upload disk");
+    expect_clear_error("render " + out.string() + " -o x.png --camera-file " + (dir_ / "cam.json").string() + " --camera-name top",
+                       "no camera 'top' (it has: side)");
+    expect_clear_error("render " + out.string() + " -o x.png --camera-file " + (dir_ / "none.json").string(), "cannot read");
+    expect_clear_error("render " + out.string() + " -o x.png --tf " + (dir_ / "cam.json").string(), "expected 'points' or 'preset'");
 }
 
 TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeFeatureScales) {
