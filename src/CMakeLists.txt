@@ -23,12 +23,14 @@ tamr_add_module(codec
   PRIVATE_DEPENDS PkgConfig::ZSTD)
 target_link_libraries(tamr_codec INTERFACE PkgConfig::ZSTD)
 
+find_package(zfp REQUIRED)
 tamr_add_module(volume
   SOURCES volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
           volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/tiff.cpp volume/hdf5.cpp
-          volume/open_volume.cpp volume/synthetic.cpp
+          volume/open_volume.cpp volume/synthetic.cpp volume/zfp_stream.cpp
   DEPENDS tamr::tensor
-  PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5)
+  PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5 zfp::zfp)
+target_link_libraries(tamr_volume INTERFACE zfp::zfp)
 
 tamr_add_module(hierarchy
   SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp hierarchy/global_hooi.cpp hierarchy/global_bases.cpp
@@ -57,7 +59,6 @@ tamr_add_module(render
   PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG nlohmann_json::nlohmann_json)
 target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
 
-find_package(zfp REQUIRED)
 tamr_add_module(eval
   SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp eval/line_chart.cpp eval/studies.cpp
   DEPENDS tamr::render tamr::hierarchy

@@ -36,7 +36,7 @@ tamr_add_test_suite(tamr_codec_tests
 tamr_add_test_suite(tamr_volume_tests
   SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
           volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
-          volume/synthetic_test.cpp
+          volume/synthetic_test.cpp volume/zfp_stream_test.cpp
   FILTER "-FetchedCranium.*"
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 

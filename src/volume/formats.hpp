@@ -46,6 +46,9 @@ std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const
 std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, const OpenOptions& options);
 std::unique_ptr<VolumeSource> open_metaimage(const std::filesystem::path& path, const OpenOptions& options);
 
+/// A headerless ZFP stream, NAME_XxYxZ_floatP.zfp (zfp_stream.cpp).
+std::unique_ptr<VolumeSource> open_zfp_stream(const std::filesystem::path& path, const OpenOptions& options);
+
 /// A multi-page TIFF file (one page per z slice).
 std::unique_ptr<VolumeSource> open_tiff(const std::filesystem::path& path, const OpenOptions& options);
 /// A stack of single-slice TIFF files, in the given order (slice z = files[z]).

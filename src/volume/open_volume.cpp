@@ -123,10 +123,12 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
             source = detail::open_metaimage(path, options);
         } else if (is_tiff(path)) {
             source = detail::open_tiff(path, options);
+        } else if (detail::ends_with(lowered, ".zfp")) {
+            source = detail::open_zfp_stream(path, options);
         } else {
             if (!options.dims || !options.dtype)
                 throw InvalidArgument(spec + ": a raw volume needs --dims X,Y,Z and --type (or use a format with a header: "
-                                             ".nrrd .nhdr .nii .nii.gz .mha .mhd .tif .h5:/dataset)");
+                                             ".nrrd .nhdr .nii .nii.gz .mha .mhd .tif .h5:/dataset .zfp)");
             VolumeInfo info;
             info.dims = *options.dims;
             info.dtype = *options.dtype;
