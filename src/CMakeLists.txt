@@ -66,8 +66,12 @@ tamr_add_module(eval
 # zfp must follow the static library on the link line.
 target_link_libraries(tamr_eval INTERFACE zfp::zfp)
 
+tamr_add_module(view
+  SOURCES view/viewer_state.cpp
+  DEPENDS tamr::render)
+
 # Everything of tamr in one target.
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
 target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::hierarchy tamr::store
-  tamr::decode tamr::eval tamr::render)
+  tamr::decode tamr::eval tamr::render tamr::view)

@@ -18,5 +18,6 @@ void add_compress_command(CLI::App& app);
 void add_extract_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_render_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 
 }  // namespace tamr::cli

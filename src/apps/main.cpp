@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
     tamr::cli::add_extract_command(app);
     tamr::cli::add_bench_command(app);
     tamr::cli::add_render_command(app);
+    tamr::cli::add_view_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

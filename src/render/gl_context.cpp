@@ -69,7 +69,20 @@ std::unique_ptr<GlContext> GlContext::create_headless() {
     return c;
 }
 
+std::unique_ptr<GlContext> GlContext::adopt_current() {
+    std::unique_ptr<GlContext> c(new GlContext);
+    const GLubyte* renderer = glGetString(GL_RENDERER);
+    if (!renderer) throw Error("no OpenGL context is current to adopt");
+    GLint major = 0, minor = 0;
+    glGetIntegerv(GL_MAJOR_VERSION, &major);
+    glGetIntegerv(GL_MINOR_VERSION, &minor);
+    c->description_ = std::string(reinterpret_cast<const char*>(renderer)) + " | " + reinterpret_cast<const char*>(glGetString(GL_VERSION));
+    if (major * 10 + minor < 45) throw Error("OpenGL 4.5 is needed, this context has " + c->description_);
+    return c;
+}
+
 void GlContext::make_current() {
+    if (!display_) return;  // adopted: its owner keeps it current
     if (!eglMakeCurrent(static_cast<EGLDisplay>(display_), EGL_NO_SURFACE, EGL_NO_SURFACE, static_cast<EGLContext>(context_)))
         throw Error(egl_error("cannot make the OpenGL context current"));
 }

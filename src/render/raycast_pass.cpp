@@ -43,6 +43,20 @@ std::vector<std::uint8_t> RaycastPass::occupancy(const RenderSettings& s, const 
 
 Image RaycastPass::run(const RayFrame& f, const RenderSettings& s, const std::array<std::size_t, 3>& dims, std::size_t block_size,
                        double* ms) {
+    dispatch(f, s, dims, block_size, ms);
+    return read_back();
+}
+
+Image RaycastPass::read_back() const {
+    Image image{target_w_, target_h_, std::vector<std::uint8_t>(4 * target_w_ * target_h_)};
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glGetTextureImage(target_, 0, GL_RGBA, GL_UNSIGNED_BYTE, GLsizei(image.rgba.size()), image.rgba.data());
+    if (const GLenum e = glGetError(); e != GL_NO_ERROR) throw Error("ray caster: GL error " + std::to_string(e) + " while reading the image");
+    return image;
+}
+
+unsigned RaycastPass::dispatch(const RayFrame& f, const RenderSettings& s, const std::array<std::size_t, 3>& dims,
+                               std::size_t block_size, double* ms) {
     if (!target_ || target_w_ != s.width || target_h_ != s.height) {
         if (target_) glDeleteTextures(1, &target_);
         glCreateTextures(GL_TEXTURE_2D, 1, &target_);
@@ -105,11 +119,8 @@ Image RaycastPass::run(const RayFrame& f, const RenderSettings& s, const std::ar
     // The wall clock to completion: llvmpipe's timer queries report next to nothing, and on a
     // GPU the two agree once glFinish has returned.
     if (ms) *ms = watch.seconds() * 1e3;
-    Image image{s.width, s.height, std::vector<std::uint8_t>(4 * s.width * s.height)};
-    glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    glGetTextureImage(target_, 0, GL_RGBA, GL_UNSIGNED_BYTE, GLsizei(image.rgba.size()), image.rgba.data());
     if (const GLenum e = glGetError(); e != GL_NO_ERROR) throw Error("ray caster: GL error " + std::to_string(e) + " while rendering");
-    return image;
+    return target_;
 }
 
 }  // namespace tamr::detail

@@ -29,6 +29,12 @@ public:
     /// reads the image back. `ms`: the dispatch, wall clock to completion (glFinish).
     Image run(const RayFrame& frame, const RenderSettings& s, const std::array<std::size_t, 3>& dims, std::size_t block_size,
               double* ms);
+    /// The same without the read-back: the image stays in the returned RGBA8 texture (rows
+    /// from the top), valid until the next dispatch.
+    unsigned dispatch(const RayFrame& frame, const RenderSettings& s, const std::array<std::size_t, 3>& dims, std::size_t block_size,
+                      double* ms);
+    /// The last dispatch's image.
+    Image read_back() const;
 
 private:
     unsigned program_ = 0, tf_ = 0, target_ = 0, preintegrated_ = 0;

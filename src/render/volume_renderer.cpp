@@ -197,7 +197,12 @@ std::size_t VolumeRenderer::slots() const { return impl_->atlas->cache().size();
 
 UploadPath VolumeRenderer::upload_path() const { return impl_->options.upload; }
 
-Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& lod_options, bool converge) {
+Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& lod, bool converge) {
+    render_to_texture(settings, lod, converge);
+    return impl_->pass->read_back();
+}
+
+unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const LodOptions& lod_options, bool converge) {
     Impl& m = *impl_;
     m.context.make_current();
     const ContainerReader& reader = *m.reader;
@@ -368,7 +373,7 @@ Image VolumeRenderer::render(const RenderSettings& settings, const LodOptions& l
     glBindTextureUnit(2, m.occupancy);
     glBindTextureUnit(3, m.page);
     const RayFrame frame = ray_frame(settings, octree.dims(), reader.header().spacing);
-    return m.pass->run(frame, settings, octree.dims(), octree.inner(), &stats_.render_ms);
+    return m.pass->dispatch(frame, settings, octree.dims(), octree.inner(), &stats_.render_ms);
 }
 
 }  // namespace tamr

@@ -1,7 +1,7 @@
 #pragma once
 // An OpenGL 4.5 core context without a window, through EGL (libepoxy): NVIDIA's driver, or
-// Mesa's llvmpipe on CPU with EGL_PLATFORM=surfaceless (how CI renders). The GLFW window of the
-// viewer will be the other kind of context for the same renderer.
+// Mesa's llvmpipe on CPU with EGL_PLATFORM=surfaceless (how CI renders); or the context of a
+// window (tamr view's GLFW window), adopted. The renderers work in either.
 #include <memory>
 #include <string>
 
@@ -12,6 +12,10 @@ public:
     /// Creates and makes current a headless context. Throws Error naming what is missing (no
     /// EGL display, no OpenGL 4.5 core context) when the machine has no usable GL.
     static std::unique_ptr<GlContext> create_headless();
+    /// The context current on this thread, made by someone else (a GLFW window): not owned,
+    /// make_current() leaves it to its owner. Throws Error when none is current or it is
+    /// older than OpenGL 4.5.
+    static std::unique_ptr<GlContext> adopt_current();
     ~GlContext();
     GlContext(const GlContext&) = delete;
     GlContext& operator=(const GlContext&) = delete;

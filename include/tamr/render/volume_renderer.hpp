@@ -75,6 +75,9 @@ public:
     /// `converge` waits for every wanted brick. Throws what selection or loading throws (a
     /// corrupt payload: FormatError).
     Image render(const RenderSettings& settings, const LodOptions& lod, bool converge = true);
+    /// The same frame left on the GPU: the RGBA8 texture holding it (rows from the top), valid
+    /// until the next frame (a window draws it without a read-back).
+    unsigned render_to_texture(const RenderSettings& settings, const LodOptions& lod, bool converge = true);
     const FrameStats& stats() const { return stats_; }
     /// The bricks the last frame wanted.
     const std::vector<LodChoice>& selection() const { return selection_; }
