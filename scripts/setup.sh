@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   zlib1g-dev libtiff-dev libhdf5-dev libzstd-dev libxxhash-dev libzfp-dev libpng-dev
   libepoxy-dev libegl-mesa0 libgl1-mesa-dri
+  libglfw3-dev libimgui-dev libglx-mesa0 xvfb xauth
   clang-14 libclang-rt-14-dev
 )
 missing=()

@@ -56,6 +56,10 @@ tamr_add_test_suite(tamr_render_tests
   SOURCES render/raycaster_test.cpp render/lod_selection_test.cpp render/volume_renderer_test.cpp render/render_files_test.cpp
   LIBS tamr::render tamr::decode)
 
+tamr_add_test_suite(tamr_view_state_tests
+  SOURCES view/viewer_state_test.cpp
+  LIBS tamr::view)
+
 tamr_add_test_suite(tamr_eval_tests
   SOURCES eval/metrics_test.cpp eval/quantization_study_test.cpp eval/zfp_codec_test.cpp eval/wavelet_test.cpp eval/studies_test.cpp
   LIBS tamr::eval)
@@ -82,7 +86,7 @@ set(TAMR_PUBLIC_HEADERS
   codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
   codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp eval/zfp_codec.hpp eval/wavelet.hpp eval/line_chart.hpp eval/studies.hpp render/render_types.hpp render/cpu_raycaster.hpp
   render/gl_context.hpp render/gl_raycaster.hpp render/lod_selection.hpp render/brick_atlas.hpp render/gpu_reconstruct.hpp
-  render/volume_renderer.hpp render/render_files.hpp
+  render/volume_renderer.hpp render/render_files.hpp view/viewer_state.hpp
   hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
   hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp decode/extract.hpp
   decode/brick_decoder.hpp decode/brick_cache.hpp)
@@ -104,4 +108,9 @@ if(TAMR_BUILD_APPS)
     LIBS tamr::tamr nlohmann_json::nlohmann_json)
   target_compile_definitions(tamr_cli_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
   add_dependencies(tamr_cli_tests tamr)
+  tamr_add_test_suite(tamr_view_tests
+    SOURCES apps/view_test.cpp
+    LIBS tamr::render)
+  target_compile_definitions(tamr_view_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
+  add_dependencies(tamr_view_tests tamr)
 endif()

@@ -170,6 +170,21 @@ void write_png(const std::string& path, const Image& image) {
     std::filesystem::rename(temporary, path);
 }
 
+Image read_png(const std::string& path) {
+    if (!std::filesystem::exists(path)) throw IoError("cannot read " + path + ": no such file");
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&png, path.c_str())) throw FormatError(path + " is not a PNG: " + png.message);
+    png.format = PNG_FORMAT_RGBA;
+    Image image{png.width, png.height, std::vector<std::uint8_t>(PNG_IMAGE_SIZE(png))};
+    if (!png_image_finish_read(&png, nullptr, image.rgba.data(), 0, nullptr)) {
+        const std::string message = png.message;
+        png_image_free(&png);
+        throw FormatError(path + ": " + message);
+    }
+    return image;
+}
+
 RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing) {
     if (s.width < 1 || s.height < 1) throw InvalidArgument("render: an image of at least 1 x 1");
     if (!(s.samples_per_voxel > 0)) throw InvalidArgument("render: samples per voxel must be positive");

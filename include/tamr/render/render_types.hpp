@@ -86,6 +86,8 @@ struct Image {
 
 /// Writes an RGBA PNG (libpng). Throws IoError.
 void write_png(const std::string& path, const Image& image);
+/// Reads any PNG as RGBA8 (for comparing renders). Throws IoError, FormatError.
+Image read_png(const std::string& path);
 
 }  // namespace tamr
 
