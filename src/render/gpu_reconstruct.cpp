@@ -78,15 +78,33 @@ float factor(uint n, uint i, uint a) {
 }
 )";
 
+// Each pass first stages its factor U_n (S x k_n), dequantized, in shared memory when it fits:
+// every invocation of the group reads it k_n times.
+const char* kStaging = R"(
+shared float staged[4096];
+bool stage(uint n, uint S, uint k) {
+    bool fits = S * k <= 4096u;
+    if (fits)
+        for (uint t = gl_LocalInvocationIndex; t < S * k; t += 256u) staged[t] = factor(n, t % S, t / S);
+    barrier();
+    return fits;
+}
+)";
+
 // Pass 1: T1(i, b, c) = sum_a U1(i, a) B(a, b, c), S x k2 x k3.
 const char* kFirst = R"(
 void main() {
     item_base = gl_WorkGroupID.y * 32u;
     uint idx = gl_GlobalInvocationID.x, S = I(9u), k1 = I(6u), k2 = I(7u), k3 = I(8u);
+    bool fits = stage(0u, S, k1);
     if (idx >= S * k2 * k3) return;
     uint i = idx % S, b = (idx / S) % k2, c = idx / (S * k2), r1 = I(3u), r2 = I(4u);
+    uint row = r1 * (b + r2 * c);
     float sum = 0.0;
-    for (uint a = 0u; a < k1; ++a) sum += factor(0u, i, a) * core_value(a + r1 * (b + r2 * c));
+    if (fits)
+        for (uint a = 0u; a < k1; ++a) sum += staged[i + S * a] * core_value(a + row);
+    else
+        for (uint a = 0u; a < k1; ++a) sum += factor(0u, i, a) * core_value(a + row);
     scratch[I(18u) + idx] = sum;
 }
 )";
@@ -96,10 +114,14 @@ const char* kSecond = R"(
 void main() {
     item_base = gl_WorkGroupID.y * 32u;
     uint idx = gl_GlobalInvocationID.x, S = I(9u), k2 = I(7u), k3 = I(8u);
+    bool fits = stage(1u, S, k2);
     if (idx >= S * S * k3) return;
     uint i = idx % S, j = (idx / S) % S, c = idx / (S * S), first = I(18u) + i + S * k2 * c;
     float sum = 0.0;
-    for (uint b = 0u; b < k2; ++b) sum += factor(1u, j, b) * scratch[first + S * b];
+    if (fits)
+        for (uint b = 0u; b < k2; ++b) sum += staged[j + S * b] * scratch[first + S * b];
+    else
+        for (uint b = 0u; b < k2; ++b) sum += factor(1u, j, b) * scratch[first + S * b];
     scratch[I(19u) + idx] = sum;
 }
 )";
@@ -111,12 +133,15 @@ shared uint group_min, group_max;
 void main() {
     item_base = gl_WorkGroupID.y * 32u;
     if (gl_LocalInvocationIndex == 0u) { group_min = 0xffffffffu; group_max = 0u; }
-    barrier();
     uint idx = gl_GlobalInvocationID.x, S = I(9u), k3 = I(8u);
+    bool fits = stage(2u, S, k3);  // its barrier also publishes the range's start
     if (idx < S * S * S) {
         uint i = idx % S, j = (idx / S) % S, l = idx / (S * S), second = I(19u) + i + S * j;
         float sum = 0.0;
-        for (uint c = 0u; c < k3; ++c) sum += factor(2u, l, c) * scratch[second + S * S * c];
+        if (fits)
+            for (uint c = 0u; c < k3; ++c) sum += staged[l + S * c] * scratch[second + S * S * c];
+        else
+            for (uint c = 0u; c < k3; ++c) sum += factor(2u, l, c) * scratch[second + S * S * c];
         float v = clamp((sum - F(23u)) * F(24u), 0.0, 1.0);
         imageStore(atlas, ivec3(I(20u), I(21u), I(22u)) + ivec3(i, j, l), vec4(v));
         uint code = uint(v * 65535.0 + 0.5);
@@ -138,7 +163,7 @@ std::uint32_t bits_of(float v) { return std::bit_cast<std::uint32_t>(v); }
 GpuReconstructor::GpuReconstructor(const ContainerReader& reader) : reader_(reader) {
     const char* passes[3] = {kFirst, kSecond, kThird};
     for (std::size_t p = 0; p < 3; ++p)
-        programs_[p] = detail::compile_compute(std::string(kCommon) + passes[p], "GPU reconstruction pass " + std::to_string(p + 1));
+        programs_[p] = detail::compile_compute(std::string(kCommon) + kStaging + passes[p], "GPU reconstruction pass " + std::to_string(p + 1));
     // Model 2: every decode factor (brick_size x R, column-major) once, as floats.
     std::vector<float> all;
     if (const GlobalBases* bases = reader.global_bases()) {
