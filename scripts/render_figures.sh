@@ -45,8 +45,10 @@ $R "$WORK/bonsai.tamr" -o "$WORK/zc_%03d.png" --size 256x256 --tf "$OUT/bonsai_t
 $R "$WORK/bonsai.tamr" -o "$WORK/zi_%03d.png" --size 256x256 --tf "$OUT/bonsai_tf.json" --feature-scale 4 \
   --path "$OUT/bonsai_zoom.json" --frames 12 --gpu-budget 16MiB --interactive --bricks-per-frame 8 \
   --stats "$OUT/zoom_interactive.csv"
-cp "$WORK/zi_000.png" "$OUT/bonsai_interactive_first.png"
+cp "$WORK/zi_001.png" "$OUT/bonsai_interactive_first.png"
+cp "$WORK/zi_004.png" "$OUT/bonsai_interactive_mid.png"
 cp "$WORK/zi_011.png" "$OUT/bonsai_interactive_last.png"
+cp "$WORK/zc_011.png" "$OUT/bonsai_converged_last.png"
 # The two upload paths on one converged frame of every leaf.
 $R "$WORK/bonsai.tamr" -o "$WORK/up_gpu.png" --size 256x256 --tf "$OUT/bonsai_tf.json" --level 0 --upload gpu \
   --stats "$OUT/upload_gpu.csv"

@@ -198,6 +198,10 @@ private:
                 screenshot(a.value.empty() ? next_screenshot_name() : a.value);
                 continue;
             }
+            if (a.key == "capture") {  // after this frame is drawn, panels and all
+                capture_ = a.value.empty() ? next_screenshot_name() : a.value;
+                return true;
+            }
             apply_viewer_action(state_, a);
             if (a.key == "tf" || a.key == "opacity") points_ = editable_points(state_.tf);
         }
@@ -539,6 +543,7 @@ private:
             glClearColor(0, 0, 0, 1);
             glClear(GL_COLOR_BUFFER_BIT);
             ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+            if (!capture_.empty()) capture_window(fw, fh);
             glfwSwapBuffers(window_);
             const double dt = clock.seconds();
             clock.restart();
@@ -546,6 +551,20 @@ private:
         }
         if (!state_.bookmarks.empty() && options_.screenshot.empty()) write_cameras(options_.bookmarks, state_.bookmarks);
         return 0;
+    }
+
+    // The window as drawn (the back buffer before the swap), rows flipped to the top first.
+    void capture_window(int fw, int fh) {
+        Image image{std::size_t(fw), std::size_t(fh), std::vector<std::uint8_t>(4 * std::size_t(fw) * std::size_t(fh))};
+        glPixelStorei(GL_PACK_ALIGNMENT, 1);
+        glReadPixels(0, 0, fw, fh, GL_RGBA, GL_UNSIGNED_BYTE, image.rgba.data());
+        const std::size_t row = 4 * std::size_t(fw);
+        for (std::size_t y = 0; y < std::size_t(fh) / 2; ++y)
+            std::swap_ranges(image.rgba.begin() + std::ptrdiff_t(y * row), image.rgba.begin() + std::ptrdiff_t((y + 1) * row),
+                             image.rgba.begin() + std::ptrdiff_t((std::size_t(fh) - 1 - y) * row));
+        write_png(capture_, image);
+        std::printf("tamr view: %s (the window, %dx%d)\n", capture_.c_str(), fw, fh);
+        capture_.clear();
     }
 
     // The brick boxes as lines over the view (the same projection as draw_brick_boxes).
@@ -596,6 +615,7 @@ private:
     int dragged_ = -1, selected_ = -1;
     char tf_path_[512] = "tf.json";
     std::string status_;
+    std::string capture_;
     int screenshot_count_ = 0;
     int movie_frame_ = -1;
     unsigned slice_texture_ = 0;
@@ -639,7 +659,7 @@ void add_view_command(CLI::App& app) {
                     "Scripted actions, ';'-separated, run in order at frame boundaries: rank=K, feature-scale=E, level=L, "
                     "tf=NAME|FILE.json, opacity=S, mode=M, iso=V, camera=az,el,dist, orbit=dx,dy, pan=dx,dy, zoom=steps, "
                     "clip=..., clip-plane=...|off, bookmark=NAME, restore=NAME, reset, slice=x|y|z|off, slice-at=V, frames=N, "
-                    "screenshot=PATH, quit");
+                    "screenshot=PATH (the view, converged), capture=PATH (the window with its panels), quit");
     cmd->add_option("--screenshot", o->screenshot, "Render --frames frames, save the last (converged) as this PNG and exit");
     cmd->add_option("--screenshot-size", o->screenshot_size, "Screenshots at WIDTHxHEIGHT instead of the window's size");
     cmd->add_option("--frames", o->frames, "With --screenshot: frames to run first")->capture_default_str();

@@ -221,6 +221,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         const std::uint64_t node = octree.node_id(c.brick);
         return SlotCache::key(node, reader.entry(node).is_constant() ? 0 : c.rank);
     };
+    const std::uint64_t root_node = octree.total_bricks() - 1;
     std::vector<std::uint64_t> keys(selection_.size());
     for (std::size_t i = 0; i < selection_.size(); ++i) keys[i] = key_of(selection_[i]);
     {
@@ -228,10 +229,16 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         const std::unordered_set<std::uint64_t> wanted(keys.begin(), keys.end());
         std::lock_guard lock(m.mutex);
         std::erase_if(m.queue, [&](const Job& j) {
-            if (wanted.count(j.key)) return false;
+            if (wanted.count(j.key) || j.node == root_node) return false;
             m.requested.erase(j.key);
             return true;
         });
+        // The root first when no rank of it is resident: the stand-in of every brick, so even
+        // the first interactive frame shows the whole volume (that frame waits for it alone).
+        if (!cache.find_node(root_node) && cache.size() > selection_.size()) {
+            const std::uint64_t k = key_of(LodChoice{octree.brick(root_node), reader.header().rank});
+            if (m.requested.insert(k).second) m.queue.push_front(Job{k, root_node, std::uint32_t(k & 0xffff)});
+        }
         for (std::size_t i = 0; i < selection_.size(); ++i) {
             if (const auto slot = cache.find(keys[i])) {
                 cache.touch(*slot);
@@ -285,6 +292,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         return true;
     };
     std::size_t budget = converge ? ~std::size_t{0} : m.options.bricks_per_frame;
+    const std::uint64_t root_key = key_of(LodChoice{octree.brick(root_node), reader.header().rank});
     for (;;) {
         {
             std::lock_guard lock(m.mutex);
@@ -292,13 +300,13 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
             m.done.clear();
         }
         bool dropped = false;
-        while (!m.ready.empty() && budget > 0) {
+        while (!m.ready.empty() && (budget > 0 || !cache.find_node(root_node))) {
             Loaded l = std::move(m.ready.front());
             m.ready.pop_front();
             dropped |= !insert(l);
-            --budget;
+            if (budget > 0) --budget;
         }
-        if (!converge || all_resident() || dropped) break;
+        if (converge ? all_resident() || dropped : cache.find_node(root_node) || dropped || !m.requested.count(root_key)) break;
         // Wait for the loader (what it still has for this frame is queued or loading).
         Stopwatch wait;
         std::unique_lock lock(m.mutex);

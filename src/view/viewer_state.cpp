@@ -12,7 +12,7 @@ namespace {
 
 const char* const kKeys[] = {"rank", "feature-scale", "level", "tf", "opacity", "mode", "iso", "camera", "orbit", "pan", "zoom",
                              "clip", "clip-plane", "bookmark", "restore", "reset", "slice", "slice-at", "frames", "screenshot",
-                             "quit"};
+                             "capture", "quit"};
 
 std::string trim(const std::string& s) {
     const auto a = s.find_first_not_of(" \t\n"), b = s.find_last_not_of(" \t\n");
@@ -79,7 +79,7 @@ std::vector<ViewerAction> parse_viewer_actions(const std::string& script) {
 
 bool apply_viewer_action(ViewerState& s, const ViewerAction& a) {
     const std::string& k = a.key;
-    if (k == "frames" || k == "screenshot" || k == "quit") return false;
+    if (k == "frames" || k == "screenshot" || k == "capture" || k == "quit") return false;
     if (k == "rank") {
         const double r = to_number(a);
         if (!(r >= 0 && r <= 65535 && r == std::floor(r))) throw InvalidArgument("rank=" + a.value + ": a whole number >= 0 (0: stored)");

@@ -241,6 +241,9 @@ TEST(VolumeRenderer, InteractiveFramesRefineToTheConvergedImage) {
     EXPECT_FALSE(first.converged);
     EXPECT_GT(first.missing, 0u);
     EXPECT_LE(first.decoded, 3u);
+    EXPECT_GE(first.rendered, 1u);  // the root, waited for, stands in for everything
+    const Image first_image = progressive.render(view(), lod, false);
+    EXPECT_GT(first_image.coverage(), 0.2);
     Image last;
     std::size_t frames = 1;
     for (; frames < 2000 && !progressive.converged(); ++frames) {
@@ -249,7 +252,7 @@ TEST(VolumeRenderer, InteractiveFramesRefineToTheConvergedImage) {
         if (progressive.stats().decoded == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
     ASSERT_TRUE(progressive.converged());
-    EXPECT_GT(frames, first.wanted / 3);  // three a frame: it took several frames
+    EXPECT_GT(frames, first.wanted / 4);  // three a frame: it took many frames
     VolumeRenderer direct(*test::gl_context(), model2().reader);
     const Image want = direct.render(view(), lod, true);
     EXPECT_LT(difference(last, want).mean, 0.05);

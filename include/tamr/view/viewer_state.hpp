@@ -49,7 +49,8 @@ std::vector<ViewerAction> parse_viewer_actions(const std::string& script);
 /// Applies an action to the state: rank=K, feature-scale=E, level=L, tf=PRESET|FILE.json,
 /// opacity=S, mode=dvr|mip|iso|normals|bricks, iso=V, camera=az,el,dist, orbit=dx,dy,
 /// pan=dx,dy, zoom=steps, clip=..., clip-plane=..., bookmark=NAME, restore=NAME, reset,
-/// slice=x|y|z|off, slice-at=V. The loop's own actions (frames=N, screenshot=PATH, quit) are not
+/// slice=x|y|z|off, slice-at=V. The loop's own actions (frames=N, screenshot=PATH, capture=PATH:
+/// the window with its panels, quit) are not
 /// state: false for those, true when applied. Throws InvalidArgument for a bad value.
 bool apply_viewer_action(ViewerState& state, const ViewerAction& action);
 
