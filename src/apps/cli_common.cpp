@@ -4,6 +4,8 @@
 #include <unistd.h>
 
 #include <charconv>
+#include <cstdio>
+#include <initializer_list>
 #include <cmath>
 #include <limits>
 
@@ -77,6 +79,27 @@ TemporaryDirectory::~TemporaryDirectory() {
 nlohmann::json json_number(double value) {
     if (std::isfinite(value)) return value;
     return value > 0 ? "inf" : (value < 0 ? "-inf" : "nan");
+}
+
+std::pair<std::size_t, std::size_t> parse_image_size(const std::string& text, const std::string& what) {
+    std::size_t w = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%zux%zu%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
+        throw InvalidArgument(what + " '" + text + "': expected WIDTHxHEIGHT, each in [1, 16384]");
+    return {w, h};
+}
+
+std::size_t parse_bytes(const std::string& text, const std::string& what) {
+    double v = 0;
+    char unit[8] = {0};
+    const int n = std::sscanf(text.c_str(), "%lf%7s", &v, unit);
+    const std::string u = n == 2 ? unit : "";
+    double scale = 0;
+    for (const auto& [name, factor] : std::initializer_list<std::pair<const char*, double>>{
+             {"", 1}, {"B", 1}, {"KiB", 1024.0}, {"MiB", 1024.0 * 1024}, {"GiB", 1024.0 * 1024 * 1024}, {"KB", 1e3}, {"MB", 1e6}, {"GB", 1e9}})
+        if (u == name) scale = factor;
+    if (n < 1 || scale == 0 || !(v > 0)) throw InvalidArgument(what + " '" + text + "': expected a size like 512MiB or 2GiB");
+    return static_cast<std::size_t>(v * scale);
 }
 
 }  // namespace tamr::cli

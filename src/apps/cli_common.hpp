@@ -39,6 +39,12 @@ std::unique_ptr<VolumeSource> open_input(const std::string& spec, const InputOpt
 /// "x0,y0,z0,x1,y1,z1" -> Box; throws InvalidArgument unless 6 integers with begin < end.
 Box parse_box(const std::string& text);
 
+/// "WIDTHxHEIGHT", each in [1, 16384]. Throws InvalidArgument naming `what`.
+std::pair<std::size_t, std::size_t> parse_image_size(const std::string& text, const std::string& what);
+/// "512MiB", "2GiB", "1.5GB", "300000000": bytes (B, KiB, MiB, GiB, KB, MB, GB). Throws
+/// InvalidArgument naming `what`.
+std::size_t parse_bytes(const std::string& text, const std::string& what);
+
 /// A directory under the system's temporary directory, "<prefix><pid>", removed with its
 /// contents when the object goes (the demo's and the benchmarks' scratch space).
 class TemporaryDirectory {

@@ -103,28 +103,6 @@ Whole read_whole(const RenderOptions& o) {
     return normalized(source->read_all(), source->info().spacing, r.min, r.max);
 }
 
-std::pair<std::size_t, std::size_t> parse_size(const std::string& text) {
-    std::size_t w = 0, h = 0;
-    char tail = 0;
-    if (std::sscanf(text.c_str(), "%zux%zu%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
-        throw InvalidArgument("--size '" + text + "': expected WIDTHxHEIGHT, each in [1, 16384]");
-    return {w, h};
-}
-
-// "512MiB", "2GiB", "1.5GB", "300000000": bytes.
-std::size_t parse_bytes(const std::string& text, const std::string& what) {
-    double v = 0;
-    char unit[8] = {0};
-    const int n = std::sscanf(text.c_str(), "%lf%7s", &v, unit);
-    const std::string u = n == 2 ? unit : "";
-    double scale = 0;
-    for (const auto& [name, factor] : std::initializer_list<std::pair<const char*, double>>{
-             {"", 1}, {"B", 1}, {"KiB", 1024.0}, {"MiB", 1024.0 * 1024}, {"GiB", 1024.0 * 1024 * 1024}, {"KB", 1e3}, {"MB", 1e6}, {"GB", 1e9}})
-        if (u == name) scale = factor;
-    if (n < 1 || scale == 0 || !(v > 0)) throw InvalidArgument(what + " '" + text + "': expected a size like 512MiB or 2GiB");
-    return static_cast<std::size_t>(v * scale);
-}
-
 // The camera of frame f: along a keyframe file, or an orbit (a full turn of the azimuth) or a
 // zoom (to a third of the distance) from the start camera.
 Camera path_camera(const RenderOptions& o, const Camera& start, const CameraPath* keyframes, std::size_t f, std::size_t frames) {
@@ -154,7 +132,7 @@ void print_selection(const LodOptions& lod, const std::vector<LodChoice>& choice
 
 void run_render(const RenderOptions& o) {
     RenderSettings s;
-    std::tie(s.width, s.height) = parse_size(o.size);
+    std::tie(s.width, s.height) = parse_image_size(o.size, "--size");
     if (!o.camera_file.empty()) s.camera = read_camera(o.camera_file, o.camera_name);
     else s.camera = Camera::parse(o.camera);
     s.tf = transfer_function(o.tf);

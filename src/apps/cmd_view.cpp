@@ -52,24 +52,6 @@ struct ViewOptions {
     std::string bookmarks = "tamr_view_bookmarks.json";
 };
 
-std::pair<std::size_t, std::size_t> parse_wxh(const std::string& text, const std::string& what) {
-    std::size_t w = 0, h = 0;
-    char tail = 0;
-    if (std::sscanf(text.c_str(), "%zux%zu%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
-        throw InvalidArgument(what + " '" + text + "': expected WIDTHxHEIGHT, each in [1, 16384]");
-    return {w, h};
-}
-
-std::size_t parse_budget(const std::string& text) {
-    double v = 0;
-    char unit[8] = {0};
-    if (std::sscanf(text.c_str(), "%lf%7s", &v, unit) < 1 || !(v > 0)) throw InvalidArgument("--gpu-budget '" + text + "': e.g. 512MiB or 2GiB");
-    const std::string u = unit;
-    const double scale = u == "GiB" ? 1024.0 * 1024 * 1024 : u == "MiB" ? 1024.0 * 1024 : u.empty() || u == "B" ? 1 : 0;
-    if (scale == 0) throw InvalidArgument("--gpu-budget '" + text + "': the unit is B, MiB or GiB");
-    return std::size_t(v * scale);
-}
-
 // The value histogram the transfer-function editor draws over: the coarsest level, 128 bins,
 // log counts, normalized to the tallest.
 std::vector<float> histogram(const ContainerReader& reader) {
@@ -101,7 +83,7 @@ public:
     Viewer(const ViewOptions& o, std::shared_ptr<const ContainerReader> reader) : options_(o), reader_(std::move(reader)) {}
 
     int run() {
-        const auto [w, h] = parse_wxh(options_.size, "--size");
+        const auto [w, h] = parse_image_size(options_.size, "--size");
         glfwSetErrorCallback([](int, const char* text) { log_debug(std::string("GLFW: ") + text); });
         if (!glfwInit())
             throw Error("tamr view needs a display: none could be opened (DISPLAY or WAYLAND_DISPLAY unset or unreachable); "
@@ -133,7 +115,7 @@ public:
 private:
     void setup() {
         VolumeRendererOptions ro;
-        ro.gpu_budget_bytes = parse_budget(options_.gpu_budget);
+        ro.gpu_budget_bytes = parse_bytes(options_.gpu_budget, "--gpu-budget");
         ro.bricks_per_frame = 16;
         renderer_ = std::make_unique<VolumeRenderer>(*context_, reader_, ro);
         // The initial state from the options, through the same actions a script uses.
@@ -218,7 +200,7 @@ private:
     // A converged frame at the chosen (or window) size, with the overlay the view shows.
     void screenshot(const std::string& path) {
         RenderSettings s = state_.settings;
-        if (!options_.screenshot_size.empty()) std::tie(s.width, s.height) = parse_wxh(options_.screenshot_size, "--screenshot-size");
+        if (!options_.screenshot_size.empty()) std::tie(s.width, s.height) = parse_image_size(options_.screenshot_size, "--screenshot-size");
         Image image = renderer_->render(s, state_.lod, true);
         if (state_.show_bricks) draw_brick_boxes(image, *reader_, renderer_->selection(), s);
         write_png(path, image);
@@ -330,7 +312,8 @@ private:
     // Control points over the histogram: drag to move (value, opacity), click to add, right
     // click to remove; the selected point's colour below.
     void panel_transfer_function() {
-        ImGui::SetNextWindowPos(ImVec2(10, 470), ImGuiCond_FirstUseEver);
+        ImGui::SetNextWindowPos(ImVec2(float(state_.settings.width) - 10, float(state_.settings.height) - 10), ImGuiCond_FirstUseEver,
+                                ImVec2(1, 1));
         ImGui::SetNextWindowSize(ImVec2(330, 0), ImGuiCond_FirstUseEver);
         ImGui::Begin("Transfer function");
         const char* presets[] = {"grey", "bone", "hot"};
@@ -422,7 +405,7 @@ private:
 
     void panel_statistics(double fps) {
         const FrameStats& st = renderer_->stats();
-        ImGui::SetNextWindowPos(ImVec2(float(state_.settings.width) - 300, 10), ImGuiCond_Always);
+        ImGui::SetNextWindowPos(ImVec2(float(state_.settings.width) - 10, 10), ImGuiCond_Always, ImVec2(1, 0));
         ImGui::SetNextWindowBgAlpha(0.6f);
         ImGui::Begin("Statistics", nullptr,
                      ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoFocusOnAppearing);
@@ -437,7 +420,8 @@ private:
     // A section through the volume at a level, through the transfer function.
     void panel_slice() {
         if (!state_.show_slice) return;
-        ImGui::SetNextWindowSize(ImVec2(300, 360), ImGuiCond_FirstUseEver);
+        ImGui::SetNextWindowPos(ImVec2(10, float(state_.settings.height) - 10), ImGuiCond_FirstUseEver, ImVec2(0, 1));
+        ImGui::SetNextWindowSize(ImVec2(260, 300), ImGuiCond_FirstUseEver);
         ImGui::Begin("Slice", &state_.show_slice);
         const char* axes[] = {"x", "y", "z"};
         bool changed = ImGui::Combo("axis", &state_.slice_axis, axes, 3);
@@ -567,38 +551,12 @@ private:
         capture_.clear();
     }
 
-    // The brick boxes as lines over the view (the same projection as draw_brick_boxes).
+    // The brick boxes over the view, as draw_brick_boxes draws them into screenshots.
     void draw_bricks_overlay() {
-        const RenderSettings& s = state_.settings;
-        const Octree& octree = reader_->octree();
-        const RayFrame f = ray_frame(s, octree.dims(), reader_->header().spacing);
         ImDrawList* draw = ImGui::GetBackgroundDrawList();
-        for (const LodChoice& c : renderer_->selection()) {
-            std::array<double, 3> a, b;
-            for (std::size_t n = 0; n < 3; ++n) {
-                const std::size_t span = octree.inner() << c.brick.level;
-                a[n] = double(c.brick.position[n] * span), b[n] = double(std::min(octree.dims()[n], (c.brick.position[n] + 1) * span));
-            }
-            const auto project = [&](const std::array<double, 3>& v, ImVec2& out) {
-                double q[3], x = 0, y = 0, z = 0;
-                for (std::size_t n = 0; n < 3; ++n) q[n] = v[n] / double(octree.dims()[n]) * 2 * f.half_extent[n] - f.half_extent[n] - f.eye[n];
-                for (std::size_t n = 0; n < 3; ++n) x += q[n] * f.right[n], y += q[n] * f.up[n], z += q[n] * f.forward[n];
-                if (z < 1e-3) return false;
-                out = ImVec2(float((x / (z * f.tan_half * f.aspect) + 1) * 0.5 * double(s.width)), float((1 - y / (z * f.tan_half)) * 0.5 * double(s.height)));
-                return true;
-            };
-            const float t = float(c.rank) / float(std::max<std::uint32_t>(1, reader_->header().rank));
-            const ImU32 colour = IM_COL32(int(255 * std::max(0.f, 1 - 2 * t)), int(255 * (t < 0.5f ? 2 * t : 2 - 2 * t)), int(255 * std::max(0.f, 2 * t - 1)), 255);
-            for (int edge = 0; edge < 12; ++edge) {
-                const int axis = edge / 4, u = (axis + 1) % 3, v = (axis + 2) % 3;
-                std::array<double, 3> p0, p1;
-                p0[std::size_t(axis)] = a[std::size_t(axis)], p1[std::size_t(axis)] = b[std::size_t(axis)];
-                p0[std::size_t(u)] = p1[std::size_t(u)] = edge & 1 ? b[std::size_t(u)] : a[std::size_t(u)];
-                p0[std::size_t(v)] = p1[std::size_t(v)] = edge & 2 ? b[std::size_t(v)] : a[std::size_t(v)];
-                ImVec2 s0, s1;
-                if (project(p0, s0) && project(p1, s1)) draw->AddLine(s0, s1, colour);
-            }
-        }
+        for (const ScreenLine& l : brick_box_lines(*reader_, renderer_->selection(), state_.settings))
+            draw->AddLine(ImVec2(l.a[0], l.a[1]), ImVec2(l.b[0], l.b[1]),
+                          IM_COL32(int(l.rgb[0] * 255), int(l.rgb[1] * 255), int(l.rgb[2] * 255), 255));
     }
 
     ViewOptions options_;

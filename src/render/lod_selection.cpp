@@ -198,24 +198,23 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
     return out;
 }
 
-void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::vector<LodChoice>& choices, const RenderSettings& s) {
+std::vector<ScreenLine> brick_box_lines(const ContainerReader& reader, const std::vector<LodChoice>& choices, const RenderSettings& s) {
     const Octree& octree = reader.octree();
     const RayFrame f = ray_frame(s, octree.dims(), reader.header().spacing);
     std::uint32_t lo = ~0u, hi = 0;
     for (const LodChoice& c : choices) lo = std::min(lo, c.rank), hi = std::max(hi, c.rank);
-    const auto project = [&](const std::array<float, 3>& p, double& px, double& py) {
+    const auto project = [&](const std::array<float, 3>& p, std::array<float, 2>& out) {
         double v[3], z = 0, x = 0, y = 0;
         for (std::size_t n = 0; n < 3; ++n) v[n] = double(p[n] - f.eye[n]);
         for (std::size_t n = 0; n < 3; ++n) z += v[n] * f.forward[n], x += v[n] * f.right[n], y += v[n] * f.up[n];
         if (z < 1e-3) return false;
-        px = (x / (z * f.tan_half * f.aspect) + 1) * 0.5 * double(image.width);
-        py = (1 - y / (z * f.tan_half)) * 0.5 * double(image.height);
+        out = {float((x / (z * f.tan_half * f.aspect) + 1) * 0.5 * double(s.width)), float((1 - y / (z * f.tan_half)) * 0.5 * double(s.height))};
         return true;
     };
+    std::vector<ScreenLine> lines;
     for (const LodChoice& c : choices) {
-        // Red (few ranks) through blue to green (many), as in Fig. 6.10.
         const float t = hi > lo ? float(c.rank - lo) / float(hi - lo) : 1.f;
-        const float rgb[3] = {std::max(0.f, 1 - 2 * t), t < 0.5f ? 2 * t : 2 - 2 * t, std::max(0.f, 2 * t - 1)};
+        const std::array<float, 3> rgb{std::max(0.f, 1 - 2 * t), t < 0.5f ? 2 * t : 2 - 2 * t, std::max(0.f, 2 * t - 1)};
         std::array<double, 3> a, b;
         for (std::size_t n = 0; n < 3; ++n) {
             const auto r = brick_fine_rows(octree, c.brick.level, n, c.brick.position[n]);
@@ -228,16 +227,24 @@ void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::ve
             p0[axis] = a[axis], p1[axis] = b[axis];
             p0[u] = p1[u] = edge & 1 ? b[u] : a[u];
             p0[v] = p1[v] = edge & 2 ? b[v] : a[v];
-            double x0, y0, x1, y1;
-            if (!project(to_box(f, octree.dims(), p0), x0, y0) || !project(to_box(f, octree.dims(), p1), x1, y1)) continue;
-            const int steps = int(std::ceil(std::max(std::abs(x1 - x0), std::abs(y1 - y0)))) + 1;
-            for (int k = 0; k <= steps && steps < 100000; ++k) {
-                const double x = x0 + (x1 - x0) * k / steps, y = y0 + (y1 - y0) * k / steps;
-                if (x < 0 || y < 0 || x >= double(image.width) || y >= double(image.height)) continue;
-                std::uint8_t* px = image.rgba.data() + 4 * (std::size_t(x) + image.width * std::size_t(y));
-                for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(rgb[ch] * 255.f + 0.5f);
-                px[3] = 255;
-            }
+            ScreenLine line;
+            line.rgb = rgb;
+            if (project(to_box(f, octree.dims(), p0), line.a) && project(to_box(f, octree.dims(), p1), line.b)) lines.push_back(line);
+        }
+    }
+    return lines;
+}
+
+void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::vector<LodChoice>& choices, const RenderSettings& s) {
+    for (const ScreenLine& l : brick_box_lines(reader, choices, s)) {
+        const double x0 = l.a[0], y0 = l.a[1], x1 = l.b[0], y1 = l.b[1];
+        const int steps = int(std::ceil(std::max(std::abs(x1 - x0), std::abs(y1 - y0)))) + 1;
+        for (int k = 0; k <= steps && steps < 100000; ++k) {
+            const double x = x0 + (x1 - x0) * k / steps, y = y0 + (y1 - y0) * k / steps;
+            if (x < 0 || y < 0 || x >= double(image.width) || y >= double(image.height)) continue;
+            std::uint8_t* px = image.rgba.data() + 4 * (std::size_t(x) + image.width * std::size_t(y));
+            for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(l.rgb[std::size_t(ch)] * 255.f + 0.5f);
+            px[3] = 255;
         }
     }
 }

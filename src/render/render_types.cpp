@@ -185,6 +185,20 @@ Image read_png(const std::string& path) {
     return image;
 }
 
+CameraBasis camera_basis(const Camera& c) {
+    const double az = c.azimuth_deg * M_PI / 180, el = c.elevation_deg * M_PI / 180;
+    CameraBasis b;
+    // From the orbit position (cos el sin az, sin el, cos el cos az) toward the target.
+    b.forward = {-std::cos(el) * std::sin(az), -std::sin(el), -std::cos(el) * std::cos(az)};
+    b.right = {-b.forward[2], 0, b.forward[0]};
+    const double rl = std::sqrt(b.right[0] * b.right[0] + b.right[2] * b.right[2]);
+    for (double& v : b.right) v /= rl;
+    const auto& f = b.forward;
+    const auto& r = b.right;
+    b.up = {r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]};
+    return b;
+}
+
 RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing) {
     if (s.width < 1 || s.height < 1) throw InvalidArgument("render: an image of at least 1 x 1");
     if (!(s.samples_per_voxel > 0)) throw InvalidArgument("render: samples per voxel must be positive");
@@ -201,18 +215,12 @@ RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& di
     }
     f.dt = float(shortest_voxel / s.samples_per_voxel);
     f.step_scale = float(1.0 / s.samples_per_voxel);
-    const double az = s.camera.azimuth_deg * M_PI / 180, el = s.camera.elevation_deg * M_PI / 180;
-    const std::array<double, 3> offset{s.camera.distance * std::cos(el) * std::sin(az), s.camera.distance * std::sin(el),
-                                       s.camera.distance * std::cos(el) * std::cos(az)};
-    std::array<double, 3> eye, fw{-offset[0], -offset[1], -offset[2]};
-    for (std::size_t n = 0; n < 3; ++n) eye[n] = s.camera.target[n] + offset[n];
-    const double fl = std::sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2]);
-    for (double& c : fw) c /= fl;
-    // right = forward x world-up (0, 1, 0), up = right x forward.
-    std::array<double, 3> rt{-fw[2], 0, fw[0]};
-    const double rl = std::sqrt(rt[0] * rt[0] + rt[2] * rt[2]);
-    for (double& c : rt) c /= rl;
-    const std::array<double, 3> up{rt[1] * fw[2] - rt[2] * fw[1], rt[2] * fw[0] - rt[0] * fw[2], rt[0] * fw[1] - rt[1] * fw[0]};
+    const CameraBasis basis = camera_basis(s.camera);
+    const auto& fw = basis.forward;
+    const auto& rt = basis.right;
+    const auto& up = basis.up;
+    std::array<double, 3> eye;
+    for (std::size_t n = 0; n < 3; ++n) eye[n] = s.camera.target[n] - s.camera.distance * fw[n];
     for (std::size_t n = 0; n < 3; ++n) {
         f.eye[n] = float(eye[n]);
         f.forward[n] = float(fw[n]);

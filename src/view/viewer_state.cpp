@@ -42,15 +42,11 @@ void orbit(Camera& c, double dx, double dy, double degrees_per_pixel) {
 
 void pan(Camera& c, double dx, double dy, double viewport_height) {
     if (!(viewport_height > 0)) return;
-    // The camera's right and up vectors (as ray_frame builds them) scaled to the view plane at
-    // the target: a viewport height spans 2 tan(fov / 2) distance.
-    const double az = c.azimuth_deg * M_PI / 180, el = c.elevation_deg * M_PI / 180;
-    const std::array<double, 3> forward{-std::cos(el) * std::sin(az), -std::sin(el), -std::cos(el) * std::cos(az)};
-    std::array<double, 3> right{-forward[2], 0, forward[0]};
-    const double rl = std::hypot(right[0], right[2]);
-    for (double& v : right) v /= rl;
-    const std::array<double, 3> up{right[1] * forward[2] - right[2] * forward[1], right[2] * forward[0] - right[0] * forward[2],
-                                   right[0] * forward[1] - right[1] * forward[0]};
+    // In the plane of the camera's right and up vectors at the target: a viewport height spans
+    // 2 tan(fov / 2) distance.
+    const CameraBasis b = camera_basis(c);
+    const auto& right = b.right;
+    const auto& up = b.up;
     const double scale = 2 * c.distance * std::tan(0.5 * c.fov_deg * M_PI / 180) / viewport_height;
     for (std::size_t n = 0; n < 3; ++n) c.target[n] += scale * (-dx * right[n] + dy * up[n]);
 }

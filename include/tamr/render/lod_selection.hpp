@@ -44,8 +44,19 @@ std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOption
 /// definition, so the stored errors are the errors of this volume).
 Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodChoice>& choices);
 
-/// Draws the chosen bricks' boxes over an image rendered with the same settings and volume,
-/// coloured by rank (red few, blue more, green many: Fig. 6.10).
+/// A brick box edge on the screen: pixels (y from the top) and its colour.
+struct ScreenLine {
+    std::array<float, 2> a, b;
+    std::array<float, 3> rgb;
+};
+/// The chosen bricks' box edges as the camera of `settings` sees them (edges behind the camera
+/// left out), coloured by rank: red the fewest of the selection, blue more, green the most
+/// (Fig. 6.10). What draw_brick_boxes draws and the viewer's overlay shows.
+std::vector<ScreenLine> brick_box_lines(const ContainerReader& reader, const std::vector<LodChoice>& choices,
+                                        const RenderSettings& settings);
+
+/// Draws the chosen bricks' boxes (brick_box_lines) over an image rendered with the same
+/// settings and volume.
 void draw_brick_boxes(Image& image, const ContainerReader& reader, const std::vector<LodChoice>& choices,
                       const RenderSettings& settings);
 

@@ -28,6 +28,13 @@ struct Camera {
     static Camera parse(const std::string& text);
 };
 
+/// The camera's unit vectors: forward (toward the target), right = forward x world up (0, 1, 0),
+/// up = right x forward. Rays are shot in this basis (ray_frame) and drags pan in it.
+struct CameraBasis {
+    std::array<double, 3> forward, right, up;
+};
+CameraBasis camera_basis(const Camera& camera);
+
 /// A 1D transfer function: 256 RGBA entries (straight alpha, each in [0, 1]) over the normalized
 /// value [0, 1], linearly interpolated; alpha is the opacity of one voxel-length step.
 struct TransferFunction {
