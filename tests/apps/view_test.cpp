@@ -50,7 +50,11 @@ protected:
     }
     // The viewer in a virtual X server (what CI has); skipped where xvfb-run is missing.
     static Outcome view(const std::string& args) {
-        return run("xvfb-run -a -s '-screen 0 640x480x24' " + std::string(TAMR_EXECUTABLE) + " view " + volume_ + " " + args);
+        // Leak checking off in this process only: Mesa's GLX driver dlopens a module that leaves two
+        // 56-byte blocks and is unloaded before the check, so they cannot be suppressed by name.
+        // The renderer it drives is leak-checked by the render tests (EGL) under ASan.
+        return run("ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 xvfb-run -a -s '-screen 0 640x480x24' " +
+                   std::string(TAMR_EXECUTABLE) + " view " + volume_ + " " + args);
     }
     static bool have_xvfb() { return std::system("command -v xvfb-run >/dev/null 2>&1") == 0; }
     static std::string at(const std::string& name) { return (*dir_ / name).string(); }
