@@ -274,8 +274,13 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
             m.atlas->fill(*slot, to_code(l.value, range));
             m.slot_min[*slot] = m.slot_max[*slot] = to_code(l.value, range);
         } else if (m.gpu) {
-            m.gpu->add(l.job.node, *l.payload, l.job.rank, *slot);
-            if (m.gpu->pending() >= std::max<std::size_t>(1, m.options.batch) || m.gpu->scratch_bytes() > (std::size_t{256} << 20)) flush();
+            try {
+                m.gpu->add(l.job.node, *l.payload, l.job.rank, *slot);
+            } catch (...) {
+                cache.clear();  // the slot holds nothing: forget everything rather than show garbage
+                throw;
+            }
+            if (m.gpu->pending() >= std::max<std::size_t>(1, m.options.batch) || m.gpu->scratch_bytes() > (std::size_t{96} << 20)) flush();
         } else {
             Stopwatch up;
             m.atlas->write(*slot, l.voxels.data());

@@ -41,7 +41,8 @@ struct VolumeRendererOptions {
     /// Bricks entering the cache per interactive frame (decode and upload budget); a converged
     /// frame takes all.
     std::size_t bricks_per_frame = 64;
-    /// Bricks reconstructed per GPU dispatch (their intermediate products stay under 256 MiB).
+    /// Bricks reconstructed per GPU dispatch (fewer when their intermediate products would pass
+    /// 96 MiB: GL guarantees storage blocks of 128 MiB).
     std::size_t batch = 64;
 };
 
