@@ -43,6 +43,7 @@ struct RenderOptions {
     double pixels_per_voxel = 1;
     std::size_t max_bricks = 1 << 20;
     bool preintegrated = true;
+    bool shading = false;
     bool level_given = false;
     std::string tf = "grey";
     std::string mode = "dvr";
@@ -142,6 +143,7 @@ void run_render(const RenderOptions& o) {
     s.iso = o.iso;
     s.empty_space_skipping = o.skipping;
     s.preintegrated = o.preintegrated;
+    s.shading = o.shading;
     if (!o.clip.empty()) s.clip_box = RenderSettings::parse_clip_box(o.clip);
     if (!o.clip_plane.empty()) s.clip_plane = RenderSettings::parse_clip_plane(o.clip_plane);
     std::unique_ptr<CameraPath> keyframes;
@@ -333,6 +335,7 @@ void add_render_command(CLI::App& app) {
                     "A brick stays coarse when its voxels would cover fewer pixels than this (Alg. 15); larger = coarser")
         ->capture_default_str();
     cmd->add_option("--max-bricks", o->max_bricks, "Render budget: at most this many bricks (also capped by the GPU budget)");
+    cmd->add_flag("--shading", o->shading, "dvr: shade by the gradient (two-sided Lambert; six more samples a step)");
     cmd->add_flag("!--no-preintegration", o->preintegrated, "dvr: classify each sample alone instead of preintegrated segments");
     cmd->add_option("--mode", o->mode,
                     "dvr (emission-absorption), mip, iso (shaded first hit), normals, bricks (dvr with the bricks drawn, "

@@ -113,11 +113,23 @@ public:
     }
 
 private:
-    void setup() {
+    void resize_cache(std::size_t bytes) {
         VolumeRendererOptions ro;
-        ro.gpu_budget_bytes = parse_bytes(options_.gpu_budget, "--gpu-budget");
+        ro.gpu_budget_bytes = bytes;
         ro.bricks_per_frame = 16;
-        renderer_ = std::make_unique<VolumeRenderer>(*context_, reader_, ro);
+        try {
+            auto next = std::make_unique<VolumeRenderer>(*context_, reader_, ro);
+            renderer_ = std::move(next);
+            budget_mib_ = int(bytes >> 20);
+            status_ = fmt::format("brick cache: {} slots", renderer_->slots());
+        } catch (const Error& e) {
+            if (!renderer_) throw;
+            status_ = e.what();  // keep the cache there is
+        }
+    }
+
+    void setup() {
+        resize_cache(parse_bytes(options_.gpu_budget, "--gpu-budget"));
         // The initial state from the options, through the same actions a script uses.
         ViewerState& s = state_;
         if (!options_.camera_file.empty()) s.settings.camera = read_camera(options_.camera_file, options_.camera_name);
@@ -251,6 +263,7 @@ private:
         if (ImGui::Combo("mode", &mode, modes, 4)) s.settings.mode = RenderMode(mode);
         ImGui::SameLine();
         ImGui::Checkbox("bricks", &s.show_bricks);
+        if (s.settings.mode == RenderMode::dvr) ImGui::Checkbox("shading", &s.settings.shading);
         if (s.settings.mode == RenderMode::iso || s.settings.mode == RenderMode::normals) ImGui::SliderFloat("iso value", &s.settings.iso, 0, 1);
         ImGui::Separator();
         // The thesis's two controls: one rank for every brick, or a feature scale that chooses
@@ -279,6 +292,10 @@ private:
             float ppv = float(s.lod.pixels_per_voxel);
             if (ImGui::SliderFloat("level bias", &ppv, 0.25f, 8, "%.2f px/voxel", ImGuiSliderFlags_Logarithmic)) s.lod.pixels_per_voxel = ppv;
         }
+        // The GPU memory budget: a new brick cache of that size (its bricks load again).
+        ImGui::SliderInt("GPU MiB", &budget_mib_, 16, 16384, "%d", ImGuiSliderFlags_Logarithmic);
+        ImGui::SameLine();
+        if (ImGui::Button("apply")) resize_cache(std::size_t(budget_mib_) << 20);
         ImGui::Separator();
         ImGui::SliderFloat3("clip min", s.settings.clip_box.data(), 0, 1);
         ImGui::SliderFloat3("clip max", s.settings.clip_box.data() + 3, 0, 1);
@@ -575,6 +592,7 @@ private:
     std::string status_;
     std::string capture_;
     int screenshot_count_ = 0;
+    int budget_mib_ = 1024;
     int movie_frame_ = -1;
     unsigned slice_texture_ = 0;
     std::size_t slice_w_ = 0, slice_h_ = 0;

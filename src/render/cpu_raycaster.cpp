@@ -59,8 +59,7 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
             if (!(t1 > t0)) continue;
             float rgba[4] = {0, 0, 0, 0};
             const auto point = [&](float t) { return Vec{f.eye[0] + t * d[0], f.eye[1] + t * d[1], f.eye[2] + t * d[2]}; };
-            const auto hit_shading = [&](float t_hit, bool as_normal) {
-                const Vec p = point(t_hit);
+            const auto gradient = [&](const Vec& p) {
                 Vec g;
                 for (std::size_t n = 0; n < 3; ++n) {
                     Vec a = p, b = p;
@@ -68,6 +67,10 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
                     a[n] += h, b[n] -= h;
                     g[n] = sample(a) - sample(b);
                 }
+                return g;
+            };
+            const auto hit_shading = [&](float t_hit, bool as_normal) {
+                const Vec g = gradient(point(t_hit));
                 const float gl = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
                 Vec nrm{0, 0, 0};
                 if (gl > 0) nrm = {-g[0] / gl, -g[1] / gl, -g[2] / gl};
@@ -89,7 +92,13 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
                     // The segment from the previous sample (the first: from itself) to this one.
                     const auto c = preintegrated ? table.at(k == 0 ? v : previous, v) : s.tf.at(v);
                     const float a = preintegrated ? c[3] : 1 - std::pow(1 - std::min(c[3], 0.9999f), f.step_scale);
-                    for (std::size_t ch = 0; ch < 3; ++ch) rgba[ch] += (1 - rgba[3]) * a * c[ch];
+                    float shade = 1;
+                    if (s.shading && a > 0) {  // two-sided Lambert, 0.3 ambient (dvr_shade in the shader)
+                        const Vec g = gradient(point(t));
+                        const float gl = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+                        if (gl > 0) shade = 0.3f + 0.7f * std::abs((g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) / gl);
+                    }
+                    for (std::size_t ch = 0; ch < 3; ++ch) rgba[ch] += (1 - rgba[3]) * a * shade * c[ch];
                     rgba[3] += (1 - rgba[3]) * a;
                     if (rgba[3] >= s.termination) break;
                 } else if (s.mode == RenderMode::mip) {

@@ -109,6 +109,7 @@ unsigned RaycastPass::dispatch(const RayFrame& f, const RenderSettings& s, const
     glUniform1i(loc("skipping"), s.mode == RenderMode::dvr && s.empty_space_skipping ? 1 : 0);
     glUniform1i(loc("block_size"), GLint(block_size));
     glUniform1i(loc("use_preintegrated"), preintegrated ? 1 : 0);
+    glUniform1i(loc("shading"), s.shading ? 1 : 0);
     glBindTextureUnit(1, tf_);
     glBindTextureUnit(4, preintegrated_);
     glBindImageTexture(0, target_, 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);

@@ -13,6 +13,7 @@ layout(rgba8, binding = 0) uniform writeonly image2D target;
 layout(binding = 1) uniform sampler1D tf;
 layout(binding = 4) uniform sampler2D preintegrated;  // (front, back) -> segment colour and opacity
 uniform int use_preintegrated;
+uniform int shading;  // dvr: gradient shading
 uniform vec3 eye, fwd, right_v, up_v, half_extent, clip_lo, clip_hi;
 uniform vec4 clip_plane;
 uniform float tan_half, aspect, dt, step_scale, iso_value, termination;
@@ -40,13 +41,26 @@ float sample_at(vec3 p) { return texture(volume, (p + half_extent) / (2.0 * half
 )";
 
 inline const char* kRaycastMain = R"(
-vec4 shade_hit(vec3 p, vec3 d, bool as_normal) {
+// Central differences one full-resolution voxel apart.
+vec3 gradient(vec3 p) {
     vec3 g;
     for (int n = 0; n < 3; ++n) {
         vec3 h = vec3(0.0);
         h[n] = 2.0 * half_extent[n] / float(dims[n]);
         g[n] = sample_at(p + h) - sample_at(p - h);
     }
+    return g;
+}
+
+// dvr shading: two-sided Lambert with a 0.3 ambient; 1 where the gradient vanishes.
+float dvr_shade(vec3 p, vec3 d) {
+    vec3 g = gradient(p);
+    float gl = length(g);
+    return gl > 0.0 ? 0.3 + 0.7 * abs(dot(g / gl, d)) : 1.0;
+}
+
+vec4 shade_hit(vec3 p, vec3 d, bool as_normal) {
+    vec3 g = gradient(p);
     float gl = length(g);
     vec3 nrm = gl > 0.0 ? -g / gl : vec3(0.0);
     if (as_normal) return vec4(0.5 + 0.5 * nrm, 1.0);
@@ -106,6 +120,7 @@ void main() {
                     alpha = 1.0 - pow(1.0 - min(e.a, 0.9999), step_scale);
                 }
                 resample = false;
+                if (shading != 0 && alpha > 0.0) e.rgb *= dvr_shade(eye + t * d, d);
                 c.rgb += (1.0 - c.a) * alpha * e.rgb;
                 c.a += (1.0 - c.a) * alpha;
                 if (c.a >= termination) break;

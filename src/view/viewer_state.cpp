@@ -10,7 +10,7 @@ namespace tamr {
 
 namespace {
 
-const char* const kKeys[] = {"rank", "feature-scale", "level", "tf", "opacity", "mode", "iso", "camera", "orbit", "pan", "zoom",
+const char* const kKeys[] = {"shading", "rank", "feature-scale", "level", "tf", "opacity", "mode", "iso", "camera", "orbit", "pan", "zoom",
                              "clip", "clip-plane", "bookmark", "restore", "reset", "slice", "slice-at", "frames", "screenshot",
                              "capture", "quit"};
 
@@ -76,7 +76,10 @@ std::vector<ViewerAction> parse_viewer_actions(const std::string& script) {
 bool apply_viewer_action(ViewerState& s, const ViewerAction& a) {
     const std::string& k = a.key;
     if (k == "frames" || k == "screenshot" || k == "capture" || k == "quit") return false;
-    if (k == "rank") {
+    if (k == "shading") {
+        if (a.value != "on" && a.value != "off") throw InvalidArgument("shading=" + a.value + ": on or off");
+        s.settings.shading = a.value == "on";
+    } else if (k == "rank") {
         const double r = to_number(a);
         if (!(r >= 0 && r <= 65535 && r == std::floor(r))) throw InvalidArgument("rank=" + a.value + ": a whole number >= 0 (0: stored)");
         s.lod.rank = std::size_t(r);

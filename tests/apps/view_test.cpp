@@ -97,10 +97,10 @@ TEST_F(ViewTest, EveryModeAndScriptedInputChangeThePicture) {
                        "; mode=iso; iso=0.4; screenshot=" + at("iso.png") + "; mode=normals; screenshot=" + at("normals.png") +
                        "; mode=dvr; rank=2; screenshot=" + at("rank2.png") + "; tf=hot; screenshot=" + at("hot.png") +
                        "; orbit=80,0; frames=2; screenshot=" + at("turned.png") + "; mode=bricks; screenshot=" + at("bricks.png") +
-                       "; quit'");
+                       "; mode=dvr; shading=on; screenshot=" + at("shaded.png") + "; quit'");
     ASSERT_EQ(v.status, 0) << v.err;
     std::vector<Image> images;
-    for (const char* name : {"dvr", "mip", "iso", "normals", "rank2", "hot", "turned", "bricks"}) {
+    for (const char* name : {"dvr", "mip", "iso", "normals", "rank2", "hot", "turned", "bricks", "shaded"}) {
         images.push_back(read_png(at(std::string(name) + ".png")));
         EXPECT_GT(images.back().coverage(), 0.1) << name;
     }
@@ -110,6 +110,7 @@ TEST_F(ViewTest, EveryModeAndScriptedInputChangeThePicture) {
     EXPECT_GT(difference(images[4], images[5]), 2.0);  // the preset
     EXPECT_GT(difference(images[5], images[6]), 2.0);  // a mouse-like orbit
     EXPECT_GT(difference(images[6], images[7]), 0.2);  // the brick overlay
+    EXPECT_GT(difference(images[6], images[8]), 1.0);  // dvr shading
 }
 
 TEST_F(ViewTest, BadInputGivesAClearMessage) {

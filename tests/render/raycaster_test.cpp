@@ -59,6 +59,30 @@ TEST(GlRaycaster, MatchesTheCpuReferenceInEveryMode) {
     }
 }
 
+TEST(GlRaycaster, ShadedDvrMatchesTheReferenceAndShades) {
+    REQUIRE_GL();
+    const Tensor<float> v = normalized(blobs_volume(Shape{40, 36, 30}, 3));
+    GlRaycaster gpu(*context());
+    gpu.upload(v.view(), {1, 1, 1});
+    RenderSettings s = small(RenderMode::dvr);
+    s.shading = true;
+    const Image want = render_cpu(v.view(), {1, 1, 1}, s);
+    const Difference d = difference(gpu.render(s), want);
+    EXPECT_LT(d.mean, 1.0);
+    EXPECT_LT(d.share_above, 0.01);
+    s.shading = false;
+    const Image flat = render_cpu(v.view(), {1, 1, 1}, s);
+    EXPECT_GT(difference(want, flat).mean, 2.0);  // the shading shows
+    // It only darkens (the factor is at most 1) and leaves the opacity alone.
+    std::size_t brighter = 0, other_alpha = 0;
+    for (std::size_t i = 0; i < want.rgba.size(); i += 4) {
+        brighter += want.rgba[i] > flat.rgba[i] + 1;
+        other_alpha += want.rgba[i + 3] != flat.rgba[i + 3];
+    }
+    EXPECT_EQ(brighter, 0u);
+    EXPECT_EQ(other_alpha, 0u);
+}
+
 TEST(GlRaycaster, ClipBoxAndPlaneCutTheSameWayOnBothPaths) {
     REQUIRE_GL();
     const Tensor<float> v = normalized(blobs_volume(Shape{40, 36, 30}, 3));

@@ -58,6 +58,9 @@ TEST(ViewerInput, ActionsChangeTheStateOrSayWhatIsWrong) {
     EXPECT_FLOAT_EQ(s.settings.tf.table[255][3], 0.5f * TransferFunction::preset("hot").table[255][3]);
     apply_viewer_action(s, {"level", "1"});
     EXPECT_EQ(s.lod.by, LodOptions::By::level);
+    apply_viewer_action(s, {"shading", "on"});
+    EXPECT_TRUE(s.settings.shading);
+    EXPECT_THROW(apply_viewer_action(s, {"shading", "maybe"}), InvalidArgument);
     apply_viewer_action(s, {"slice", "y"});
     EXPECT_TRUE(s.show_slice);
     EXPECT_EQ(s.slice_axis, 1);

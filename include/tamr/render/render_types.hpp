@@ -77,6 +77,9 @@ struct RenderSettings {
     bool empty_space_skipping = true;
     /// dvr: classify ray segments with the preintegrated table (else each sample on its own).
     bool preintegrated = true;
+    /// dvr: shade each sample's colour by its gradient (two-sided Lambert, 0.3 ambient): six more
+    /// samples where the transfer function is not transparent.
+    bool shading = false;
     /// Parses "x0,y0,z0,x1,y1,z1" (each in [0, 1], x0 <= x1, ...). Throws InvalidArgument.
     static std::array<float, 6> parse_clip_box(const std::string& text);
     /// Parses "nx,ny,nz,d". Throws InvalidArgument.

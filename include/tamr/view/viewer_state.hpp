@@ -47,7 +47,7 @@ struct ViewerAction {
 /// an unknown key, listing the known ones.
 std::vector<ViewerAction> parse_viewer_actions(const std::string& script);
 /// Applies an action to the state: rank=K, feature-scale=E, level=L, tf=PRESET|FILE.json,
-/// opacity=S, mode=dvr|mip|iso|normals|bricks, iso=V, camera=az,el,dist, orbit=dx,dy,
+/// opacity=S, mode=dvr|mip|iso|normals|bricks, shading=on|off, iso=V, camera=az,el,dist, orbit=dx,dy,
 /// pan=dx,dy, zoom=steps, clip=..., clip-plane=..., bookmark=NAME, restore=NAME, reset,
 /// slice=x|y|z|off, slice-at=V. The loop's own actions (frames=N, screenshot=PATH, capture=PATH:
 /// the window with its panels, quit) are not
