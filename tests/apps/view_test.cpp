@@ -48,13 +48,22 @@ protected:
         r.out = o.str(), r.err = e.str();
         return r;
     }
-    // The viewer in a virtual X server (what CI has); skipped where xvfb-run is missing.
+    // The viewer in a virtual X server (what CI has); skipped where xvfb-run is missing. Each
+    // test process looks for a free display from its own number up, and tries again when two
+    // servers raced for one (ctest runs tests side by side).
     static Outcome view(const std::string& args) {
         // Leak checking off in this process only: Mesa's GLX driver dlopens a module that leaves two
         // 56-byte blocks and is unloaded before the check, so they cannot be suppressed by name.
         // The renderer it drives is leak-checked by the render tests (EGL) under ASan.
-        return run("ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 xvfb-run -a -s '-screen 0 640x480x24' " +
-                   std::string(TAMR_EXECUTABLE) + " view " + volume_ + " " + args);
+        const std::string command = "ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 xvfb-run -a -n " +
+                                    std::to_string(100 + ::getpid() % 800) + " -s '-screen 0 640x480x24' " +
+                                    std::string(TAMR_EXECUTABLE) + " view " + volume_ + " " + args;
+        Outcome r;
+        for (int attempt = 0; attempt < 3; ++attempt) {
+            r = run(command);
+            if (r.err.find("Xvfb failed to start") == std::string::npos) break;
+        }
+        return r;
     }
     static bool have_xvfb() { return std::system("command -v xvfb-run >/dev/null 2>&1") == 0; }
     static std::string at(const std::string& name) { return (*dir_ / name).string(); }
