@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <queue>
 #include <optional>
 
 #include "tamr/core/error.hpp"
@@ -117,17 +118,21 @@ std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOption
         return false;
     };
     const std::size_t ranks = h.lod_ranks.size();
-    std::vector<LodChoice> out;
-    std::size_t pending = 1;  // bricks chosen or still waiting: the budget test
-    std::function<void(const BrickId&)> visit = [&](const BrickId& b) {
-        if (culled(b)) {
-            --pending;
-            return;
+    // A brick's verdict: whether it is used as it is, and at which rank.
+    struct Candidate {
+        BrickId brick;
+        std::uint32_t rank = 0;
+        bool refine = false;
+        double priority = 0;
+        // Coarse bricks first, then (feature scale) the larger error: under a budget the
+        // refinement spreads over the volume level by level instead of filling one corner.
+        bool operator<(const Candidate& other) const {
+            return brick.level != other.brick.level ? brick.level < other.brick.level : priority < other.priority;
         }
-        const auto children = b.level > 0 ? octree.children(b) : std::vector<BrickId>{};
-        const bool over_budget = pending - 1 + children.size() > o.max_bricks;
+    };
+    const auto judge = [&](const BrickId& b) {
+        Candidate c{b, fixed_rank, false, 0};
         bool keep = false;
-        std::uint32_t rank = fixed_rank;
         if (o.by == LodOptions::By::level) {
             keep = b.level == o.level;
         } else if (o.by == LodOptions::By::rank) {
@@ -140,17 +145,32 @@ std::vector<LodChoice> select_lod(const ContainerReader& reader, const LodOption
                     meets = r;
                     break;
                 }
-            rank = meets < ranks ? std::min<std::uint32_t>(h.lod_ranks[meets], h.rank) : h.rank;
+            c.rank = meets < ranks ? std::min<std::uint32_t>(h.lod_ranks[meets], h.rank) : h.rank;
             keep = meets == 0 || (meets < ranks && small_on_screen(b));
+            c.priority = double(e.lod_errors[0]);
         }
-        if (children.empty() || keep || over_budget) {
-            out.push_back({b, rank});
-            return;
-        }
-        pending += children.size() - 1;
-        for (const BrickId& c : children) visit(c);
+        c.refine = b.level > 0 && !keep;
+        return c;
     };
-    visit(BrickId{static_cast<std::uint32_t>(octree.level_count() - 1), {0, 0, 0}});
+    std::vector<LodChoice> out;
+    std::priority_queue<Candidate> queue;
+    const BrickId root{static_cast<std::uint32_t>(octree.level_count() - 1), {0, 0, 0}};
+    if (!culled(root)) queue.push(judge(root));
+    std::size_t count = queue.size();  // bricks chosen or queued: the budget test
+    while (!queue.empty()) {
+        const Candidate c = queue.top();
+        queue.pop();
+        std::vector<BrickId> children;
+        if (c.refine)
+            for (const BrickId& child : octree.children(c.brick))
+                if (!culled(child)) children.push_back(child);
+        if (!c.refine || count - 1 + children.size() > o.max_bricks) {
+            out.push_back({c.brick, c.rank});
+            continue;
+        }
+        count = count - 1 + children.size();
+        for (const BrickId& child : children) queue.push(judge(child));
+    }
     return out;
 }
 

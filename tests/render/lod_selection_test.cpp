@@ -86,6 +86,17 @@ TEST(LodSelection, TheFeatureScaleMovesBetweenTheRootAndTheLeaves) {
     capped.max_bricks = 10;
     EXPECT_LE(select_lod(r, capped).size(), 10u);
     EXPECT_THROW(select_lod(r, {-1.0}), InvalidArgument);
+    // The budget is spent level by level: every chosen brick is of the two finest levels reached.
+    for (const std::size_t budget : {std::size_t{3}, std::size_t{10}, std::size_t{20}}) {
+        LodOptions b{0.0};
+        b.max_bricks = budget;
+        const auto choices = select_lod(r, b);
+        std::uint32_t lo = ~0u, hi = 0;
+        for (const LodChoice& c : choices) lo = std::min(lo, c.brick.level), hi = std::max(hi, c.brick.level);
+        EXPECT_LE(hi - lo, 1u) << budget;
+        EXPECT_LE(choices.size(), budget);
+        expect_tiling(r, choices);
+    }
 }
 
 TEST(LodSelection, SmallOnScreenBricksStayCoarse) {

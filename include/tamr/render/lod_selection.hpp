@@ -7,6 +7,8 @@
 // (model 1 records no LOD errors). By rank (the thesis's rank slider, both models): every brick
 // at rank K, refined until it is small on the screen. By level: every brick of one level.
 // With a view, bricks outside the view frustum, the clip box or the clip plane are culled.
+// Refinement goes coarse levels first (and larger errors first within a level), so a render
+// budget spreads the detail over the whole view instead of spending it on one corner.
 #include <cstdint>
 #include <vector>
 
