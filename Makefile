@@ -33,17 +33,21 @@ test-sanitize: build-sanitize
 	  ctest --test-dir build/sanitize --output-on-failure -j $(JOBS) -L unit
 
 # The code that threads share (thread pool, decoded-brick cache, concurrent extraction through
-# one cache, both models) under ThreadSanitizer. OpenBLAS is not instrumented: its own threads
-# stay off (every decode calls it single-threaded anyway).
+# one cache, both models; the renderer's loader thread, on llvmpipe) under ThreadSanitizer.
+# OpenBLAS is not instrumented: its own threads stay off (every decode calls it single-threaded
+# anyway).
 TSAN_TESTS = ThreadPool.*:DecodedBrickCache.*:Models/DecodeBatch.ManyThreads*
+TSAN_RENDER_TESTS = SlotCache.*:VolumeRenderer.*
 test-tsan: setup
 	@cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTAMR_SANITIZE=thread \
 	  -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF $(CMAKE_FLAGS) >/dev/null
-	@cmake --build build/tsan -j $(JOBS) --target tamr_core_tests tamr_decode_tests
+	@cmake --build build/tsan -j $(JOBS) --target tamr_core_tests tamr_decode_tests tamr_render_tests
 	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
 	  ./build/tsan/tests/tamr_core_tests --gtest_filter='$(TSAN_TESTS)'
 	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
 	  ./build/tsan/tests/tamr_decode_tests --gtest_filter='$(TSAN_TESTS)'
+	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	  ./build/tsan/tests/tamr_render_tests --gtest_filter='$(TSAN_RENDER_TESTS)'
 
 # The container reader's libFuzzer target (clang, ASan + UBSan), run briefly from a valid seed
 # and the kept regression inputs. A crash leaves its input in tests/store/regressions/ and fails.
