@@ -283,18 +283,8 @@ void run_slice(const RenderOptions& o) {
     }
     const Tensor<float>& v = shown.volume;
     const std::size_t axis = o.axis == "x" ? 0 : o.axis == "y" ? 1 : 2;
-    const std::size_t a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;  // the image's horizontal and vertical axes
     const std::size_t index = std::min(v.dim(axis) - 1, static_cast<std::size_t>(std::lround(o.at * double(v.dim(axis) - 1))));
-    Image image{v.dim(a), v.dim(b), std::vector<std::uint8_t>(4 * v.dim(a) * v.dim(b))};
-    for (std::size_t r = 0; r < image.height; ++r)
-        for (std::size_t c = 0; c < image.width; ++c) {
-            std::array<std::size_t, 3> p{};
-            p[axis] = index, p[a] = c, p[b] = image.height - 1 - r;  // rows from the top
-            const auto e = tf.at(v(p[0], p[1], p[2]));
-            std::uint8_t* px = image.rgba.data() + 4 * (c + image.width * r);
-            for (std::size_t ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(std::clamp(e[ch], 0.f, 1.f) * 255.f + 0.5f);
-            px[3] = 255;
-        }
+    const Image image = slice_image(v.data(), {v.dim(0), v.dim(1), v.dim(2)}, axis, index, tf);
     write_png(o.output, image);
     std::printf("tamr slice: %s %s = %zu of %zu -> %s (%zux%zu)\n", o.input.c_str(), o.axis.c_str(), index, v.dim(axis), o.output.c_str(),
                 image.width, image.height);

@@ -453,23 +453,15 @@ private:
     void update_slice() {
         const std::size_t axis = std::size_t(state_.slice_axis), level = std::size_t(state_.slice_level);
         const Dims3& d = reader_->octree().level_dims(level);
-        const std::size_t a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;
         Box box{{0, 0, 0}, d};
         const std::size_t index = std::min(d[axis] - 1, std::size_t(std::lround(state_.slice_at * float(d[axis] - 1))));
         box.begin[axis] = index, box.end[axis] = index + 1;
-        const Tensor<float> v = extract_region(*reader_, ExtractRequest{level, state_.lod.rank, box}, &slice_cache_);
+        Tensor<float> v = extract_region(*reader_, ExtractRequest{level, state_.lod.rank, box}, &slice_cache_);
         const auto& r = reader_->header().range;
-        slice_w_ = d[a], slice_h_ = d[b];
-        std::vector<std::uint8_t> rgba(4 * slice_w_ * slice_h_);
-        for (std::size_t y = 0; y < slice_h_; ++y)
-            for (std::size_t x = 0; x < slice_w_; ++x) {
-                std::array<std::size_t, 3> p{0, 0, 0};
-                p[a] = x, p[b] = slice_h_ - 1 - y;
-                const float t = float((v(p[0], p[1], p[2]) - r.min) / std::max(r.max - r.min, 1e-30));
-                const auto e = state_.settings.tf.at(t);
-                for (std::size_t c = 0; c < 3; ++c) rgba[4 * (x + slice_w_ * y) + c] = std::uint8_t(std::clamp(e[c], 0.f, 1.f) * 255 + 0.5f);
-                rgba[4 * (x + slice_w_ * y) + 3] = 255;
-            }
+        for (std::size_t i = 0; i < v.numel(); ++i) v.data()[i] = float((v.data()[i] - r.min) / std::max(r.max - r.min, 1e-30));
+        const Image image = slice_image(v.data(), {v.dim(0), v.dim(1), v.dim(2)}, axis, 0, state_.settings.tf);
+        slice_w_ = image.width, slice_h_ = image.height;
+        const std::vector<std::uint8_t>& rgba = image.rgba;
         if (slice_texture_) glDeleteTextures(1, &slice_texture_);
         glCreateTextures(GL_TEXTURE_2D, 1, &slice_texture_);
         glTextureStorage2D(slice_texture_, 1, GL_RGBA8, GLsizei(slice_w_), GLsizei(slice_h_));

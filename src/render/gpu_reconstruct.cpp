@@ -33,9 +33,21 @@ enum Field : std::uint32_t {
     lo = 23, inverse_range = 24,    // normalization to [0, 1]
 };
 
+// The record's layout in GLSL, from the enum (one definition of the fields).
+std::string field_constants() {
+    const std::pair<const char*, std::uint32_t> fields[] = {
+        {"CORE_BYTE", core_byte}, {"CORE_BITS", core_bits}, {"TABLE_WORD", table_word}, {"RANKS", ranks}, {"USED", used},
+        {"SIZE", size}, {"FACTOR_BITS", factor_bits}, {"FACTOR_AT", factor_at}, {"FACTOR_MIN", factor_min},
+        {"FACTOR_STEP", factor_step}, {"HOT_FLAG", hot_flag}, {"HOT_VALUE", hot_value}, {"FIRST_AT", first_at},
+        {"SECOND_AT", second_at}, {"ORIGIN", origin}, {"LO", lo}, {"INVERSE_RANGE", inverse_range}};
+    std::string out;
+    for (const auto& [name, index] : fields) out += "const uint " + std::string(name) + " = " + std::to_string(index) + "u;\n";
+    return out;
+}
+
 // What the three passes share: the buffers, code unpacking (docs/format.md "Brick payload"),
 // dequantization of cores and factors as they are read.
-const char* kCommon = R"(#version 450
+const char* kCommon = R"(
 layout(local_size_x = 256) in;
 layout(std430, binding = 0) readonly buffer Codes { uint words[]; };
 layout(std430, binding = 1) readonly buffer Items { uint items[]; };
@@ -64,17 +76,17 @@ uint code_at(uint at, uint i, uint bits) {
     return (i & 1u) == 0u ? (w & 0xfffu) : (w >> 12u);
 }
 float core_value(uint m) {
-    if (m == 0u && I(16u) != 0u) return F(17u);  // the hot corner, kept as float
-    uint bits = I(1u);
-    if (bits == 32u) return uintBitsToFloat(word_at(I(0u) + 4u * m));
-    return uintBitsToFloat(words[I(2u) + code_at(I(0u), m, bits)]);
+    if (m == 0u && I(HOT_FLAG) != 0u) return F(HOT_VALUE);  // the hot corner, kept as float
+    uint bits = I(CORE_BITS);
+    if (bits == 32u) return uintBitsToFloat(word_at(I(CORE_BYTE) + 4u * m));
+    return uintBitsToFloat(words[I(TABLE_WORD) + code_at(I(CORE_BYTE), m, bits)]);
 }
 float factor(uint n, uint i, uint a) {
-    uint index = i + I(9u) * a;  // column-major, S rows
-    uint bits = I(10u);
-    if (bits == 0u) return bases[I(11u + n) + index];
-    if (bits == 32u) return uintBitsToFloat(word_at(I(11u + n) + 4u * index));
-    return F(14u) + F(15u) * float(code_at(I(11u + n), index, bits));
+    uint index = i + I(SIZE) * a;  // column-major, S rows
+    uint bits = I(FACTOR_BITS);
+    if (bits == 0u) return bases[I(FACTOR_AT + n) + index];
+    if (bits == 32u) return uintBitsToFloat(word_at(I(FACTOR_AT + n) + 4u * index));
+    return F(FACTOR_MIN) + F(FACTOR_STEP) * float(code_at(I(FACTOR_AT + n), index, bits));
 }
 )";
 
@@ -94,35 +106,35 @@ bool stage(uint n, uint S, uint k) {
 // Pass 1: T1(i, b, c) = sum_a U1(i, a) B(a, b, c), S x k2 x k3.
 const char* kFirst = R"(
 void main() {
-    item_base = gl_WorkGroupID.y * 32u;
-    uint idx = gl_GlobalInvocationID.x, S = I(9u), k1 = I(6u), k2 = I(7u), k3 = I(8u);
+    item_base = gl_WorkGroupID.y * ITEM_WORDS;
+    uint idx = gl_GlobalInvocationID.x, S = I(SIZE), k1 = I(USED), k2 = I(USED + 1u), k3 = I(USED + 2u);
     bool fits = stage(0u, S, k1);
     if (idx >= S * k2 * k3) return;
-    uint i = idx % S, b = (idx / S) % k2, c = idx / (S * k2), r1 = I(3u), r2 = I(4u);
+    uint i = idx % S, b = (idx / S) % k2, c = idx / (S * k2), r1 = I(RANKS), r2 = I(RANKS + 1u);
     uint row = r1 * (b + r2 * c);
     float sum = 0.0;
     if (fits)
         for (uint a = 0u; a < k1; ++a) sum += staged[i + S * a] * core_value(a + row);
     else
         for (uint a = 0u; a < k1; ++a) sum += factor(0u, i, a) * core_value(a + row);
-    scratch[I(18u) + idx] = sum;
+    scratch[I(FIRST_AT) + idx] = sum;
 }
 )";
 
 // Pass 2: T2(i, j, c) = sum_b U2(j, b) T1(i, b, c), S x S x k3.
 const char* kSecond = R"(
 void main() {
-    item_base = gl_WorkGroupID.y * 32u;
-    uint idx = gl_GlobalInvocationID.x, S = I(9u), k2 = I(7u), k3 = I(8u);
+    item_base = gl_WorkGroupID.y * ITEM_WORDS;
+    uint idx = gl_GlobalInvocationID.x, S = I(SIZE), k2 = I(USED + 1u), k3 = I(USED + 2u);
     bool fits = stage(1u, S, k2);
     if (idx >= S * S * k3) return;
-    uint i = idx % S, j = (idx / S) % S, c = idx / (S * S), first = I(18u) + i + S * k2 * c;
+    uint i = idx % S, j = (idx / S) % S, c = idx / (S * S), first = I(FIRST_AT) + i + S * k2 * c;
     float sum = 0.0;
     if (fits)
         for (uint b = 0u; b < k2; ++b) sum += staged[j + S * b] * scratch[first + S * b];
     else
         for (uint b = 0u; b < k2; ++b) sum += factor(1u, j, b) * scratch[first + S * b];
-    scratch[I(19u) + idx] = sum;
+    scratch[I(SECOND_AT) + idx] = sum;
 }
 )";
 
@@ -131,19 +143,19 @@ void main() {
 const char* kThird = R"(
 shared uint group_min, group_max;
 void main() {
-    item_base = gl_WorkGroupID.y * 32u;
+    item_base = gl_WorkGroupID.y * ITEM_WORDS;
     if (gl_LocalInvocationIndex == 0u) { group_min = 0xffffffffu; group_max = 0u; }
-    uint idx = gl_GlobalInvocationID.x, S = I(9u), k3 = I(8u);
+    uint idx = gl_GlobalInvocationID.x, S = I(SIZE), k3 = I(USED + 2u);
     bool fits = stage(2u, S, k3);  // its barrier also publishes the range's start
     if (idx < S * S * S) {
-        uint i = idx % S, j = (idx / S) % S, l = idx / (S * S), second = I(19u) + i + S * j;
+        uint i = idx % S, j = (idx / S) % S, l = idx / (S * S), second = I(SECOND_AT) + i + S * j;
         float sum = 0.0;
         if (fits)
             for (uint c = 0u; c < k3; ++c) sum += staged[l + S * c] * scratch[second + S * S * c];
         else
             for (uint c = 0u; c < k3; ++c) sum += factor(2u, l, c) * scratch[second + S * S * c];
-        float v = clamp((sum - F(23u)) * F(24u), 0.0, 1.0);
-        imageStore(atlas, ivec3(I(20u), I(21u), I(22u)) + ivec3(i, j, l), vec4(v));
+        float v = clamp((sum - F(LO)) * F(INVERSE_RANGE), 0.0, 1.0);
+        imageStore(atlas, ivec3(I(ORIGIN), I(ORIGIN + 1u), I(ORIGIN + 2u)) + ivec3(i, j, l), vec4(v));
         uint code = uint(v * 65535.0 + 0.5);
         atomicMin(group_min, code);
         atomicMax(group_max, code);
@@ -163,7 +175,9 @@ std::uint32_t bits_of(float v) { return std::bit_cast<std::uint32_t>(v); }
 GpuReconstructor::GpuReconstructor(const ContainerReader& reader) : reader_(reader) {
     const char* passes[3] = {kFirst, kSecond, kThird};
     for (std::size_t p = 0; p < 3; ++p)
-        programs_[p] = detail::compile_compute(std::string(kCommon) + kStaging + passes[p], "GPU reconstruction pass " + std::to_string(p + 1));
+        programs_[p] = detail::compile_compute("#version 450\nconst uint ITEM_WORDS = " + std::to_string(kItemWords) + "u;\n" +
+                                                   field_constants() + kCommon + kStaging + passes[p],
+                                               "GPU reconstruction pass " + std::to_string(p + 1));
     // Model 2: every decode factor (brick_size x R, column-major) once, as floats.
     std::vector<float> all;
     if (const GlobalBases* bases = reader.global_bases()) {

@@ -170,6 +170,23 @@ void write_png(const std::string& path, const Image& image) {
     std::filesystem::rename(temporary, path);
 }
 
+Image slice_image(const float* volume, const std::array<std::size_t, 3>& dims, std::size_t axis, std::size_t index,
+                  const TransferFunction& tf) {
+    if (axis > 2 || index >= dims[axis]) throw InvalidArgument("slice: plane outside the volume");
+    const std::size_t a = axis == 0 ? 1 : 0, b = axis == 2 ? 1 : 2;  // the image's horizontal and vertical axes
+    Image image{dims[a], dims[b], std::vector<std::uint8_t>(4 * dims[a] * dims[b])};
+    for (std::size_t r = 0; r < image.height; ++r)
+        for (std::size_t c = 0; c < image.width; ++c) {
+            std::array<std::size_t, 3> p{};
+            p[axis] = index, p[a] = c, p[b] = image.height - 1 - r;
+            const auto e = tf.at(volume[p[0] + dims[0] * (p[1] + dims[1] * p[2])]);
+            std::uint8_t* px = image.rgba.data() + 4 * (c + image.width * r);
+            for (std::size_t ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(std::clamp(e[ch], 0.f, 1.f) * 255.f + 0.5f);
+            px[3] = 255;
+        }
+    return image;
+}
+
 Image read_png(const std::string& path) {
     if (!std::filesystem::exists(path)) throw IoError("cannot read " + path + ": no such file");
     png_image png{};

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <set>
 
-#include "support/raw_source.hpp"
+#include "support/containers.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
@@ -21,16 +21,12 @@ struct Model2Data {
     Tensor<float> volume = blobs_volume(Shape{70, 60, 50}, 6);
     std::shared_ptr<const ContainerReader> reader;
     Model2Data() {
-        auto source = test::raw_source(dir, volume);
         GlobalBuildOptions b;
         b.inner = 16;
         b.border = 3;
         b.rank = 8;
         b.lod_ranks = {2, 4, 6, 8};
-        ContainerWriter w(dir / "g.tamr", container_header(source->info(), b));
-        build_global(*source, w, b);
-        w.finish();
-        reader = ContainerReader::open(dir / "g.tamr");
+        reader = test::build_container(dir, volume, b, "g.tamr");
     }
 };
 
@@ -186,15 +182,9 @@ TEST(LodSelection, BrickBoxesAreDrawnAndModelOneIsRefused) {
     draw_brick_boxes(image, *m.reader, select_lod(*m.reader, {0.0}), s);
     EXPECT_GT(image.coverage(), 0.05);
     test::TempDir dir;
-    auto source = test::raw_source(dir, blobs_volume(Shape{20, 20, 20}, 1));
     BrickedBuildOptions b;
     b.rank = 4;
-    {
-        ContainerWriter w(dir / "b.tamr", container_header(source->info(), b));
-        build_bricked(*source, w, b);
-        w.finish();
-    }
-    EXPECT_THROW(select_lod(*ContainerReader::open(dir / "b.tamr"), {1.0}), InvalidArgument);
+    EXPECT_THROW(select_lod(*test::build_container(dir, blobs_volume(Shape{20, 20, 20}, 1), b), {1.0}), InvalidArgument);
 }
 
 }  // namespace

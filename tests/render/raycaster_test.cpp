@@ -7,7 +7,7 @@
 #include <optional>
 
 #include "support/gl_support.hpp"
-#include "support/raw_source.hpp"
+#include "support/containers.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
@@ -146,15 +146,9 @@ TEST(GlRaycaster, EveryModeRendersSomethingAndTheModesDiffer) {
 TEST(GlRaycaster, TheImageApproachesFullRankAsTheRankGrows) {
     REQUIRE_GL();
     test::TempDir dir;
-    auto source = test::raw_source(dir, blobs_volume(Shape{40, 40, 40}, 7));
     BrickedBuildOptions b;
     b.rank = 12;
-    {
-        ContainerWriter w(dir / "v.tamr", container_header(source->info(), b));
-        build_bricked(*source, w, b);
-        w.finish();
-    }
-    const auto reader = ContainerReader::open(dir / "v.tamr");
+    const auto reader = test::build_container(dir, blobs_volume(Shape{40, 40, 40}, 7), b);
     GlRaycaster gpu(*context());
     const auto image_at = [&](std::size_t k) {
         Tensor<float> level = extract_region(*reader, ExtractRequest{0, k, {}});

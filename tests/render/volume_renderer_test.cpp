@@ -12,7 +12,7 @@
 #include <thread>
 
 #include "support/gl_support.hpp"
-#include "support/raw_source.hpp"
+#include "support/containers.hpp"
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
@@ -66,35 +66,25 @@ struct Container {
 
 std::unique_ptr<Container> model1(const std::string& scheme, bool lossless = false) {
     auto c = std::make_unique<Container>();
-    const Tensor<float> v = blobs_volume(Shape{40, 36, 30}, 3);
-    auto source = test::raw_source(c->dir, v);
     BrickedBuildOptions b;
     b.inner = 12;
     b.border = 2;
     b.rank = 8;
     b.quantization = parse_quantization_scheme(scheme);
     b.payload.lossless = lossless;
-    ContainerWriter w(c->dir / "m1.tamr", container_header(source->info(), b));
-    build_bricked(*source, w, b);
-    w.finish();
-    c->reader = ContainerReader::open(c->dir / "m1.tamr");
+    c->reader = test::build_container(c->dir, blobs_volume(Shape{40, 36, 30}, 3), b, "m1.tamr");
     return c;
 }
 
 const Container& model2() {
     static const std::unique_ptr<Container> c = [] {
         auto m = std::make_unique<Container>();
-        const Tensor<float> v = blobs_volume(Shape{70, 60, 50}, 6);
-        auto source = test::raw_source(m->dir, v);
         GlobalBuildOptions b;
         b.inner = 16;
         b.border = 3;
         b.rank = 8;
         b.lod_ranks = {2, 4, 6, 8};
-        ContainerWriter w(m->dir / "m2.tamr", container_header(source->info(), b));
-        build_global(*source, w, b);
-        w.finish();
-        m->reader = ContainerReader::open(m->dir / "m2.tamr");
+        m->reader = test::build_container(m->dir, blobs_volume(Shape{70, 60, 50}, 6), b, "m2.tamr");
         return m;
     }();
     return *c;

@@ -96,6 +96,13 @@ struct Image {
 
 /// Writes an RGBA PNG (libpng). Throws IoError.
 void write_png(const std::string& path, const Image& image);
+/// A 2D section of a volume normalized to [0, 1] (order 3, x fastest): plane `index` across
+/// `axis` through the transfer function, opaque; across the image the lower of the other two
+/// axes, up the image the higher (rows from the top). Throws InvalidArgument for an axis or
+/// index outside the volume.
+Image slice_image(const float* volume, const std::array<std::size_t, 3>& dims, std::size_t axis, std::size_t index,
+                  const TransferFunction& tf);
+
 /// Reads any PNG as RGBA8 (for comparing renders). Throws IoError, FormatError.
 Image read_png(const std::string& path);
 
