@@ -4,11 +4,16 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <unistd.h>
+
+#include <cmath>
 #include <cstdio>
+#include <optional>
 #include <thread>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "tamr/codec/step_search.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/progress.hpp"
@@ -39,7 +44,25 @@ struct CompressOptions {
     std::size_t iterations = 0;  // 0: 1 sweep per brick (bricked) or 2 passes (global)
     std::uint64_t seed = 1;
     std::string init = "random";  // global only
+    // Rate–distortion mode: one of these (or --step) instead of --rank / --quant.
+    double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
+    double factor_scale = 1, deadzone = 0.1, level_growth = 2;
+    std::size_t max_trials = 8;
+
+    bool coded() const { return !std::isnan(psnr) || !std::isnan(rmse) || !std::isnan(bits_per_voxel) || !std::isnan(step); }
 };
+
+// The target of a coded build; throws InvalidArgument unless exactly one is given.
+std::optional<RateTarget> rate_target(const CompressOptions& o) {
+    std::vector<RateTarget> given;
+    if (!std::isnan(o.psnr)) given.push_back({RateTarget::Kind::psnr, o.psnr});
+    if (!std::isnan(o.rmse)) given.push_back({RateTarget::Kind::rmse, o.rmse});
+    if (!std::isnan(o.bits_per_voxel)) given.push_back({RateTarget::Kind::bits_per_voxel, o.bits_per_voxel});
+    if (given.size() + (std::isnan(o.step) ? 0 : 1) > 1) throw InvalidArgument("give one of --psnr, --rmse, --bpv and --step");
+    if (!std::isnan(o.step) && !(o.step > 0 && std::isfinite(o.step))) throw InvalidArgument("--step must be finite and > 0");
+    if (given.empty()) return std::nullopt;
+    return given[0];
+}
 
 std::vector<std::uint32_t> parse_rank_list(const std::string& text) {
     std::vector<std::uint32_t> out;
@@ -123,6 +146,115 @@ void run_compress_global(const CompressOptions& o) {
                 report.times.get("cores"), report.times.get("encode"), report.times.get("lod"));
 }
 
+// A coded build (rate–distortion mode) at one step into `path`.
+struct CodedBuild {
+    StepTrial trial;
+    BuildReport report;
+    double seconds = 0;
+};
+
+CodedBuild build_coded_bricked(const CompressOptions& o, double step, const std::filesystem::path& path, const std::string& label) {
+    auto source = open_input(o.input, o.in);
+    BrickedBuildOptions options;
+    options.border = 2;
+    options.inner = (o.brick ? o.brick : 64) - 2 * options.border;
+    options.step = {step, o.factor_scale, o.deadzone};
+    options.level_step_growth = o.level_growth;
+    const ContainerHeader header = container_header(source->info(), options);
+    ContainerWriter writer(path, header);
+    const Octree octree = header.octree();
+    Progress progress(label, octree.total_bricks(), "bricks");
+    std::uint64_t reported = 0;
+    options.progress = [&](std::uint64_t done, std::uint64_t, std::uint64_t) {
+        progress.advance(done - reported);
+        reported = done;
+    };
+    Stopwatch watch;
+    CodedBuild out;
+    out.report = build_bricked(*source, writer, options);
+    writer.finish();
+    progress.finish();
+    out.seconds = watch.seconds();
+    const double voxels = double(out.report.source_voxels);
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(std::filesystem::file_size(path)) / voxels};
+    return out;
+}
+
+void run_compress_coded(const CompressOptions& o) {
+    if (o.rank) throw InvalidArgument("--rank has no effect with --psnr, --rmse, --bpv or --step (ranks follow from the target)");
+    if (!o.quant.empty()) throw InvalidArgument("--quant has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
+    if (o.zstd) throw InvalidArgument("--zstd has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
+    if (o.iterations) throw InvalidArgument("--iterations has no effect with --psnr, --rmse, --bpv or --step (one HOSVD per brick)");
+    if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
+    const std::optional<RateTarget> target = rate_target(o);
+    const std::filesystem::path output = o.output;
+    Stopwatch watch;
+    std::vector<CodedBuild> builds;
+    std::vector<std::filesystem::path> paths;
+    const auto trial_path = [&](std::size_t i) {
+        return output.parent_path() / (output.filename().string() + ".trial" + std::to_string(i) + "." + std::to_string(::getpid()));
+    };
+    // Trial files go when this function leaves, whatever happens; the kept one is renamed first.
+    struct Cleanup {
+        std::vector<std::filesystem::path>* paths;
+        ~Cleanup() {
+            for (const auto& p : *paths) {
+                std::error_code ignored;
+                std::filesystem::remove(p, ignored);
+            }
+        }
+    } cleanup{&paths};
+    std::size_t kept = 0;
+    ValueRange range;
+    if (!target) {
+        builds.push_back(build_coded_bricked(o, o.step, output, "compressing"));
+        range = builds[0].report.range;
+    } else {
+        {
+            auto source = open_input(o.input, o.in);
+            range = source->value_range();
+        }
+        StepSearch search(*target, range.max - range.min, o.max_trials);
+        while (true) {
+            const double step = search.next_step();
+            paths.push_back(trial_path(paths.size()));
+            builds.push_back(build_coded_bricked(o, step, paths.back(),
+                                                 fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
+            const StepTrial& t = builds.back().trial;
+            log_info(fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
+                                 search.psnr(t), t.rmse, t.bits_per_voxel));
+            if (search.record(t) || search.exhausted()) break;
+        }
+        const auto best = search.best();
+        if (!best)
+            throw InvalidArgument(fmt::format("{} not reached in {} trials (the closest: {:.2f} dB at {:.4f} bits/voxel)",
+                                              target->to_string(), builds.size(), search.psnr(builds.back().trial),
+                                              builds.back().trial.bits_per_voxel));
+        kept = *best;
+        if (!search.meets(builds[kept].trial))
+            std::fprintf(stderr, "tamr: warning: %s not met within its window in %zu trials; kept the closest within it\n",
+                         target->to_string().c_str(), builds.size());
+        std::filesystem::rename(paths[kept], output);
+    }
+    const CodedBuild& b = builds[kept];
+    const double psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;
+    std::printf("tamr compress: %s -> %s (model 1, coded: step %.5g%s)\n", o.input.c_str(), o.output.c_str(), b.trial.step,
+                target ? (", target " + target->to_string()).c_str() : "");
+    auto reader = ContainerReader::open(output);
+    print_levels(reader->octree(), b.report);
+    std::printf("  level 0: PSNR %.2f dB, rmse %.5g (as extracted, full rank); %.4f bits/voxel; mean max-rank %.1f over coded bricks\n",
+                psnr, b.trial.rmse, b.trial.bits_per_voxel,
+                double(b.report.rank_sum) / std::max<double>(1.0, double(reader->brick_count() - [&] {
+                    std::uint64_t c = 0;
+                    for (auto v : b.report.constant_per_level) c += v;
+                    return c;
+                }())));
+    if (builds.size() > 1) std::printf("  %zu trial builds, %.2f s in all\n", builds.size(), watch.seconds());
+    print_summary(o, reader->header(), b.report, b.seconds);
+    std::printf("  read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds)\n", b.report.times.get("read"),
+                b.report.times.get("decompose"), b.report.times.get("encode"), b.report.times.get("reconstruct"));
+}
+
 void run_compress(const CompressOptions& o) {
     if (o.model != "bricked" && o.model != "global") throw InvalidArgument("--model " + o.model + " is neither bricked nor global");
     if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
@@ -130,6 +262,10 @@ void run_compress(const CompressOptions& o) {
         set_default_thread_count(o.threads);
         set_blas_threads(static_cast<int>(o.threads));
     }
+    if (o.coded() && o.model == "bricked") return run_compress_coded(o);
+    if (o.coded()) throw InvalidArgument("--psnr, --rmse, --bpv and --step are not built for --model global yet");
+    if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)
+        throw InvalidArgument("--factor-scale, --deadzone and --level-growth need --psnr, --rmse, --bpv or --step");
     if (o.model == "global") return run_compress_global(o);
     if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
     auto source = open_input(o.input, o.in);
@@ -192,6 +328,25 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--init", o->init,
                     "global: HOOI start, random (the thesis) or hosvd (one more pass: modes 1 and 2 from their Gram "
                     "matrices)")
+        ->capture_default_str();
+    cmd->add_option("--psnr", o->psnr,
+                    "Rate–distortion mode: the smallest file whose level 0 has this PSNR in dB (lands in [P, P+1]); "
+                    "ranks per brick and mode follow, coefficients entropy coded");
+    cmd->add_option("--rmse", o->rmse, "Rate–distortion mode: level-0 RMSE at most this, in the input's units");
+    cmd->add_option("--bpv", o->bits_per_voxel,
+                    "Rate–distortion mode: the best PSNR in at most this many bits per voxel (8 x file bytes / voxels)");
+    cmd->add_option("--step", o->step, "Rate–distortion mode at one given core quantization step (the input's units)");
+    cmd->add_option("--max-trials", o->max_trials, "Rate–distortion mode: builds tried to meet a target")
+        ->check(CLI::Range(1, 20))
+        ->capture_default_str();
+    cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")
+        ->check(CLI::Range(0.01, 100.0))
+        ->capture_default_str();
+    cmd->add_option("--level-growth", o->level_growth, "Rate–distortion tuning: level L is quantized at step x this^L")
+        ->check(CLI::Range(1.0, 16.0))
+        ->capture_default_str();
+    cmd->add_option("--deadzone", o->deadzone, "Rate–distortion tuning: core codes round |x|/step - this")
+        ->check(CLI::Range(0.0, 0.49))
         ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "tamr/codec/bit_packing.hpp"
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 
 namespace tamr {
@@ -17,7 +18,10 @@ static_assert(std::endian::native == std::endian::little, "payloads are little e
 namespace {
 
 constexpr char kMagic[4] = {'T', 'A', 'M', 'B'};
-constexpr std::uint16_t kVersion = 1;
+constexpr std::uint16_t kVersion = 1, kCodedVersion = 2;
+// Coded payload: magic 4, version 2, kind 1, flags 1, dims u16 x 3, ranks u16 x 3, step 4,
+// level 4, blocks 12, body size 4.
+constexpr std::size_t kCodedHeaderSize = 4 + 2 + 1 + 1 + 6 + 6 + 4 + 4 + 12 + 4;
 constexpr std::uint8_t kFlagHotCorner = 1, kFlagZstd = 2;
 // magic 4, version 2, kind 1, flags 1, factor bits 1, core bits 1, core kind 1, order 1,
 // dims 12, ranks 12, factor min/max 8, core a/b 8, hot corner 4, level 4, blocks 12,
@@ -189,7 +193,79 @@ std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::arr
     return assemble(PayloadKind::core_only, s, brick_dims, ranks, LinearQuantizer{}, coding, base, std::move(body), options);
 }
 
-BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std::string& what) {
+std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, const std::array<std::uint32_t, 3>& brick_dims,
+                                        const BaseReference& base) {
+    if (!(step > 0) || !std::isfinite(step)) throw InvalidArgument("coded payload: step must be finite and > 0");
+    for (std::size_t n = 0; n < 3; ++n) {
+        if (brick_dims[n] == 0 || brick_dims[n] > 65535 || q.ranks[n] == 0 || q.ranks[n] > brick_dims[n])
+            throw InvalidArgument("coded payload: dims or ranks outside [1, 65535] or ranks above dims");
+        if (q.has_factors() && q.dims[n] != brick_dims[n]) throw InvalidArgument("coded payload: factor rows differ from the dims");
+    }
+    const std::vector<unsigned char> body = encode_coefficients(q);
+    std::vector<unsigned char> out;
+    out.reserve(kCodedHeaderSize + body.size());
+    out.insert(out.end(), kMagic, kMagic + 4);
+    put(out, kCodedVersion);
+    put(out, static_cast<std::uint8_t>(q.has_factors() ? PayloadKind::factors_and_core : PayloadKind::core_only));
+    put(out, std::uint8_t{0});
+    for (auto d : brick_dims) put(out, static_cast<std::uint16_t>(d));
+    for (auto r : q.ranks) put(out, static_cast<std::uint16_t>(r));
+    put(out, step);
+    put(out, base.level);
+    for (auto b : base.blocks) put(out, b);
+    put(out, static_cast<std::uint32_t>(body.size()));
+    out.insert(out.end(), body.begin(), body.end());
+    return out;
+}
+
+namespace {
+
+// Version 2: entropy-decodes into float factors and core laid out as "U:32 B:32" bodies are.
+void parse_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
+                 std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base,
+                 float& step, std::vector<unsigned char>& owned, std::size_t& core_offset) {
+    auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };
+    if (bytes.size() < kCodedHeaderSize)
+        fail("coded payload of " + std::to_string(bytes.size()) + " bytes is shorter than its header");
+    const unsigned char* p = bytes.data();
+    if (p[6] != 1 && p[6] != 2) fail("unknown payload kind " + std::to_string(p[6]));
+    kind = static_cast<PayloadKind>(p[6]);
+    if (p[7] != 0) fail("unknown payload flags " + std::to_string(p[7]));
+    for (std::size_t n = 0; n < 3; ++n) {
+        dims[n] = get<std::uint16_t>(p + 8 + 2 * n);
+        ranks[n] = get<std::uint16_t>(p + 14 + 2 * n);
+        // Checked before anything is allocated for them.
+        if (dims[n] == 0 || dims[n] > limits.max_edge)
+            fail("dim " + std::to_string(dims[n]) + " outside [1, " + std::to_string(limits.max_edge) + "]");
+        if (ranks[n] == 0 || ranks[n] > dims[n]) fail("rank " + std::to_string(ranks[n]) + " outside [1, dim " + std::to_string(dims[n]) + "]");
+    }
+    step = get<float>(p + 20);
+    if (!(step > 0) || !std::isfinite(step)) fail("core step is not finite and positive");
+    base.level = get<std::uint32_t>(p + 24);
+    for (std::size_t n = 0; n < 3; ++n) base.blocks[n] = get<std::uint32_t>(p + 28 + 4 * n);
+    const auto body_size = get<std::uint32_t>(p + 40);
+    if (bytes.size() - kCodedHeaderSize != body_size)
+        fail("payload has " + std::to_string(bytes.size() - kCodedHeaderSize) + " body bytes, its header says " + std::to_string(body_size));
+    QuantizedTucker q;
+    q.ranks = ranks;
+    if (kind == PayloadKind::factors_and_core) q.dims = dims;
+    decode_coefficients(bytes.subspan(kCodedHeaderSize), q, limits.shells == 0 ? std::size_t(-1) : limits.shells, what);
+    const TuckerModel<float> m = dequantize(q, step);
+    std::size_t floats = m.core.numel();
+    for (const auto& u : m.factors) floats += u.numel();
+    owned.resize(4 * floats);
+    std::size_t at = 0;
+    for (const auto& u : m.factors) {
+        std::memcpy(owned.data() + at, u.data(), 4 * u.numel());
+        at += 4 * u.numel();
+    }
+    core_offset = at;
+    std::memcpy(owned.data() + at, m.core.data(), 4 * m.core.numel());
+}
+
+}  // namespace
+
+BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits) {
     auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };
     if (bytes.size() < kHeaderSize)
         fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its " + std::to_string(kHeaderSize) +
@@ -197,8 +273,15 @@ BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std
     const unsigned char* p = bytes.data();
     if (std::memcmp(p, kMagic, 4) != 0) fail("bad payload magic");
     const auto version = get<std::uint16_t>(p + 4);
-    if (version != kVersion) fail("payload version " + std::to_string(version) + ", this tamr reads version 1");
     BrickPayload b;
+    if (version == kCodedVersion) {
+        parse_coded(bytes, what, limits, b.kind_, b.dims_, b.ranks_, b.base_, b.step_, b.owned_, b.core_offset_);
+        b.coded_ = true;
+        b.scheme_ = QuantizationScheme{32, 32, CoreQuantization::float32, false};
+        b.body_size_ = b.owned_.size();
+        return b;
+    }
+    if (version != kVersion) fail("payload version " + std::to_string(version) + ", this tamr reads versions 1 and 2");
     const auto kind = p[6];
     if (kind != 1 && kind != 2) fail("unknown payload kind " + std::to_string(kind));
     b.kind_ = static_cast<PayloadKind>(kind);
@@ -222,8 +305,10 @@ BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std
     for (auto& d : b.dims_) d = get<std::uint32_t>(p + at), at += 4;
     for (auto& r : b.ranks_) r = get<std::uint32_t>(p + at), at += 4;
     for (std::size_t n = 0; n < 3; ++n) {
-        if (b.dims_[n] == 0 || b.dims_[n] > 65535) fail("dim " + std::to_string(b.dims_[n]) + " outside [1, 65535]");
-        if (b.ranks_[n] == 0 || b.ranks_[n] > 65535) fail("rank " + std::to_string(b.ranks_[n]) + " outside [1, 65535]");
+        if (b.dims_[n] == 0 || b.dims_[n] > limits.max_edge)
+            fail("dim " + std::to_string(b.dims_[n]) + " outside [1, " + std::to_string(limits.max_edge) + "]");
+        if (b.ranks_[n] == 0 || b.ranks_[n] > limits.max_edge)
+            fail("rank " + std::to_string(b.ranks_[n]) + " outside [1, " + std::to_string(limits.max_edge) + "]");
         if (b.kind_ == PayloadKind::factors_and_core && b.ranks_[n] > b.dims_[n])
             fail("rank " + std::to_string(b.ranks_[n]) + " above dim " + std::to_string(b.dims_[n]));
     }

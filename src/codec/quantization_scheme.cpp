@@ -9,6 +9,7 @@
 namespace tamr {
 
 std::string QuantizationScheme::name() const {
+    if (core == CoreQuantization::coded) return "coded";
     std::string u = factor_bits == 32 ? "U:32" : "U:" + std::to_string(factor_bits) + "lin";
     std::string b = "B:" + std::to_string(core_bits);
     switch (core) {
@@ -16,6 +17,7 @@ std::string QuantizationScheme::name() const {
         case CoreQuantization::linear: b += "lin"; break;
         case CoreQuantization::log: b += "log"; break;
         case CoreQuantization::log_scaled: b += "logs"; break;
+        case CoreQuantization::coded: break;
     }
     if (hot_corner && core != CoreQuantization::float32) b += "+";
     return u + " " + b;

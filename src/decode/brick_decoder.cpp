@@ -48,19 +48,22 @@ BrickDecoder::Prepared BrickDecoder::prepare(const BrickPayload& payload, std::s
         throw InvalidArgument("brick decoder: a core-only payload needs the global bases");
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
-    const std::size_t stored = *std::min_element(ranks.begin(), ranks.end());
-    if (k == 0) k = stored;
+    // Rank k keeps min(k, R_n) columns per mode (ranks differ per mode in coded payloads);
+    // 0 keeps all.
+    const std::size_t stored = *std::max_element(ranks.begin(), ranks.end());
     if (k > stored) throw InvalidArgument("brick decoder: rank " + std::to_string(k) + " above the stored " + std::to_string(stored));
-    core_.resize(Shape{k, k, k});
-    payload.core({k, k, k}, core_.data());
+    std::array<std::size_t, 3> kn{};
+    for (std::size_t n = 0; n < 3; ++n) kn[n] = k == 0 ? ranks[n] : std::min<std::size_t>(k, ranks[n]);
+    core_.resize(Shape{kn[0], kn[1], kn[2]});
+    payload.core(kn, core_.data());
     for (std::size_t n = 0; n < 3; ++n) {
-        factors_[n].resize(Shape{dims[n], k});
-        payload.factor(n, k, factors_[n].data());
+        factors_[n].resize(Shape{dims[n], kn[n]});
+        payload.factor(n, kn[n], factors_[n].data());
     }
     // Mode 1 first, then 2 (then 3, in finish): each product grows one mode from K to S.
-    first_.resize(Shape{dims[0], k, k});
+    first_.resize(Shape{dims[0], kn[1], kn[2]});
     ttm<float>(core_.view(), 0, factors_[0].view(), Op::none, first_.view());
-    second_.resize(Shape{dims[0], dims[1], k});
+    second_.resize(Shape{dims[0], dims[1], kn[2]});
     ttm<float>(first_.view(), 1, factors_[1].view(), Op::none, second_.view());
     return {factors_[2].view(), {dims[0], dims[1], dims[2]}};
 }
@@ -71,7 +74,7 @@ BrickDecoder::Prepared BrickDecoder::prepare(const BrickPayload& payload, std::s
     const auto& ranks = payload.ranks();
     std::array<std::size_t, 3> kn{};
     for (std::size_t n = 0; n < 3; ++n) {
-        if (factors[n].order() != 2 || factors[n].dim(1) != ranks[n] || !factors[n].is_contiguous())
+        if (factors[n].order() != 2 || factors[n].dim(1) < ranks[n] || !factors[n].is_contiguous())
             throw InvalidArgument("brick decoder: basis " + std::to_string(n + 1) + " does not match the core");
         kn[n] = k == 0 ? ranks[n] : std::min<std::size_t>(k, ranks[n]);
     }

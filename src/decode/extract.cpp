@@ -21,7 +21,10 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
     const BrickEntry& e = reader.entry(node_id);
     const std::size_t size = reader.octree().brick_size();
     if (e.is_constant()) return to.constant(e.constant);
-    const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id));
+    PayloadLimits limits;
+    limits.max_edge = static_cast<std::uint32_t>(size);
+    limits.shells = rank;
+    const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id), limits);
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
     // One decoder per thread: its work buffers are reused from brick to brick.
@@ -34,7 +37,7 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
         for (std::size_t n = 0; n < 3; ++n) {
             const auto rows = GlobalBases::block_rows(reader.octree(), id.level, n, id.position[n]);
             const Tensor<float>& f = bases->decode_factor(id.level, n, id.position[n]);
-            if (dims[n] != rows[1] - rows[0] || ranks[n] != f.dim(1))
+            if (dims[n] != rows[1] - rows[0] || ranks[n] > f.dim(1) || (!payload.coded() && ranks[n] != f.dim(1)))
                 throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": core does not fit its bases");
             factors[n] = f.view();
         }
@@ -43,7 +46,8 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
-    to.model1(decoder, payload, std::min<std::size_t>(rank ? rank : e.rank, *std::min_element(ranks.begin(), ranks.end())));
+    // A request above a brick's own ranks (they vary per brick in coded containers) is its full rank.
+    to.model1(decoder, payload, std::min<std::size_t>(rank, *std::max_element(ranks.begin(), ranks.end())));
 }
 
 struct ToFloat {

@@ -11,6 +11,7 @@
 #include "tamr/hierarchy/octree.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tucker/hooi.hpp"
+#include "tamr/tucker/hosvd.hpp"
 #include "tamr/tucker/reconstruct.hpp"
 
 namespace tamr {
@@ -63,7 +64,9 @@ class Builder {
 public:
     Builder(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& o)
         : source_(source), options_(o), octree_(source.dims(), o.inner, o.border), writer_(&sink) {
-        if (o.rank < 1 || o.rank > octree_.brick_size())
+        if (coded() && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) || !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
+            throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
+        if (!coded() && (o.rank < 1 || o.rank > octree_.brick_size()))
             throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree_.brick_size()) + "] (the brick size)");
         for (std::size_t l = 0; l < octree_.level_count(); ++l) {
             SliceWindow w;
@@ -104,6 +107,8 @@ public:
         writer_->set_range(report_.range);
         for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level[l] = constants_[l].load();
         report_.payload_bytes = payload_bytes_.load();
+        report_.level0_squared_error = squared_error_;
+        report_.rank_sum = rank_sum_.load();
         report_.source_voxels = source_.info().voxels();
         report_.times.add("decompose", thread_seconds_[0]);
         report_.times.add("encode", thread_seconds_[1]);
@@ -113,6 +118,63 @@ public:
     }
 
 private:
+    bool coded() const { return options_.step.step > 0; }
+
+    // A coded brick (rate–distortion mode): full-rank HOSVD, one core step, entropy coded.
+    // Returns false when the brick is constant to within the step (its mean is then `mean`).
+    bool encode_coded_brick(const BrickId& id, const Tensor<float>& brick, Tensor<float>* back, double& seconds_decompose,
+                            double& seconds_encode, double& seconds_reconstruct, float& mean) {
+        double sum = 0, squares = 0;
+        for (float v : brick.values()) sum += v;
+        const double n = double(brick.numel());
+        mean = float(sum / n);
+        for (float v : brick.values()) squares += (double(v) - mean) * (double(v) - mean);
+        StepQuantization quantization = options_.step;
+        quantization.step *= std::pow(options_.level_step_growth, double(id.level));
+        const double step = quantization.step;
+        if (squares / n <= step * step / 12) return false;
+        Stopwatch watch;
+        // HOEIGS at full rank: the factors only rotate the brick, the step decides what is kept.
+        const std::size_t size = octree_.brick_size();
+        const std::vector<std::size_t> full(3, size);
+        const TuckerModel<float> model = hosvd<float>(brick.view(), full, ModeSolver::eig);
+        seconds_decompose += watch.seconds();
+        watch.restart();
+        const QuantizedTucker q = quantize_with_step(model, quantization);
+        if (q.ranks[0] == 0) return false;
+        const auto edge = static_cast<std::uint32_t>(size);
+        const auto payload = encode_coded(q, float(step), {edge, edge, edge});
+        const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
+        writer_->add_brick(id, payload, rank, {});
+        payload_bytes_ += payload.size();
+        rank_sum_ += rank;
+        seconds_encode += watch.seconds();
+        watch.restart();
+        *back = reconstruct(BrickPayload::parse(payload).model());
+        seconds_reconstruct += watch.seconds();
+        return true;
+    }
+
+    // Level 0: the squared error of the brick's inner voxels as extraction writes them.
+    double inner_squared_error(const BrickId& id, const Tensor<float>& original, const Tensor<float>& back) const {
+        const Box box = octree_.inner_box(id);
+        const std::size_t border = options_.border;
+        const DType type = source_.info().dtype;
+        const bool integer = !dtype_is_float(type);
+        const double lo = dtype_lowest(type), hi = dtype_highest(type);
+        double sum = 0;
+        for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+            for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
+                    const std::size_t i = x - box.begin[0] + border, j = y - box.begin[1] + border, k = z - box.begin[2] + border;
+                    double v = back(i, j, k);
+                    if (integer) v = std::clamp(std::nearbyint(v), lo, hi);
+                    const double e = v - double(original(i, j, k));
+                    sum += e * e;
+                }
+        return sum;
+    }
+
     void feed(std::size_t level, const float* slices, std::size_t n) {
         SliceWindow& w = windows_[level];
         w.append(slices, n);
@@ -150,11 +212,21 @@ private:
                 const auto [lo, hi] = std::minmax_element(brick.data(), brick.data() + brick.numel());
                 const float mn = *lo, mx = *hi;
                 Tensor<float> back;
-                if (mn == mx) {
+                float mean = mn;
+                double seconds[3] = {0, 0, 0};
+                const bool needs_back = !root || level == 0;
+                if (coded() && (mn == mx || !encode_coded_brick(id, brick, &back, seconds[0], seconds[1], seconds[2], mean))) {
+                    writer_->add_constant_brick(id, mean);
+                    constants_[level]++;
+                    if (needs_back) back = Tensor<float>(Shape{size, size, size}), back.fill(mean);
+                } else if (coded()) {
+                    std::lock_guard lock(progress_mutex_);
+                    for (int t = 0; t < 3; ++t) thread_seconds_[t] += seconds[t];
+                } else if (mn == mx) {
                     // An empty (constant) brick: the value, no coefficients.
                     writer_->add_constant_brick(id, mn);
                     constants_[level]++;
-                    if (!root) back = Tensor<float>(Shape{size, size, size}), back.fill(mn);
+                    if (needs_back) back = Tensor<float>(Shape{size, size, size}), back.fill(mn);
                 } else {
                     HooiOptions h;
                     h.max_iterations = options_.hooi_iterations;
@@ -167,13 +239,19 @@ private:
                     const auto payload = encode_brick(model, options_.quantization, options_.payload);
                     writer_->add_brick(id, payload, static_cast<std::uint32_t>(options_.rank), {});
                     payload_bytes_ += payload.size();
+                    rank_sum_ += options_.rank;
                     const double encode = watch.seconds();
                     watch.restart();
-                    if (!root) back = reconstruct(BrickPayload::parse(payload).model());
+                    if (needs_back) back = reconstruct(BrickPayload::parse(payload).model());
                     std::lock_guard lock(progress_mutex_);
                     thread_seconds_[0] += decompose;
                     thread_seconds_[1] += encode;
                     thread_seconds_[2] += watch.seconds();
+                }
+                if (level == 0) {
+                    const double e = inner_squared_error(id, brick, back);
+                    std::lock_guard lock(progress_mutex_);
+                    squared_error_ += e;
                 }
                 if (!root) {
                     // The inner part goes to this row's slab of reconstructed slices.
@@ -214,6 +292,8 @@ private:
     Octree octree_;
     BrickSink* writer_;
     std::atomic<std::uint64_t> payload_bytes_{0};
+    std::atomic<std::uint64_t> rank_sum_{0};
+    double squared_error_ = 0;
     double thread_seconds_[3] = {0, 0, 0};
     std::vector<SliceWindow> windows_;
     std::vector<std::size_t> next_row_;

@@ -225,7 +225,8 @@ void GpuReconstructor::add(std::uint64_t node, const BrickPayload& payload, std:
             throw FormatError(what + ": not a model-2 core of this brick");
         for (std::size_t n = 0; n < 3; ++n) {
             const Tensor<float>& f = reader_.global_bases()->decode_factor(id.level, n, id.position[n]);
-            if (f.dim(0) != S || f.dim(1) != r[n]) throw FormatError(what + ": core does not fit its bases");
+            if (f.dim(0) != S || f.dim(1) < r[n] || (!payload.coded() && f.dim(1) != r[n]))
+                throw FormatError(what + ": core does not fit its bases");
             kn[n] = std::uint32_t(k == 0 ? r[n] : std::min<std::size_t>(k, r[n]));
             item[factor_at + n] = base_offsets_[id.level][n][id.position[n]];
         }
@@ -233,12 +234,10 @@ void GpuReconstructor::add(std::uint64_t node, const BrickPayload& payload, std:
     } else {
         if (payload.kind() != PayloadKind::factors_and_core || payload.dims() != std::array<std::uint32_t, 3>{std::uint32_t(S), std::uint32_t(S), std::uint32_t(S)})
             throw FormatError(what + ": payload does not fit a " + std::to_string(S) + "^3 model-1 brick");
-        // As the CPU decoder of extract.cpp: the stored rank when k is 0 or above it.
-        const std::size_t stored = *std::min_element(r.begin(), r.end());
-        k = k == 0 ? stored : std::min(k, stored);
+        // As the CPU decoder: min(k, R_n) columns per mode, all of them when k is 0.
         std::size_t first = 0;  // code index of U_n's first coefficient
         for (std::size_t n = 0; n < 3; ++n) {
-            kn[n] = std::uint32_t(k);
+            kn[n] = std::uint32_t(k == 0 ? r[n] : std::min<std::size_t>(k, r[n]));
             item[factor_at + n] = std::uint32_t(body_byte + first * (q.factor_bits / 8));
             first += std::size_t(payload.dims()[n]) * r[n];
         }

@@ -108,7 +108,10 @@ struct VolumeRenderer::Impl {
         }
         if (options.upload == UploadPath::gpu) {
             // The payload points into the reader's mapping, which lives as long as the renderer.
-            out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node)));
+            PayloadLimits limits;
+            limits.max_edge = static_cast<std::uint32_t>(reader->octree().brick_size());
+            limits.shells = out.job.rank;
+            out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node), limits));
             return;
         }
         const std::size_t s = reader->octree().brick_size();

@@ -21,6 +21,12 @@ ContainerHeader container_header(const VolumeInfo& source, const BrickedBuildOpt
     h.border = static_cast<std::uint32_t>(o.border);
     h.rank = static_cast<std::uint32_t>(o.rank);
     h.quantization = o.quantization;
+    if (o.step.step > 0) {
+        // Ranks follow per brick and mode from the step: the header's rank is their bound.
+        h.rank = h.inner + 2 * h.border;
+        h.quantization = coded_quantization_scheme();
+        h.step = o.step.step;
+    }
     return h;
 }
 

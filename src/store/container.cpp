@@ -22,7 +22,8 @@ namespace {
 
 constexpr char kMagic[8] = {'T', 'A', 'M', 'R', 'C', 'O', 'N', '\n'};
 constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
-constexpr std::uint32_t kVersion = 1;
+// Version 2 adds the core step of coded containers (offset 220); version 1 files still open.
+constexpr std::uint32_t kVersion = 2;
 constexpr std::size_t kHeaderBytes = 512;
 constexpr std::size_t kEntryBytes = 96;
 constexpr std::size_t kFooterBytes = 16;
@@ -58,7 +59,7 @@ constexpr std::size_t magic = 0, version = 8, header_bytes = 12, model = 16, dty
                       rank = 96, level_count = 100, lod_count = 104, lod_ranks = 108, brick_count = 140,
                       index_offset = 148, index_bytes = 156, payload_offset = 164, payload_bytes = 172,
                       bases_offset = 180, bases_bytes = 188, bases_checksum = 196, index_checksum = 204,
-                      file_size = 212, header_checksum = 504;
+                      file_size = 212, step = 220, header_checksum = 504;
 }
 
 void encode_entry(const BrickEntry& e, unsigned char* p) {
@@ -222,6 +223,7 @@ void ContainerWriter::finish() {
     h.put(field::bases_checksum, hash(bases_.data(), bases_.size()));
     h.put(field::index_checksum, hash(index.data(), index.size()));
     h.put(field::file_size, file_size);
+    h.put(field::step, header_.step);
     h.put(field::header_checksum, hash(h.data(), field::header_checksum));
     // Everything else is on disk before the header that makes the file valid.
     if (::fsync(fd_) != 0) throw IoError("cannot flush " + temporary_.string() + ": " + std::strerror(errno));
@@ -283,7 +285,8 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     }
     if (get<std::uint64_t>(map, field::header_checksum) != hash(map, field::header_checksum)) fail("header checksum mismatch: the header is corrupt");
     const auto version = get<std::uint32_t>(map, field::version);
-    if (version != kVersion) fail("container version " + std::to_string(version) + ", this tamr reads version 1");
+    if (version != 1 && version != kVersion)
+        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 and 2 (a newer tamr wrote it)");
     if (get<std::uint32_t>(map, field::header_bytes) != kHeaderBytes) fail("unexpected header size");
     if (get<std::uint64_t>(map, field::file_size) != size)
         fail("file has " + std::to_string(size) + " bytes, its header says " + std::to_string(get<std::uint64_t>(map, field::file_size)) +
@@ -297,12 +300,15 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     if (map[field::dtype] > static_cast<unsigned char>(DType::f64)) fail("unknown sample type");
     h.dtype = static_cast<DType>(map[field::dtype]);
     const unsigned fb = map[field::factor_bits], cb = map[field::core_bits], ck = map[field::core_kind];
-    if ((fb != 8 && fb != 16 && fb != 32) || (cb != 8 && cb != 12 && cb != 16 && cb != 32) || ck > 3)
+    if ((fb != 8 && fb != 16 && fb != 32) || (cb != 8 && cb != 12 && cb != 16 && cb != 32) || ck > 4 || (version == 1 && ck == 4))
         fail("invalid quantization settings");
     h.quantization.factor_bits = fb;
     h.quantization.core_bits = cb;
     h.quantization.core = static_cast<CoreQuantization>(ck);
     h.quantization.hot_corner = map[field::hot_corner] != 0;
+    h.step = version >= 2 ? get<double>(map, field::step) : 0.0;
+    if (h.quantization.core == CoreQuantization::coded ? !(h.step > 0 && std::isfinite(h.step)) : h.step != 0)
+        fail("core step " + std::to_string(h.step) + " does not fit the quantization");
     for (std::size_t n = 0; n < 3; ++n) {
         const auto d = get<std::uint64_t>(map, field::dims + 8 * n);
         if (d == 0 || d > (std::uint64_t{1} << 32)) fail("dim " + std::to_string(d) + " out of range");

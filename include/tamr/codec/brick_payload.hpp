@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "tamr/codec/coefficient_coder.hpp"
 #include "tamr/codec/linear_quantizer.hpp"
 #include "tamr/codec/log_quantizer.hpp"
 #include "tamr/codec/quantization_scheme.hpp"
@@ -47,6 +48,22 @@ std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::arr
                                        const QuantizationScheme& scheme, const BaseReference& base,
                                        const PayloadOptions& options = {});
 
+/// Encodes integer coefficients at core step `step` as a coded payload (version 2: the
+/// rate–distortion payload, docs/format.md). Model 1 (q has factors): `brick_dims` must be
+/// q.dims; model 2: the brick's dims (with borders) and its base reference.
+std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, const std::array<std::uint32_t, 3>& brick_dims,
+                                        const BaseReference& base = {});
+
+/// What a reader expects of a payload before it allocates anything for it.
+struct PayloadLimits {
+    /// Largest dim and rank a payload may claim: the container's brick edge (a claimed size
+    /// beyond it is refused before any allocation: no decompression bomb).
+    std::uint32_t max_edge = 1024;
+    /// Coded payloads: decode only the shells below this rank (0: all); a decoder then asks
+    /// for rank <= shells only.
+    std::size_t shells = 0;
+};
+
 /// A parsed and validated payload. Dequantizes on demand into caller buffers, so the decoder
 /// writes coefficients straight into its product inputs (no float copy of the payload).
 class BrickPayload {
@@ -54,9 +71,13 @@ public:
     /// Validates every field, length and value range; throws FormatError naming `what` and
     /// the field on anything that does not fit. The bytes must outlive the payload unless
     /// the zstd stage was used (then the decompressed bytes are owned).
-    static BrickPayload parse(std::span<const unsigned char> bytes, const std::string& what = "brick payload");
+    /// Coded payloads (version 2) are entropy-decoded here into float factors and core; for
+    /// them scheme() is "U:32 B:32", the layout of raw_body(), and coded() is true.
+    static BrickPayload parse(std::span<const unsigned char> bytes, const std::string& what = "brick payload",
+                              const PayloadLimits& limits = {});
     /// A temporary byte vector would die before the payload that points into it.
-    static BrickPayload parse(std::vector<unsigned char>&& bytes, const std::string& what = "brick payload") = delete;
+    static BrickPayload parse(std::vector<unsigned char>&& bytes, const std::string& what = "brick payload",
+                              const PayloadLimits& limits = {}) = delete;
 
     PayloadKind kind() const { return kind_; }
     const QuantizationScheme& scheme() const { return scheme_; }
@@ -65,6 +86,9 @@ public:
     const BaseReference& base() const { return base_; }
     bool lossless() const { return lossless_; }
     float hot_corner() const { return hot_corner_; }
+    /// A coded (rate–distortion) payload, and its core step.
+    bool coded() const { return coded_; }
+    float step() const { return step_; }
 
     /// The first `columns` columns of factor `mode` (dims()[mode] x columns, column-major) into
     /// out. Model 1 only (throws InvalidArgument otherwise).
@@ -93,6 +117,8 @@ private:
     LinearQuantizer core_linear_;
     LogQuantizer core_log_;
     float hot_corner_ = 0;
+    bool coded_ = false;
+    float step_ = 0;
     std::vector<float> core_table_;  // code -> value for 8 and 12-bit cores
     const unsigned char* body() const { return owned_.empty() ? external_ : owned_.data(); }
     std::vector<unsigned char> owned_;     // the decompressed body when the zstd stage was used

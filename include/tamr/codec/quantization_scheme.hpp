@@ -14,6 +14,7 @@ enum class CoreQuantization : unsigned char {
     linear = 1,      ///< "B:8lin": Eq. 5.1 over the core's own min/max
     log = 2,         ///< "B:8log": Eq. 5.2, sign + magnitude bits
     log_scaled = 3,  ///< "B:8logs": log2(1 + |x|/delta) / log2(1 + |x|max/delta), delta per brick
+    coded = 4,       ///< "coded": one uniform step for all bricks, entropy coded (StepQuantization)
 };
 
 struct QuantizationScheme {
@@ -29,6 +30,9 @@ struct QuantizationScheme {
     std::string name() const;
     friend bool operator==(const QuantizationScheme&, const QuantizationScheme&) = default;
 };
+
+/// The scheme of coded (rate–distortion) containers; name() "coded".
+inline QuantizationScheme coded_quantization_scheme() { return {32, 32, CoreQuantization::coded, false}; }
 
 /// Parses "U:<8|16>lin B:<8|12|16><lin|log|logs>[+]" or "U:32" / "B:32" parts, in either order,
 /// separated by spaces (a missing part keeps the default: U:16lin, B:8log+). Throws

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/hierarchy/brick_sink.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/volume/volume_source.hpp"
@@ -24,6 +25,15 @@ struct BrickedBuildOptions {
     QuantizationScheme quantization = default_quantization_scheme();
     PayloadOptions payload;
     std::size_t hooi_iterations = 1;  ///< ALS sweeps after the HOSVD init (docs/decisions.md, "Model 1 HOOI")
+    /// Rate–distortion mode when > 0 (beyond the thesis): every brick is a full-rank HOSVD whose
+    /// coefficients are quantized at this one core step (the volume's units, StepQuantization)
+    /// and entropy coded; ranks follow per brick and mode, bricks whose variance is below
+    /// step²/12 become constant. `rank`, `quantization` and `payload` are then unused.
+    StepQuantization step;
+    /// Rate–distortion mode: level L is quantized at step · growth^L. Coarser levels only
+    /// stand in for level 0 at a distance (their error against the source is mostly the
+    /// averaging), so a coarser step there buys level 0 bytes (docs/decisions.md, "Coarse levels").
+    double level_step_growth = 2;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read).
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
 };
@@ -40,6 +50,11 @@ struct BuildReport {
     PhaseTimes times;
     /// Model 2: the global HOOI fit of the bases entering each pass, then of the final bases.
     std::vector<double> fits;
+    /// Level 0 at full rank against the source, over inner voxels, after rounding to the
+    /// source's sample type as `tamr extract` writes it: the sum of squared errors.
+    double level0_squared_error = 0;
+    /// Sum over bricks of the largest per-mode rank stored (constant bricks count 0).
+    std::uint64_t rank_sum = 0;
 };
 
 /// Builds every brick of the octree of `source` into `sink`, streaming the source once.

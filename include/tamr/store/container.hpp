@@ -34,6 +34,9 @@ struct ContainerHeader {
     std::uint32_t border = 2;   ///< voxels of overlap on each side
     std::uint32_t rank = 16;    ///< stored rank per mode
     QuantizationScheme quantization;
+    /// Coded containers (quantization.core == coded): the one core step of every brick, in the
+    /// volume's units; 0 otherwise.
+    double step = 0;
     std::vector<std::uint32_t> lod_ranks;  ///< ranks whose errors each entry records (model 2), <= 8
 
     Octree octree() const { return Octree(dims, inner, border); }

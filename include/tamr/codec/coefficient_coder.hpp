@@ -1,0 +1,44 @@
+#pragma once
+// The integer Tucker coefficients of one brick and their entropy coding (docs/format.md,
+// "Coded brick payload"; docs/decisions.md, "Entropy coding"). Order: for every shell
+// m = 0, 1, ... the column m of U_1, U_2, U_3, then the core entries whose largest index is m,
+// so that rank K (the leading K columns and the leading K x K x K core block, Sec. 3.5) is a
+// prefix of the stream and decodes without touching the rest.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace tamr {
+
+/// Integer coefficients of a brick. Factor columns carry their own step 2^(-e/4) (their
+/// precision follows how much the column contributes to the error); the core shares one step.
+struct QuantizedTucker {
+    std::array<std::uint32_t, 3> dims{};   ///< rows of each factor; all 0 when there are no factors (model 2)
+    std::array<std::uint32_t, 3> ranks{};  ///< columns of each factor, dims of the core, each >= 1
+    std::array<std::vector<std::int32_t>, 3> factors;          ///< dims[n] x ranks[n], column-major
+    std::array<std::vector<std::uint8_t>, 3> factor_exponents;  ///< ranks[n] per mode
+    std::vector<std::int32_t> core;                             ///< ranks[0] x ranks[1] x ranks[2], x fastest
+
+    bool has_factors() const { return dims[0] != 0; }
+    std::size_t core_size() const { return std::size_t(ranks[0]) * ranks[1] * ranks[2]; }
+    /// Sizes every vector for dims and ranks, zero filled.
+    void allocate();
+};
+
+/// Magnitudes the coder takes: |code| < 2^30.
+inline constexpr std::int64_t kMaxCoefficientCode = (std::int64_t{1} << 30) - 1;
+
+/// The coded stream of all shells. Asserts every code is within kMaxCoefficientCode.
+std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q);
+
+/// Decodes shells [0, shells) of a stream written for q's dims and ranks (q.allocate()d here;
+/// the shells not decoded stay zero). Throws FormatError naming `what` when the stream is
+/// corrupt or truncated (a full decode must consume it exactly).
+void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,
+                         const std::string& what);
+
+}  // namespace tamr

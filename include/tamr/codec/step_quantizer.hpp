@@ -1,0 +1,35 @@
+#pragma once
+// Error-targeted quantization of a Tucker model with orthonormal factors (beyond the thesis;
+// DESIGN.md, "Rate–distortion"; docs/decisions.md, "One quantization step"). With orthonormal
+// factors the squared error of the core is the squared error of the brick (Parseval), so one
+// uniform step for every core coefficient of every brick spends bits where they lower the error
+// most; ranks follow from it (a mode keeps the slices that still hold a non-zero code), and each
+// factor column gets the step at which its error costs as much as the core's: step / ‖core
+// slice‖ (an error e in column j of U_n adds ‖e‖²·‖B_j‖² to the brick's squared error).
+
+#include <cstdint>
+
+#include "tamr/codec/coefficient_coder.hpp"
+#include "tamr/tucker/tucker_model.hpp"
+
+namespace tamr {
+
+struct StepQuantization {
+    double step = 0;          ///< core step, in the volume's units; > 0 (0: not set)
+    double factor_scale = 1;  ///< a factor column's step is factor_scale · step / ‖its core slice‖
+    double deadzone = 0;      ///< codes round |x|/step - deadzone: 0 is plain rounding
+};
+
+/// The step of a factor column with exponent e: 2^(-e/4).
+float factor_step(std::uint8_t exponent);
+
+/// Quantizes `model` (order 3; with factors: model 1, their columns orthonormal; without:
+/// a model-2 core). Returns ranks {0, 0, 0} when every core code is zero (the brick is then
+/// its mean to within the step). Throws InvalidArgument for a step that is not finite and > 0
+/// or a code beyond kMaxCoefficientCode (a step far too fine for the values).
+QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& q);
+
+/// The model the codes stand for (no factors when q has none): core code c is c · step.
+TuckerModel<float> dequantize(const QuantizedTucker& q, float step);
+
+}  // namespace tamr

@@ -1,0 +1,62 @@
+#pragma once
+// Finding the one core step (StepQuantization) that meets a user's target: a PSNR, an RMSE or
+// a file size in bits per voxel. Each trial is a whole build measured exactly (the builder
+// reports level 0's error as extraction writes it); the search fits log(metric) against
+// log(step) through the trials nearest the target (secant), inside a bracket once it has one.
+// docs/decisions.md, "Targets".
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace tamr {
+
+struct RateTarget {
+    enum class Kind { psnr, rmse, bits_per_voxel };
+    Kind kind = Kind::psnr;
+    double value = 0;  ///< dB, the volume's units, or bits per voxel (8 · file bytes / voxels)
+
+    /// "psnr 45 dB", "rmse 0.5", "1 bits/voxel".
+    std::string to_string() const;
+};
+
+struct StepTrial {
+    double step = 0;
+    double rmse = 0;             ///< level 0 against the source
+    double bits_per_voxel = 0;  ///< the whole file
+};
+
+class StepSearch {
+public:
+    /// `value_range` is max - min of the source (the PSNR's peak). Throws InvalidArgument for a
+    /// target that is not finite and positive (a PSNR may be any finite number).
+    StepSearch(RateTarget target, double value_range, std::size_t max_trials = 8);
+
+    /// The step to build next.
+    double next_step() const;
+    /// Adds a finished trial; true when it meets the target (stop there).
+    bool record(const StepTrial& trial);
+    /// True when no more trials are allowed.
+    bool exhausted() const { return trials_.size() >= max_trials_; }
+    /// The trial to keep: one that meets the target, else the best one within its constraint
+    /// (PSNR >= P, RMSE <= E, bits <= B); none when no trial is within it.
+    std::optional<std::size_t> best() const;
+    const std::vector<StepTrial>& trials() const { return trials_; }
+    /// PSNR of a trial in dB (20 log10(range / rmse)).
+    double psnr(const StepTrial& t) const;
+    /// True when the trial meets the target's window: PSNR in [P, P + 1], RMSE in
+    /// [E · 10^(-1/20), E], bits in [0.97 B, B].
+    bool meets(const StepTrial& t) const;
+
+private:
+    double metric(const StepTrial& t) const;  // log of what the target constrains
+    double aim() const;                       // log of the value aimed at, inside the window
+    bool within(const StepTrial& t) const;    // on the allowed side of the constraint
+    RateTarget target_;
+    double range_;
+    std::size_t max_trials_;
+    std::vector<StepTrial> trials_;
+};
+
+}  // namespace tamr

@@ -1,0 +1,159 @@
+#include "tamr/codec/coefficient_coder.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+
+#include "tamr/codec/range_coder.hpp"
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+void QuantizedTucker::allocate() {
+    for (std::size_t n = 0; n < 3; ++n) {
+        factors[n].assign(has_factors() ? std::size_t(dims[n]) * ranks[n] : 0, 0);
+        factor_exponents[n].assign(has_factors() ? ranks[n] : 0, 0);
+    }
+    core.assign(core_size(), 0);
+}
+
+namespace {
+
+// Contexts of a core entry: how far it lies from the hot corner (i + j + k, in bands) and how
+// large its already coded neighbours (i-1, j, k), (i, j-1, k), (i, j, k-1) are. Measured in
+// docs/decisions.md, "Entropy coding".
+constexpr unsigned kBands = 10, kNeighbourClasses = 7, kResidualClasses = 7;
+
+unsigned band(std::size_t distance) {
+    constexpr std::size_t limits[kBands - 1] = {0, 1, 2, 4, 7, 11, 17, 26, 40};
+    unsigned b = 0;
+    while (b < kBands - 1 && distance > limits[b]) ++b;
+    return b;
+}
+
+unsigned magnitude_class(std::uint64_t m) {
+    if (m <= 2) return static_cast<unsigned>(m);
+    if (m <= 4) return 3;
+    if (m <= 8) return 4;
+    if (m <= 16) return 5;
+    return 6;
+}
+
+struct Models {
+    std::array<IntegerModel, kBands * kNeighbourClasses> core;
+    std::array<IntegerModel, 2 * kResidualClasses> factor;  // raw or row-delta, by the previous residual
+    IntegerModel exponent;
+    BitModel predictor;
+};
+
+// Visits the core entries of shell m inside the rank box in raster order (z, y, x), so each
+// entry's lower neighbours come before it.
+template <class F>
+void for_each_in_shell(std::size_t m, const std::array<std::uint32_t, 3>& r, F&& f) {
+    for (std::size_t k = 0; k <= m && k < r[2]; ++k)
+        for (std::size_t j = 0; j <= m && j < r[1]; ++j) {
+            if (k == m || j == m) {
+                for (std::size_t i = 0; i <= m && i < r[0]; ++i) f(i, j, k);
+            } else if (m < r[0]) {
+                f(m, j, k);
+            }
+        }
+}
+
+std::uint64_t neighbour_sum(const std::vector<std::int32_t>& core, const std::array<std::uint32_t, 3>& r, std::size_t i,
+                            std::size_t j, std::size_t k) {
+    const std::size_t at = i + r[0] * (j + std::size_t(r[1]) * k);
+    std::uint64_t s = 0;
+    if (i) s += std::uint64_t(std::llabs(core[at - 1]));
+    if (j) s += std::uint64_t(std::llabs(core[at - r[0]]));
+    if (k) s += std::uint64_t(std::llabs(core[at - std::size_t(r[0]) * r[1]]));
+    return s;
+}
+
+IntegerModel& core_model(Models& m, std::size_t i, std::size_t j, std::size_t k, std::uint64_t neighbours) {
+    return m.core[band(i + j + k) * kNeighbourClasses + magnitude_class(neighbours)];
+}
+
+// The cost proxy that picks a column's predictor: about the bits of each residual.
+double column_cost(const std::int32_t* column, std::size_t rows, bool delta) {
+    double bits = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+        const std::int64_t v = delta && r ? std::int64_t(column[r]) - column[r - 1] : column[r];
+        bits += std::log2(1.0 + double(std::llabs(v)));
+    }
+    return bits;
+}
+
+}  // namespace
+
+std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
+    auto models = std::make_unique<Models>();
+    RangeEncoder enc;
+    const auto& r = q.ranks;
+    const std::size_t shells = *std::max_element(r.begin(), r.end());
+    std::array<int, 3> previous_exponent{0, 0, 0};
+    for (std::size_t m = 0; m < shells; ++m) {
+        for (std::size_t n = 0; n < 3 && q.has_factors(); ++n) {
+            if (m >= r[n]) continue;
+            const std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
+            const int e = q.factor_exponents[n][m];
+            encode_integer(enc, models->exponent, e - previous_exponent[n]);
+            previous_exponent[n] = e;
+            const bool delta = column_cost(column, q.dims[n], true) < column_cost(column, q.dims[n], false);
+            enc.encode(models->predictor, delta);
+            std::uint64_t last = 0;
+            for (std::size_t row = 0; row < q.dims[n]; ++row) {
+                const std::int64_t v = delta && row ? std::int64_t(column[row]) - column[row - 1] : column[row];
+                assert(std::llabs(v) <= 2 * kMaxCoefficientCode);
+                encode_integer(enc, models->factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], v);
+                last = std::uint64_t(std::llabs(v));
+            }
+        }
+        for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
+            const std::int32_t v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
+            assert(std::llabs(v) <= kMaxCoefficientCode);
+            encode_integer(enc, core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k)), v);
+        });
+    }
+    return enc.finish();
+}
+
+void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,
+                         const std::string& what) {
+    q.allocate();
+    auto models = std::make_unique<Models>();
+    RangeDecoder dec(bytes);
+    const auto& r = q.ranks;
+    const std::size_t all = *std::max_element(r.begin(), r.end());
+    const std::size_t count = std::min(shells, all);
+    std::array<int, 3> previous_exponent{0, 0, 0};
+    for (std::size_t m = 0; m < count; ++m) {
+        for (std::size_t n = 0; n < 3 && q.has_factors(); ++n) {
+            if (m >= r[n]) continue;
+            const int e = previous_exponent[n] + decode_integer(dec, models->exponent, what);
+            if (e < 0 || e > 255) throw FormatError(what + ": factor step exponent " + std::to_string(e) + " outside [0, 255]");
+            q.factor_exponents[n][m] = static_cast<std::uint8_t>(e);
+            previous_exponent[n] = e;
+            const bool delta = dec.decode(models->predictor) != 0;
+            std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
+            std::uint64_t last = 0;
+            for (std::size_t row = 0; row < q.dims[n]; ++row) {
+                const std::int64_t v = decode_integer(dec, models->factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], what);
+                const std::int64_t value = delta && row ? column[row - 1] + v : v;
+                if (std::llabs(value) > kMaxCoefficientCode) throw FormatError(what + ": factor code out of range");
+                column[row] = static_cast<std::int32_t>(value);
+                last = std::uint64_t(std::llabs(v));
+            }
+        }
+        for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
+            std::int32_t& v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
+            v = decode_integer(dec, core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k)), what);
+            if (std::llabs(v) > kMaxCoefficientCode) throw FormatError(what + ": core code out of range");
+        });
+    }
+    if (dec.overran() || (count == all && !dec.finished_exactly())) throw FormatError(what + ": coded coefficients are truncated or corrupt");
+}
+
+}  // namespace tamr

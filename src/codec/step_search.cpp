@@ -1,0 +1,124 @@
+#include "tamr/codec/step_search.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+std::string RateTarget::to_string() const {
+    char text[64];
+    switch (kind) {
+        case Kind::psnr: std::snprintf(text, sizeof text, "psnr %g dB", value); break;
+        case Kind::rmse: std::snprintf(text, sizeof text, "rmse %g", value); break;
+        case Kind::bits_per_voxel: std::snprintf(text, sizeof text, "%g bits/voxel", value); break;
+    }
+    return text;
+}
+
+StepSearch::StepSearch(RateTarget target, double value_range, std::size_t max_trials)
+    : target_(target), range_(value_range), max_trials_(std::max<std::size_t>(1, max_trials)) {
+    if (!std::isfinite(target.value) || (target.kind != RateTarget::Kind::psnr && !(target.value > 0)))
+        throw InvalidArgument("target " + target.to_string() + ": need a finite value" +
+                              (target.kind == RateTarget::Kind::psnr ? "" : " above 0"));
+    if (target.kind == RateTarget::Kind::psnr && !(value_range > 0))
+        throw InvalidArgument("a PSNR target needs a volume whose values are not all equal");
+}
+
+double StepSearch::psnr(const StepTrial& t) const {
+    return t.rmse > 0 ? 20 * std::log10(range_ / t.rmse) : INFINITY;
+}
+
+// Errors in log rmse, sizes in log bits: both about linear in log step.
+double StepSearch::metric(const StepTrial& t) const {
+    if (target_.kind == RateTarget::Kind::bits_per_voxel) return std::log(std::max(t.bits_per_voxel, 1e-12));
+    return std::log(std::max(t.rmse, 1e-30));
+}
+
+double StepSearch::aim() const {
+    switch (target_.kind) {
+        case RateTarget::Kind::psnr: return std::log(range_ * std::pow(10.0, -(target_.value + 0.4) / 20));
+        case RateTarget::Kind::rmse: return std::log(target_.value * std::pow(10.0, -0.4 / 20));
+        case RateTarget::Kind::bits_per_voxel: break;
+    }
+    return std::log(0.985 * target_.value);
+}
+
+bool StepSearch::meets(const StepTrial& t) const {
+    switch (target_.kind) {
+        case RateTarget::Kind::psnr: return psnr(t) >= target_.value && psnr(t) <= target_.value + 1;
+        case RateTarget::Kind::rmse: return t.rmse <= target_.value && t.rmse >= target_.value * std::pow(10.0, -1.0 / 20);
+        case RateTarget::Kind::bits_per_voxel: break;
+    }
+    return t.bits_per_voxel <= target_.value && t.bits_per_voxel >= 0.97 * target_.value;
+}
+
+bool StepSearch::within(const StepTrial& t) const {
+    switch (target_.kind) {
+        case RateTarget::Kind::psnr: return psnr(t) >= target_.value;
+        case RateTarget::Kind::rmse: return t.rmse <= target_.value;
+        case RateTarget::Kind::bits_per_voxel: break;
+    }
+    return t.bits_per_voxel <= target_.value;
+}
+
+double StepSearch::next_step() const {
+    const double goal = aim();
+    if (trials_.empty()) {
+        // Uniform quantization of every coefficient: RMSE about step / sqrt(12) where codes are
+        // dense, less where most fall to zero; sizes start from a guess of 48 dB at 1 bit/voxel.
+        double rmse = std::exp(goal);
+        if (target_.kind == RateTarget::Kind::bits_per_voxel)
+            rmse = range_ * std::pow(10.0, -(48 + 8 * std::log2(target_.value)) / 20);
+        return std::max(rmse, 1e-30) * 2.5;
+    }
+    // The bracket: the largest step that falls short of the aim and the smallest beyond it.
+    // Errors grow with the step, sizes shrink.
+    const double sign = target_.kind == RateTarget::Kind::bits_per_voxel ? -1 : 1;
+    double below = 0, above = INFINITY;  // steps whose metric is below / above the aim (in error terms)
+    for (const StepTrial& t : trials_) {
+        if (sign * (metric(t) - goal) < 0) below = std::max(below, t.step);
+        else above = std::min(above, t.step);
+    }
+    // The secant through the two trials nearest the aim; one trial: the typical slope.
+    std::vector<StepTrial> near = trials_;
+    std::sort(near.begin(), near.end(),
+              [&](const StepTrial& a, const StepTrial& b) { return std::fabs(metric(a) - goal) < std::fabs(metric(b) - goal); });
+    double slope = sign * (target_.kind == RateTarget::Kind::bits_per_voxel ? 0.7 : 1.0);
+    if (near.size() >= 2 && near[0].step != near[1].step) {
+        const double s = (metric(near[0]) - metric(near[1])) / (std::log(near[0].step) - std::log(near[1].step));
+        if (std::isfinite(s) && sign * s > 0.1) slope = sign * std::min(std::fabs(s), 4.0);
+    }
+    double log_step = std::log(near[0].step) + (goal - metric(near[0])) / slope;
+    // At most a factor 8 per trial, and inside the bracket (else its geometric middle).
+    log_step = std::clamp(log_step, std::log(near[0].step) - std::log(8.0), std::log(near[0].step) + std::log(8.0));
+    if (below > 0 && above < INFINITY) {
+        const double lo = std::log(below), hi = std::log(above);
+        if (!(log_step > lo && log_step < hi)) log_step = 0.5 * (lo + hi);
+    }
+    return std::exp(log_step);
+}
+
+bool StepSearch::record(const StepTrial& trial) {
+    trials_.push_back(trial);
+    return meets(trial);
+}
+
+std::optional<std::size_t> StepSearch::best() const {
+    std::optional<std::size_t> best;
+    for (std::size_t i = 0; i < trials_.size(); ++i) {
+        const StepTrial& t = trials_[i];
+        if (!within(t)) continue;
+        if (meets(t)) return i;
+        // Within the constraint, the best is the one closest to it: the smallest file for an
+        // error target, the best error for a size target.
+        if (!best) best = i;
+        else if (target_.kind == RateTarget::Kind::bits_per_voxel ? t.rmse < trials_[*best].rmse
+                                                                  : t.bits_per_voxel < trials_[*best].bits_per_voxel)
+            best = i;
+    }
+    return best;
+}
+
+}  // namespace tamr
