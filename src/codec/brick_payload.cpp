@@ -267,13 +267,14 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
 
 BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits) {
     auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };
-    if (bytes.size() < kHeaderSize)
-        fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its " + std::to_string(kHeaderSize) +
-             "-byte header");
+    if (bytes.size() < 6) fail("payload of " + std::to_string(bytes.size()) + " bytes has no header");
     const unsigned char* p = bytes.data();
     if (std::memcmp(p, kMagic, 4) != 0) fail("bad payload magic");
     const auto version = get<std::uint16_t>(p + 4);
     BrickPayload b;
+    if (version != kCodedVersion && bytes.size() < kHeaderSize)
+        fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its " + std::to_string(kHeaderSize) +
+             "-byte header");
     if (version == kCodedVersion) {
         parse_coded(bytes, what, limits, b.kind_, b.dims_, b.ranks_, b.base_, b.step_, b.owned_, b.core_offset_);
         b.coded_ = true;

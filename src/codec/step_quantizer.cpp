@@ -21,58 +21,103 @@ std::int32_t code_of(double x, double inverse_step, double deadzone) {
 
 }  // namespace
 
+namespace {
+
+// About the bits the range coder spends on a code (docs/decisions.md, "Ranks by rate and
+// distortion"): a zero next to zeros is nearly free, a magnitude m costs its exponent in unary,
+// one adaptive and log2(m) - 1 plain mantissa bits and a sign.
+double code_bits(std::int32_t c) {
+    if (c == 0) return 0.1;
+    const double m = std::fabs(double(c));
+    return 3.0 + 2.0 * std::log2(m);
+}
+
+}  // namespace
+
 QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& s) {
     if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5))
         throw InvalidArgument("quantization step " + std::to_string(s.step) + ": need a finite step > 0");
     const Shape full = model.core.shape();
     if (full.order() != 3) throw InvalidArgument("step quantization needs an order-3 model");
-    const bool factors = !model.factors.empty();
+    const bool has_factors = !model.factors.empty();
     const double inverse = 1.0 / s.step;
-    // Core codes at full rank, then the ranks: the last slice per mode that holds a non-zero.
+    const std::array<std::size_t, 3> f{full[0], full[1], full[2]};
+    const auto at = [&](std::size_t i, std::size_t j, std::size_t k) { return i + f[0] * (j + f[1] * k); };
+    // Core codes at full rank and the energy each slice keeps.
     std::vector<std::int32_t> codes(model.core.numel());
-    std::array<std::size_t, 3> last{0, 0, 0};
-    bool any = false;
+    std::array<std::vector<double>, 3> energy{std::vector<double>(f[0]), std::vector<double>(f[1]), std::vector<double>(f[2])};
+    std::array<std::size_t, 3> r{0, 0, 0};
     const float* b = model.core.data();
-    for (std::size_t k = 0, at = 0; k < full[2]; ++k)
-        for (std::size_t j = 0; j < full[1]; ++j)
-            for (std::size_t i = 0; i < full[0]; ++i, ++at) {
-                codes[at] = code_of(b[at], inverse, s.deadzone);
-                if (codes[at] == 0) continue;
-                any = true;
-                last[0] = std::max(last[0], i), last[1] = std::max(last[1], j), last[2] = std::max(last[2], k);
+    for (std::size_t k = 0; k < f[2]; ++k)
+        for (std::size_t j = 0; j < f[1]; ++j)
+            for (std::size_t i = 0; i < f[0]; ++i) {
+                const std::int32_t c = codes[at(i, j, k)] = code_of(b[at(i, j, k)], inverse, s.deadzone);
+                if (c == 0) continue;
+                const double e = double(c) * double(c) * s.step * s.step;
+                energy[0][i] += e, energy[1][j] += e, energy[2][k] += e;
+                r[0] = std::max(r[0], i + 1), r[1] = std::max(r[1], j + 1), r[2] = std::max(r[2], k + 1);
             }
     QuantizedTucker q;
-    if (!any) return q;
+    if (r[0] == 0) return q;
+    // Factor columns at step scale·step/‖B_c‖ as 2^(-e/4), e in [0, 255] (a column whose slice
+    // is all zero takes the coarsest step), coded at full rank first so their cost is known.
+    std::array<std::vector<std::uint8_t>, 3> exponents;
+    std::array<std::vector<std::int32_t>, 3> columns;
+    for (std::size_t n = 0; n < 3 && has_factors; ++n) {
+        const Tensor<float>& u = model.factors[n];
+        const std::size_t rows = u.dim(0);
+        exponents[n].resize(r[n]);
+        columns[n].resize(rows * r[n]);
+        for (std::size_t c = 0; c < r[n]; ++c) {
+            const double norm = std::sqrt(energy[n][c]);
+            const double e = norm > 0 ? std::round(-4.0 * std::log2(s.factor_scale * s.step / norm)) : 0.0;
+            exponents[n][c] = static_cast<std::uint8_t>(std::clamp(e, 0.0, 255.0));
+            const double inverse_step = 1.0 / double(factor_step(exponents[n][c]));
+            for (std::size_t row = 0; row < rows; ++row) columns[n][row + rows * c] = code_of(u(row, c), inverse_step, 0.0);
+        }
+    }
+    // Ranks by rate and distortion: drop a mode's last slice while what it removes from the
+    // error is worth less than its bits at the slope of uniform quantization, dD/dR =
+    // (ln 2 / 6) step² per bit. Slices can only go from the end (ranks stay prefixes).
+    const double lambda = std::log(2.0) / 6.0 * s.step * s.step;
+    for (bool dropped = true; dropped;) {
+        dropped = false;
+        for (std::size_t n = 0; n < 3; ++n) {
+            while (r[n] > 1) {
+                const std::size_t last = r[n] - 1;
+                double kept = 0, bits = 0;
+                std::array<std::size_t, 3> lo{0, 0, 0}, hi = r;
+                lo[n] = last;
+                for (std::size_t k = lo[2]; k < hi[2]; ++k)
+                    for (std::size_t j = lo[1]; j < hi[1]; ++j)
+                        for (std::size_t i = lo[0]; i < hi[0]; ++i) {
+                            const std::int32_t c = codes[at(i, j, k)];
+                            bits += code_bits(c);
+                            kept += double(c) * double(c);
+                        }
+                kept *= s.step * s.step;
+                if (has_factors) {
+                    const std::size_t rows = model.factors[n].dim(0);
+                    for (std::size_t row = 0; row < rows; ++row) bits += code_bits(columns[n][row + rows * last]);
+                }
+                if (kept >= lambda * bits) break;
+                --r[n];
+                dropped = true;
+            }
+        }
+    }
     for (std::size_t n = 0; n < 3; ++n) {
-        q.ranks[n] = static_cast<std::uint32_t>(last[n] + 1);
-        if (factors) q.dims[n] = static_cast<std::uint32_t>(model.factors[n].dim(0));
+        q.ranks[n] = static_cast<std::uint32_t>(r[n]);
+        if (has_factors) q.dims[n] = static_cast<std::uint32_t>(model.factors[n].dim(0));
     }
     q.allocate();
-    const auto& r = q.ranks;
-    std::array<std::vector<double>, 3> slice_energy;
-    for (std::size_t n = 0; n < 3; ++n) slice_energy[n].assign(r[n], 0.0);
     for (std::size_t k = 0; k < r[2]; ++k)
         for (std::size_t j = 0; j < r[1]; ++j)
-            for (std::size_t i = 0; i < r[0]; ++i) {
-                const std::int32_t c = codes[i + full[0] * (j + full[1] * k)];
-                q.core[i + r[0] * (j + std::size_t(r[1]) * k)] = c;
-                const double e = double(c) * double(c) * s.step * s.step;
-                slice_energy[0][i] += e, slice_energy[1][j] += e, slice_energy[2][k] += e;
-            }
-    if (!factors) return q;
-    for (std::size_t n = 0; n < 3; ++n) {
-        const Tensor<float>& u = model.factors[n];
-        for (std::size_t c = 0; c < r[n]; ++c) {
-            // Step s·scale/‖B_c‖ as 2^(-e/4), e in [0, 255]; a column whose slice is all zero
-            // contributes nothing and takes the coarsest step.
-            const double norm = std::sqrt(slice_energy[n][c]);
-            double e = norm > 0 ? std::round(-4.0 * std::log2(s.factor_scale * s.step / norm)) : 0.0;
-            e = std::clamp(e, 0.0, 255.0);
-            q.factor_exponents[n][c] = static_cast<std::uint8_t>(e);
-            const double inverse_step = 1.0 / double(factor_step(q.factor_exponents[n][c]));
-            for (std::size_t row = 0; row < q.dims[n]; ++row)
-                q.factors[n][row + std::size_t(q.dims[n]) * c] = code_of(u(row, c), inverse_step, 0.0);
-        }
+            for (std::size_t i = 0; i < r[0]; ++i) q.core[i + r[0] * (j + r[1] * k)] = codes[at(i, j, k)];
+    for (std::size_t n = 0; n < 3 && has_factors; ++n) {
+        const std::size_t rows = q.dims[n];
+        std::copy_n(exponents[n].begin(), r[n], q.factor_exponents[n].begin());
+        std::copy_n(columns[n].begin(), rows * r[n], q.factors[n].begin());
     }
     return q;
 }
