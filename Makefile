@@ -19,8 +19,10 @@ build: setup
 demo: build
 	./build/release/src/apps/tamr demo --images build/demo
 
+# TAMR_REQUIRE_GL=1: the GL and viewer tests fail where EGL or Xvfb is missing instead of skipping
+# (a developer without GL runs ctest directly and they skip).
 test: build test-sanitize test-tsan test-fuzz
-	ctest --test-dir build/release --output-on-failure -j $(JOBS)
+	TAMR_REQUIRE_GL=1 ctest --test-dir build/release --output-on-failure -j $(JOBS)
 
 build-sanitize: setup
 	@cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTAMR_SANITIZE=address,undefined \

@@ -39,7 +39,7 @@ tamr_add_module(hierarchy
 
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
 tamr_add_module(store
-  SOURCES store/container.cpp store/build_header.cpp
+  SOURCES store/container.cpp store/build_header.cpp store/payload_check.cpp
   DEPENDS tamr::hierarchy
   PRIVATE_DEPENDS ${XXHASH_LIBRARY})
 target_link_libraries(tamr_store INTERFACE ${XXHASH_LIBRARY})

@@ -36,7 +36,7 @@ tamr_add_test_suite(tamr_codec_tests
 tamr_add_test_suite(tamr_volume_tests
   SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
           volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
-          volume/synthetic_test.cpp volume/zfp_stream_test.cpp
+          volume/synthetic_test.cpp volume/zfp_stream_test.cpp volume/hostile_input_test.cpp
   FILTER "-FetchedCranium.*"
   LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
 
@@ -49,7 +49,7 @@ tamr_add_test_suite(tamr_decode_tests
   LIBS tamr::decode)
 
 tamr_add_test_suite(tamr_store_tests
-  SOURCES store/container_test.cpp
+  SOURCES store/container_test.cpp store/hostile_container_test.cpp
   LIBS tamr::store)
 
 tamr_add_test_suite(tamr_render_tests
@@ -88,7 +88,7 @@ set(TAMR_PUBLIC_HEADERS
   render/gl_context.hpp render/gl_raycaster.hpp render/lod_selection.hpp render/brick_atlas.hpp render/gpu_reconstruct.hpp
   render/volume_renderer.hpp render/render_files.hpp view/viewer_state.hpp
   hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
-  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp decode/extract.hpp
+  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp store/payload_check.hpp decode/extract.hpp
   decode/brick_decoder.hpp decode/brick_cache.hpp)
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
@@ -104,7 +104,7 @@ target_compile_options(tamr_header_check PRIVATE -Wall -Wextra -Wpedantic -Werro
 if(TAMR_BUILD_APPS)
   find_package(nlohmann_json REQUIRED)
   tamr_add_test_suite(tamr_cli_tests
-    SOURCES apps/cli_test.cpp
+    SOURCES apps/cli_test.cpp apps/cli_hardening_test.cpp
     LIBS tamr::tamr nlohmann_json::nlohmann_json)
   target_compile_definitions(tamr_cli_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
   add_dependencies(tamr_cli_tests tamr)

@@ -5,6 +5,8 @@
 
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <initializer_list>
 #include <cmath>
 #include <limits>
@@ -64,6 +66,95 @@ Box parse_box(const std::string& text) {
     for (std::size_t n = 0; n < 3; ++n)
         if (box.begin[n] >= box.end[n]) throw InvalidArgument("--box '" + text + "' is empty along axis " + std::to_string(n + 1));
     return box;
+}
+
+namespace {
+
+// A whole field that strtod reads as NaN or ±Inf (also an overflow such as 1e999).
+bool non_finite_number(const std::string& field) {
+    if (field.empty()) return false;
+    char* end = nullptr;
+    const double v = std::strtod(field.c_str(), &end);
+    return end == field.c_str() + field.size() && !std::isfinite(v);
+}
+
+bool starts_with(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
+
+void add_number_checks(CLI::App& app) {
+    for (CLI::Option* option : app.get_options()) {
+        const std::string type = option->get_type_name();
+        const std::string name = option->get_name();
+        // File names are names, whatever they spell.
+        const bool path = option->get_positional() || name == "--output";
+        if (starts_with(type, "UINT")) {
+            option->check(CLI::Validator(
+                [](std::string& value) -> std::string {
+                    if (value.empty()) return "an empty value is not a count";
+                    if (value.find('-') != std::string::npos) return "'" + value + "' is negative; expected a count >= 0";
+                    return "";
+                },
+                ""));
+        } else if (starts_with(type, "INT")) {
+            option->check(CLI::Validator(
+                [](std::string& value) -> std::string { return value.empty() ? "an empty value is not an integer" : ""; }, ""));
+        } else if (starts_with(type, "FLOAT") || (starts_with(type, "TEXT") && !path)) {
+            option->check(CLI::Validator(
+                [](std::string& value) -> std::string {
+                    std::size_t start = 0;
+                    while (start <= value.size()) {
+                        const std::size_t end = std::min(value.find(',', start), value.size());
+                        if (non_finite_number(value.substr(start, end - start)))
+                            return "'" + value + "' holds a non-finite number; expected finite values";
+                        start = end + 1;
+                    }
+                    return "";
+                },
+                ""));
+        }
+    }
+    for (CLI::App* command : app.get_subcommands([](CLI::App*) { return true; })) add_number_checks(*command);
+}
+
+}  // namespace
+
+void refuse_malformed_numbers(CLI::App& app) { add_number_checks(app); }
+
+std::string one_line(const std::string& text) {
+    std::string line;
+    for (std::size_t i = 0; i < text.size(); ++i) {
+        if (text[i] == '\r') continue;
+        if (text[i] == '\n') {
+            if (i + 1 < text.size()) line += "; ";
+        } else {
+            line += text[i];
+        }
+    }
+    return line;
+}
+
+void refuse_output_over_input(const std::string& output, const std::vector<std::string>& inputs) {
+    namespace fs = std::filesystem;
+    // What a writer may replace: the output and, for a detached NRRD header, its data file.
+    std::vector<fs::path> written{fs::path(output)};
+    if (output.size() > 5 && output.compare(output.size() - 5, 5, ".nhdr") == 0)
+        written.push_back(fs::path(output).replace_extension(".raw"));
+    for (const std::string& spec : inputs) {
+        fs::path input(spec);
+        std::error_code ec;
+        if (!fs::exists(input, ec)) {
+            // FILE.h5:/dataset reads FILE.h5.
+            const auto colon = spec.find(':');
+            if (colon == std::string::npos || !fs::exists(spec.substr(0, colon), ec)) continue;
+            input = spec.substr(0, colon);
+        }
+        for (const fs::path& out : written) {
+            const bool same = fs::exists(out, ec) ? fs::equivalent(out, input, ec)
+                                                  : fs::weakly_canonical(out, ec) == fs::weakly_canonical(input, ec);
+            if (same)
+                throw InvalidArgument("output " + out.string() + " is the input " + spec +
+                                      " (or a link to it): choose another output name");
+        }
+    }
 }
 
 TemporaryDirectory::TemporaryDirectory(const std::string& prefix)

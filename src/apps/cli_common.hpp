@@ -59,6 +59,21 @@ private:
     std::filesystem::path path_;
 };
 
+/// Adds to every option of `app` and its subcommands, by the option's value type: unsigned
+/// counts refuse a sign ("-1" would wrap to 2^64 - 1) and an empty value, signed integers an
+/// empty value, floating-point values and the comma-separated fields of text values anything
+/// that reads as a non-finite number (nan, inf, 1e999). Call once, after every option is added.
+void refuse_malformed_numbers(CLI::App& app);
+
+/// `text` with its line breaks replaced by "; ": every error is one line on stderr.
+std::string one_line(const std::string& text);
+
+/// Throws InvalidArgument unless `output` differs from every path of `inputs`, also through
+/// links, hard links and relative spellings (a command must never write over what it reads).
+/// Inputs that do not name an existing file (synthetic:..., FILE.h5:/dataset is reduced to
+/// FILE) are skipped.
+void refuse_output_over_input(const std::string& output, const std::vector<std::string>& inputs);
+
 /// JSON for an error figure that may be infinite (a perfect reconstruction has PSNR +inf).
 nlohmann::json json_number(double value);
 

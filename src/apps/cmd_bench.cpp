@@ -219,10 +219,10 @@ void add_bench_command(CLI::App& app) {
     bench->require_subcommand(1);
     auto o = std::make_shared<BenchOptions>();
     CLI::App* d = bench->add_subcommand("decode", "Brick reconstruction speed against the GEMM rate of the same shapes");
-    d->add_option("--brick", o->brick, "Decoded brick edge (model 2: 12 of it are borders)")->capture_default_str();
-    d->add_option("--rank", o->rank, "Stored rank per brick")->capture_default_str();
-    d->add_option("--k", o->k, "Rank decoded at (<= --rank)")->capture_default_str();
-    d->add_option("--threads", o->threads, "Threads (default: all cores)");
+    d->add_option("--brick", o->brick, "Decoded brick edge (model 2: 12 of it are borders)")->check(CLI::Range(8, 1024))->capture_default_str();
+    d->add_option("--rank", o->rank, "Stored rank per brick")->check(CLI::Range(1, 1024))->capture_default_str();
+    d->add_option("--k", o->k, "Rank decoded at (<= --rank)")->check(CLI::Range(1, 1024))->capture_default_str();
+    d->add_option("--threads", o->threads, "Threads (default: all cores)")->check(CLI::Range(1, 1024));
     d->add_option("--backend", o->backend, "cpu")->capture_default_str();
     d->add_option("--model", o->model, "bricked (model 1) or global (model 2: cores on shared bases)")->capture_default_str();
     d->add_option("--output", o->output, "f32, or u16 over the volume's range")->capture_default_str();

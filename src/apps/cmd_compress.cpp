@@ -72,6 +72,10 @@ void run_compress_global(const CompressOptions& o) {
     options.rank = o.rank ? o.rank : 32;
     if (!o.lod_ranks.empty()) options.lod_ranks = parse_rank_list(o.lod_ranks);
     else options.lod_ranks = default_lod_ranks(options.rank);
+    // Model 2's bases are float32: a factor setting would be recorded but change nothing.
+    if (o.quant.find("U:") != std::string::npos)
+        throw InvalidArgument("--quant '" + o.quant + "': the U: part has no effect with --model global (its bases are "
+                              "float32); give only the core part, e.g. --quant B:8logs+");
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
     options.hooi.iterations = o.iterations ? o.iterations : 2;
@@ -124,6 +128,7 @@ void run_compress_global(const CompressOptions& o) {
 }
 
 void run_compress(const CompressOptions& o) {
+    refuse_output_over_input(o.output, {o.input});
     if (o.model != "bricked" && o.model != "global") throw InvalidArgument("--model " + o.model + " is neither bricked nor global");
     if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
     if (o.threads) {
@@ -180,9 +185,11 @@ void add_compress_command(CLI::App& app) {
                     "a core per brick, Sec. 4.3)")
         ->capture_default_str();
     cmd->add_option("--brick", o->brick,
-                    "bricked: stored brick edge, inner + 2 x 2 border (default 32); global: inner brick edge B (default 64)");
-    cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)");
+                    "bricked: stored brick edge, inner + 2 x 2 border (default 32); global: inner brick edge B (default 64)")
+        ->check(CLI::Range(8, 4096));
+    cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));
     cmd->add_option("--border", o->border, "global: voxels of neighbour overlap on each side (2 for gradients + 4 of context)")
+        ->check(CLI::Range(0, 64))
         ->capture_default_str();
     cmd->add_option("--lod-ranks", o->lod_ranks, "global: ranks whose RMSE every brick records (default 8,10,12,16,24,32)");
     cmd->add_option("--block-order", o->block_order,
@@ -195,7 +202,7 @@ void add_compress_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
-    cmd->add_option("--threads", o->threads, "Worker threads (default: all cores)");
+    cmd->add_option("--threads", o->threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
     cmd->add_option("--iterations", o->iterations,
                     "bricked: HOOI sweeps per brick after the HOSVD init (default 1); global: HOOI passes over the "
                     "volume from a random start (default 2)")

@@ -27,6 +27,7 @@ struct ConvertOptions {
 };
 
 void run_convert(const ConvertOptions& o) {
+    refuse_output_over_input(o.output, {o.input});
     // A raw input without --input-type is read as --type (the type it is kept in).
     InputOptions in = o.in;
     if (in.type.empty()) in.type = o.type;

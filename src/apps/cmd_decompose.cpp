@@ -44,6 +44,7 @@ std::vector<std::size_t> expand_ranks(const std::vector<std::size_t>& ranks, con
 }
 
 void run_decompose(const DecomposeOptions& o) {
+    if (!o.output.empty()) refuse_output_over_input(o.output, {o.input});
     Stopwatch total;
     PhaseTimes times;
     Stopwatch open_watch;

@@ -24,6 +24,7 @@ struct ExtractOptions {
 };
 
 void run_extract(const ExtractOptions& o) {
+    refuse_output_over_input(o.output, {o.input});
     const auto reader = ContainerReader::open(o.input);
     const ContainerHeader& h = reader->header();
     ExtractRequest request;
@@ -59,8 +60,10 @@ void add_extract_command(CLI::App& app) {
     CLI::App* cmd = app.add_subcommand("extract", "Extract a region of a .tamr at any level and rank");
     cmd->add_option("input", o->input, ".tamr container")->required();
     cmd->add_option("-o,--output", o->output, "Output: .raw .nrrd .nhdr .tif")->required();
-    cmd->add_option("--level", o->level, "Octree level (0 = full resolution; level L has dims ceil(dims/2^L))")->capture_default_str();
-    cmd->add_option("--rank", o->rank, "Truncate every brick to rank K (default: the stored rank)");
+    cmd->add_option("--level", o->level, "Octree level (0 = full resolution; level L has dims ceil(dims/2^L))")
+        ->check(CLI::Range(0, 64))
+        ->capture_default_str();
+    cmd->add_option("--rank", o->rank, "Truncate every brick to rank K (default: the stored rank)")->check(CLI::Range(1, 4096));
     cmd->add_option("--box", o->box, "x0,y0,z0,x1,y1,z1 in level voxels, end exclusive (default: all)");
     cmd->add_option("--type", o->type, "Output sample type (default: the volume's)");
     cmd->callback([o] { run_extract(*o); });

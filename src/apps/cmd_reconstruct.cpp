@@ -27,6 +27,7 @@ struct ReconstructOptions {
 };
 
 void run_reconstruct(const ReconstructOptions& o) {
+    refuse_output_over_input(o.output, {o.model});
     Stopwatch watch;
     ModelFile file = read_model(o.model);
     const DType type = o.type.empty() ? file.source_type : parse_dtype(o.type);

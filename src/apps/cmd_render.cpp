@@ -132,6 +132,9 @@ void print_selection(const LodOptions& lod, const std::vector<LodChoice>& choice
 }
 
 void run_render(const RenderOptions& o) {
+    const std::vector<std::string> read = {o.input, o.tf, o.camera_file, o.path};
+    refuse_output_over_input(o.output, read);
+    if (!o.stats.empty()) refuse_output_over_input(o.stats, read);
     RenderSettings s;
     std::tie(s.width, s.height) = parse_image_size(o.size, "--size");
     if (!o.camera_file.empty()) s.camera = read_camera(o.camera_file, o.camera_name);
@@ -267,6 +270,7 @@ void run_render(const RenderOptions& o) {
 }
 
 void run_slice(const RenderOptions& o) {
+    refuse_output_over_input(o.output, {o.input, o.tf});
     if (o.axis != "x" && o.axis != "y" && o.axis != "z") throw InvalidArgument("--axis " + o.axis + " is not x, y or z");
     if (!(o.at >= 0 && o.at <= 1)) throw InvalidArgument("--at must be in [0, 1]");
     const TransferFunction tf = transfer_function(o.tf);
@@ -294,7 +298,8 @@ void add_level_options(CLI::App& cmd, RenderOptions& o) {
     cmd.add_option("input", o.input, ".tamr container (or any volume)")->required();
     add_input_options(cmd, o.in);
     cmd.add_option("-o,--output", o.output, "Output .png")->required();
-    cmd.add_option("--rank", o.rank, "Every brick at rank K (default: the stored rank; the thesis's rank slider)");
+    cmd.add_option("--rank", o.rank, "Every brick at rank K (default: the stored rank; the thesis's rank slider)")
+        ->check(CLI::Range(1, 4096));
     cmd.add_option("--tf", o.tf, "Transfer function: a preset (grey, bone, hot) or a .json file (points or preset)")->capture_default_str();
 }
 
@@ -306,7 +311,8 @@ void add_render_command(CLI::App& app) {
     add_level_options(*cmd, *o);
     cmd->add_option_function<std::size_t>(
         "--level", [o](const std::size_t& l) { o->level = l, o->level_given = true; },
-        "Every brick of this octree level (0 = full resolution); default: levels chosen by screen size");
+        "Every brick of this octree level (0 = full resolution); default: levels chosen by screen size")
+        ->check(CLI::Range(0, 64));
     cmd->add_option("--size", o->size, "Image WIDTHxHEIGHT")->capture_default_str();
     cmd->add_option("--camera", o->camera, "Orbit camera az,el,dist (degrees, degrees, box units: the longest edge is 1)")
         ->capture_default_str();
@@ -320,11 +326,14 @@ void add_render_command(CLI::App& app) {
     cmd->add_flag("--interactive", o->interactive,
                   "Frames do not wait for bricks still loading (at most --bricks-per-frame enter a frame; the image refines "
                   "over frames); default: every frame converged");
-    cmd->add_option("--bricks-per-frame", o->bricks_per_frame, "--interactive: decode and upload budget per frame")->capture_default_str();
+    cmd->add_option("--bricks-per-frame", o->bricks_per_frame, "--interactive: decode and upload budget per frame")
+        ->check(CLI::Range(1, 1 << 20))
+        ->capture_default_str();
     cmd->add_option("--pixels-per-voxel", o->pixels_per_voxel,
                     "A brick stays coarse when its voxels would cover fewer pixels than this (Alg. 15); larger = coarser")
         ->capture_default_str();
-    cmd->add_option("--max-bricks", o->max_bricks, "Render budget: at most this many bricks (also capped by the GPU budget)");
+    cmd->add_option("--max-bricks", o->max_bricks, "Render budget: at most this many bricks (also capped by the GPU budget)")
+        ->check(CLI::Range(1, 1 << 30));
     cmd->add_flag("--shading", o->shading, "dvr: shade by the gradient (two-sided Lambert; six more samples a step)");
     cmd->add_flag("!--no-preintegration", o->preintegrated, "dvr: classify each sample alone instead of preintegrated segments");
     cmd->add_option("--mode", o->mode,
@@ -338,7 +347,9 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--samples-per-voxel", o->samples, "Ray samples per voxel length")->check(CLI::Range(0.1, 64.0))->capture_default_str();
     cmd->add_flag("--cpu", o->cpu, "Render with the CPU reference ray caster instead of OpenGL");
     cmd->add_flag("!--no-skipping", o->skipping, "dvr: sample the transparent blocks too (for comparison; the image is the same)");
-    cmd->add_option("--frames", o->frames, "Frames along --path (-o then needs a %d field, e.g. frame_%04d.png)")->capture_default_str();
+    cmd->add_option("--frames", o->frames, "Frames along --path (-o then needs a %d field, e.g. frame_%04d.png)")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
     cmd->add_option("--path", o->path,
                     "Camera path: orbit (a full turn), zoom (to a third of the distance) or a .json keyframe file")
         ->capture_default_str();
@@ -350,7 +361,7 @@ void add_render_command(CLI::App& app) {
     auto s = std::make_shared<RenderOptions>();
     CLI::App* sl = app.add_subcommand("slice", "A 2-D section of a .tamr (or a volume) through the transfer function, as PNG");
     add_level_options(*sl, *s);
-    sl->add_option("--level", s->level, "Octree level (0 = full resolution)")->capture_default_str();
+    sl->add_option("--level", s->level, "Octree level (0 = full resolution)")->check(CLI::Range(0, 64))->capture_default_str();
     sl->add_option("--axis", s->axis, "Normal of the section: x, y or z")->capture_default_str();
     sl->add_option("--at", s->at, "Position along the axis, 0..1")->capture_default_str();
     sl->callback([s] { run_slice(*s); });

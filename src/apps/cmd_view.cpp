@@ -598,6 +598,8 @@ void run_view(const ViewOptions& o) {
     if (!is_container(o.input))
         throw InvalidArgument(o.input + " is not a .tamr container: compress it first (tamr compress " + o.input + " -o volume.tamr)");
     (void)parse_viewer_actions(o.actions);  // a mistyped script fails before the window
+    if (!o.screenshot.empty()) refuse_output_over_input(o.screenshot, {o.input, o.bookmarks, o.tf, o.camera_file});
+    refuse_output_over_input(o.bookmarks, {o.input, o.tf, o.camera_file});
     auto reader = ContainerReader::open(o.input);
     Viewer viewer(o, reader);
     viewer.run();

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <new>
 
+#include "cli_common.hpp"
 #include "commands.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
@@ -39,18 +40,22 @@ int main(int argc, char** argv) {
     tamr::cli::add_bench_command(app);
     tamr::cli::add_render_command(app);
     tamr::cli::add_view_command(app);
+    tamr::cli::refuse_malformed_numbers(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e);
+        // --help and --version are "errors" of status 0: printed as CLI11 prints them.
+        if (e.get_exit_code() == 0) return app.exit(e);
+        std::fprintf(stderr, "tamr: error: %s\n", tamr::cli::one_line(e.what()).c_str());
+        return 2;
     } catch (const tamr::Error& e) {
-        std::fprintf(stderr, "tamr: error: %s\n", e.what());
+        std::fprintf(stderr, "tamr: error: %s\n", tamr::cli::one_line(e.what()).c_str());
         return 2;
     } catch (const std::bad_alloc&) {
         std::fprintf(stderr, "tamr: error: out of memory\n");
         return 3;
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "tamr: error: %s\n", e.what());
+        std::fprintf(stderr, "tamr: error: %s\n", tamr::cli::one_line(e.what()).c_str());
         return 4;
     }
     return 0;

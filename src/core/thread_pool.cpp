@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <exception>
 #include <memory>
+#include <string>
+#include <system_error>
+
+#include "tamr/core/error.hpp"
 
 namespace tamr {
 
@@ -19,8 +23,21 @@ bool ThreadPool::in_parallel_region() { return t_parallel_depth > 0; }
 
 ThreadPool::ThreadPool(std::size_t threads) {
     if (threads == 0) threads = std::max<std::size_t>(1, std::thread::hardware_concurrency());
+    if (threads > kMaxThreads)
+        throw InvalidArgument("thread pool: " + std::to_string(threads) + " threads, at most " + std::to_string(kMaxThreads));
     // The calling thread takes part in parallel_for, so it counts as one of the workers.
-    for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+    try {
+        for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_loop(); });
+    } catch (const std::system_error& e) {
+        // The destructor does not run for a constructor that throws: stop what was started.
+        {
+            std::lock_guard lock(mutex_);
+            stop_ = true;
+        }
+        wake_.notify_all();
+        for (auto& w : workers_) w.join();
+        throw Error("thread pool: cannot start " + std::to_string(threads) + " threads (" + e.what() + ")");
+    }
 }
 
 ThreadPool::~ThreadPool() {

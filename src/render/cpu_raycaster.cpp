@@ -84,7 +84,11 @@ Image render_cpu(TensorView<const float> volume, const std::array<double, 3>& sp
                 rgba[3] = 1;
             };
             float previous = 0;
-            for (std::size_t k = 0;; ++k) {
+            // A counted loop: t0 + k dt can stop advancing in float (a far eye), so the sample
+            // count is fixed before the first sample.
+            const double steps = std::ceil((double(t1) - double(t0)) / double(f.dt));
+            if (!(steps < 1e7)) throw InvalidArgument("render: a ray of more than 1e7 samples (camera too far or step too small)");
+            for (std::size_t k = 0; k < static_cast<std::size_t>(steps); ++k) {
                 const float t = t0 + (float(k) + 0.5f) * f.dt;
                 if (t >= t1) break;
                 const float v = sample(point(t));

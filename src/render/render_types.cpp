@@ -12,6 +12,12 @@
 
 namespace tamr {
 
+namespace {
+// Far enough for any view of the box (longest edge 1); near enough that float ray parameters
+// still advance by a sample step.
+constexpr double kMaxCameraDistance = 1e4;
+}  // namespace
+
 std::string render_mode_name(RenderMode m) {
     switch (m) {
         case RenderMode::dvr: return "dvr";
@@ -32,8 +38,10 @@ Camera Camera::parse(const std::string& text) {
     Camera c;
     double v[3];
     char tail = 0;
-    if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &tail) != 3 || !(v[2] > 0) || std::abs(v[1]) > 89.9)
-        throw InvalidArgument("camera '" + text + "': expected az,el,dist with |el| < 90 degrees and dist > 0");
+    if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &tail) != 3 || !std::isfinite(v[0]) ||
+        !(std::abs(v[0]) <= 1e6) || !(std::abs(v[1]) <= 89.9) || !(v[2] > 0) || !(v[2] <= kMaxCameraDistance))
+        throw InvalidArgument("camera '" + text + "': expected finite az,el,dist with |az| <= 1e6 degrees, |el| < 90 "
+                              "degrees and dist in (0, 1e4]");
     c.azimuth_deg = v[0];
     c.elevation_deg = v[1];
     c.distance = v[2];
@@ -218,7 +226,20 @@ CameraBasis camera_basis(const Camera& c) {
 
 RayFrame ray_frame(const RenderSettings& s, const std::array<std::size_t, 3>& dims, const std::array<double, 3>& spacing) {
     if (s.width < 1 || s.height < 1) throw InvalidArgument("render: an image of at least 1 x 1");
-    if (!(s.samples_per_voxel > 0)) throw InvalidArgument("render: samples per voxel must be positive");
+    if (!(s.samples_per_voxel > 0) || !(s.samples_per_voxel <= 1024))
+        throw InvalidArgument("render: samples per voxel must be in (0, 1024]");
+    // Settings can come from files and the library's callers, not only from parse(): a
+    // non-finite or far-away camera gives rays whose sample positions never advance.
+    const Camera& c = s.camera;
+    const bool finite_target = std::all_of(c.target.begin(), c.target.end(), [](double x) { return std::abs(x) <= 1e3; });
+    if (!(std::abs(c.azimuth_deg) <= 1e6) || !(std::abs(c.elevation_deg) <= 90) || !(c.distance > 0) ||
+        !(c.distance <= kMaxCameraDistance) || !(c.fov_deg > 0 && c.fov_deg < 180) || !finite_target)
+        throw InvalidArgument("render: camera needs finite angles, a distance in (0, 1e4], a field of view in (0, 180) "
+                              "degrees and a target within 1e3 box units");
+    if (!std::isfinite(s.iso) || !std::isfinite(s.termination) ||
+        !std::all_of(s.clip_box.begin(), s.clip_box.end(), [](float x) { return std::isfinite(x); }) ||
+        !std::all_of(s.clip_plane.begin(), s.clip_plane.end(), [](float x) { return std::isfinite(x); }))
+        throw InvalidArgument("render: iso, termination, clip box and clip plane must be finite");
     RayFrame f;
     std::array<double, 3> extent;
     double longest = 0, shortest_voxel = 1e300;
@@ -281,6 +302,7 @@ std::array<float, 6> RenderSettings::parse_clip_box(const std::string& text) {
     char tail = 0;
     const bool read = std::sscanf(text.c_str(), "%f,%f,%f,%f,%f,%f%c", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &tail) == 6;
     bool ok = read;
+    // Written so that NaN fails every comparison.
     for (std::size_t n = 0; n < 3 && ok; ++n) ok = b[n] >= 0 && b[n + 3] <= 1 && b[n] < b[n + 3];
     if (!ok) throw InvalidArgument("clip box '" + text + "': expected x0,y0,z0,x1,y1,z1 in [0, 1] with x0 < x1, y0 < y1, z0 < z1");
     return b;
@@ -289,8 +311,9 @@ std::array<float, 6> RenderSettings::parse_clip_box(const std::string& text) {
 std::array<float, 4> RenderSettings::parse_clip_plane(const std::string& text) {
     std::array<float, 4> p;
     char tail = 0;
-    if (std::sscanf(text.c_str(), "%f,%f,%f,%f%c", &p[0], &p[1], &p[2], &p[3], &tail) != 4 || (p[0] == 0 && p[1] == 0 && p[2] == 0))
-        throw InvalidArgument("clip plane '" + text + "': expected nx,ny,nz,d with a non-zero normal");
+    if (std::sscanf(text.c_str(), "%f,%f,%f,%f%c", &p[0], &p[1], &p[2], &p[3], &tail) != 4 ||
+        !std::all_of(p.begin(), p.end(), [](float x) { return std::isfinite(x); }) || (p[0] == 0 && p[1] == 0 && p[2] == 0))
+        throw InvalidArgument("clip plane '" + text + "': expected finite nx,ny,nz,d with a non-zero normal");
     return p;
 }
 

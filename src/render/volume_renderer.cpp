@@ -19,6 +19,7 @@
 #include "tamr/decode/extract.hpp"
 #include "tamr/render/brick_atlas.hpp"
 #include "tamr/render/gpu_reconstruct.hpp"
+#include "tamr/store/payload_check.hpp"
 
 namespace tamr {
 
@@ -109,6 +110,7 @@ struct VolumeRenderer::Impl {
         if (options.upload == UploadPath::gpu) {
             // The payload points into the reader's mapping, which lives as long as the renderer.
             out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node)));
+            check_payload_fits_entry(*reader, out.job.node, *out.payload);
             return;
         }
         const std::size_t s = reader->octree().brick_size();

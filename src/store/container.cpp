@@ -1,18 +1,25 @@
 #include "tamr/store/container.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <xxhash.h>
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cerrno>
 #include <cmath>
+#include <csignal>
+#include <cstdio>
 #include <cstring>
+#include <mutex>
+#include <random>
 
 #include "tamr/core/error.hpp"
+#include "tamr/volume/volume_source.hpp"
 
 namespace tamr {
 
@@ -26,6 +33,8 @@ constexpr std::uint32_t kVersion = 1;
 constexpr std::size_t kHeaderBytes = 512;
 constexpr std::size_t kEntryBytes = 96;
 constexpr std::size_t kFooterBytes = 16;
+// The fixed part of a brick payload (docs/format.md, "Brick payload"): no shorter one is valid.
+constexpr std::uint64_t kMinPayloadBytes = 80;
 
 std::uint64_t hash(const void* data, std::size_t size) { return XXH3_64bits(data, size); }
 
@@ -88,10 +97,128 @@ BrickEntry decode_entry(const unsigned char* p) {
     return e;
 }
 
+// The temporary files of the live writers, for the SIGINT/SIGTERM handler: fixed slots of
+// fixed buffers, so the handler touches no allocator and calls only unlink (async-signal-safe).
+// A writer that finds every slot taken still works; it is just not cleaned on a signal.
+constexpr std::size_t kCleanupSlots = 64, kCleanupPath = 4096;
+struct CleanupSlot {
+    std::atomic<bool> used{false};
+    std::atomic<bool> armed{false};
+    char path[kCleanupPath];
+};
+CleanupSlot g_cleanup[kCleanupSlots];
+struct sigaction g_previous_int {}, g_previous_term {};
+
+extern "C" void remove_partial_files(int signal) {
+    for (auto& slot : g_cleanup)
+        if (slot.armed.load(std::memory_order_acquire)) ::unlink(slot.path);
+    // Then die of the signal as before (the previous disposition, usually the default).
+    ::sigaction(signal, signal == SIGINT ? &g_previous_int : &g_previous_term, nullptr);
+    ::raise(signal);
+}
+
+// Installs the handler once, for the signals whose disposition is still the default: a program
+// with its own handlers keeps them.
+void install_cleanup_handler() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        struct sigaction action {};
+        action.sa_handler = remove_partial_files;
+        sigemptyset(&action.sa_mask);
+        for (const auto& [signal, previous] : {std::pair{SIGINT, &g_previous_int}, std::pair{SIGTERM, &g_previous_term}}) {
+            struct sigaction current {};
+            if (::sigaction(signal, nullptr, &current) == 0 && current.sa_handler == SIG_DFL && !(current.sa_flags & SA_SIGINFO))
+                ::sigaction(signal, &action, previous);
+        }
+    });
+}
+
+// A slot holding `path`, or kCleanupSlots when none is free or the path is too long.
+std::size_t arm_cleanup(const std::string& path) {
+    install_cleanup_handler();
+    if (path.size() >= kCleanupPath) return kCleanupSlots;
+    for (std::size_t i = 0; i < kCleanupSlots; ++i) {
+        bool expected = false;
+        if (g_cleanup[i].used.compare_exchange_strong(expected, true)) {
+            std::memcpy(g_cleanup[i].path, path.c_str(), path.size() + 1);
+            g_cleanup[i].armed.store(true, std::memory_order_release);
+            return i;
+        }
+    }
+    return kCleanupSlots;
+}
+
+void disarm_cleanup(std::size_t slot) {
+    if (slot >= kCleanupSlots) return;
+    g_cleanup[slot].armed.store(false, std::memory_order_release);
+    g_cleanup[slot].used.store(false, std::memory_order_release);
+}
+
+// "<dir>/<name>.partial-<pid>-<random>", created exclusively: two writers to one name never
+// share a temporary file, and none replaces a file it did not create.
+int create_temporary(const std::filesystem::path& path, std::filesystem::path& temporary) {
+    static std::atomic<std::uint64_t> counter{0};
+    std::random_device entropy;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+        const std::uint64_t tag = (std::uint64_t{entropy()} << 32) ^ entropy() ^ counter.fetch_add(1);
+        char suffix[64];
+        std::snprintf(suffix, sizeof suffix, ".partial-%ld-%016llx", static_cast<long>(::getpid()),
+                      static_cast<unsigned long long>(tag));
+        temporary = path;
+        temporary += suffix;
+        const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+        if (fd >= 0) return fd;
+        if (errno != EEXIST) throw IoError("cannot create " + temporary.string() + ": " + std::strerror(errno));
+    }
+    throw IoError("cannot create a temporary file next to " + path.string() + ": every name taken");
+}
+
+// The rename is durable only once the directory entry is on disk.
+void sync_directory(const std::filesystem::path& file) {
+    const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0) throw IoError("cannot open the directory " + dir.string() + " to flush it: " + std::strerror(errno));
+    const int rc = ::fsync(fd);
+    const int error = errno;
+    ::close(fd);
+    // Some file systems cannot sync a directory (EINVAL): the rename is then as durable as they allow.
+    if (rc != 0 && error != EINVAL) throw IoError("cannot flush the directory " + dir.string() + ": " + std::strerror(error));
+}
+
+// Every block of the bases has orthonormal columns (Alg. 9's SVD): a cheap check that the
+// numbers behind a valid checksum are bases at all (a value of 1e30 passes every size check).
+void check_orthonormal_columns(const GlobalBases& bases, const Octree& octree, const std::string& name) {
+    for (std::size_t level = 0; level < bases.level_count(); ++level)
+        for (std::size_t mode = 0; mode < 3; ++mode)
+            for (std::size_t index = 0; index < octree.grid(level)[mode]; ++index) {
+                const Tensor<float>& basis = bases.block(level, mode, index).basis;
+                for (std::size_t column = 0; column < basis.dim(1); ++column) {
+                    double norm = 0;
+                    for (std::size_t row = 0; row < basis.dim(0); ++row) norm += double(basis(row, column)) * basis(row, column);
+                    if (!(std::abs(norm - 1) <= 1e-3))
+                        throw FormatError(name + ": bases section: level " + std::to_string(level) + " mode " +
+                                          std::to_string(mode + 1) + " block " + std::to_string(index) + " column " +
+                                          std::to_string(column) + " has squared norm " + std::to_string(norm) +
+                                          ", not 1 (not an orthonormal basis)");
+                }
+            }
+}
+
 void check_header(const ContainerHeader& h) {
     if (h.inner < 1 || h.inner > 65535 || h.border > 64) throw InvalidArgument("container: brick inner/border out of range");
     if (h.rank < 1 || h.rank > h.inner + 2 * h.border) throw InvalidArgument("container: rank outside [1, brick size]");
     if (h.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("container: more than 8 LOD ranks");
+    for (std::size_t k = 0; k < h.lod_ranks.size(); ++k)
+        if (h.lod_ranks[k] < 1 || h.lod_ranks[k] > h.rank || (k && h.lod_ranks[k] <= h.lod_ranks[k - 1]))
+            throw InvalidArgument("container: LOD rank " + std::to_string(h.lod_ranks[k]) + " is not in [1, rank " +
+                                  std::to_string(h.rank) + "] or the LOD ranks do not ascend");
+    // Model 1 bricks overlap: parents average their children and the renderer samples across
+    // brick faces, so a bricked container without a border was not written by tamr.
+    if (h.model == ModelType::bricked && h.border < 1) throw InvalidArgument("container: model 1 needs a border of at least 1");
+    // Written so that NaN fails: the renderer and the u16 output normalize by this range.
+    if (!(h.range.min <= h.range.max) || !(std::abs(h.range.min) <= kLargestSample) || !(std::abs(h.range.max) <= kLargestSample))
+        throw InvalidArgument("container: value range [" + std::to_string(h.range.min) + ", " + std::to_string(h.range.max) +
+                              "] is not finite and ordered");
     check_dims(h.dims, h.dtype, "container");
 }
 
@@ -99,16 +226,22 @@ void check_header(const ContainerHeader& h) {
 
 ContainerWriter::ContainerWriter(std::filesystem::path path, ContainerHeader header)
     : path_(std::move(path)), header_((check_header(header), std::move(header))), octree_(header_.octree()) {
-    temporary_ = path_;
-    temporary_ += ".partial";
-    fd_ = ::open(temporary_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw IoError("cannot create " + temporary_.string() + ": " + std::strerror(errno));
-    end_ = kHeaderBytes;
-    entries_.resize(octree_.total_bricks());
-    present_.assign(entries_.size(), false);
-    // A zero header until finish(): a file cut short is never mistaken for a complete one.
-    const std::vector<unsigned char> zeros(kHeaderBytes, 0);
-    write_at(0, zeros.data(), zeros.size());
+    fd_ = create_temporary(path_, temporary_);
+    cleanup_slot_ = arm_cleanup(temporary_.string());
+    try {
+        end_ = kHeaderBytes;
+        entries_.resize(octree_.total_bricks());
+        present_.assign(entries_.size(), false);
+        // A zero header until finish(): a file cut short is never mistaken for a complete one.
+        const std::vector<unsigned char> zeros(kHeaderBytes, 0);
+        write_at(0, zeros.data(), zeros.size());
+    } catch (...) {
+        // No destructor runs for a constructor that throws.
+        ::close(fd_);
+        ::unlink(temporary_.c_str());
+        disarm_cleanup(cleanup_slot_);
+        throw;
+    }
 }
 
 ContainerWriter::~ContainerWriter() {
@@ -117,6 +250,7 @@ ContainerWriter::~ContainerWriter() {
         std::error_code ignored;
         std::filesystem::remove(temporary_, ignored);
     }
+    disarm_cleanup(cleanup_slot_);
 }
 
 void ContainerWriter::write_at(std::uint64_t offset, const void* data, std::size_t size) {
@@ -172,6 +306,7 @@ void ContainerWriter::set_bases(std::span<const unsigned char> bases) { bases_.a
 void ContainerWriter::finish() {
     if (header_.model == ModelType::global && bases_.empty()) throw InvalidArgument("container: model 2 needs its global bases");
     if (header_.model == ModelType::bricked && !bases_.empty()) throw InvalidArgument("container: model 1 has no global bases");
+    check_header(header_);  // the range arrived after the constructor's check
     std::lock_guard lock(mutex_);
     if (finished_) return;
     for (std::size_t i = 0; i < present_.size(); ++i)
@@ -233,6 +368,9 @@ void ContainerWriter::finish() {
     std::filesystem::rename(temporary_, path_, ec);
     if (ec) throw IoError("cannot rename " + temporary_.string() + " to " + path_.string() + ": " + ec.message());
     finished_ = true;
+    disarm_cleanup(cleanup_slot_);
+    cleanup_slot_ = kCleanupSlots;
+    sync_directory(path_);
 }
 
 bool is_container(const std::filesystem::path& path) {
@@ -352,7 +490,11 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
             if (e.size == 0 || e.offset < payload_offset || e.offset - payload_offset > payload_bytes ||
                 e.size > payload_bytes - (e.offset - payload_offset))
                 fail(where + ": payload outside the payload region");
-            if (e.rank < 1 || e.rank > h.inner + 2 * h.border) fail(where + ": rank " + std::to_string(e.rank) + " out of range");
+            if (e.size < kMinPayloadBytes)
+                fail(where + ": payload of " + std::to_string(e.size) + " bytes, shorter than a payload's " +
+                     std::to_string(kMinPayloadBytes) + "-byte header");
+            if (e.rank < 1 || e.rank > h.rank)
+                fail(where + ": rank " + std::to_string(e.rank) + " outside [1, " + std::to_string(h.rank) + "] (the header's rank)");
         }
         for (std::size_t k = 0; k < h.lod_ranks.size(); ++k)
             if (!std::isfinite(e.lod_errors[k]) || e.lod_errors[k] < 0) fail(where + ": bad LOD error");
@@ -371,6 +513,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
         if (bases_bytes == 0) fail("a model-2 container without its global bases");
         reader->global_bases_ = std::make_shared<const GlobalBases>(
             GlobalBases::parse(reader->bases(), octree, h.rank, name + ": bases section"));
+        check_orthonormal_columns(*reader->global_bases_, octree, name);
     } else if (bases_bytes != 0) {
         fail("a model-1 container with a bases section");
     }

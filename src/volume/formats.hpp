@@ -42,6 +42,11 @@ bool split_header_line(const std::string& text, char separator, std::string& key
 /// Parses whitespace-separated numbers of `field`; throws FormatError naming file and field.
 std::vector<double> parse_numbers(const std::string& value, const std::string& field, const std::string& file);
 
+/// Parses one integer of `field` in [min, max]; throws FormatError naming file, field, the text
+/// and the range (a header's skips and sizes, never trusted).
+long long parse_integer(const std::string& value, const std::string& field, const std::string& file, long long min,
+                        long long max);
+
 std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const OpenOptions& options);
 std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, const OpenOptions& options);
 std::unique_ptr<VolumeSource> open_metaimage(const std::filesystem::path& path, const OpenOptions& options);

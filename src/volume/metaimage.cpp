@@ -105,7 +105,10 @@ std::unique_ptr<VolumeSource> open_metaimage(const std::filesystem::path& path, 
             throw IoError(file + ": its data file " + data_path.string() + " does not exist");
     }
     if (const std::string* h = field("HeaderSize")) {
-        const long long skip = std::stoll(*h);
+        std::error_code size_error;
+        const auto data_size = static_cast<long long>(std::filesystem::file_size(data_path, size_error));
+        if (size_error) throw IoError("cannot read the size of " + data_path.string() + ": " + size_error.message());
+        const long long skip = parse_integer(*h, "HeaderSize", file, -1, data_size);
         if (skip == -1 && !compressed) {
             const auto size = std::filesystem::file_size(data_path);
             if (size < info.bytes())

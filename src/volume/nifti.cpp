@@ -98,24 +98,47 @@ std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, cons
         throw FormatError(file + ": NIfTI bitpix " + std::to_string(bitpix) + " does not match its datatype");
     for (int n = 0; n < 3; ++n) {
         const float p = h.get<float>(static_cast<std::size_t>(76 + 4 * (n + 1)));
-        if (std::isfinite(p) && p != 0) info.spacing[static_cast<std::size_t>(n)] = std::abs(static_cast<double>(p));
+        if (!std::isfinite(p))
+            throw FormatError(file + ": NIfTI pixdim[" + std::to_string(n + 1) + "] = " + std::to_string(p) +
+                              " is not a finite spacing");
+        if (p != 0) info.spacing[static_cast<std::size_t>(n)] = std::abs(static_cast<double>(p));
     }
     const float vox_offset = h.get<float>(108);
     const float slope = h.get<float>(112), intercept = h.get<float>(116);
-    if (std::isfinite(slope) && slope != 0) {
+    if (!std::isfinite(slope) || !std::isfinite(intercept))
+        throw FormatError(file + ": NIfTI scl_slope " + std::to_string(slope) + " / scl_inter " + std::to_string(intercept) +
+                          " are not finite");
+    if (slope != 0) {
         info.slope = slope;
-        info.intercept = std::isfinite(intercept) ? intercept : 0.0;
+        info.intercept = intercept;
     }
     check_dims(info.dims, info.dtype, file);
     const bool big_endian = h.swap;  // the host is little endian
-    if (magic == "ni1") {
-        std::filesystem::path image = path;
-        image.replace_extension(".img");
-        if (!std::filesystem::exists(image)) throw IoError(file + ": its image file " + image.string() + " does not exist");
-        return open_raw(image, info, static_cast<std::size_t>(std::max(0.f, vox_offset)), big_endian, false);
+    // vox_offset is a float: it must be a finite whole number of bytes, past the header in a .nii,
+    // and leave room for the samples in the file that holds them (open_raw checks the end).
+    const bool pair = magic == "ni1";
+    std::filesystem::path data_path = path;
+    if (pair) {
+        data_path.replace_extension(".img");
+        if (!std::filesystem::exists(data_path))
+            throw IoError(file + ": its image file " + data_path.string() + " does not exist");
     }
-    if (!(vox_offset >= 348)) throw FormatError(file + ": NIfTI vox_offset " + std::to_string(vox_offset) + " is below 348");
-    const auto offset = static_cast<std::size_t>(vox_offset);
+    const double lowest = pair ? 0.0 : 348.0;
+    double highest = 1099511627776.0;  // gzip: the decompressed stream's length is not known yet
+    if (!gzipped) {
+        std::error_code ec;
+        const auto size = std::filesystem::file_size(data_path, ec);
+        if (ec) throw IoError("cannot read the size of " + data_path.string() + ": " + ec.message());
+        highest = static_cast<double>(size);
+    }
+    const double voxels_at = vox_offset;
+    if (!std::isfinite(voxels_at) || voxels_at != std::floor(voxels_at) || voxels_at < lowest || voxels_at > highest)
+        throw FormatError(file + ": NIfTI vox_offset " + std::to_string(voxels_at) + " is not a whole number of bytes in [" +
+                          std::to_string(static_cast<long long>(lowest)) + ", " +
+                          std::to_string(static_cast<long long>(highest)) + "] (" +
+                          (gzipped ? std::string("a limit for gzip") : "the size of " + data_path.string()) + ")");
+    const auto offset = static_cast<std::size_t>(voxels_at);
+    if (pair) return open_raw(data_path, info, offset, big_endian, false);
     if (gzipped) return open_gzip_raw(path, info, 0, offset, big_endian);
     return open_raw(path, info, offset, big_endian, false);
 }

@@ -146,14 +146,27 @@ std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const
         if (!blank_seen) throw FormatError(file + ": NRRD header has no data file and no blank line before data");
         offset = static_cast<std::size_t>(in.tellg());
     }
+    // Skips are bounded by what the data file can hold: a skip past its end is an error, never a
+    // long loop.
+    std::error_code size_error;
+    const auto data_size = static_cast<long long>(std::filesystem::file_size(data_path, size_error));
+    if (size_error) throw IoError("cannot read the size of " + data_path.string() + ": " + size_error.message());
+    const bool gzip = encoding == "gzip" || encoding == "gz";
     long long byte_skip = 0;
-    if (const std::string* s = field("byte skip")) byte_skip = std::stoll(*s);
-    if (const std::string* s = field("line skip"); s && std::stoll(*s) != 0) {
+    if (const std::string* s = field("byte skip"))
+        byte_skip = parse_integer(*s, "byte skip", file, -1, gzip ? (1LL << 40) : data_size);
+    if (const std::string* s = field("line skip")) {
+        const long long lines = parse_integer(*s, "line skip", file, 0, data_size);
         // Lines of the data file to skip before the samples.
         std::ifstream data(data_path, std::ios::binary);
         data.seekg(static_cast<std::streamoff>(offset));
-        for (long long i = 0; i < std::stoll(*s); ++i) std::getline(data, line);
-        offset = static_cast<std::size_t>(data.tellg());
+        for (long long i = 0; i < lines; ++i)
+            if (!std::getline(data, line))
+                throw FormatError(file + ": line skip " + *s + " passes the end of " + data_path.string() + " after " +
+                                  std::to_string(i) + " lines");
+        const auto at = data.tellg();
+        if (at < 0) throw FormatError(file + ": line skip " + *s + " leaves no samples in " + data_path.string());
+        offset = static_cast<std::size_t>(at);
     }
     (void)options;
     if (encoding == "raw") {

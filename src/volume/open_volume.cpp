@@ -20,12 +20,17 @@ bool is_tiff(const std::filesystem::path& p) {
     return e == ".tif" || e == ".tiff";
 }
 
-// "dir/slice_*.tif": the files of dir matching the one '*' in the file name, sorted.
-std::vector<std::filesystem::path> glob_files(const std::filesystem::path& pattern) {
-    const std::string name = pattern.filename().string();
+// A pattern is always explicit, "stack:<dir>/<name>", so no ordinary file name is ever read
+// as one (a '%' or '*' in a real name is just a character). The file-name part holds either one
+// '*' (every file of the directory that matches, sorted) or one numbering field %d or %0Nd
+// (N <= 9; files numbered from 0, or else from 1, while they exist); "%%" is a literal '%'.
+constexpr const char* kStackPrefix = "stack:";
+
+std::vector<std::filesystem::path> glob_files(const std::filesystem::path& dir, const std::string& name,
+                                              const std::string& spec) {
     const std::size_t star = name.find('*');
+    if (name.find('*', star + 1) != std::string::npos) throw InvalidArgument(spec + ": a pattern has one '*'");
     const std::string prefix = name.substr(0, star), suffix = name.substr(star + 1);
-    const std::filesystem::path dir = pattern.has_parent_path() ? pattern.parent_path() : ".";
     std::vector<std::filesystem::path> files;
     std::error_code ec;
     for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
@@ -33,23 +38,78 @@ std::vector<std::filesystem::path> glob_files(const std::filesystem::path& patte
         if (f.size() >= prefix.size() + suffix.size() && f.rfind(prefix, 0) == 0 && detail::ends_with(f, suffix))
             files.push_back(entry.path());
     }
-    if (ec) throw IoError("cannot list " + dir.string() + ": " + ec.message());
+    if (ec) throw IoError(spec + ": cannot list " + dir.string() + ": " + ec.message());
     std::sort(files.begin(), files.end());
     return files;
 }
 
-// "dir/slice_%04d.tif": numbered files from 0 (or 1) while they exist.
-std::vector<std::filesystem::path> numbered_files(const std::string& pattern) {
+// "slice_%04d.tif" -> prefix "slice_", width 4, suffix ".tif"; parsed here, never handed to printf.
+struct NumberedName {
+    std::string prefix, suffix;
+    std::size_t width = 0;
+    std::string name(std::size_t i) const {
+        std::string digits = std::to_string(i);
+        if (digits.size() < width) digits.insert(0, width - digits.size(), '0');
+        return prefix + digits + suffix;
+    }
+};
+
+NumberedName parse_numbered_name(const std::string& name, const std::string& spec) {
+    NumberedName parsed;
+    bool field_seen = false;
+    std::string* out = &parsed.prefix;
+    for (std::size_t i = 0; i < name.size(); ++i) {
+        if (name[i] != '%') {
+            *out += name[i];
+            continue;
+        }
+        if (i + 1 < name.size() && name[i + 1] == '%') {
+            *out += '%';
+            ++i;
+            continue;
+        }
+        std::size_t j = i + 1, width = 0;
+        if (j < name.size() && name[j] == '0') {
+            ++j;
+            if (j < name.size() && name[j] >= '1' && name[j] <= '9') width = static_cast<std::size_t>(name[j++] - '0');
+            else j = name.size();  // "%0" alone is malformed
+        }
+        if (j >= name.size() || name[j] != 'd' || field_seen)
+            throw InvalidArgument(spec + ": a numbered pattern has one field %d or %0Nd (N from 1 to 9); write a "
+                                         "literal '%' as %%");
+        field_seen = true;
+        parsed.width = width;
+        out = &parsed.suffix;
+        i = j;
+    }
+    if (!field_seen) throw InvalidArgument(spec + ": no '*' and no %d field in the pattern");
+    return parsed;
+}
+
+std::vector<std::filesystem::path> numbered_files(const std::filesystem::path& dir, const NumberedName& pattern) {
     std::vector<std::filesystem::path> files;
-    for (int start : {0, 1}) {
-        for (int i = start;; ++i) {
-            char name[4096];
-            std::snprintf(name, sizeof name, pattern.c_str(), i);
-            if (!std::filesystem::exists(name)) break;
-            files.emplace_back(name);
+    for (std::size_t start : {0, 1}) {
+        for (std::size_t i = start;; ++i) {
+            std::filesystem::path file = dir / pattern.name(i);
+            std::error_code ec;
+            if (!std::filesystem::is_regular_file(file, ec)) break;
+            files.push_back(std::move(file));
         }
         if (!files.empty()) break;
     }
+    return files;
+}
+
+std::vector<std::filesystem::path> pattern_files(const std::string& spec) {
+    const std::filesystem::path pattern = spec.substr(std::string(kStackPrefix).size());
+    const std::string name = pattern.filename().string();
+    const std::filesystem::path dir = pattern.has_parent_path() ? pattern.parent_path() : ".";
+    if (name.empty()) throw InvalidArgument(spec + ": expected stack:DIR/NAME_*.tif or stack:DIR/NAME_%04d.tif");
+    if (std::filesystem::path(dir).string().find('*') != std::string::npos)
+        throw InvalidArgument(spec + ": only the file name of a pattern may hold '*'");
+    auto files = name.find('*') != std::string::npos ? glob_files(dir, name, spec)
+                                                     : numbered_files(dir, parse_numbered_name(name, spec));
+    if (files.empty()) throw IoError(spec + ": no files match");
     return files;
 }
 
@@ -85,7 +145,10 @@ std::unique_ptr<VolumeSource> open_synthetic(const std::string& spec) {
 std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOptions& options) {
     std::unique_ptr<VolumeSource> source;
     const std::string lowered = detail::lower_case(spec);
-    if (lowered.rfind("synthetic:", 0) == 0) {
+    // A name that exists is always that file, whatever characters it holds.
+    std::error_code exists_error;
+    const bool exists = std::filesystem::exists(spec, exists_error);
+    if (lowered.rfind("synthetic:", 0) == 0 && !exists) {
         source = open_synthetic(spec);
         source->set_nonfinite(options.nonfinite);
         return source;
@@ -93,16 +156,14 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
     std::size_t h5 = std::string::npos;
     for (const char* ext : {".h5:", ".hdf5:", ".he5:"})
         if (const auto at = lowered.find(ext); at != std::string::npos) h5 = at + std::string(ext).size() - 1;
-    if (h5 != std::string::npos) {
+    if (h5 != std::string::npos && !exists) {
         const std::filesystem::path file = spec.substr(0, h5);
         if (!std::filesystem::exists(file)) throw IoError("cannot open " + file.string() + ": no such file");
         source = detail::open_hdf5(file, spec.substr(h5 + 1), options);
     } else if (detail::ends_with(lowered, ".h5") || detail::ends_with(lowered, ".hdf5")) {
         throw InvalidArgument(spec + ": name the HDF5 dataset as FILE.h5:/path/to/dataset");
-    } else if (spec.find('*') != std::string::npos || spec.find('%') != std::string::npos) {
-        auto files = spec.find('*') != std::string::npos ? glob_files(spec) : numbered_files(spec);
-        if (files.empty()) throw IoError(spec + ": no files match");
-        source = detail::open_tiff_stack(std::move(files), options);
+    } else if (lowered.rfind(kStackPrefix, 0) == 0 && !exists) {
+        source = detail::open_tiff_stack(pattern_files(spec), options);
     } else {
         const std::filesystem::path path(spec);
         std::error_code ec;
@@ -123,6 +184,9 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
             source = detail::open_metaimage(path, options);
         } else if (is_tiff(path)) {
             source = detail::open_tiff(path, options);
+        } else if (detail::ends_with(lowered, ".tamr")) {
+            // Valid containers never get here (the commands open them first).
+            throw FormatError(spec + ": not a tamr container (bad magic or an empty header)");
         } else if (detail::ends_with(lowered, ".zfp")) {
             source = detail::open_zfp_stream(path, options);
         } else {

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 #include <limits>
 #include <string>
@@ -252,6 +253,17 @@ std::vector<double> parse_numbers(const std::string& value, const std::string& f
         at += used;
     }
     return numbers;
+}
+
+long long parse_integer(const std::string& value, const std::string& field, const std::string& file, long long min,
+                        long long max) {
+    long long v = 0;
+    const char* end = value.data() + value.size();
+    const auto [ptr, ec] = std::from_chars(value.data(), end, v);
+    if (value.empty() || ec != std::errc() || ptr != end || v < min || v > max)
+        throw FormatError(file + ": field '" + field + "' has '" + value + "', expected an integer from " +
+                          std::to_string(min) + " to " + std::to_string(max));
+    return v;
 }
 
 std::unique_ptr<VolumeSink> create_raw(const std::filesystem::path& path, const VolumeInfo& info) {

@@ -91,26 +91,51 @@ ValueRange VolumeSource::value_range(const std::function<void(std::size_t, std::
     return *scanned_range_;
 }
 
+ValueRange VolumeSource::finite_range() {
+    if (finite_range_) return *finite_range_;
+    const std::size_t depth = slab_depth_for(std::size_t{64} << 20);
+    std::vector<float> slab(info_.slice_voxels() * depth);
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (std::size_t z = 0; z < info_.dims[2]; z += depth) {
+        const std::size_t d = std::min(depth, info_.dims[2] - z);
+        do_read_slab(z, d, slab.data());
+        for (std::size_t i = 0; i < info_.slice_voxels() * d; ++i)
+            if (std::isfinite(slab[i])) lo = std::min(lo, double(slab[i])), hi = std::max(hi, double(slab[i]));
+    }
+    finite_range_ = lo <= hi ? ValueRange{lo, hi} : ValueRange{0, 0};
+    return *finite_range_;
+}
+
 void VolumeSource::apply_nonfinite(std::size_t z0, float* data, std::size_t count, const Dims3& extent,
                                    const Dims3& origin) {
     (void)z0;
     if (!dtype_is_float(info_.dtype)) return;
+    const auto where = [&](std::size_t i) {
+        const std::size_t x = i % extent[0], y = (i / extent[0]) % extent[1], z = i / (extent[0] * extent[1]);
+        return "voxel (" + std::to_string(origin[0] + x) + ", " + std::to_string(origin[1] + y) + ", " +
+               std::to_string(origin[2] + z) + ")";
+    };
     for (std::size_t i = 0; i < count; ++i) {
         const float v = data[i];
-        if (std::isfinite(v)) continue;
+        if (std::isfinite(v)) {
+            if (std::abs(v) > kLargestSample)
+                throw FormatError(name_ + ": value " + std::to_string(v) + " at " + where(i) +
+                                  " is beyond +-1e30, more than float arithmetic can square and sum; rescale the data");
+            continue;
+        }
         switch (nonfinite_) {
-            case NonFinite::error: {
-                const std::size_t x = i % extent[0], y = (i / extent[0]) % extent[1], z = i / (extent[0] * extent[1]);
-                throw FormatError(name_ + ": " + (std::isnan(v) ? "NaN" : "infinite value") + " at voxel (" +
-                                  std::to_string(origin[0] + x) + ", " + std::to_string(origin[1] + y) + ", " +
-                                  std::to_string(origin[2] + z) + "); use --nonfinite=zero|clamp to accept");
-            }
+            case NonFinite::error:
+                throw FormatError(name_ + ": " + (std::isnan(v) ? "NaN" : "infinite value") + " at " + where(i) +
+                                  "; use --nonfinite=zero|clamp to accept");
             case NonFinite::zero:
                 data[i] = 0.f;
                 break;
-            case NonFinite::clamp:
-                data[i] = std::isnan(v) ? 0.f : (v > 0 ? std::numeric_limits<float>::max() : std::numeric_limits<float>::lowest());
+            case NonFinite::clamp: {
+                const ValueRange r = finite_range();
+                const float lo = static_cast<float>(r.min), hi = static_cast<float>(r.max);
+                data[i] = std::isnan(v) ? std::clamp(0.f, lo, hi) : (v > 0 ? hi : lo);
                 break;
+            }
         }
     }
 }

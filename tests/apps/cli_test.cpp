@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <filesystem>
 #include <fstream>
@@ -13,10 +16,17 @@
 
 #include "support/planted.hpp"
 #include "support/temp_dir.hpp"
+#include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
 
 namespace tamr {
 namespace {
+
+// TAMR_REQUIRE_GL=1 (make test, .ci/run): the GL paths must run, an EGL error is a failure.
+bool gl_required() {
+    const char* v = std::getenv("TAMR_REQUIRE_GL");
+    return v && std::string(v) == "1";
+}
 
 struct Result {
     int status = -1;
@@ -64,6 +74,27 @@ protected:
         EXPECT_LE(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;
     }
     std::string vol() const { return (dir_ / "vol.raw").string(); }
+    // The full-resolution extraction of `container` against its `original` by value: close
+    // (RMSE a small share of the range) and not a flat or shuffled guess (well below the
+    // original's own spread).
+    void expect_extraction_matches(const std::filesystem::path& container, const std::filesystem::path& original) {
+        const auto full = dir_ / "full.raw";
+        const Result e = tamr("-q extract " + container.string() + " -o " + full.string());
+        ASSERT_EQ(e.status, 0) << e.err;
+        const Tensor<float> a = open_volume(original.string())->read_all();
+        const Tensor<float> b = read_raw(full, a.shape(), DType::f32);
+        double mean = 0, lo = a.data()[0], hi = lo;
+        for (std::size_t i = 0; i < a.numel(); ++i) mean += a.data()[i], lo = std::min<double>(lo, a.data()[i]), hi = std::max<double>(hi, a.data()[i]);
+        mean /= double(a.numel());
+        double spread = 0, error = 0;
+        for (std::size_t i = 0; i < a.numel(); ++i) {
+            spread += (a.data()[i] - mean) * (a.data()[i] - mean);
+            error += (double(a.data()[i]) - b.data()[i]) * (double(a.data()[i]) - b.data()[i]);
+        }
+        const double rmse = std::sqrt(error / double(a.numel())), sigma = std::sqrt(spread / double(a.numel()));
+        EXPECT_LT(rmse, 0.1 * (hi - lo)) << container;
+        EXPECT_LT(rmse, 0.5 * sigma) << container;
+    }
     std::filesystem::path dir_;
     Tensor<float> volume_;
 };
@@ -221,6 +252,7 @@ TEST_F(CliTest, CompressInfoAndExtractAContainer) {
     const Result e = tamr("-q extract " + out.string() + " --level 1 --rank 4 -o " + level1.string());
     ASSERT_EQ(e.status, 0) << e.err;
     EXPECT_EQ(std::filesystem::file_size(level1), 20u * 17 * 15 * 4);
+    expect_extraction_matches(out, nrrd);
     expect_clear_error("extract " + out.string() + " --level 2 -o " + level1.string(), "--level 2 outside [0, 1]");
     expect_clear_error("extract " + out.string() + " --rank 9 -o " + level1.string(), "exceeds the stored rank 8");
     test::write_bytes(dir_ / "cut.tamr", test::read_bytes(out).substr(0, 700));
@@ -253,6 +285,7 @@ TEST_F(CliTest, CompressesModelTwoWithLodErrors) {
     const Result e = tamr("-q extract " + out.string() + " --level 1 --rank 4 -o " + level1.string());
     ASSERT_EQ(e.status, 0) << e.err;
     EXPECT_EQ(std::filesystem::file_size(level1), 20u * 17 * 15 * 4);
+    expect_extraction_matches(out, nrrd);
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --lod-ranks 4,2", "ascend");
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model global --rank 6 --lod-ranks 8",
                        "LOD rank 8 outside [1, 6]");
@@ -336,6 +369,7 @@ TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
     const Result gl = tamr("-q render " + out.string() + " -o " + (dir_ / "gl.png").string() + " --size 64x48 --mode iso --iso 0.3");
     if (gl.status == 0) EXPECT_EQ(test::read_bytes(dir_ / "gl.png").substr(1, 3), "PNG");
     else EXPECT_NE(gl.err.find("EGL"), std::string::npos) << gl.err;  // no GL here: the reason, not a crash
+    EXPECT_TRUE(gl.status == 0 || !gl_required()) << "TAMR_REQUIRE_GL=1 but the GL render failed: " << gl.err;
     const Result sl = tamr("-q slice " + out.string() + " --axis y --at 0.25 --level 1 -o " + (dir_ / "s.png").string());
     ASSERT_EQ(sl.status, 0) << sl.err;
     EXPECT_NE(sl.out.find("y = 4 of 17"), std::string::npos) << sl.out;
@@ -417,6 +451,7 @@ TEST_F(CliTest, RenderReadsCameraTransferFunctionAndPathFiles) {
     const Result gl = tamr("-q render " + out.string() + " --size 40x32 --gpu-budget 2MiB --interactive --bricks-per-frame 2 --frames 2 -o " + (dir_ / "i_%d.png").string());
     if (gl.status == 0) EXPECT_NE(gl.out.find("brick cache"), std::string::npos) << gl.out;
     else EXPECT_NE(gl.err.find("EGL"), std::string::npos) << gl.err;
+    EXPECT_TRUE(gl.status == 0 || !gl_required()) << "TAMR_REQUIRE_GL=1 but the GL render failed: " << gl.err;
     expect_clear_error("render " + out.string() + " -o x.png --gpu-budget lots", "--gpu-budget 'lots'");
     expect_clear_error("render " + out.string() + " -o x.png --upload disk", "--upload disk");
     expect_clear_error("render " + out.string() + " -o x.png --camera-file " + (dir_ / "cam.json").string() + " --camera-name top",

@@ -81,8 +81,13 @@ protected:
 std::filesystem::path* ViewTest::dir_ = nullptr;
 std::string ViewTest::volume_;
 
-#define REQUIRE_XVFB() \
-    if (!have_xvfb()) GTEST_SKIP() << "xvfb-run is not installed (scripts/setup.sh installs xvfb)"
+// TAMR_REQUIRE_GL=1 (make test, .ci/run): a missing xvfb-run fails instead of skipping.
+#define REQUIRE_XVFB()                                                                                   \
+    if (!have_xvfb()) {                                                                                  \
+        const char* required = std::getenv("TAMR_REQUIRE_GL");                                           \
+        if (required && std::string(required) == "1") FAIL() << "TAMR_REQUIRE_GL=1 but xvfb-run is missing"; \
+        GTEST_SKIP() << "xvfb-run is not installed (scripts/setup.sh installs xvfb)";                    \
+    }
 
 TEST_F(ViewTest, AScreenshotIsTheRenderOfTheSameCamera) {
     REQUIRE_XVFB();

@@ -30,7 +30,7 @@ void write_small(const std::filesystem::path& path) {
         if (id % 3 == 0) {
             w.add_constant_brick(o.brick(id), float(id));
         } else {
-            std::vector<unsigned char> payload(10 + id, static_cast<unsigned char>(id));
+            std::vector<unsigned char> payload(80 + id, static_cast<unsigned char>(id));  // at least a payload header
             w.add_brick(o.brick(id), payload, 8, {float(id), 0.5f});
         }
     }
@@ -59,7 +59,7 @@ TEST(Container, EveryFieldRoundTrips) {
             EXPECT_THROW(r->payload(id), InvalidArgument);
         } else {
             const auto p = r->payload(id);
-            ASSERT_EQ(p.size(), 10 + id);
+            ASSERT_EQ(p.size(), 80 + id);
             EXPECT_EQ(p[0], static_cast<unsigned char>(id));
             EXPECT_EQ(e.lod_errors[0], float(id));
         }

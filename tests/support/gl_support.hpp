@@ -1,10 +1,12 @@
 #pragma once
 // GL for the render tests: one headless context per test binary (tests skip, with the reason,
-// where none can be had) and image differences in 1/255 steps.
+// where none can be had, unless TAMR_REQUIRE_GL=1: then they fail, so CI cannot pass without
+// running them) and image differences in 1/255 steps.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <string>
@@ -14,6 +16,13 @@
 #include "tamr/render/render_types.hpp"
 
 namespace tamr::test {
+
+/// TAMR_REQUIRE_GL=1 (set by `make test` and .ci/run): a test that needs GL or Xvfb fails where
+/// they are missing instead of skipping.
+inline bool gl_required() {
+    const char* v = std::getenv("TAMR_REQUIRE_GL");
+    return v && std::string(v) == "1";
+}
 
 inline GlContext* gl_context() {
     static std::unique_ptr<GlContext> c;
@@ -28,8 +37,11 @@ inline GlContext* gl_context() {
     return c.get();
 }
 
-#define REQUIRE_GL() \
-    if (!::tamr::test::gl_context()) GTEST_SKIP() << "no OpenGL 4.5 through EGL on this machine"
+#define REQUIRE_GL()                                                                               \
+    if (!::tamr::test::gl_context()) {                                                             \
+        if (::tamr::test::gl_required()) FAIL() << "TAMR_REQUIRE_GL=1 but no OpenGL 4.5 through EGL"; \
+        GTEST_SKIP() << "no OpenGL 4.5 through EGL on this machine";                               \
+    }
 
 struct Difference {
     double mean = 0, worst = 0, share_above = 0;  // in 1/255 steps; share of channels > 8 steps off

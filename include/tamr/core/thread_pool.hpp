@@ -14,7 +14,10 @@ namespace tamr {
 
 class ThreadPool {
 public:
-    /// `threads` workers; 0 means std::thread::hardware_concurrency().
+    /// The most workers a pool takes: far above any core count, far below what exhausts a process.
+    static constexpr std::size_t kMaxThreads = 1024;
+    /// `threads` workers; 0 means std::thread::hardware_concurrency(). Throws InvalidArgument above
+    /// kMaxThreads and Error when the system cannot start them (the started ones are joined).
     explicit ThreadPool(std::size_t threads = 0);
     ~ThreadPool();
     ThreadPool(const ThreadPool&) = delete;

@@ -56,9 +56,13 @@ struct BrickEntry {
 
 class ContainerWriter final : public BrickSink {
 public:
-    /// Creates <path>.partial. Throws IoError, InvalidArgument for a bad header.
+    /// Creates its own temporary file next to `path`, "<path>.partial-<pid>-<16 hex digits>",
+    /// exclusively (two writers to one name never share one). It is removed on any failure, by
+    /// the destructor and on SIGINT/SIGTERM (a handler installed for signals still at their
+    /// default disposition); only kill -9 or a crash leaves it behind (docs/format.md).
+    /// Throws IoError, InvalidArgument for a bad header.
     ContainerWriter(std::filesystem::path path, ContainerHeader header);
-    /// Removes the partial file unless finish() succeeded.
+    /// Removes the temporary file unless finish() succeeded.
     ~ContainerWriter() override;
     ContainerWriter(const ContainerWriter&) = delete;
     ContainerWriter& operator=(const ContainerWriter&) = delete;
@@ -75,7 +79,8 @@ public:
     /// The global bases section (model 2), stored once.
     void set_bases(std::span<const unsigned char> bases) override;
 
-    /// Writes index, bases and header, fsyncs and renames to the final path. Throws
+    /// Writes index, bases and header, fsyncs, renames to the final path and fsyncs its
+    /// directory. Throws
     /// InvalidArgument if a brick is missing, IoError on failure.
     void finish();
 
@@ -95,6 +100,7 @@ private:
     std::vector<bool> present_;
     std::vector<unsigned char> bases_;
     bool finished_ = false;
+    std::size_t cleanup_slot_ = 0;  // the signal handler's entry for temporary_ (container.cpp)
 };
 
 class ContainerReader {

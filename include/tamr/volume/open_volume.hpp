@@ -23,7 +23,8 @@ struct OpenOptions {
 
 /// Opens `spec`: a path whose extension picks the format — .nrrd .nhdr (NRRD), .nii .nii.gz
 /// (NIfTI-1), .mha .mhd (MetaImage), .tif .tiff (multi-page TIFF), a directory or a pattern
-/// with '*' or '%d' (a TIFF stack, one slice per file, sorted), .h5 .hdf5 with ":/dataset"
+/// "stack:DIR/NAME_*.tif" or "stack:DIR/NAME_%04d.tif" (a TIFF stack, one slice per file, sorted;
+/// docs/volumes.md; a name that exists is always that file), .h5 .hdf5 with ":/dataset"
 /// (HDF5), NAME_XxYxZ_floatP.zfp (a headerless ZFP stream of float32 at precision P, decoded
 /// into memory), "synthetic:<dental|marschner-lobb|procedural>:X,Y,Z" (a generated volume, no disk),
 /// anything else raw (needs dims and dtype). Throws InvalidArgument, FormatError or IoError

@@ -12,12 +12,18 @@
 
 namespace tamr {
 
-/// What to do with NaN or +-Inf samples of float volumes.
+/// What to do with NaN or +-Inf samples of float volumes. Finite samples beyond
+/// +-kLargestSample are refused whatever the policy: the decompositions square and sum them.
 enum class NonFinite {
     error,  ///< throw FormatError naming the file and the voxel (default)
     zero,   ///< replace by 0
-    clamp,  ///< replace NaN by 0, +-Inf by the largest / smallest finite float
+    clamp,  ///< replace +-Inf by the largest / smallest finite sample of the volume, NaN by 0
+            ///< clamped into that range (one extra pass over the volume at the first one)
 };
+
+/// The largest magnitude a sample may have: squares and sums of millions of them still fit a
+/// float (about 3.4e38) and a double's relative precision.
+inline constexpr double kLargestSample = 1e30;
 
 class VolumeSource {
 public:
@@ -64,8 +70,10 @@ protected:
 
 private:
     void apply_nonfinite(std::size_t z0, float* data, std::size_t count, const Dims3& extent, const Dims3& origin);
+    ValueRange finite_range();  // min and max of the finite samples ({0, 0} if none)
     NonFinite nonfinite_ = NonFinite::error;
     std::optional<ValueRange> scanned_range_;
+    std::optional<ValueRange> finite_range_;
 };
 
 }  // namespace tamr

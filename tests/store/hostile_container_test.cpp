@@ -1,0 +1,208 @@
+// Containers whose checksums are valid but whose fields were not written by tamr, and writers
+// that race or are interrupted: every field is checked against the others, and no writer ever
+// shares, leaves or loses a file.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <limits>
+
+#include "support/container_bytes.hpp"
+#include "support/containers.hpp"
+#include "support/planted.hpp"
+#include "support/temp_dir.hpp"
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/store/payload_check.hpp"
+
+namespace tamr {
+namespace {
+
+Tensor<float> small_volume() {
+    const Tensor<double> p = test::planted_tensor<double>(Shape{40, 36, 30}, {4, 4, 4}, 7);
+    Tensor<float> v(p.shape());
+    for (std::size_t i = 0; i < v.numel(); ++i) v.data()[i] = static_cast<float>(100 * p.data()[i]);
+    return v;
+}
+
+std::shared_ptr<const ContainerReader> bricked(const test::TempDir& dir) {
+    BrickedBuildOptions o;
+    o.inner = 12;
+    o.border = 2;
+    o.rank = 6;
+    return test::build_container(dir, small_volume(), o, "m1.tamr");
+}
+
+std::shared_ptr<const ContainerReader> global(const test::TempDir& dir) {
+    GlobalBuildOptions o;
+    o.inner = 16;
+    o.border = 2;
+    o.rank = 8;
+    o.lod_ranks = {4, 8};
+    return test::build_container(dir, small_volume(), o, "m2.tamr");
+}
+
+// Edits a copy of `file` with `edit`, re-seals its checksums and expects the reader to refuse it
+// with a message holding `fragment`. The re-sealed but unedited copy must open: the edit, not
+// the sealing, is what the reader refuses.
+template <class Edit>
+void expect_refused(const test::TempDir& dir, const std::filesystem::path& file, Edit edit, const std::string& fragment) {
+    test::ContainerBytes c{test::read_bytes(file)};
+    c.reseal();
+    test::write_bytes(dir / "sealed.tamr", c.bytes);
+    ASSERT_NO_THROW(ContainerReader::open(dir / "sealed.tamr"));
+    edit(c);
+    c.reseal();
+    test::write_bytes(dir / "edited.tamr", c.bytes);
+    try {
+        ContainerReader::open(dir / "edited.tamr");
+        ADD_FAILURE() << "accepted; expected '" << fragment << "'";
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+}
+
+std::uint64_t first_payload_brick(const test::ContainerBytes& c) {
+    for (std::uint64_t id = 0; id < c.brick_count(); ++id)
+        if (!c.constant(id)) return id;
+    return 0;
+}
+
+using Bytes = test::ContainerBytes;
+
+TEST(HostileContainer, NonFiniteOrUnorderedValueRangeIsRefused) {
+    test::TempDir dir;
+    const auto path = bricked(dir)->name();
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    for (const auto& [lo, hi] : {std::pair{nan, 1.0}, std::pair{0.0, inf}, std::pair{-inf, 0.0}, std::pair{2.0, 1.0}, std::pair{0.0, 1e300}})
+        expect_refused(dir, path, [&](Bytes& c) { c.put(Bytes::kRange, lo), c.put(Bytes::kRange + 8, hi); }, "value range");
+}
+
+TEST(HostileContainer, LodRanksOutsideOneToTheRankOrNotAscendingAreRefused) {
+    test::TempDir dir;
+    const auto path = global(dir)->name();
+    for (const std::uint32_t bad : {0u, 9u, 100000u})
+        expect_refused(dir, path, [&](Bytes& c) { c.put(Bytes::kLodRanks, bad); }, "LOD rank");
+    expect_refused(dir, path, [&](Bytes& c) { c.put(Bytes::kLodRanks, std::uint32_t{8}), c.put(Bytes::kLodRanks + 4, std::uint32_t{8}); },
+                   "ascend");
+}
+
+TEST(HostileContainer, ModelOneWithoutBorderIsRefused) {
+    test::TempDir dir;
+    const auto path = bricked(dir)->name();
+    expect_refused(dir, path, [](Bytes& c) { c.put(Bytes::kBorder, std::uint32_t{0}); }, "border");
+}
+
+TEST(HostileContainer, EntryRankAboveTheHeaderAndTinyPayloadsAreRefused) {
+    test::TempDir dir;
+    const auto path = bricked(dir)->name();
+    for (const std::uint32_t bad : {0u, 7u, 100000u})
+        expect_refused(dir, path, [&](Bytes& c) { c.put(c.entry(first_payload_brick(c)) + Bytes::kEntryRank, bad); },
+                       "outside [1, 6]");
+    expect_refused(dir, path, [](Bytes& c) { c.put(c.entry(first_payload_brick(c)) + Bytes::kEntrySize, std::uint64_t{1}); },
+                   "shorter than");
+}
+
+TEST(HostileContainer, BasesThatAreNotOrthonormalAreRefused) {
+    test::TempDir dir;
+    const auto path = global(dir)->name();
+    // The first value of the first block (after the section's 16 bytes and the block's 16).
+    for (const float bad : {1e30f, 2.f, -3.f})
+        expect_refused(dir, path, [&](Bytes& c) { c.put(static_cast<std::size_t>(c.get<std::uint64_t>(Bytes::kBasesOffset)) + 32, bad); },
+                       "not an orthonormal basis");
+}
+
+TEST(HostileContainer, EveryBuiltBrickFitsItsEntryAndAnotherRankIsRefused) {
+    test::TempDir dir;
+    for (const auto& reader : {bricked(dir), global(dir)}) {
+        std::size_t checked = 0;
+        for (std::uint64_t id = 0; id < reader->brick_count(); ++id) {
+            if (reader->entry(id).is_constant()) continue;
+            EXPECT_NO_THROW(check_payload_fits_entry(*reader, id, BrickPayload::parse(reader->payload(id)))) << reader->name() << id;
+            ++checked;
+        }
+        EXPECT_GT(checked, 0u);
+        // The same payload under an index entry of a lower rank: still a valid container, but
+        // its payload no longer fits the entry (once it extracted other voxels with exit 0).
+        Bytes c{test::read_bytes(reader->name())};
+        const std::uint64_t id = first_payload_brick(c);
+        c.put(c.entry(id) + Bytes::kEntryRank, reader->entry(id).rank - 1);
+        c.reseal();
+        test::write_bytes(dir / "rank.tamr", c.bytes);
+        const auto edited = ContainerReader::open(dir / "rank.tamr");
+        try {
+            check_payload_fits_entry(*edited, id, BrickPayload::parse(edited->payload(id)));
+            ADD_FAILURE() << reader->name() << ": a payload of another rank than its entry passed";
+        } catch (const FormatError& e) {
+            EXPECT_NE(std::string(e.what()).find("the index says rank"), std::string::npos) << e.what();
+        }
+    }
+}
+
+ContainerHeader tiny_header() {
+    ContainerHeader h;
+    h.dims = {20, 20, 20};
+    h.rank = 4;
+    return h;
+}
+
+void finish_constant(ContainerWriter& w, float value) {
+    const Octree o = tiny_header().octree();
+    for (std::uint64_t id = 0; id < o.total_bricks(); ++id) w.add_constant_brick(o.brick(id), value);
+    w.finish();
+}
+
+TEST(ContainerWriter, TwoWritersToOneNameHaveTheirOwnTemporaryFiles) {
+    test::TempDir dir;
+    {
+        ContainerWriter a(dir / "race.tamr", tiny_header());
+        ContainerWriter b(dir / "race.tamr", tiny_header());
+        // Two distinct temporary files, neither under the final name.
+        const auto names = test::list_dir(dir.path());
+        ASSERT_EQ(names.size(), 2u);
+        EXPECT_NE(names[0], names[1]);
+        for (const auto& n : names) EXPECT_EQ(n.rfind("race.tamr.partial-", 0), 0u) << n;
+        finish_constant(a, 1.f);
+        finish_constant(b, 2.f);
+    }
+    // The last rename wins, and what it left is complete.
+    EXPECT_EQ(test::list_dir(dir.path()), std::vector<std::string>{"race.tamr"});
+    EXPECT_EQ(ContainerReader::open(dir / "race.tamr")->entry(0).constant, 2.f);
+}
+
+TEST(ContainerWriter, SigintAndSigtermRemoveTheTemporaryFile) {
+    for (const int signal : {SIGINT, SIGTERM}) {
+        test::TempDir dir;
+        const pid_t child = fork();
+        ASSERT_GE(child, 0);
+        if (child == 0) {
+            // A shell starts background jobs with SIGINT ignored; the writer then leaves it so.
+            ::signal(signal, SIG_DFL);
+            ContainerWriter w(dir / "s.tamr", tiny_header());
+            ::raise(signal);
+            ::_exit(0);  // not reached: the signal ends the process
+        }
+        int status = 0;
+        waitpid(child, &status, 0);
+        EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == signal) << status;
+        EXPECT_TRUE(test::list_dir(dir.path()).empty());
+    }
+}
+
+TEST(ContainerWriter, AnExistingFileIsNeverOpenedAsTheTemporaryFile) {
+    test::TempDir dir;
+    // The old fixed name of the temporary file: a stranger's file there is left alone now.
+    test::write_bytes(dir / "k.tamr.partial", "someone else's");
+    {
+        ContainerWriter w(dir / "k.tamr", tiny_header());
+        finish_constant(w, 3.f);
+    }
+    EXPECT_EQ(test::read_bytes(dir / "k.tamr.partial"), "someone else's");
+    EXPECT_EQ(ContainerReader::open(dir / "k.tamr")->entry(0).constant, 3.f);
+}
+
+}  // namespace
+}  // namespace tamr
