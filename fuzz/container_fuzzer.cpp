@@ -2,20 +2,32 @@
 // and decode or be refused with a tamr::Error; never a crash, leak or undefined behaviour (built
 // with ASan + UBSan). `make test-fuzz` runs it briefly; inputs that once broke it are kept in
 // tests/store/regressions/ and replayed by the unit test Container.MutatedFilesNeverCrashTheReader.
+//
+// Random bytes stop at the checksums, so the custom mutator below edits the fields of a valid
+// container (header, index entries, bases, payload headers) and re-seals every XXH3 checksum
+// (tests/support/container_bytes.hpp): the reader's field checks are what gets fuzzed.
+// TAMR_FUZZ_REGRESSIONS=<dir> writes one re-sealed input per reader bug of issue 16 and exits.
 
 #include <sys/mman.h>
 #include <unistd.h>
 
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
 #include <string>
+
+#include "support/container_bytes.hpp"
 
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/store/container.hpp"
+#include "tamr/store/payload_check.hpp"
 #include "tamr/tensor/lapack.hpp"
 
 namespace {
@@ -86,9 +98,164 @@ void write_global_seed(const std::string& path) {
     w.finish();
 }
 
+using tamr::test::ContainerBytes;
+
+std::string read_file(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+void write_file(const std::filesystem::path& path, const std::string& bytes) {
+    std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+// Values that sit on the edges of the checks: zero, one, the type's extremes, and for floats
+// NaN, infinities, huge and tiny ones.
+template <class V>
+V interesting(std::mt19937_64& rng) {
+    if constexpr (std::is_floating_point_v<V>) {
+        const V values[] = {0, 1, -1, 2, 0.5, std::numeric_limits<V>::quiet_NaN(), std::numeric_limits<V>::infinity(),
+                            -std::numeric_limits<V>::infinity(), V(1e30), V(-1e30), std::numeric_limits<V>::max(),
+                            std::numeric_limits<V>::denorm_min()};
+        return rng() % 4 == 0 ? static_cast<V>(std::uniform_real_distribution<double>(-4, 4)(rng))
+                              : values[rng() % std::size(values)];
+    } else {
+        const V values[] = {V(0), V(1), V(2), V(-1), std::numeric_limits<V>::max(), V(std::numeric_limits<V>::max() / 2),
+                            V(100000), V(7), V(8), V(32)};
+        return rng() % 4 == 0 ? static_cast<V>(rng()) : values[rng() % std::size(values)];
+    }
+}
+
+template <class V>
+void put_interesting(ContainerBytes& c, std::size_t at, std::mt19937_64& rng) {
+    if (at + sizeof(V) <= c.bytes.size()) c.put(at, interesting<V>(rng));
+}
+
+// One structured edit of a valid container; the caller re-seals. Field offsets: docs/format.md.
+void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
+    const std::size_t size = c.bytes.size();
+    switch (rng() % 5) {
+        case 0: {  // a header field
+            struct Field {
+                std::size_t at;
+                char type;  // b u8, u u32, q u64, d f64
+            };
+            static const Field fields[] = {{16, 'b'}, {17, 'b'}, {18, 'b'}, {19, 'b'}, {20, 'b'}, {21, 'b'}, {24, 'q'},
+                                           {32, 'q'}, {40, 'q'}, {48, 'd'}, {56, 'd'}, {64, 'd'}, {72, 'd'}, {80, 'd'},
+                                           {88, 'u'}, {92, 'u'}, {96, 'u'}, {100, 'u'}, {104, 'u'}, {108, 'u'}, {112, 'u'},
+                                           {116, 'u'}, {140, 'q'}, {148, 'q'}, {156, 'q'}, {164, 'q'}, {172, 'q'},
+                                           {180, 'q'}, {188, 'q'}, {212, 'q'}};
+            const Field f = fields[rng() % std::size(fields)];
+            if (f.type == 'b') put_interesting<std::uint8_t>(c, f.at, rng);
+            else if (f.type == 'u') put_interesting<std::uint32_t>(c, f.at, rng);
+            else if (f.type == 'q') put_interesting<std::uint64_t>(c, f.at, rng);
+            else put_interesting<double>(c, f.at, rng);
+            break;
+        }
+        case 1: {  // an index entry field
+            const std::uint64_t count = c.brick_count();
+            if (count == 0 || c.entry(count - 1) + ContainerBytes::kEntryBytes > size) break;
+            const std::size_t e = c.entry(rng() % count);
+            static const std::size_t u32_fields[] = {0, 4, 8, 12, 16, 20};
+            switch (rng() % 4) {
+                case 0: put_interesting<std::uint32_t>(c, e + u32_fields[rng() % std::size(u32_fields)], rng); break;
+                case 1: put_interesting<std::uint64_t>(c, e + (rng() % 2 ? 24 : 32), rng); break;
+                case 2: put_interesting<float>(c, e + 40, rng); break;
+                default: put_interesting<float>(c, e + 56 + 4 * (rng() % 8), rng);
+            }
+            break;
+        }
+        case 2: {  // a value or block field of the bases section
+            const auto at = c.get<std::uint64_t>(ContainerBytes::kBasesOffset), bytes = c.get<std::uint64_t>(ContainerBytes::kBasesBytes);
+            if (bytes < 8 || at > size || bytes > size - at) break;
+            const std::size_t where = static_cast<std::size_t>(at + 4 * (rng() % (bytes / 4)));
+            if (rng() % 2) put_interesting<float>(c, where, rng);
+            else put_interesting<std::uint32_t>(c, where, rng);
+            break;
+        }
+        default: {  // a field of a payload's header, or a byte of its body
+            const std::uint64_t count = c.brick_count();
+            if (count == 0 || c.entry(count - 1) + ContainerBytes::kEntryBytes > size) break;
+            const std::uint64_t id = rng() % count;
+            if (c.constant(id)) break;
+            const std::size_t e = c.entry(id);
+            const auto offset = c.get<std::uint64_t>(e + ContainerBytes::kEntryOffset), bytes = c.get<std::uint64_t>(e + ContainerBytes::kEntrySize);
+            if (bytes < 4 || offset > size || bytes > size - offset) break;
+            if (rng() % 3 == 0) {
+                c.bytes[static_cast<std::size_t>(offset + rng() % bytes)] ^= static_cast<char>(1 + rng() % 255);
+            } else {
+                const std::size_t field = static_cast<std::size_t>(offset + 4 * (rng() % std::min<std::uint64_t>(20, bytes / 4)));
+                switch (rng() % 4) {
+                    case 0: put_interesting<std::uint8_t>(c, field, rng); break;
+                    case 1: put_interesting<std::uint16_t>(c, field, rng); break;
+                    case 2: put_interesting<std::uint32_t>(c, field, rng); break;
+                    default: put_interesting<float>(c, field, rng);
+                }
+            }
+        }
+    }
+}
+
+// One input per reader bug of issue 16, each a re-sealed edit of a seed: kept in
+// tests/store/regressions/ and replayed by Container.MutatedFilesNeverCrashTheReader.
+void write_regressions(const std::filesystem::path& dir) {
+    std::filesystem::create_directories(dir);
+    const auto scratch = std::filesystem::temp_directory_path() / ("tamr_fuzz_seed_" + std::to_string(::getpid()));
+    write_seed((scratch.string() + ".tamr").c_str());
+    write_global_seed(scratch.string() + "_global.tamr");
+    const std::string model1 = read_file(scratch.string() + ".tamr"), model2 = read_file(scratch.string() + "_global.tamr");
+    std::filesystem::remove(scratch.string() + ".tamr");
+    std::filesystem::remove(scratch.string() + "_global.tamr");
+    auto first_payload = [](const ContainerBytes& c) {
+        for (std::uint64_t id = 0; id < c.brick_count(); ++id)
+            if (!c.constant(id)) return c.entry(id);
+        return c.entry(0);
+    };
+    const auto make = [&](const std::string& name, const std::string& seed, auto edit) {
+        ContainerBytes c{seed};
+        edit(c);
+        c.reseal();
+        write_file(dir / name, c.bytes);
+    };
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    make("issue16-range-nan.tamr", model1, [&](ContainerBytes& c) { c.put(ContainerBytes::kRange, nan); });
+    make("issue16-range-inf.tamr", model1, [&](ContainerBytes& c) { c.put(ContainerBytes::kRange + 8, inf); });
+    make("issue16-lod-rank-0.tamr", model2, [](ContainerBytes& c) { c.put(ContainerBytes::kLodRanks, std::uint32_t{0}); });
+    make("issue16-lod-rank-100000.tamr", model2, [](ContainerBytes& c) { c.put(ContainerBytes::kLodRanks + 4, std::uint32_t{100000}); });
+    make("issue16-border-0.tamr", model1, [](ContainerBytes& c) { c.put(ContainerBytes::kBorder, std::uint32_t{0}); });
+    make("issue16-payload-1-byte.tamr", model1,
+         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntrySize, std::uint64_t{1}); });
+    make("issue16-entry-rank-differs.tamr", model1,
+         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntryRank, std::uint32_t{3}); });
+    make("issue16-entry-rank-differs-global.tamr", model2,
+         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntryRank, std::uint32_t{3}); });
+    make("issue16-bases-1e30.tamr", model2, [](ContainerBytes& c) {
+        c.put(static_cast<std::size_t>(c.get<std::uint64_t>(ContainerBytes::kBasesOffset)) + 32, 1e30f);
+    });
+}
+
 }  // namespace
 
+extern "C" std::size_t LLVMFuzzerMutate(std::uint8_t* data, std::size_t size, std::size_t max_size);
+
+// Mostly structured edits of a container, re-sealed; sometimes libFuzzer's own byte mutations
+// (which also find the checksum and size checks themselves).
+extern "C" std::size_t LLVMFuzzerCustomMutator(std::uint8_t* data, std::size_t size, std::size_t max_size, unsigned int seed) {
+    std::mt19937_64 rng(seed);
+    if (size < 512 + 16 || std::memcmp(data, "TAMRCON\n", 8) != 0 || rng() % 5 == 0)
+        return LLVMFuzzerMutate(data, size, max_size);
+    ContainerBytes c{std::string(reinterpret_cast<const char*>(data), size)};
+    for (int edits = 1 + int(rng() % 3); edits > 0; --edits) edit_container(c, rng);
+    c.reseal();
+    std::memcpy(data, c.bytes.data(), size);
+    return size;
+}
+
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
+    if (const char* dir = std::getenv("TAMR_FUZZ_REGRESSIONS")) {
+        write_regressions(dir);
+        std::exit(0);
+    }
     if (const char* seed = std::getenv("TAMR_FUZZ_SEED")) {
         write_seed(seed);
         write_global_seed(std::filesystem::path(seed).replace_extension("").string() + "_global.tamr");
@@ -111,6 +278,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         for (std::uint64_t id = 0; id < reader->brick_count(); ++id) {
             if (reader->entry(id).is_constant()) continue;
             const tamr::BrickPayload p = tamr::BrickPayload::parse(reader->payload(id));
+            tamr::check_payload_fits_entry(*reader, id, p);
             (void)p.model();
             (void)tamr::decode_brick(*reader, id, 0);  // both models' decoders on what passed validation
         }
