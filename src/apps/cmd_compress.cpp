@@ -66,6 +66,7 @@ void print_summary(const CompressOptions& o, const ContainerHeader& header, cons
 
 void run_compress_global(const CompressOptions& o) {
     auto source = open_input(o.input, o.in);
+    refuse_huge_values(*source);
     GlobalBuildOptions options;
     options.inner = o.brick ? o.brick : 64;
     options.border = o.border;
@@ -138,6 +139,7 @@ void run_compress(const CompressOptions& o) {
     if (o.model == "global") return run_compress_global(o);
     if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
     auto source = open_input(o.input, o.in);
+    refuse_huge_values(*source);
     BrickedBuildOptions options;
     options.border = 2;
     options.inner = (o.brick ? o.brick : 32) - 2 * options.border;

@@ -109,7 +109,7 @@ struct CleanupSlot {
 CleanupSlot g_cleanup[kCleanupSlots];
 struct sigaction g_previous_int {}, g_previous_term {};
 
-extern "C" void remove_partial_files(int signal) {
+void remove_partial_files(int signal) {
     for (auto& slot : g_cleanup)
         if (slot.armed.load(std::memory_order_acquire)) ::unlink(slot.path);
     // Then die of the signal as before (the previous disposition, usually the default).

@@ -117,12 +117,7 @@ void VolumeSource::apply_nonfinite(std::size_t z0, float* data, std::size_t coun
     };
     for (std::size_t i = 0; i < count; ++i) {
         const float v = data[i];
-        if (std::isfinite(v)) {
-            if (std::abs(v) > kLargestSample)
-                throw FormatError(name_ + ": value " + std::to_string(v) + " at " + where(i) +
-                                  " is beyond +-1e30, more than float arithmetic can square and sum; rescale the data");
-            continue;
-        }
+        if (std::isfinite(v)) continue;
         switch (nonfinite_) {
             case NonFinite::error:
                 throw FormatError(name_ + ": " + (std::isnan(v) ? "NaN" : "infinite value") + " at " + where(i) +

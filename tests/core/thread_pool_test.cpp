@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "tamr/core/error.hpp"
+
 namespace tamr {
 namespace {
 
@@ -62,4 +64,18 @@ TEST(ThreadPool, LoopsSubmittedFromSeveralThreadsAtOnceEachVisitEveryIndexOnce) 
     for (int c = 0; c < 4; ++c) EXPECT_TRUE(ok[c]) << "caller " << c;
 }
 
+}  // namespace tamr
+
+namespace tamr {
+namespace {
+
+// --threads 100000 once hung in the constructor after thread creation failed.
+TEST(ThreadPool, TooManyThreadsAreRefusedBeforeAnyStarts) {
+    EXPECT_THROW(ThreadPool(ThreadPool::kMaxThreads + 1), InvalidArgument);
+    EXPECT_THROW(ThreadPool(std::size_t(-1)), InvalidArgument);
+    ThreadPool pool(3);
+    EXPECT_EQ(pool.size(), 3u);
+}
+
+}  // namespace
 }  // namespace tamr

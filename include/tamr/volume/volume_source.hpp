@@ -12,8 +12,7 @@
 
 namespace tamr {
 
-/// What to do with NaN or +-Inf samples of float volumes. Finite samples beyond
-/// +-kLargestSample are refused whatever the policy: the decompositions square and sum them.
+/// What to do with NaN or +-Inf samples of float volumes.
 enum class NonFinite {
     error,  ///< throw FormatError naming the file and the voxel (default)
     zero,   ///< replace by 0
@@ -21,8 +20,8 @@ enum class NonFinite {
             ///< clamped into that range (one extra pass over the volume at the first one)
 };
 
-/// The largest magnitude a sample may have: squares and sums of millions of them still fit a
-/// float (about 3.4e38) and a double's relative precision.
+/// The largest magnitude a sample may have in a decomposition or a container: squares and sums
+/// of millions of them still fit a float (about 3.4e38). Reading and converting allow any.
 inline constexpr double kLargestSample = 1e30;
 
 class VolumeSource {
