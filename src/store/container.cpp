@@ -117,20 +117,19 @@ void remove_partial_files(int signal) {
     ::raise(signal);
 }
 
-// Installs the handler once, for the signals whose disposition is still the default: a program
-// with its own handlers keeps them.
+// Installs the handler, at every writer's start, for the signals whose disposition is the
+// default at that moment: a program with its own handlers (or that ignores a signal) keeps them.
 void install_cleanup_handler() {
-    static std::once_flag once;
-    std::call_once(once, [] {
-        struct sigaction action {};
-        action.sa_handler = remove_partial_files;
-        sigemptyset(&action.sa_mask);
-        for (const auto& [signal, previous] : {std::pair{SIGINT, &g_previous_int}, std::pair{SIGTERM, &g_previous_term}}) {
-            struct sigaction current {};
-            if (::sigaction(signal, nullptr, &current) == 0 && current.sa_handler == SIG_DFL && !(current.sa_flags & SA_SIGINFO))
-                ::sigaction(signal, &action, previous);
-        }
-    });
+    static std::mutex mutex;
+    std::lock_guard lock(mutex);
+    struct sigaction action {};
+    action.sa_handler = remove_partial_files;
+    sigemptyset(&action.sa_mask);
+    for (const auto& [signal, previous] : {std::pair{SIGINT, &g_previous_int}, std::pair{SIGTERM, &g_previous_term}}) {
+        struct sigaction current {};
+        if (::sigaction(signal, nullptr, &current) == 0 && current.sa_handler == SIG_DFL && !(current.sa_flags & SA_SIGINFO))
+            ::sigaction(signal, &action, previous);
+    }
 }
 
 // A slot holding `path`, or kCleanupSlots when none is free or the path is too long.
