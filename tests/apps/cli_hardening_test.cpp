@@ -61,7 +61,7 @@ TEST_F(CliHardening, ParserErrorsAreOneLineWithStatusTwo) {
     expect_usage_error("info", "is required");
     expect_usage_error("compress a.raw", "is required");
     expect_usage_error("info a.raw --no-such-option", "--no-such-option");
-    expect_usage_error("frobnicate", "frobnicate");
+    expect_usage_error("frobnicate", "subcommand is required");
     // --help and --version still print and succeed.
     EXPECT_EQ(tamr("--version").status, 0);
     EXPECT_EQ(tamr("compress --help").status, 0);
