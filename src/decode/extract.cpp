@@ -8,6 +8,7 @@
 #include "tamr/decode/brick_decoder.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
+#include "tamr/store/payload_check.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr {
@@ -25,6 +26,7 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
     limits.max_edge = static_cast<std::uint32_t>(size);
     limits.shells = rank;
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id), limits);
+    check_payload_fits_entry(reader, node_id, payload);
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
     // One decoder per thread: its work buffers are reused from brick to brick.

@@ -19,6 +19,7 @@
 #include "tamr/decode/extract.hpp"
 #include "tamr/render/brick_atlas.hpp"
 #include "tamr/render/gpu_reconstruct.hpp"
+#include "tamr/store/payload_check.hpp"
 
 namespace tamr {
 
@@ -112,6 +113,7 @@ struct VolumeRenderer::Impl {
             limits.max_edge = static_cast<std::uint32_t>(reader->octree().brick_size());
             limits.shells = out.job.rank;
             out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node), limits));
+            check_payload_fits_entry(*reader, out.job.node, *out.payload);
             return;
         }
         const std::size_t s = reader->octree().brick_size();
