@@ -1,0 +1,165 @@
+#include "tamr/codec/step_search.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <string>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+namespace {
+
+// A synthetic codec: rmse = c step^a, bits = d step^-b (monotone, as real builds are about).
+struct PowerModel {
+    double c, a, d, b;
+    StepTrial at(double step) const { return {step, c * std::pow(step, a), d * std::pow(step, -b)}; }
+};
+
+// Runs the search as tamr compress does; returns the trials' count.
+std::size_t run(StepSearch& search, const std::function<StepTrial(double)>& codec) {
+    while (true) {
+        const double step = search.next_step();
+        EXPECT_TRUE(std::isfinite(step) && step > 0) << step;
+        if (search.record(codec(step)) || search.exhausted()) break;
+    }
+    return search.trials().size();
+}
+
+std::string describe(const PowerModel& m, const RateTarget& t) {
+    return t.to_string() + " on rmse = " + std::to_string(m.c) + " step^" + std::to_string(m.a) + ", bits = " + std::to_string(m.d) +
+           " step^-" + std::to_string(m.b);
+}
+
+const PowerModel kModels[] = {
+    {0.3, 1.0, 2.0, 0.5}, {0.1, 1.5, 0.5, 1.0}, {1.0, 0.5, 4.0, 0.3}, {0.29, 1.0, 1.0, 2.0}, {3.0, 2.0, 0.05, 0.8}, {0.05, 0.8, 8.0, 0.6},
+};
+
+TEST(StepSearch, PsnrRmseAndSizeTargetsAreMetWithinEightTrials) {
+    const double range = 255;
+    for (const PowerModel& m : kModels) {
+        // Targets the model reaches at steps from about 0.01 to 100.
+        std::vector<RateTarget> targets;
+        for (double step : {0.05, 1.0, 20.0}) {
+            const StepTrial t = m.at(step);
+            targets.push_back({RateTarget::Kind::psnr, std::round(20 * std::log10(range / t.rmse))});
+            targets.push_back({RateTarget::Kind::rmse, t.rmse});
+            targets.push_back({RateTarget::Kind::bits_per_voxel, t.bits_per_voxel});
+        }
+        for (const RateTarget& target : targets) {
+            StepSearch search(target, range, 8);
+            const std::size_t trials = run(search, [&](double s) { return m.at(s); });
+            EXPECT_LE(trials, 8u);
+            const auto best = search.best();
+            ASSERT_TRUE(best.has_value()) << describe(m, target);
+            EXPECT_TRUE(search.meets(search.trials()[*best])) << describe(m, target) << " after " << trials << " trials";
+            // The search stops at the first trial that meets the target, and best() is it.
+            if (search.meets(search.trials().back())) EXPECT_EQ(*best, trials - 1) << describe(m, target);
+        }
+    }
+}
+
+TEST(StepSearch, MeetsIsTheTargetsWindow) {
+    StepSearch psnr({RateTarget::Kind::psnr, 40}, 100, 8);
+    const double at40 = 100 * std::pow(10.0, -40.0 / 20);  // rmse of exactly 40 dB
+    EXPECT_NEAR(psnr.psnr({1, at40, 1}), 40.0, 1e-9);
+    EXPECT_TRUE(psnr.meets({1, at40 * 0.99, 1}));
+    EXPECT_FALSE(psnr.meets({1, at40 * 1.01, 1}));           // below 40 dB
+    EXPECT_FALSE(psnr.meets({1, at40 * std::pow(10.0, -1.1 / 20), 1}));  // above 41 dB: wasteful
+    EXPECT_TRUE(std::isinf(psnr.psnr({1, 0, 1})));
+    StepSearch rmse({RateTarget::Kind::rmse, 0.5}, 100, 8);
+    EXPECT_TRUE(rmse.meets({1, 0.5, 1}));
+    EXPECT_TRUE(rmse.meets({1, 0.46, 1}));
+    EXPECT_FALSE(rmse.meets({1, 0.501, 1}));
+    EXPECT_FALSE(rmse.meets({1, 0.44, 1}));
+    StepSearch bits({RateTarget::Kind::bits_per_voxel, 2}, 100, 8);
+    EXPECT_TRUE(bits.meets({1, 9, 2}));
+    EXPECT_TRUE(bits.meets({1, 9, 1.95}));
+    EXPECT_FALSE(bits.meets({1, 9, 2.01}));
+    EXPECT_FALSE(bits.meets({1, 9, 1.9}));
+}
+
+TEST(StepSearch, AnUnreachableTargetGivesNoTrialOrOneWithinTheConstraint) {
+    // The error never falls below 1 (a floor): a 0.5 rmse or a 60 dB target cannot be met and
+    // no trial is within them.
+    const auto floored = [](double s) { return StepTrial{s, std::max(1.0, 0.3 * s), 2.0 / std::sqrt(s)}; };
+    for (const RateTarget& target : {RateTarget{RateTarget::Kind::rmse, 0.5}, RateTarget{RateTarget::Kind::psnr, 60}}) {
+        StepSearch search(target, 255, 8);
+        EXPECT_EQ(run(search, floored), 8u) << target.to_string();
+        EXPECT_FALSE(search.best().has_value()) << target.to_string();
+    }
+    // Sizes never fall below 3 bits: 1 bit/voxel is out of reach.
+    const auto sized = [](double s) { return StepTrial{s, 0.3 * s, 3.0 + 1.0 / s}; };
+    StepSearch small({RateTarget::Kind::bits_per_voxel, 1}, 255, 8);
+    EXPECT_EQ(run(small, sized), 8u);
+    EXPECT_FALSE(small.best().has_value());
+
+    // The error jumps over the window [0.89, 1] (from 0.5 to 2 at step 1): the window cannot
+    // be met, but trials below the jump are within the constraint; best() keeps the smallest
+    // file among them.
+    const auto jump = [](double s) { return StepTrial{s, s < 1 ? 0.5 * s : 2 * s, 1.0 / s}; };
+    StepSearch search({RateTarget::Kind::rmse, 1.0}, 255, 8);
+    run(search, jump);
+    const auto best = search.best();
+    bool any_within = false;
+    for (const StepTrial& t : search.trials()) any_within |= t.rmse <= 1.0;
+    ASSERT_EQ(best.has_value(), any_within);
+    if (best) {
+        const StepTrial& kept = search.trials()[*best];
+        EXPECT_LE(kept.rmse, 1.0);
+        for (const StepTrial& t : search.trials())
+            if (t.rmse <= 1.0) EXPECT_LE(kept.bits_per_voxel, t.bits_per_voxel);
+    }
+}
+
+TEST(StepSearch, BestPrefersAMetTrialThenTheClosestWithinTheConstraint) {
+    StepSearch search({RateTarget::Kind::rmse, 1.0}, 255, 8);
+    search.record({1, 0.5, 4});    // within, not met
+    search.record({2, 0.7, 3});    // within, not met, smaller file
+    search.record({4, 1.5, 1});    // beyond the constraint
+    ASSERT_TRUE(search.best().has_value());
+    EXPECT_EQ(*search.best(), 1u);
+    EXPECT_TRUE(search.record({3, 0.95, 2}));
+    EXPECT_EQ(*search.best(), 3u);
+    StepSearch size({RateTarget::Kind::bits_per_voxel, 2}, 255, 8);
+    size.record({1, 0.5, 3});   // too large
+    size.record({2, 0.9, 1});   // within
+    size.record({3, 1.2, 0.5});  // within, worse error
+    EXPECT_EQ(*size.best(), 1u);
+    StepSearch none({RateTarget::Kind::psnr, 50}, 255, 8);
+    EXPECT_FALSE(none.best().has_value());
+}
+
+TEST(StepSearch, ExhaustedAfterMaxTrials) {
+    StepSearch search({RateTarget::Kind::rmse, 1.0}, 255, 3);
+    for (int i = 0; i < 3; ++i) {
+        EXPECT_FALSE(search.exhausted());
+        search.record({double(i + 1), 10, 1});
+    }
+    EXPECT_TRUE(search.exhausted());
+}
+
+TEST(StepSearch, TargetsThatAreNotFiniteOrNotPositiveAreRejected) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (double v : {nan, std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
+        EXPECT_THROW(StepSearch({RateTarget::Kind::psnr, v}, 255), InvalidArgument) << v;
+        EXPECT_THROW(StepSearch({RateTarget::Kind::rmse, v}, 255), InvalidArgument) << v;
+        EXPECT_THROW(StepSearch({RateTarget::Kind::bits_per_voxel, v}, 255), InvalidArgument) << v;
+    }
+    for (double v : {0.0, -1.0}) {
+        EXPECT_THROW(StepSearch({RateTarget::Kind::rmse, v}, 255), InvalidArgument) << v;
+        EXPECT_THROW(StepSearch({RateTarget::Kind::bits_per_voxel, v}, 255), InvalidArgument) << v;
+    }
+    // A PSNR may be any finite number, but needs a peak.
+    EXPECT_NO_THROW(StepSearch({RateTarget::Kind::psnr, -3}, 255));
+    EXPECT_NO_THROW(StepSearch({RateTarget::Kind::psnr, 0}, 255));
+    EXPECT_THROW(StepSearch({RateTarget::Kind::psnr, 40}, 0), InvalidArgument);
+    EXPECT_THROW(StepSearch({RateTarget::Kind::psnr, 40}, nan), InvalidArgument);
+    // Error and size targets do not need a range.
+    EXPECT_NO_THROW(StepSearch({RateTarget::Kind::rmse, 1}, 0));
+}
+
+}  // namespace
+}  // namespace tamr
