@@ -44,6 +44,7 @@ tamr_add_test_suite(tamr_volume_tests
 
 tamr_add_test_suite(tamr_hierarchy_tests
   SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp hierarchy/global_builder_test.cpp
+          hierarchy/coded_builder_test.cpp
   LIBS tamr::decode tamr::eval)
 
 tamr_add_test_suite(tamr_decode_tests
@@ -106,7 +107,7 @@ target_compile_options(tamr_header_check PRIVATE -Wall -Wextra -Wpedantic -Werro
 if(TAMR_BUILD_APPS)
   find_package(nlohmann_json REQUIRED)
   tamr_add_test_suite(tamr_cli_tests
-    SOURCES apps/cli_test.cpp apps/cli_hardening_test.cpp
+    SOURCES apps/cli_test.cpp apps/cli_hardening_test.cpp apps/cli_coded_test.cpp
     LIBS tamr::tamr nlohmann_json::nlohmann_json)
   target_compile_definitions(tamr_cli_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
   add_dependencies(tamr_cli_tests tamr)

@@ -1,0 +1,150 @@
+// tamr compress in rate–distortion mode (--psnr, --rmse, --bpv, --step), end to end: the file's
+// level 0 as `tamr extract` writes it, in the source's own sample type, meets the target.
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "support/temp_dir.hpp"
+#include "tamr/tensor/tensor.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+struct Outcome {
+    int status = -1;
+    std::string out, err;
+};
+
+class CliCoded : public ::testing::Test {
+protected:
+    Outcome tamr(const std::string& args) {
+        const auto out = dir_ / "stdout", err = dir_ / "stderr";
+        const std::string command = "timeout 120 " + std::string(TAMR_EXECUTABLE) + " " + args + " >" + out.string() + " 2>" + err.string();
+        const int raw = std::system(command.c_str());
+        Outcome r;
+        r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 1000;
+        r.out = test::read_bytes(out);
+        r.err = test::read_bytes(err);
+        return r;
+    }
+    std::string at(const std::string& name) const { return (dir_ / name).string(); }
+
+    // Blobs scaled to the type's range and rounded: a u8 (0..255) or i16 (-2000..30000) volume
+    // of 70 x 45 x 61 voxels, read back as floats holding the integer samples.
+    Tensor<float> write_volume(const std::string& name, DType type) {
+        Tensor<float> v = blobs_volume(Shape{70, 45, 61}, 5);
+        const double lo = type == DType::u8 ? 0 : -2000, hi = type == DType::u8 ? 255 : 30000;
+        float mn = v.data()[0], mx = mn;
+        for (float x : v.values()) mn = std::min(mn, x), mx = std::max(mx, x);
+        for (auto& x : v.values()) x = float(std::nearbyint(lo + (hi - lo) * (x - mn) / (mx - mn)));
+        write_raw(dir_ / name, v.view(), type);
+        return read_raw(dir_ / name, v.shape(), type);
+    }
+    static std::string raw_options(DType type) { return std::string(" --dims 70,45,61 --type ") + (type == DType::u8 ? "u8" : "i16"); }
+
+    // Level 0 extracted by the CLI in the source's type, against the source: the PSNR over the
+    // source's range.
+    double extracted_psnr(const std::string& container, const Tensor<float>& source, DType type, std::size_t rank = 0) {
+        const auto back = dir_ / "back.raw";
+        const Outcome e = tamr("-q extract " + container + " --level 0" + (rank ? " --rank " + std::to_string(rank) : "") + " -o " + back.string());
+        EXPECT_EQ(e.status, 0) << e.err;
+        EXPECT_EQ(std::filesystem::file_size(back), source.numel() * dtype_size(type));
+        const Tensor<float> v = read_raw(back, source.shape(), type);
+        double sum = 0;
+        float mn = source.data()[0], mx = mn;
+        for (std::size_t i = 0; i < v.numel(); ++i) {
+            const double d = double(v.data()[i]) - double(source.data()[i]);
+            sum += d * d;
+            mn = std::min(mn, source.data()[i]), mx = std::max(mx, source.data()[i]);
+        }
+        const double rmse = std::sqrt(sum / double(v.numel()));
+        return 20 * std::log10(double(mx - mn) / rmse);
+    }
+
+    // --psnr P for two P: the extraction's PSNR is in [P, P + 1], and no trial file is left.
+    void expect_psnr_targets_met(DType type) {
+        const Tensor<float> source = write_volume("v.raw", type);
+        for (double p : {38.0, 46.0}) {
+            const std::string target = std::to_string(int(p));
+            const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(type) + " -o " + at("c.tamr") + " --psnr " + target);
+            ASSERT_EQ(c.status, 0) << c.err;
+            const double psnr = extracted_psnr(at("c.tamr"), source, type);
+            EXPECT_GE(psnr, p) << dtype_name(type) << " --psnr " << target;
+            EXPECT_LE(psnr, p + 1) << dtype_name(type) << " --psnr " << target;
+            EXPECT_EQ(test::list_dir(dir_.path()), (std::vector<std::string>{"back.raw", "c.tamr", "stderr", "stdout", "v.raw"}));
+        }
+    }
+
+    test::TempDir dir_;
+};
+
+TEST_F(CliCoded, PsnrTargetsLandInTheirOneDecibelWindowAsExtractedForU8) { expect_psnr_targets_met(DType::u8); }
+
+TEST_F(CliCoded, PsnrTargetsLandInTheirOneDecibelWindowAsExtractedForI16) { expect_psnr_targets_met(DType::i16); }
+
+TEST_F(CliCoded, RmseTargetIsMetAsExtracted) {
+    const Tensor<float> source = write_volume("v.raw", DType::i16);
+    const double target = 40;  // of a 32000 range
+    const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::i16) + " -o " + at("c.tamr") + " --rmse 40");
+    ASSERT_EQ(c.status, 0) << c.err;
+    const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
+    const double rmse = 32000 / std::pow(10.0, psnr / 20);
+    EXPECT_LE(rmse, target);
+    EXPECT_GE(rmse, target * std::pow(10.0, -1.0 / 20));
+}
+
+TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
+    const Tensor<float> source = write_volume("v.raw", DType::u8);
+    const double voxels = double(source.numel());
+    double previous_psnr = 0;
+    for (double bpv : {0.5, 2.0}) {
+        const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr") + " --bpv " + std::to_string(bpv));
+        ASSERT_EQ(c.status, 0) << c.err;
+        const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;
+        EXPECT_LE(bits, bpv) << "--bpv " << bpv;
+        EXPECT_GE(bits, 0.5 * bpv) << "--bpv " << bpv << ": far smaller than asked";
+        const double psnr = extracted_psnr(at("c.tamr"), source, DType::u8);
+        EXPECT_GT(psnr, previous_psnr) << "--bpv " << bpv << ": more bits, no better";
+        previous_psnr = psnr;
+    }
+}
+
+TEST_F(CliCoded, EveryRankOfACodedContainerExtractsAndErrorsDoNotGrowWithIt) {
+    const Tensor<float> source = write_volume("v.raw", DType::i16);
+    const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::i16) + " --brick 32 -o " + at("c.tamr") + " --step 20");
+    ASSERT_EQ(c.status, 0) << c.err;
+    // Integer output rounds, so the error may wobble by a rounding's worth: PSNR within 0.01 dB.
+    double previous = -INFINITY;
+    for (std::size_t k : {1u, 2u, 4u, 8u, 16u, 24u, 32u}) {
+        const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16, k);
+        EXPECT_GE(psnr, previous - 0.01) << "rank " << k;
+        previous = psnr;
+    }
+    EXPECT_NEAR(previous, extracted_psnr(at("c.tamr"), source, DType::i16), 1e-9);
+    const Outcome too_high = tamr("-q extract " + at("c.tamr") + " --rank 33 -o " + at("back.raw"));
+    EXPECT_NE(too_high.status, 0);
+}
+
+TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {
+    write_volume("v.raw", DType::u8);
+    const std::string base = "-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr");
+    for (const char* extra : {" --psnr 40 --rank 8", " --psnr 40 --quant \"U:16lin B:8log+\"", " --bpv 1 --rank 4", " --rmse 2 --zstd",
+                              " --psnr 40 --rmse 2", " --psnr 40 --step 1", " --step 0", " --step -1", " --bpv 0", " --rmse -3",
+                              " --psnr 40 --model global"}) {
+        const Outcome r = tamr(base + extra);
+        EXPECT_NE(r.status, 0) << extra;
+        EXPECT_LT(r.status, 128) << extra << "\n" << r.err;
+        EXPECT_NE(r.err.find("error"), std::string::npos) << extra << "\n" << r.err;
+        EXPECT_FALSE(std::filesystem::exists(dir_ / "c.tamr")) << extra;
+    }
+}
+
+}  // namespace
+}  // namespace tamr

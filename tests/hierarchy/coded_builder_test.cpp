@@ -1,0 +1,181 @@
+// The bricked builder in rate–distortion mode (BrickedBuildOptions::step): coded bricks, the
+// level-0 error it reports, constant bricks and rank truncation of what it stores.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+
+#include "support/raw_source.hpp"
+#include "support/temp_dir.hpp"
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+struct CodedBuild {
+    std::shared_ptr<const ContainerReader> reader;
+    BuildReport report;
+};
+
+CodedBuild build(const test::TempDir& dir, const Tensor<float>& volume, std::size_t inner, double step, const std::string& name) {
+    auto source = test::raw_source(dir, volume, name + ".raw");
+    BrickedBuildOptions options;
+    options.inner = inner;
+    options.border = 2;
+    options.step.step = step;
+    CodedBuild b;
+    {
+        ContainerWriter writer(dir / name, container_header(source->info(), options));
+        b.report = build_bricked(*source, writer, options);
+        writer.finish();
+    }
+    b.reader = ContainerReader::open(dir / name);
+    return b;
+}
+
+double rmse(const Tensor<float>& a, const Tensor<float>& b) {
+    EXPECT_EQ(a.shape(), b.shape());
+    double sum = 0;
+    for (std::size_t i = 0; i < a.numel(); ++i) {
+        const double e = double(a.data()[i]) - double(b.data()[i]);
+        sum += e * e;
+    }
+    return std::sqrt(sum / double(a.numel()));
+}
+
+// Blobs in [0, ~1], odd dims that no brick size divides.
+Tensor<float> source_volume() { return blobs_volume(Shape{70, 45, 61}, 11); }
+
+TEST(CodedBuilder, ReportedLevelZeroErrorIsTheErrorOfTheExtraction) {
+    const Tensor<float> volume = source_volume();
+    const double voxels = double(volume.numel());
+    for (std::size_t inner : {28u, 60u}) {
+        double previous_error = INFINITY, previous_bytes = 0;
+        for (double step : {0.02, 0.005, 0.001}) {
+            test::TempDir dir;
+            const CodedBuild b = build(dir, volume, inner, step, "c.tamr");
+            const std::string what = "inner " + std::to_string(inner) + ", step " + std::to_string(step);
+            const ContainerHeader& h = b.reader->header();
+            EXPECT_EQ(h.quantization.core, CoreQuantization::coded) << what;
+            EXPECT_EQ(h.step, step) << what;
+            EXPECT_EQ(h.rank, inner + 4) << what;  // the bound of every brick's ranks
+            const Tensor<float> level0 = extract_region(*b.reader, ExtractRequest{});
+            const double measured = rmse(level0, volume);
+            const double reported = std::sqrt(b.report.level0_squared_error / voxels);
+            EXPECT_NEAR(reported, measured, 1e-6 * measured) << what;
+            // About the uniform quantizer's error; finer steps buy accuracy with bytes.
+            EXPECT_LT(measured, 1.5 * step / std::sqrt(12.0)) << what;
+            EXPECT_LT(measured, previous_error) << what;
+            EXPECT_GT(double(b.report.payload_bytes), previous_bytes) << what;
+            previous_error = measured;
+            previous_bytes = double(b.report.payload_bytes);
+        }
+    }
+}
+
+TEST(CodedBuilder, CodedBricksAreCodedPayloadsWithinTheHeaderRank) {
+    test::TempDir dir;
+    const CodedBuild b = build(dir, source_volume(), 28, 0.005, "c.tamr");
+    const Octree& o = b.reader->octree();
+    std::size_t coded = 0;
+    bool ranks_differ = false;
+    for (std::uint64_t id = 0; id < o.total_bricks(); ++id) {
+        const BrickEntry& e = b.reader->entry(id);
+        if (e.is_constant()) continue;
+        const auto bytes = b.reader->payload(id);
+        const BrickPayload p = BrickPayload::parse(bytes);
+        ASSERT_TRUE(p.coded()) << "brick " << id;
+        EXPECT_EQ(p.kind(), PayloadKind::factors_and_core);
+        EXPECT_EQ(p.dims(), (std::array<std::uint32_t, 3>{32, 32, 32}));
+        // Level L is quantized at step * growth^L.
+        EXPECT_FLOAT_EQ(p.step(), float(0.005 * std::pow(2.0, double(o.brick(id).level)))) << "brick " << id;
+        const auto& r = p.ranks();
+        EXPECT_EQ(e.rank, *std::max_element(r.begin(), r.end())) << "brick " << id;
+        for (auto rn : r) EXPECT_LE(rn, 32u);
+        ranks_differ |= r[0] != r[1] || r[1] != r[2];
+        ++coded;
+    }
+    EXPECT_GT(coded, 0u);
+    EXPECT_TRUE(ranks_differ) << "every brick kept the same rank in every mode";
+}
+
+TEST(CodedBuilder, TruncatingToRankKNeverIncreasesTheError) {
+    test::TempDir dir;
+    const Tensor<float> volume = source_volume();
+    const CodedBuild b = build(dir, volume, 28, 0.002, "c.tamr");
+    const std::size_t stored = b.reader->header().rank;
+    ASSERT_EQ(stored, 32u);
+    const double full = rmse(extract_region(*b.reader, ExtractRequest{}), volume);
+    double previous = INFINITY;
+    for (std::size_t k = 1; k <= stored; ++k) {
+        ExtractRequest r;
+        r.rank = k;
+        const double e = rmse(extract_region(*b.reader, r), volume);
+        EXPECT_LE(e, previous * (1 + 1e-6)) << "rank " << k << " after rank " << k - 1;
+        previous = e;
+    }
+    EXPECT_NEAR(previous, full, 1e-9 * full);  // the stored rank is the full model
+    ExtractRequest r;
+    r.rank = 1;
+    EXPECT_GT(rmse(extract_region(*b.reader, r), volume), 2 * full);  // truncation does cut
+    r.rank = stored + 1;
+    EXPECT_THROW(extract_region(*b.reader, r), InvalidArgument);
+}
+
+TEST(CodedBuilder, ConstantAndNearlyConstantRegionsBecomeConstantBricks) {
+    // x < 28: a ramp; beyond: 3 exactly (y < 15) or 5 with noise far below the step (y >= 15).
+    Tensor<float> v(Shape{60, 30, 30});
+    std::mt19937_64 engine(2);
+    std::uniform_real_distribution<double> tiny(-1e-4, 1e-4);
+    for (std::size_t z = 0; z < 30; ++z)
+        for (std::size_t y = 0; y < 30; ++y)
+            for (std::size_t x = 0; x < 60; ++x)
+                v(x, y, z) = x < 28 ? float(0.1 * double(x + y + z)) : y < 15 ? 3.f : float(5 + tiny(engine));
+    test::TempDir dir;
+    const double step = 0.01;
+    const CodedBuild b = build(dir, v, 12, step, "k.tamr");
+    EXPECT_GE(b.report.constant_per_level[0], 4u);
+    const Octree& o = b.reader->octree();
+    std::size_t coded = 0;
+    for (std::uint64_t id = 0; id < o.brick_count(0); ++id) coded += !b.reader->entry(id).is_constant();
+    EXPECT_GT(coded, 0u);
+    const Tensor<float> back = extract_region(*b.reader, ExtractRequest{});
+    for (std::size_t z = 0; z < 30; ++z)
+        for (std::size_t y = 0; y < 30; ++y)
+            for (std::size_t x = 44; x < 60; ++x) {
+                if (y < 12) ASSERT_EQ(back(x, y, z), 3.f) << x << "," << y << "," << z;
+                if (y >= 24) ASSERT_NEAR(back(x, y, z), 5.f, 2e-4) << x << "," << y << "," << z;
+            }
+    EXPECT_LT(rmse(back, v), step / std::sqrt(12.0) * 1.5);
+}
+
+TEST(CodedBuilder, BadStepsAreRejected) {
+    test::TempDir dir;
+    auto source = test::raw_source(dir, source_volume());
+    for (double step : {std::numeric_limits<double>::infinity()}) {
+        BrickedBuildOptions options;
+        options.step.step = step;
+        ContainerHeader h;
+        h.dims = {70, 45, 61};
+        ContainerWriter writer(dir / "bad.tamr", h);
+        EXPECT_THROW(build_bricked(*source, writer, options), InvalidArgument) << step;
+    }
+    BrickedBuildOptions growth;
+    growth.step.step = 0.01;
+    growth.level_step_growth = 0.5;
+    ContainerHeader h;
+    h.dims = {70, 45, 61};
+    ContainerWriter writer(dir / "bad.tamr", h);
+    EXPECT_THROW(build_bricked(*source, writer, growth), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace tamr
