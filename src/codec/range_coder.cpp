@@ -66,7 +66,9 @@ std::vector<unsigned char> RangeEncoder::finish() {
 }
 
 RangeDecoder::RangeDecoder(std::span<const unsigned char> bytes) : bytes_(bytes) {
-    for (int i = 0; i < 5; ++i) code_ = (code_ << 8) | next();
+    // The encoder's first byte is always 0 (the empty cache): anything else is not its stream.
+    if (next() != 0) overrun_ = true;
+    for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next();
 }
 
 unsigned RangeDecoder::decode(BitModel& model) {

@@ -14,7 +14,7 @@ namespace {
 std::int32_t code_of(double x, double inverse_step, double deadzone) {
     const double m = std::floor(std::fabs(x) * inverse_step - deadzone + 0.5);
     if (m <= 0) return 0;
-    if (m > double(kMaxCoefficientCode))
+    if (!(m <= double(kMaxCoefficientCode)))  // also NaN
         throw InvalidArgument("quantization step too fine: a coefficient needs a code above 2^30");
     return static_cast<std::int32_t>(x < 0 ? -m : m);
 }

@@ -64,6 +64,8 @@ class Builder {
 public:
     Builder(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& o)
         : source_(source), options_(o), octree_(source.dims(), o.inner, o.border), writer_(&sink) {
+        if (std::isnan(o.step.step) || o.step.step < 0)
+            throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
         if (coded() && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) || !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
             throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
         if (!coded() && (o.rank < 1 || o.rank > octree_.brick_size()))

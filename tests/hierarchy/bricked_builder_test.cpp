@@ -67,7 +67,10 @@ TEST(BrickedBuilder, LevelZeroAtFullRankEqualsThePerBrickReferenceReconstruction
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
                 for (std::size_t x = box.begin[0]; x < box.end[0]; ++x)
-                    ASSERT_EQ(level0(x, y, z), decoded(x - box.begin[0] + 2, y - box.begin[1] + 2, z - box.begin[2] + 2));
+                    // The same decode, but extraction runs it on the pool where the per-brick
+                    // call may split its products across threads: equal up to float rounding.
+                    ASSERT_NEAR(level0(x, y, z), decoded(x - box.begin[0] + 2, y - box.begin[1] + 2, z - box.begin[2] + 2),
+                                1e-5f);
     }
     // And it approximates the volume (rank 16 of smooth blobs, 8-bit log core).
     EXPECT_GT(compare(b.volume.view(), level0.view()).psnr_db(), 35.0);

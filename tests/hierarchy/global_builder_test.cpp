@@ -194,7 +194,9 @@ TEST(GlobalBuilder, ExactRankVolumeIsReconstructedToFloatPrecisionAtEveryLevel) 
     EXPECT_LT(test::max_abs_difference<float>(level0.view(), v.view()), 1e-4 * scale);
     const Tensor<float> level1 = extract_region(*b.reader, ExtractRequest{1, 0, {}});
     EXPECT_LT(test::max_abs_difference<float>(level1.view(), downsample(v).view()), 1e-4 * scale);
-    EXPECT_GT(b.report.fits.back(), 1 - 1e-4);
+    // The ALS fit estimate loses digits to cancellation in float near 1 (docs/decisions.md,
+    // "HOOI's products"); the reconstructions above are the exact check.
+    EXPECT_GT(b.report.fits.back(), 1 - 1e-3);
     // A full-rank LOD error is the float rounding only.
     for (std::uint64_t i = 0; i < b.reader->brick_count(); ++i)
         if (b.reader->entry(i).brick.level == 0) EXPECT_LT(b.reader->entry(i).lod_errors[2], 1e-3 * scale);

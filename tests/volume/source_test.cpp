@@ -84,7 +84,11 @@ TEST(VolumeSource, NonFiniteSamplesAreRejectedWithTheirPositionUnlessAccepted) {
     OpenOptions clamp = raw_options({4, 3, 2}, DType::f32);
     clamp.nonfinite = NonFinite::clamp;
     const Tensor<float> c = open_volume(path, clamp)->read_all();
-    EXPECT_EQ(c(3, 2, 1), std::numeric_limits<float>::max());
+    // +Inf becomes the largest finite sample (not FLT_MAX, which no arithmetic survives).
+    float finite_max = -std::numeric_limits<float>::infinity();
+    for (float x : v.values())
+        if (std::isfinite(x)) finite_max = std::max(finite_max, x);
+    EXPECT_EQ(c(3, 2, 1), finite_max);
 }
 
 TEST(VolumeSource, RawNeedsDimsAndTypeAndAMatchingSize) {

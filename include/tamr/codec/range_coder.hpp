@@ -46,7 +46,7 @@ public:
     /// True when the decoder consumed exactly the encoder's bytes: neither fewer (garbage after
     /// the stream) nor more (a truncated stream).
     bool finished_exactly() const { return at_ == bytes_.size() && !overrun_; }
-    /// True once the decoder has read past the end of its bytes.
+    /// True once the decoder has read past the end of its bytes, or its first byte was not 0.
     bool overran() const { return overrun_; }
 
 private:
@@ -74,7 +74,9 @@ struct IntegerModel {
 
 /// Codes a signed integer with |v| < 2^31 in `model`.
 void encode_integer(RangeEncoder& encoder, IntegerModel& model, std::int64_t value);
-/// Decodes one; throws FormatError naming `what` for an exponent past IntegerModel::kMaxExponent.
+/// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
+/// one: a first byte other than the encoder's 0). No stream, however corrupt, loops longer
+/// than kMaxExponent steps.
 std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, const std::string& what);
 
 }  // namespace tamr
