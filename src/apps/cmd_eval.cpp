@@ -260,6 +260,7 @@ struct StudyOptions {
     InputOptions in;
     std::string output;
     std::string ta_ranks, bricked_ranks = "6,10,16", global_ranks = "16,24,32", zfp_rates = "0.25,0.5,1,2,4,8";
+    std::string coded_steps = "0.0015,0.003,0.006,0.012,0.024,0.048,0.096", zfp_tolerances = "1e-4,3e-4,1e-3,3e-3,1e-2,3e-2";
     std::string wavelets = "haar,d4,cdf97";
     std::string ranks, range;
     std::size_t slice = std::size_t(-1);
@@ -273,7 +274,7 @@ std::vector<Wavelet> parse_wavelets(const std::string& text) {
     return out;
 }
 
-std::vector<double> parse_rates(const std::string& text) {
+std::vector<double> parse_rates(const std::string& text, const std::string& what) {
     std::vector<double> out;
     std::stringstream in(text);
     for (std::string item; std::getline(in, item, ',');) {
@@ -285,7 +286,7 @@ std::vector<double> parse_rates(const std::string& text) {
         } catch (const std::exception&) {
             used = 0;
         }
-        if (used != item.size() || !(v > 0)) throw InvalidArgument("--zfp-rates: '" + item + "' is not a positive number");
+        if (used != item.size() || !(v > 0)) throw InvalidArgument(what + ": '" + item + "' is not a positive number");
         out.push_back(v);
     }
     return out;
@@ -301,7 +302,9 @@ void run_rd(const StudyOptions& o) {
     r.ta_ranks = optional_sizes(o.ta_ranks, "--ta-ranks");
     r.bricked_ranks = optional_sizes(o.bricked_ranks, "--bricked-ranks");
     r.global_ranks = optional_sizes(o.global_ranks, "--global-ranks");
-    r.zfp_rates = o.zfp_rates == "none" ? std::vector<double>{} : parse_rates(o.zfp_rates);
+    r.zfp_rates = o.zfp_rates == "none" ? std::vector<double>{} : parse_rates(o.zfp_rates, "--zfp-rates");
+    r.coded_steps = o.coded_steps == "none" ? std::vector<double>{} : parse_rates(o.coded_steps, "--coded-steps");
+    r.zfp_tolerances = o.zfp_tolerances == "none" ? std::vector<double>{} : parse_rates(o.zfp_tolerances, "--zfp-tolerances");
     r.wavelets = o.wavelets == "none" ? std::vector<Wavelet>{} : parse_wavelets(o.wavelets);
     const TemporaryDirectory scratch("tamr_rd_");
     r.scratch = scratch.path();
@@ -409,6 +412,12 @@ void add_eval_command(CLI::App& app) {
     r->add_option("--global-ranks", rd->global_ranks, "Model-2 ranks as stored, or none")->capture_default_str();
     r->add_option("--wavelets", rd->wavelets, "haar,d4,cdf97 or a subset, or none")->capture_default_str();
     r->add_option("--zfp-rates", rd->zfp_rates, "ZFP fixed rates in bits per value, or none")->capture_default_str();
+    r->add_option("--coded-steps", rd->coded_steps,
+                  "Model 1 rate–distortion mode (64^3 bricks): core steps as fractions of the value range, or none")
+        ->capture_default_str();
+    r->add_option("--zfp-tolerances", rd->zfp_tolerances,
+                  "ZFP fixed accuracy: error tolerances as fractions of the value range, or none")
+        ->capture_default_str();
     r->callback([rd] { run_rd(*rd); });
 
     auto fe = std::make_shared<StudyOptions>();

@@ -17,6 +17,7 @@
 #include "tamr/store/build_header.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/raw.hpp"
 
 namespace tamr {
 
@@ -108,7 +109,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         points.push_back(point("ta", std::to_string(r), 32.0 * double(nnc) / double(voxels), nnc,
                                compare(volume.view(), reconstruct(m).view())));
     }
-    if (!o.bricked_ranks.empty() || !o.global_ranks.empty()) {
+    if (!o.bricked_ranks.empty() || !o.global_ranks.empty() || !o.coded_steps.empty()) {
         if (o.scratch.empty()) throw InvalidArgument("rd: a scratch directory for the containers");
         std::filesystem::create_directories(o.scratch);
     }
@@ -130,6 +131,16 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         BrickedBuildOptions b;
         b.rank = r;
         stored("tamr-bricked", r, b, build_bricked);
+    }
+    const ValueRange range = value_range<float>(volume.view());
+    const double span = range.max - range.min;
+    for (std::size_t i = 0; i < o.coded_steps.size() && span > 0; ++i) {
+        BrickedBuildOptions b;
+        b.inner = 60;
+        b.step.step = o.coded_steps[i] * span;
+        b.step.deadzone = 0.1;
+        stored("tamr-bricked-coded", i, b, build_bricked);
+        points.back().param = fmt::format("{}", o.coded_steps[i]);
     }
     for (const std::size_t r : o.global_ranks) {
         GlobalBuildOptions b;
@@ -153,6 +164,15 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         zfp_decompress(z, back.data());
         points.push_back(point("zfp", fmt::format("{}", rate), z.bits_per_voxel(), static_cast<std::uint64_t>(z.bytes() * 8 / 32),
                                compare(volume.view(), back.view())));
+    }
+    for (const double tolerance : o.zfp_tolerances) {
+        if (!(span > 0)) break;
+        say(fmt::format("zfp accuracy {}", tolerance));
+        const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::accuracy, tolerance * span});
+        Tensor<float> back(volume.shape(), uninitialized);
+        zfp_decompress(z, back.data());
+        points.push_back(point("zfp-accuracy", fmt::format("{}", tolerance), z.bits_per_voxel(),
+                               static_cast<std::uint64_t>(z.bytes() * 8 / 32), compare(volume.view(), back.view())));
     }
     return points;
 }
