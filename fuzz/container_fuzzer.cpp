@@ -156,7 +156,7 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
         }
         case 1: {  // an index entry field
             const std::uint64_t count = c.brick_count();
-            if (count == 0 || c.entry(count - 1) + ContainerBytes::kEntryBytes > size) break;
+            if (count == 0 || !c.index_inside()) break;
             const std::size_t e = c.entry(rng() % count);
             static const std::size_t u32_fields[] = {0, 4, 8, 12, 16, 20};
             switch (rng() % 4) {
@@ -177,7 +177,7 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
         }
         default: {  // a field of a payload's header, or a byte of its body
             const std::uint64_t count = c.brick_count();
-            if (count == 0 || c.entry(count - 1) + ContainerBytes::kEntryBytes > size) break;
+            if (count == 0 || !c.index_inside()) break;
             const std::uint64_t id = rng() % count;
             if (c.constant(id)) break;
             const std::size_t e = c.entry(id);

@@ -260,7 +260,7 @@ struct StudyOptions {
     InputOptions in;
     std::string output;
     std::string ta_ranks, bricked_ranks = "6,10,16", global_ranks = "16,24,32", zfp_rates = "0.25,0.5,1,2,4,8";
-    std::string coded_steps = "0.0015,0.003,0.006,0.012,0.024,0.048,0.096", zfp_tolerances = "1e-4,3e-4,1e-3,3e-3,1e-2,3e-2";
+    std::string coded_steps = "0.0015,0.003,0.006,0.012,0.024,0.048,0.096", zfp_tolerances = "1e-3,3e-3,1e-2,3e-2,0.1,0.3";
     std::string wavelets = "haar,d4,cdf97";
     std::string ranks, range;
     std::size_t slice = std::size_t(-1);

@@ -32,6 +32,12 @@ struct ContainerBytes {
     void put(std::size_t at, V v) {
         std::memcpy(bytes.data() + at, &v, sizeof(V));
     }
+    /// True when the header's index offset and bytes lie inside the file (no overflow).
+    bool index_inside() const {
+        if (bytes.size() < 512) return false;
+        const auto index = get<std::uint64_t>(kIndexOffset), index_bytes = get<std::uint64_t>(kIndexBytes);
+        return index >= 512 && index <= bytes.size() && index_bytes <= bytes.size() - index;
+    }
     std::uint64_t brick_count() const { return get<std::uint64_t>(kIndexBytes) / kEntryBytes; }
     std::size_t entry(std::uint64_t id) const { return static_cast<std::size_t>(get<std::uint64_t>(kIndexOffset) + id * kEntryBytes); }
     bool constant(std::uint64_t id) const { return get<std::uint32_t>(entry(id) + kEntryFlags) & 1u; }
@@ -47,9 +53,11 @@ struct ContainerBytes {
         const auto index = get<std::uint64_t>(kIndexOffset), index_bytes = get<std::uint64_t>(kIndexBytes);
         if (index <= bytes.size() && index_bytes <= bytes.size() - index) {
             for (std::uint64_t id = 0; id < index_bytes / kEntryBytes; ++id) {
-                const std::size_t e = entry(id);
+                // From the offset read once: an index laid over the header would otherwise
+                // move itself as its checksums are written.
+                const std::size_t e = static_cast<std::size_t>(index + id * kEntryBytes);
                 const auto offset = get<std::uint64_t>(e + kEntryOffset), size = get<std::uint64_t>(e + kEntrySize);
-                if (!constant(id) && offset <= bytes.size() && size <= bytes.size() - offset)
+                if (!(get<std::uint32_t>(e + kEntryFlags) & 1u) && offset <= bytes.size() && size <= bytes.size() - offset)
                     put(e + kEntryChecksum, hash(offset, size));
             }
             put(kIndexChecksum, hash(index, index_bytes));
