@@ -58,6 +58,32 @@ void write_seed(const char* path) {
     w.finish();
 }
 
+// A small valid coded container (the rate–distortion payloads, version 2): beside the first seed.
+void write_coded_seed(const std::string& path) {
+    tamr::ContainerHeader h;
+    h.dims = {40, 20, 10};
+    h.rank = 32;
+    h.quantization = tamr::coded_quantization_scheme();
+    h.step = 0.5;
+    tamr::ContainerWriter w(path, h);
+    const tamr::Octree o = h.octree();
+    for (std::uint64_t id = 0; id < o.total_bricks(); ++id) {
+        tamr::QuantizedTucker q;
+        q.dims = {32, 32, 32};
+        q.ranks = {3, 2, 4};
+        q.allocate();
+        q.core[0] = 40 + int(id);
+        q.core[5] = -3;
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t c = 0; c < q.ranks[n]; ++c) {
+                q.factor_exponents[n][c] = static_cast<std::uint8_t>(20 + c);
+                for (std::size_t row = 0; row < 32; ++row) q.factors[n][row + 32 * c] = int((row * 7 + c * 3) % 11) - 5;
+            }
+        w.add_brick(o.brick(id), tamr::encode_coded(q, 0.5f, {32, 32, 32}), 4, {});
+    }
+    w.finish();
+}
+
 // A small valid model-2 container (global bases, a few cores): written beside the first seed.
 void write_global_seed(const std::string& path) {
     tamr::ContainerHeader h;
@@ -261,6 +287,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
     if (const char* seed = std::getenv("TAMR_FUZZ_SEED")) {
         write_seed(seed);
         write_global_seed(std::filesystem::path(seed).replace_extension("").string() + "_global.tamr");
+        write_coded_seed(std::filesystem::path(seed).replace_extension("").string() + "_coded.tamr");
         std::exit(0);
     }
     return 0;
