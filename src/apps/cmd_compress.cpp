@@ -36,6 +36,7 @@ struct CompressOptions {
     std::size_t brick = 0;       // 0: 32 (bricked) or 64 (global)
     std::size_t rank = 0;        // 0: 16 (bricked) or 32 (global)
     std::size_t border = 6;      // global only
+    bool border_given = false;   // else 2 in the rate–distortion mode (its bytes: (B+2W)^3 per core)
     std::string lod_ranks;       // global only
     std::string block_order = "weighted";
     std::string quant;
@@ -158,25 +159,41 @@ struct CodedBuild {
     double seconds = 0;
 };
 
-CodedBuild build_coded_bricked(const CompressOptions& o, double step, const std::filesystem::path& path, const std::string& label) {
+CodedBuild build_coded(const CompressOptions& o, double step, const std::filesystem::path& path, const std::string& label) {
     auto source = open_input(o.input, o.in);
-    BrickedBuildOptions options;
-    options.border = 2;
-    options.inner = (o.brick ? o.brick : 64) - 2 * options.border;
-    options.step = {step, o.factor_scale, o.deadzone};
-    options.level_step_growth = o.level_growth;
-    const ContainerHeader header = container_header(source->info(), options);
+    refuse_huge_values(*source);
+    const bool global = o.model == "global";
+    BrickedBuildOptions bricked;
+    GlobalBuildOptions model2;
+    if (global) {
+        model2.inner = o.brick ? o.brick : 64;
+        model2.border = o.border_given ? o.border : 2;
+        // The bases span every row block at full rank unless --rank asks for fewer columns.
+        model2.rank = o.rank ? o.rank : model2.inner + 2 * model2.border;
+        model2.lod_ranks = o.lod_ranks.empty() ? default_lod_ranks(model2.rank) : parse_rank_list(o.lod_ranks);
+        model2.hooi.iterations = o.iterations ? o.iterations : 2;
+        model2.hooi.seed = o.seed;
+        model2.step = {step, o.factor_scale, o.deadzone};
+        model2.level_step_growth = o.level_growth;
+    } else {
+        bricked.border = 2;
+        bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;
+        bricked.step = {step, o.factor_scale, o.deadzone};
+        bricked.level_step_growth = o.level_growth;
+    }
+    const ContainerHeader header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);
     ContainerWriter writer(path, header);
     const Octree octree = header.octree();
     Progress progress(label, octree.total_bricks(), "bricks");
     std::uint64_t reported = 0;
-    options.progress = [&](std::uint64_t done, std::uint64_t, std::uint64_t) {
+    const auto on_progress = [&](std::uint64_t done, std::uint64_t, std::uint64_t) {
         progress.advance(done - reported);
         reported = done;
     };
+    bricked.progress = model2.progress = on_progress;
     Stopwatch watch;
     CodedBuild out;
-    out.report = build_bricked(*source, writer, options);
+    out.report = global ? build_global(*source, writer, model2) : build_bricked(*source, writer, bricked);
     writer.finish();
     progress.finish();
     out.seconds = watch.seconds();
@@ -186,11 +203,13 @@ CodedBuild build_coded_bricked(const CompressOptions& o, double step, const std:
 }
 
 void run_compress_coded(const CompressOptions& o) {
-    if (o.rank) throw InvalidArgument("--rank has no effect with --psnr, --rmse, --bpv or --step (ranks follow from the target)");
+    if (o.rank && o.model != "global")
+        throw InvalidArgument("--rank has no effect with --psnr, --rmse, --bpv or --step (ranks follow from the target)");
     if (!o.quant.empty()) throw InvalidArgument("--quant has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
     if (o.zstd) throw InvalidArgument("--zstd has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
-    if (o.iterations) throw InvalidArgument("--iterations has no effect with --psnr, --rmse, --bpv or --step (one HOSVD per brick)");
-    if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
+    if (o.iterations && o.model != "global")
+        throw InvalidArgument("--iterations has no effect with --psnr, --rmse, --bpv or --step (one HOSVD per brick)");
+    if (!o.lod_ranks.empty() && o.model != "global") throw InvalidArgument("--lod-ranks is for --model global");
     const std::optional<RateTarget> target = rate_target(o);
     const std::filesystem::path output = o.output;
     Stopwatch watch;
@@ -212,7 +231,7 @@ void run_compress_coded(const CompressOptions& o) {
     std::size_t kept = 0;
     ValueRange range;
     if (!target) {
-        builds.push_back(build_coded_bricked(o, o.step, output, "compressing"));
+        builds.push_back(build_coded(o, o.step, output, "compressing"));
         range = builds[0].report.range;
     } else {
         {
@@ -223,7 +242,7 @@ void run_compress_coded(const CompressOptions& o) {
         while (true) {
             const double step = search.next_step();
             paths.push_back(trial_path(paths.size()));
-            builds.push_back(build_coded_bricked(o, step, paths.back(),
+            builds.push_back(build_coded(o, step, paths.back(),
                                                  fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
             const StepTrial& t = builds.back().trial;
             log_info(fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
@@ -243,7 +262,8 @@ void run_compress_coded(const CompressOptions& o) {
     }
     const CodedBuild& b = builds[kept];
     const double psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;
-    std::printf("tamr compress: %s -> %s (model 1, coded: step %.5g%s)\n", o.input.c_str(), o.output.c_str(), b.trial.step,
+    std::printf("tamr compress: %s -> %s (model %d, coded: step %.5g%s)\n", o.input.c_str(), o.output.c_str(),
+                o.model == "global" ? 2 : 1, b.trial.step,
                 target ? (", target " + target->to_string()).c_str() : "");
     auto reader = ContainerReader::open(output);
     print_levels(reader->octree(), b.report);
@@ -268,8 +288,7 @@ void run_compress(const CompressOptions& o) {
         set_default_thread_count(o.threads);
         set_blas_threads(static_cast<int>(o.threads));
     }
-    if (o.coded() && o.model == "bricked") return run_compress_coded(o);
-    if (o.coded()) throw InvalidArgument("--psnr, --rmse, --bpv and --step are not built for --model global yet");
+    if (o.coded()) return run_compress_coded(o);
     if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)
         throw InvalidArgument("--factor-scale, --deadzone and --level-growth need --psnr, --rmse, --bpv or --step");
     if (o.model == "global") return run_compress_global(o);
@@ -326,8 +345,11 @@ void add_compress_command(CLI::App& app) {
                     "bricked: stored brick edge, inner + 2 x 2 border (default 32); global: inner brick edge B (default 64)")
         ->check(CLI::Range(8, 4096));
     cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));
-    cmd->add_option("--border", o->border, "global: voxels of neighbour overlap on each side (2 for gradients + 4 of context)")
+    cmd->add_option("--border", o->border,
+                    "global: voxels of neighbour overlap on each side (2 for gradients + 4 of context; 2 in the "
+                    "rate–distortion mode)")
         ->check(CLI::Range(0, 64))
+        ->each([o](const std::string&) { o->border_given = true; })
         ->capture_default_str();
     cmd->add_option("--lod-ranks", o->lod_ranks, "global: ranks whose RMSE every brick records (default 8,10,12,16,24,32)");
     cmd->add_option("--block-order", o->block_order,

@@ -41,7 +41,7 @@ struct LodSums {
 // Per-thread work buffers.
 struct Workspace {
     Tensor<double> block, result, scratch, truncated, gram_product, gram[3];
-    Tensor<float> region, core, core_scratch;
+    Tensor<float> region, core, core_scratch, reconstruction;
 };
 Workspace& workspace() {
     thread_local Workspace w;
@@ -59,6 +59,8 @@ public:
     GlobalBuilder(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& o)
         : source_(source), sink_(sink), options_(o), octree_(source.dims(), o.inner, o.border) {
         if (o.rank < 1 || o.rank > 1024) throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, 1024]");
+        if (std::isnan(o.step.step) || o.step.step < 0 || !std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
+            throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor finite and positive");
         if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");
         for (std::size_t i = 0; i < o.lod_ranks.size(); ++i) {
             if (o.lod_ranks[i] < 1 || o.lod_ranks[i] > o.rank)
@@ -140,6 +142,7 @@ public:
         for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level.push_back(constants_[l].load());
         report_.payload_bytes = payload_bytes_.load();
         report_.source_voxels = source_.info().voxels();
+        report_.level0_squared_error = level0_squared_error_;
         report_.times.add("cores", thread_seconds_[0]);
         report_.times.add("encode", thread_seconds_[1]);
         report_.times.add("lod", thread_seconds_[2]);
@@ -322,8 +325,19 @@ private:
                 std::copy_n(ring.slice(rows[2][0] + z) + ring.dims()[0] * (rows[1][0] + y) + rows[0][0], jx,
                             w.region.data() + jx * (y + jy * z));
         const auto [mn, mx] = std::minmax_element(w.region.data(), w.region.data() + w.region.numel());
-        const bool constant = *mn == *mx;
-        const float value = *mn;
+        bool constant = *mn == *mx;
+        float value = *mn;
+        const bool coded = options_.step.step > 0;
+        StepQuantization quantization = options_.step;
+        quantization.step *= std::pow(options_.level_step_growth, double(level));
+        if (coded && !constant) {
+            // Below the step's own noise (variance step²/12) a brick is its mean.
+            double sum = 0, squares = 0;
+            for (float v : w.region.values()) sum += v;
+            const double n = double(w.region.numel());
+            for (float v : w.region.values()) squares += (v - sum / n) * (v - sum / n);
+            if (squares / n <= quantization.step * quantization.step / 12) constant = true, value = float(sum / n);
+        }
         double core_seconds = 0, encode_seconds = 0;
         std::vector<unsigned char> payload;
         Tensor<float> core;
@@ -335,15 +349,32 @@ private:
             core_seconds = watch.seconds();
             watch.restart();
             const BaseReference base{static_cast<std::uint32_t>(level), id.position};
-            payload = encode_core(w.core, {static_cast<std::uint32_t>(jx), static_cast<std::uint32_t>(jy),
-                                           static_cast<std::uint32_t>(jz)},
-                                  options_.quantization, base, options_.payload);
-            // The errors are those of what is stored: the dequantized core.
-            core = BrickPayload::parse(payload).model().core;
-            stored_rank = static_cast<std::uint32_t>(std::max({core.dim(0), core.dim(1), core.dim(2)}));
+            const std::array<std::uint32_t, 3> dims{static_cast<std::uint32_t>(jx), static_cast<std::uint32_t>(jy),
+                                                    static_cast<std::uint32_t>(jz)};
+            if (coded) {
+                TuckerModel<float> m;
+                m.core = w.core;
+                const QuantizedTucker q = quantize_with_step(m, quantization);
+                if (q.ranks[0] == 0) {
+                    constant = true;
+                    double sum = 0;
+                    for (float v : w.region.values()) sum += v;
+                    value = float(sum / double(w.region.numel()));
+                } else {
+                    payload = encode_coded(q, float(quantization.step), dims, base);
+                }
+            } else {
+                payload = encode_core(w.core, dims, options_.quantization, base, options_.payload);
+            }
+            if (!constant) {
+                // The errors are those of what is stored: the dequantized core.
+                core = BrickPayload::parse(payload).model().core;
+                stored_rank = static_cast<std::uint32_t>(std::max({core.dim(0), core.dim(1), core.dim(2)}));
+            }
             encode_seconds = watch.seconds();
             watch.restart();
         }
+        if (level == 0) level0_error(id, rows, constant ? nullptr : &core, value);
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
         // slices went by.
         LodSums sums;
@@ -379,6 +410,41 @@ private:
         thread_seconds_[1] += encode_seconds;
         thread_seconds_[2] += lod_seconds;
         if (options_.progress) options_.progress(done, octree_.total_bricks(), bytes_read_);
+    }
+
+    // Level 0 at full rank against the source over the brick's inner voxels, rounded to the
+    // source's sample type as extraction writes it (BuildReport::level0_squared_error).
+    void level0_error(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const Tensor<float>* core,
+                      float value) {
+        Workspace& w = workspace();
+        const Tensor<float>* back = nullptr;
+        if (core) {
+            std::array<TensorView<const float>, 3> m;
+            for (std::size_t n = 0; n < 3; ++n) {
+                const Tensor<float>& basis = bases_.block(0, n, id.position[n]).basis;
+                m[n] = TensorView<const float>(basis.data(), Shape{basis.dim(0), core->dim(n)});
+            }
+            multi_ttm<float>(core->view(), m, Op::none, w.reconstruction, w.core_scratch);
+            back = &w.reconstruction;
+        }
+        const DType type = source_.info().dtype;
+        const bool integer = !dtype_is_float(type);
+        const double lo = dtype_lowest(type), hi = dtype_highest(type);
+        std::array<std::array<std::size_t, 2>, 3> inner;
+        for (std::size_t n = 0; n < 3; ++n) inner[n] = brick_fine_rows(octree_, 0, n, id.position[n]);
+        const std::size_t jx = rows[0][1] - rows[0][0], jy = rows[1][1] - rows[1][0];
+        double sum = 0;
+        for (std::size_t z = inner[2][0]; z < inner[2][1]; ++z)
+            for (std::size_t y = inner[1][0]; y < inner[1][1]; ++y)
+                for (std::size_t x = inner[0][0]; x < inner[0][1]; ++x) {
+                    const std::size_t at = (x - rows[0][0]) + jx * ((y - rows[1][0]) + jy * (z - rows[2][0]));
+                    double v = back ? back->data()[at] : value;
+                    if (integer) v = std::clamp(std::nearbyint(v), lo, hi);
+                    const double e = v - double(w.region.data()[at]);
+                    sum += e * e;
+                }
+        std::lock_guard lock(progress_mutex_);
+        level0_squared_error_ += sum;
     }
 
     // RMSE per LOD rank from the sums (decisions.md, "LOD errors"): with A' = A - mu and R the
@@ -437,6 +503,7 @@ private:
     std::map<std::uint64_t, LodSums> pending_;
     std::mutex lod_mutex_, progress_mutex_;
     std::vector<std::atomic<std::uint64_t>> constants_;
+    double level0_squared_error_ = 0;
     std::atomic<std::uint64_t> payload_bytes_{0}, bricks_done_{0};
     std::uint64_t bytes_read_ = 0;
     double thread_seconds_[3] = {0, 0, 0};

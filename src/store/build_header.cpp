@@ -37,6 +37,10 @@ ContainerHeader container_header(const VolumeInfo& source, const GlobalBuildOpti
     h.border = static_cast<std::uint32_t>(o.border);
     h.rank = static_cast<std::uint32_t>(o.rank);
     h.quantization = o.quantization;
+    if (o.step.step > 0) {
+        h.quantization = coded_quantization_scheme();
+        h.step = o.step.step;
+    }
     h.lod_ranks = o.lod_ranks;
     return h;
 }

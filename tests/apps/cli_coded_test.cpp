@@ -69,11 +69,12 @@ protected:
     }
 
     // --psnr P for two P: the extraction's PSNR is in [P, P + 1], and no trial file is left.
-    void expect_psnr_targets_met(DType type) {
+    void expect_psnr_targets_met(DType type, const std::string& model = "") {
         const Tensor<float> source = write_volume("v.raw", type);
         for (double p : {38.0, 46.0}) {
             const std::string target = std::to_string(int(p));
-            const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(type) + " -o " + at("c.tamr") + " --psnr " + target);
+            const Outcome c =
+                tamr("-q compress " + at("v.raw") + raw_options(type) + " -o " + at("c.tamr") + " --psnr " + target + model);
             ASSERT_EQ(c.status, 0) << c.err;
             const double psnr = extracted_psnr(at("c.tamr"), source, type);
             EXPECT_GE(psnr, p) << dtype_name(type) << " --psnr " << target;
@@ -88,6 +89,10 @@ protected:
 TEST_F(CliCoded, PsnrTargetsLandInTheirOneDecibelWindowAsExtractedForU8) { expect_psnr_targets_met(DType::u8); }
 
 TEST_F(CliCoded, PsnrTargetsLandInTheirOneDecibelWindowAsExtractedForI16) { expect_psnr_targets_met(DType::i16); }
+
+TEST_F(CliCoded, PsnrTargetsLandInTheirWindowForModelTwo) {
+    expect_psnr_targets_met(DType::u8, " --model global --brick 32 --border 2");
+}
 
 TEST_F(CliCoded, RmseTargetIsMetAsExtracted) {
     const Tensor<float> source = write_volume("v.raw", DType::i16);
@@ -137,7 +142,7 @@ TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {
     const std::string base = "-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr");
     for (const char* extra : {" --psnr 40 --rank 8", " --psnr 40 --quant \"U:16lin B:8log+\"", " --bpv 1 --rank 4", " --rmse 2 --zstd",
                               " --psnr 40 --rmse 2", " --psnr 40 --step 1", " --step 0", " --step -1", " --bpv 0", " --rmse -3",
-                              " --psnr 40 --model global"}) {
+                              " --psnr 40 --model global --quant \"B:8log+\"", " --psnr 40 --model global --zstd"}) {
         const Outcome r = tamr(base + extra);
         EXPECT_NE(r.status, 0) << extra;
         EXPECT_LT(r.status, 128) << extra << "\n" << r.err;

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/global_hooi.hpp"
@@ -43,6 +44,11 @@ struct GlobalBuildOptions {
     PayloadOptions payload;
     GlobalHooiOptions hooi;
     GlobalBasesOptions bases;
+    /// Rate–distortion mode when step.step > 0 (as BrickedBuildOptions::step): every core is
+    /// quantized at this one step (level L: step · level_step_growth^L), its ranks per mode
+    /// follow, and it is entropy coded; `quantization` and `payload` are then unused.
+    StepQuantization step;
+    double level_step_growth = 2;
     /// Ranks whose LOD error every brick records, ascending, each in [1, rank], at most 8.
     std::vector<std::uint32_t> lod_ranks = kDefaultLodRanks;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read).
