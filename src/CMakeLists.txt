@@ -1,5 +1,5 @@
 tamr_add_module(core
-  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp
+  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp
   DEPENDS Threads::Threads)
 
 tamr_add_module(tensor

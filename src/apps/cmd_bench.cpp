@@ -212,6 +212,70 @@ void run_bench_decode(const BenchOptions& o) {
                     zfp_psnr, zfp_rate / 1e6, voxels_per_second / zfp_rate);
 }
 
+struct LevelBenchOptions {
+    std::string container, original;
+    InputOptions in;
+    double seconds = 3;
+    bool zfp = true;
+    bool json = false;
+};
+
+// Whole-level decode as a user meets it: level 0 of a real container into one full volume
+// (extract_region: entropy decoding, reconstruction, the inner parts placed), only the volume's
+// own voxels counted; ZFP decompresses the same volume at the same PSNR (its fixed-accuracy
+// mode, the tolerance bisected), both on every thread.
+void run_bench_level(const LevelBenchOptions& o) {
+    const auto reader = ContainerReader::open(o.container);
+    auto source = open_input(o.original, o.in);
+    if (source->dims() != reader->header().dims) throw InvalidArgument("bench level: the original's dims differ from the container's");
+    const Tensor<float> original = source->read_all();
+    const double voxels = double(original.numel());
+    Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
+    const ErrorAccumulator tamr_error = compare(original.view(), level0.view());
+    std::size_t runs = 0;
+    Stopwatch watch;
+    while (watch.seconds() < o.seconds || runs == 0) {
+        level0 = extract_region(*reader, ExtractRequest{});
+        ++runs;
+    }
+    const double tamr_rate = voxels * double(runs) / watch.seconds();
+    const double tamr_bits = 8.0 * double(reader->file_size()) / voxels;
+    double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
+    if (o.zfp) {
+        const ZfpVolume z = zfp_at_psnr(original.view(), tamr_error.psnr_db());
+        Tensor<float> back(original.shape(), uninitialized);
+        zfp_decompress(z, back.data());
+        zfp_psnr = compare(original.view(), back.view()).psnr_db();
+        zfp_bits = z.bits_per_voxel();
+        std::size_t zruns = 0;
+        Stopwatch zwatch;
+        while (zwatch.seconds() < o.seconds || zruns == 0) {
+            zfp_decompress(z, back.data());
+            ++zruns;
+        }
+        zfp_rate = voxels * double(zruns) / zwatch.seconds();
+    }
+    const std::size_t threads = default_thread_pool().size();
+    if (o.json) {
+        nlohmann::json j;
+        j["container"] = o.container;
+        j["quantization"] = reader->header().quantization.name();
+        j["threads"] = threads;
+        j["voxels"] = original.numel();
+        j["tamr"] = {{"bits_per_voxel", tamr_bits}, {"psnr_db", tamr_error.psnr_db()}, {"voxels_per_second", tamr_rate}};
+        if (o.zfp) j["zfp_accuracy"] = {{"bits_per_voxel", zfp_bits}, {"psnr_db", zfp_psnr}, {"voxels_per_second", zfp_rate}};
+        std::printf("%s\n", j.dump(2).c_str());
+        return;
+    }
+    std::printf("decode level 0 of %s (%s, %s) into one volume, %zu threads:\n", o.container.c_str(),
+                dims_to_string(reader->header().dims).c_str(), reader->header().quantization.name().c_str(), threads);
+    std::printf("  tamr: %.1f Mvoxel/s of the volume's voxels, %.3f bits/voxel, %.2f dB\n", tamr_rate / 1e6, tamr_bits,
+                tamr_error.psnr_db());
+    if (o.zfp)
+        std::printf("  zfp fixed accuracy at the same PSNR: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
+                    zfp_rate / 1e6, zfp_bits, zfp_psnr, tamr_rate / zfp_rate);
+}
+
 }  // namespace
 
 void add_bench_command(CLI::App& app) {
@@ -230,6 +294,15 @@ void add_bench_command(CLI::App& app) {
     d->add_option("--seconds", o->seconds, "Seconds to decode")->check(CLI::Range(0.1, 600.0))->capture_default_str();
     d->add_flag("--json", o->json, "One JSON object on stdout");
     d->callback([o] { run_bench_decode(*o); });
+    auto l = std::make_shared<LevelBenchOptions>();
+    CLI::App* level = bench->add_subcommand("level", "Whole-level decode of a container into one volume, against ZFP at the same PSNR");
+    level->add_option("container", l->container, ".tamr container")->required();
+    level->add_option("original", l->original, "The volume it was built from")->required();
+    add_input_options(*level, l->in);
+    level->add_option("--seconds", l->seconds, "Seconds to decode each")->check(CLI::Range(0.1, 600.0))->capture_default_str();
+    level->add_flag("!--no-zfp", l->zfp, "Skip the ZFP comparison");
+    level->add_flag("--json", l->json, "One JSON object on stdout");
+    level->callback([l] { run_bench_level(*l); });
 }
 
 }  // namespace tamr::cli

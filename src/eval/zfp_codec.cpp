@@ -1,7 +1,10 @@
 #include "tamr/eval/zfp_codec.hpp"
 
+#include "tamr/eval/metrics.hpp"
+
 #include <zfp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -84,6 +87,33 @@ void zfp_decompress(const ZfpVolume& volume, float* out) {
         zfp_stream_rewind(stream.get());
         if (!zfp_decompress(stream.get(), field.get())) throw Error("zfp: decompression failed");
     });
+}
+
+ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr) {
+    if (!std::isfinite(psnr)) throw InvalidArgument("zfp_at_psnr: the PSNR must be finite");
+    float lo = volume.data()[0], hi = lo;
+    const std::size_t count = volume.dim(0) * volume.dim(1) * volume.dim(2);
+    for (std::size_t i = 0; i < count; ++i) lo = std::min(lo, volume.data()[i]), hi = std::max(hi, volume.data()[i]);
+    if (!(hi > lo)) throw InvalidArgument("zfp_at_psnr: a constant volume");
+    const auto psnr_of = [&](const ZfpVolume& z) {
+        Tensor<float> back(volume.shape(), uninitialized);
+        zfp_decompress(z, back.data());
+        return compare(volume, back.view()).psnr_db();
+    };
+    // Tolerances from range·1e-7 (beyond any float PSNR asked for) to the range itself.
+    double fine = std::log(double(hi - lo) * 1e-7), coarse = std::log(double(hi - lo));
+    ZfpVolume best = zfp_compress(volume, {ZfpSettings::Mode::accuracy, std::exp(fine)});
+    for (int i = 0; i < 20; ++i) {
+        const double middle = 0.5 * (fine + coarse);
+        ZfpVolume z = zfp_compress(volume, {ZfpSettings::Mode::accuracy, std::exp(middle)});
+        if (psnr_of(z) >= psnr) {
+            best = std::move(z);
+            fine = middle;
+        } else {
+            coarse = middle;
+        }
+    }
+    return best;
 }
 
 }  // namespace tamr

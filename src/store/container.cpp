@@ -19,6 +19,7 @@
 #include <random>
 
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 #include "tamr/volume/volume_source.hpp"
 
 namespace tamr {
@@ -155,25 +156,6 @@ void disarm_cleanup(std::size_t slot) {
     g_cleanup[slot].used.store(false, std::memory_order_release);
 }
 
-// "<dir>/<name>.partial-<pid>-<random>", created exclusively: two writers to one name never
-// share a temporary file, and none replaces a file it did not create.
-int create_temporary(const std::filesystem::path& path, std::filesystem::path& temporary) {
-    static std::atomic<std::uint64_t> counter{0};
-    std::random_device entropy;
-    for (int attempt = 0; attempt < 100; ++attempt) {
-        const std::uint64_t tag = (std::uint64_t{entropy()} << 32) ^ entropy() ^ counter.fetch_add(1);
-        char suffix[64];
-        std::snprintf(suffix, sizeof suffix, ".partial-%ld-%016llx", static_cast<long>(::getpid()),
-                      static_cast<unsigned long long>(tag));
-        temporary = path;
-        temporary += suffix;
-        const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-        if (fd >= 0) return fd;
-        if (errno != EEXIST) throw IoError("cannot create " + temporary.string() + ": " + std::strerror(errno));
-    }
-    throw IoError("cannot create a temporary file next to " + path.string() + ": every name taken");
-}
-
 // The rename is durable only once the directory entry is on disk.
 void sync_directory(const std::filesystem::path& file) {
     const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
@@ -227,7 +209,7 @@ void check_header(const ContainerHeader& h) {
 
 ContainerWriter::ContainerWriter(std::filesystem::path path, ContainerHeader header)
     : path_(std::move(path)), header_((check_header(header), std::move(header))), octree_(header_.octree()) {
-    fd_ = create_temporary(path_, temporary_);
+    fd_ = create_temporary_file(path_, temporary_);
     cleanup_slot_ = arm_cleanup(temporary_.string());
     try {
         end_ = kHeaderBytes;

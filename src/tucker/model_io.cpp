@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 
 namespace tamr {
 
@@ -113,8 +114,7 @@ void write_model(const std::filesystem::path& path, const ModelFile& model) {
     }
     w.put(fnv1a(w.bytes().data(), w.bytes().size()));
 
-    std::filesystem::path temporary = path;
-    temporary += ".partial";
+    const std::filesystem::path temporary = reserve_temporary_file(path);
     {
         std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
         if (!out) throw IoError("cannot create " + temporary.string());

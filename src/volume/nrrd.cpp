@@ -11,6 +11,7 @@
 
 #include "formats.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 #include "tamr/core/version.hpp"
 
 namespace tamr::detail {
@@ -193,8 +194,7 @@ namespace {
 class NrrdSink final : public VolumeSink {
 public:
     NrrdSink(const std::filesystem::path& path, const VolumeInfo& info, bool detached) : VolumeSink(info, path) {
-        std::filesystem::path header_tmp = path;
-        header_tmp += ".partial";
+        const std::filesystem::path header_tmp = reserve_temporary_file(path);
         std::string header = "NRRD0004\n# written by tamr " + std::string(kVersion) + "\n";
         header += "type: " + std::string(nrrd_type_name(info.dtype)) + "\ndimension: 3\n";
         header += "sizes: " + std::to_string(info.dims[0]) + " " + std::to_string(info.dims[1]) + " " +
@@ -209,8 +209,7 @@ public:
             std::filesystem::path data = path;
             data.replace_extension(".raw");
             header += "data file: " + data.filename().string() + "\n";
-            std::filesystem::path data_tmp = data;
-            data_tmp += ".partial";
+            const std::filesystem::path data_tmp = reserve_temporary_file(data);
             write_file(header_tmp, header);
             data_ = std::fopen(data_tmp.c_str(), "wb");
             if (!data_) throw IoError("cannot create " + data_tmp.string());

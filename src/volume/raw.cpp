@@ -19,6 +19,7 @@
 
 #include "formats.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 
 namespace tamr {
 
@@ -185,10 +186,14 @@ private:
 class RawSink final : public VolumeSink {
 public:
     RawSink(const std::filesystem::path& path, const VolumeInfo& info) : VolumeSink(info, path) {
-        std::filesystem::path temporary = path;
-        temporary += ".partial";
-        file_ = std::fopen(temporary.c_str(), "wb");
-        if (!file_) throw IoError(os_error("cannot create", temporary));
+        std::filesystem::path temporary;
+        const int fd = create_temporary_file(path, temporary);
+        file_ = ::fdopen(fd, "wb");
+        if (!file_) {
+            ::close(fd);
+            std::filesystem::remove(temporary);
+            throw IoError(os_error("cannot create", temporary));
+        }
         add_output(temporary, path);
     }
     ~RawSink() override {

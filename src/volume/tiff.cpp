@@ -18,6 +18,7 @@
 
 #include "formats.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 
 namespace tamr::detail {
 
@@ -358,8 +359,7 @@ public:
         // directories and strip tables (a few hundred bytes per page, 8 per strip).
         const std::uint64_t strips = info_.dims[2] * ((info_.dims[1] + rows_per_strip_ - 1) / rows_per_strip_);
         const std::uint64_t estimate = info_.bytes() + 1024 * info_.dims[2] + 16 * strips + (1 << 20);
-        std::filesystem::path temporary = path;
-        temporary += ".partial";
+        const std::filesystem::path temporary = reserve_temporary_file(path);
         file_ = std::make_unique<TiffFile>(temporary, estimate >= limit ? "w8l" : "wl");
         add_output(temporary, path);
     }

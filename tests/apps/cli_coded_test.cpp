@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "support/temp_dir.hpp"
 #include "tamr/tensor/tensor.hpp"
 #include "tamr/volume/raw.hpp"
@@ -135,6 +137,23 @@ TEST_F(CliCoded, EveryRankOfACodedContainerExtractsAndErrorsDoNotGrowWithIt) {
     EXPECT_NEAR(previous, extracted_psnr(at("c.tamr"), source, DType::i16), 1e-9);
     const Outcome too_high = tamr("-q extract " + at("c.tamr") + " --rank 33 -o " + at("back.raw"));
     EXPECT_NE(too_high.status, 0);
+}
+
+TEST_F(CliCoded, BenchLevelDecodesTheWholeLevelAndComparesZfpAtNoLowerPsnr) {
+    // bench level reads a float original: the i16 volume's values, as floats.
+    const Tensor<float> source = write_volume("v.raw", DType::i16);
+    const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::i16) + " -o " + at("c.tamr") + " --step 40");
+    ASSERT_EQ(c.status, 0) << c.err;
+    const Outcome b = tamr("-q bench level " + at("c.tamr") + " " + at("v.raw") + raw_options(DType::i16) + " --seconds 0.1 --json");
+    ASSERT_EQ(b.status, 0) << b.err;
+    const auto j = nlohmann::json::parse(b.out);
+    EXPECT_EQ(j["voxels"].get<std::size_t>(), source.numel());
+    EXPECT_GT(j["tamr"]["voxels_per_second"].get<double>(), 0);
+    EXPECT_GT(j["zfp_accuracy"]["voxels_per_second"].get<double>(), 0);
+    // The PSNR is of the float extraction (not rounded), ZFP's at least as high.
+    EXPECT_NEAR(j["tamr"]["bits_per_voxel"].get<double>(), 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / double(source.numel()), 1e-9);
+    EXPECT_GE(j["zfp_accuracy"]["psnr_db"].get<double>(), j["tamr"]["psnr_db"].get<double>());
+    EXPECT_NEAR(j["tamr"]["psnr_db"].get<double>(), extracted_psnr(at("c.tamr"), source, DType::i16), 0.05);
 }
 
 TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {

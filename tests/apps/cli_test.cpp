@@ -227,7 +227,8 @@ TEST_F(CliTest, BadVolumesGiveOneLineExitTwoAndNoOutputFile) {
     EXPECT_EQ(r.status, 2);
     EXPECT_NE(r.err.find("NaN at voxel (1, 2, 3)"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(dir_ / "out.nrrd"));
-    EXPECT_FALSE(std::filesystem::exists(dir_ / "out.nrrd.partial"));
+    for (const auto& e : std::filesystem::directory_iterator(dir_))
+        EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos) << e.path();
     const Result ok = tamr("-q convert " + nan.string() + " " + (dir_ / "out.nrrd").string() +
                            " --dims 4,4,4 --type f32 --nonfinite=zero");
     EXPECT_EQ(ok.status, 0) << ok.err;

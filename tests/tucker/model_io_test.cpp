@@ -54,7 +54,8 @@ TEST_F(ModelIoTest, TuckerAndCpModelsRoundTripExactly) {
     EXPECT_EQ(d.kind, ModelKind::cp);
     EXPECT_EQ(d.cp.lambda, c.cp.lambda);
     EXPECT_EQ(test::max_abs_difference<float>(d.cp.factors[2].view(), c.cp.factors[2].view()), 0.0);
-    EXPECT_FALSE(std::filesystem::exists(dir_ / "c.tamrmodel.partial"));
+    for (const auto& e : std::filesystem::directory_iterator(dir_))
+        EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos) << e.path();
 }
 
 TEST_F(ModelIoTest, CorruptTruncatedAndForeignFilesAreRejectedWithFormatError) {

@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/volume/open_volume.hpp"
 
 namespace tamr {
 namespace {
@@ -67,6 +69,26 @@ TEST(Raw, SizeMismatchZeroDimsAndMissingFilesAreClearErrors) {
     EXPECT_THROW(read_raw(path, Shape{}, DType::u8), InvalidArgument);
     EXPECT_THROW(read_raw(temp_path("none"), Shape{1, 1, 1}, DType::u8), IoError);
     std::filesystem::remove(path);
+}
+
+TEST(RawSink, TwoWritersToOneNameHaveTheirOwnTemporaryFilesAndTheLastCompleteOneWins) {
+    test::TempDir dir;
+    VolumeInfo info;
+    info.dims = {4, 3, 2};
+    info.dtype = DType::u8;
+    auto first = create_volume(dir / "v.raw", info);
+    auto second = create_volume(dir / "v.raw", info);
+    first->write_slab(0, 2, std::vector<float>(24, 1.f));
+    second->write_slab(0, 2, std::vector<float>(24, 2.f));
+    std::vector<std::string> temporaries;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path())) temporaries.push_back(e.path().filename().string());
+    ASSERT_EQ(temporaries.size(), 2u);
+    EXPECT_NE(temporaries[0], temporaries[1]);
+    for (const auto& n : temporaries) EXPECT_EQ(n.rfind("v.raw.partial-", 0), 0u) << n;
+    first->commit();
+    second->commit();
+    const std::string bytes = test::read_bytes(dir / "v.raw");
+    EXPECT_EQ(bytes, std::string(24, '\x02'));
 }
 
 }  // namespace

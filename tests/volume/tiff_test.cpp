@@ -226,7 +226,8 @@ TEST(Tiff, SinkLeavesNoFileBeforeCommitAndNoneWhenAbandoned) {
         EXPECT_FALSE(std::filesystem::exists(path));
     }
     EXPECT_FALSE(std::filesystem::exists(path));
-    EXPECT_FALSE(std::filesystem::exists(dir / "v.tif.partial"));
+    for (const auto& e : std::filesystem::directory_iterator(dir.path()))
+        EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos) << e.path();
 }
 
 TEST(Tiff, TiledPagesReadAcrossTileBordersLikeStrips) {

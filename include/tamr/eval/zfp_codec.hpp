@@ -33,4 +33,9 @@ ZfpVolume zfp_compress(TensorView<const float> volume, const ZfpSettings& settin
 /// parallel on the thread pool.
 void zfp_decompress(const ZfpVolume& volume, float* out);
 
+/// ZFP in its error-bounded (fixed-accuracy) mode at the coarsest tolerance whose PSNR (over
+/// the volume's range) is at least `psnr`: a bisection on the tolerance in log scale, about 20
+/// compressions. Throws InvalidArgument for a constant volume or a PSNR not finite.
+ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr);
+
 }  // namespace tamr

@@ -1,0 +1,19 @@
+#pragma once
+// Temporary files for atomic outputs: every writer writes "<name>.partial-<pid>-<16 hex>" next to
+// its output, created exclusively (O_EXCL), and renames it at the end; two writers to one name
+// never share a temporary file, and none truncates a file it did not create (docs/format.md,
+// "Writing"). A writer killed by SIGKILL leaves its temporary file behind under that pattern.
+
+#include <filesystem>
+
+namespace tamr {
+
+/// Creates a new temporary file next to `path` and returns its open descriptor (write only,
+/// close-on-exec); its name goes to `temporary`. Throws IoError when it cannot be created.
+int create_temporary_file(const std::filesystem::path& path, std::filesystem::path& temporary);
+
+/// The same, closed: the name of a new, empty file that is this writer's alone (for libraries
+/// that open files by name). Throws IoError.
+std::filesystem::path reserve_temporary_file(const std::filesystem::path& path);
+
+}  // namespace tamr

@@ -1,0 +1,41 @@
+#include "tamr/core/temporary_file.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+int create_temporary_file(const std::filesystem::path& path, std::filesystem::path& temporary) {
+    static std::atomic<std::uint64_t> counter{0};
+    std::random_device entropy;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+        const std::uint64_t tag = (std::uint64_t{entropy()} << 32) ^ entropy() ^ counter.fetch_add(1);
+        char suffix[64];
+        std::snprintf(suffix, sizeof suffix, ".partial-%ld-%016llx", static_cast<long>(::getpid()),
+                      static_cast<unsigned long long>(tag));
+        temporary = path;
+        temporary += suffix;
+        const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+        if (fd >= 0) return fd;
+        if (errno != EEXIST) throw IoError("cannot create " + temporary.string() + ": " + std::strerror(errno));
+    }
+    throw IoError("cannot create a temporary file next to " + path.string() + ": every name taken");
+}
+
+std::filesystem::path reserve_temporary_file(const std::filesystem::path& path) {
+    std::filesystem::path temporary;
+    ::close(create_temporary_file(path, temporary));
+    return temporary;
+}
+
+}  // namespace tamr
