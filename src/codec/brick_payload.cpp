@@ -250,17 +250,19 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
     q.ranks = ranks;
     if (kind == PayloadKind::factors_and_core) q.dims = dims;
     decode_coefficients(bytes.subspan(kCodedHeaderSize), q, limits.shells == 0 ? std::size_t(-1) : limits.shells, what);
-    const TuckerModel<float> m = dequantize(q, step);
-    std::size_t floats = m.core.numel();
-    for (const auto& u : m.factors) floats += u.numel();
+    // Dequantized straight into the "U:32 B:32" layout: factors column by column, then the core.
+    std::size_t floats = q.core.size();
+    for (const auto& u : q.factors) floats += u.size();
     owned.resize(4 * floats);
-    std::size_t at = 0;
-    for (const auto& u : m.factors) {
-        std::memcpy(owned.data() + at, u.data(), 4 * u.numel());
-        at += 4 * u.numel();
-    }
-    core_offset = at;
-    std::memcpy(owned.data() + at, m.core.data(), 4 * m.core.numel());
+    float* out = reinterpret_cast<float*>(owned.data());
+    for (std::size_t n = 0; n < 3 && q.has_factors(); ++n)
+        for (std::size_t c = 0; c < ranks[n]; ++c) {
+            const float delta = factor_step(q.factor_exponents[n][c]);
+            const std::int32_t* codes = q.factors[n].data() + std::size_t(dims[n]) * c;
+            for (std::size_t row = 0; row < dims[n]; ++row) *out++ = float(codes[row]) * delta;
+        }
+    core_offset = 4 * (floats - q.core.size());
+    for (const std::int32_t c : q.core) *out++ = float(c) * step;
 }
 
 }  // namespace

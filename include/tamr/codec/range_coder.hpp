@@ -22,7 +22,7 @@ class RangeEncoder {
 public:
     /// Codes `bit` (0 or 1) with the probability of `model`, then adapts it.
     void encode(BitModel& model, unsigned bit);
-    /// Codes the low `bits` bits of `value` (at most 24) at one bit each, most significant first.
+    /// Codes the low `bits` bits of `value` (at most 16) as one equiprobable symbol.
     void encode_direct(std::uint32_t value, unsigned bits);
     /// Flushes and hands over the bytes; the encoder is empty afterwards.
     std::vector<unsigned char> finish();
@@ -41,15 +41,49 @@ private:
 class RangeDecoder {
 public:
     explicit RangeDecoder(std::span<const unsigned char> bytes);
-    unsigned decode(BitModel& model);
-    std::uint32_t decode_direct(unsigned bits);
+    /// Inline: the decoders' inner loop runs one of these per coded bit.
+    unsigned decode(BitModel& model) {
+        const std::uint32_t bound = (range_ >> kProbabilityBits) * model.p;
+        unsigned bit;
+        if (code_ < bound) {
+            range_ = bound;
+            model.p = static_cast<std::uint16_t>(model.p + ((kProbabilityOne - model.p) >> kAdaptShift));
+            bit = 0;
+        } else {
+            code_ -= bound;
+            range_ -= bound;
+            model.p = static_cast<std::uint16_t>(model.p - (model.p >> kAdaptShift));
+            bit = 1;
+        }
+        normalize();
+        return bit;
+    }
+    /// `bits` (at most 16) equiprobable bits at once, most significant first.
+    std::uint32_t decode_direct(unsigned bits) {
+        range_ >>= bits;
+        std::uint32_t value = code_ / range_;
+        // A corrupt stream can point past the last value: clamp, the exactness check catches it.
+        if (value >> bits) value = (1u << bits) - 1, overrun_ = true;
+        code_ -= value * range_;
+        normalize();
+        return value;
+    }
     /// True when the decoder consumed exactly the encoder's bytes: neither fewer (garbage after
     /// the stream) nor more (a truncated stream).
     bool finished_exactly() const { return at_ == bytes_.size() && !overrun_; }
     /// True once the decoder has read past the end of its bytes, or its first byte was not 0.
     bool overran() const { return overrun_; }
 
+    static constexpr unsigned kProbabilityBits = 12, kAdaptShift = 5;
+    static constexpr std::uint32_t kProbabilityOne = 1u << kProbabilityBits, kTop = 1u << 24;
+
 private:
+    void normalize() {
+        while (range_ < kTop) {
+            range_ <<= 8;
+            code_ = (code_ << 8) | next();
+        }
+    }
     unsigned char next() {
         if (at_ < bytes_.size()) return bytes_[at_++];
         overrun_ = true;
@@ -74,9 +108,31 @@ struct IntegerModel {
 
 /// Codes a signed integer with |v| < 2^31 in `model`.
 void encode_integer(RangeEncoder& encoder, IntegerModel& model, std::int64_t value);
+
+/// Throws FormatError "<what>: coded stream ends early" (out of line: keeps decode_integer small).
+[[noreturn]] void throw_stream_ended(const std::string& what);
+
 /// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
 /// one: a first byte other than the encoder's 0). No stream, however corrupt, loops longer
 /// than kMaxExponent steps.
-std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, const std::string& what);
+inline std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, const std::string& what) {
+    if (decoder.decode(model.zero) == 0) return 0;
+    unsigned exponent = 0;
+    // The unary exponent stops at kMaxExponent, so no stream, however corrupt, loops longer.
+    while (exponent < IntegerModel::kMaxExponent && decoder.decode(model.exponent[exponent])) ++exponent;
+    if (decoder.overran()) throw_stream_ended(what);
+    std::uint64_t magnitude = 1;
+    if (exponent > 0) {
+        magnitude = (magnitude << 1) | decoder.decode(model.mantissa[exponent]);
+        for (unsigned rest = exponent - 1; rest > 0;) {
+            const unsigned chunk = rest > 16 ? 16 : rest;
+            rest -= chunk;
+            magnitude = (magnitude << chunk) | decoder.decode_direct(chunk);
+        }
+    }
+    const bool negative = decoder.decode_direct(1) != 0;
+    const auto m = static_cast<std::int64_t>(magnitude);
+    return static_cast<std::int32_t>(negative ? -m : m);
+}
 
 }  // namespace tamr
