@@ -17,6 +17,7 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/progress.hpp"
+#include "tamr/core/temporary_file.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
@@ -94,7 +95,8 @@ void run_compress_global(const CompressOptions& o) {
     GlobalBuildOptions options;
     options.inner = o.brick ? o.brick : 64;
     options.border = o.border;
-    options.rank = o.rank ? o.rank : 32;
+    // A volume smaller than R has bases of a lower rank: build (and record) that one.
+    options.rank = global_bases_rank(source->dims(), o.rank ? o.rank : 32);
     if (!o.lod_ranks.empty()) options.lod_ranks = parse_rank_list(o.lod_ranks);
     else options.lod_ranks = default_lod_ranks(options.rank);
     // Model 2's bases are float32: a factor setting would be recorded but change nothing.
@@ -169,7 +171,8 @@ CodedBuild build_coded(const CompressOptions& o, double step, const std::filesys
         model2.inner = o.brick ? o.brick : 64;
         model2.border = o.border_given ? o.border : 2;
         // The bases span every row block at full rank unless --rank asks for fewer columns.
-        model2.rank = o.rank ? o.rank : model2.inner + 2 * model2.border;
+        const std::size_t edge = model2.inner + 2 * model2.border;
+        model2.rank = global_bases_rank(source->dims(), std::min(o.rank ? o.rank : edge, edge));
         model2.lod_ranks = o.lod_ranks.empty() ? default_lod_ranks(model2.rank) : parse_rank_list(o.lod_ranks);
         model2.hooi.iterations = o.iterations ? o.iterations : 2;
         model2.hooi.seed = o.seed;
@@ -215,9 +218,9 @@ void run_compress_coded(const CompressOptions& o) {
     Stopwatch watch;
     std::vector<CodedBuild> builds;
     std::vector<std::filesystem::path> paths;
-    const auto trial_path = [&](std::size_t i) {
-        return output.parent_path() / (output.filename().string() + ".trial" + std::to_string(i) + "." + std::to_string(::getpid()));
-    };
+    // Trials are this writer's own temporary files (the documented <name>.partial-<pid>-<hex>
+    // pattern: what a kill leaves behind is recognisable).
+    const auto trial_path = [&](std::size_t) { return reserve_temporary_file(output); };
     // Trial files go when this function leaves, whatever happens; the kept one is renamed first.
     struct Cleanup {
         std::vector<std::filesystem::path>* paths;
@@ -259,6 +262,7 @@ void run_compress_coded(const CompressOptions& o) {
             std::fprintf(stderr, "tamr: warning: %s not met within its window in %zu trials; kept the closest within it\n",
                          target->to_string().c_str(), builds.size());
         std::filesystem::rename(paths[kept], output);
+        sync_parent_directory(output);
     }
     const CodedBuild& b = builds[kept];
     const double psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;

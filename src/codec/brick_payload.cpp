@@ -200,7 +200,15 @@ std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, co
         if (brick_dims[n] == 0 || brick_dims[n] > 65535 || q.ranks[n] == 0 || q.ranks[n] > brick_dims[n])
             throw InvalidArgument("coded payload: dims or ranks outside [1, 65535] or ranks above dims");
         if (q.has_factors() && q.dims[n] != brick_dims[n]) throw InvalidArgument("coded payload: factor rows differ from the dims");
+        if (q.factors[n].size() != (q.has_factors() ? std::size_t(q.dims[n]) * q.ranks[n] : 0) ||
+            q.factor_exponents[n].size() != (q.has_factors() ? q.ranks[n] : 0))
+            throw InvalidArgument("coded payload: factor codes do not fit the dims and ranks");
+        for (const std::int32_t c : q.factors[n])
+            if (std::llabs(c) > kMaxCoefficientCode) throw InvalidArgument("coded payload: a factor code above 2^30");
     }
+    if (q.core.size() != q.core_size()) throw InvalidArgument("coded payload: core codes do not fit the ranks");
+    for (const std::int32_t c : q.core)
+        if (std::llabs(c) > kMaxCoefficientCode) throw InvalidArgument("coded payload: a core code above 2^30");
     const std::vector<unsigned char> body = encode_coefficients(q);
     std::vector<unsigned char> out;
     out.reserve(kCodedHeaderSize + body.size());
@@ -254,15 +262,19 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
     std::size_t floats = q.core.size();
     for (const auto& u : q.factors) floats += u.size();
     owned.resize(4 * floats);
-    float* out = reinterpret_cast<float*>(owned.data());
+    unsigned char* out = owned.data();
+    const auto put_float = [&out](float v) {
+        std::memcpy(out, &v, 4);
+        out += 4;
+    };
     for (std::size_t n = 0; n < 3 && q.has_factors(); ++n)
         for (std::size_t c = 0; c < ranks[n]; ++c) {
             const float delta = factor_step(q.factor_exponents[n][c]);
             const std::int32_t* codes = q.factors[n].data() + std::size_t(dims[n]) * c;
-            for (std::size_t row = 0; row < dims[n]; ++row) *out++ = float(codes[row]) * delta;
+            for (std::size_t row = 0; row < dims[n]; ++row) put_float(float(codes[row]) * delta);
         }
     core_offset = 4 * (floats - q.core.size());
-    for (const std::int32_t c : q.core) *out++ = float(c) * step;
+    for (const std::int32_t c : q.core) put_float(float(c) * step);
 }
 
 }  // namespace

@@ -122,6 +122,14 @@ std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
 
 void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,
                          const std::string& what) {
+    // Every coded number costs at least one binary decision of at least -log2(4065/4096) bits
+    // (0.011): a stream cannot hold more than ~730 numbers per byte. Checked before allocating,
+    // so a short payload claiming a huge core is refused at once (no decompression bomb).
+    std::uint64_t numbers = std::uint64_t(q.ranks[0]) * q.ranks[1] * q.ranks[2];
+    for (std::size_t n = 0; n < 3; ++n) numbers += std::uint64_t(q.dims[n]) * q.ranks[n] + q.ranks[n];
+    if (numbers > 730 * std::uint64_t(bytes.size()) + 64)
+        throw FormatError(what + ": " + std::to_string(bytes.size()) + " coded bytes cannot hold " + std::to_string(numbers) +
+                          " coefficients");
     q.allocate();
     auto models = std::make_unique<Models>();
     RangeDecoder dec(bytes);
@@ -132,10 +140,10 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
     for (std::size_t m = 0; m < count; ++m) {
         for (std::size_t n = 0; n < 3 && q.has_factors(); ++n) {
             if (m >= r[n]) continue;
-            const int e = previous_exponent[n] + decode_integer(dec, models->exponent, what);
+            const std::int64_t e = std::int64_t(previous_exponent[n]) + decode_integer(dec, models->exponent, what);
             if (e < 0 || e > 255) throw FormatError(what + ": factor step exponent " + std::to_string(e) + " outside [0, 255]");
             q.factor_exponents[n][m] = static_cast<std::uint8_t>(e);
-            previous_exponent[n] = e;
+            previous_exponent[n] = int(e);
             const bool delta = dec.decode(models->predictor) != 0;
             std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
             std::uint64_t last = 0;
@@ -152,6 +160,8 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
             v = decode_integer(dec, core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k)), what);
             if (std::llabs(v) > kMaxCoefficientCode) throw FormatError(what + ": core code out of range");
         });
+        // A stream that ran out decodes as zeros from then on: stop at the shell where it did.
+        if (dec.overran()) throw FormatError(what + ": coded coefficients are truncated or corrupt");
     }
     if (dec.overran() || (count == all && !dec.finished_exactly())) throw FormatError(what + ": coded coefficients are truncated or corrupt");
 }

@@ -71,7 +71,9 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
         for (std::size_t c = 0; c < r[n]; ++c) {
             const double norm = std::sqrt(energy[n][c]);
             const double e = norm > 0 ? std::round(-4.0 * std::log2(s.factor_scale * s.step / norm)) : 0.0;
-            exponents[n][c] = static_cast<std::uint8_t>(std::clamp(e, 0.0, 255.0));
+            // |u| <= 1 with a step of 2^(-e/4) needs codes up to 2^(e/4): e <= 116 keeps them
+            // below 2^29, whatever the step (finer would only spend bits on rounding noise).
+            exponents[n][c] = static_cast<std::uint8_t>(std::clamp(e, 0.0, 116.0));
             const double inverse_step = 1.0 / double(factor_step(exponents[n][c]));
             for (std::size_t row = 0; row < rows; ++row) columns[n][row + rows * c] = code_of(u(row, c), inverse_step, 0.0);
         }
@@ -106,6 +108,11 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
             }
         }
     }
+    bool any_left = false;
+    for (std::size_t k = 0; k < r[2] && !any_left; ++k)
+        for (std::size_t j = 0; j < r[1] && !any_left; ++j)
+            for (std::size_t i = 0; i < r[0] && !any_left; ++i) any_left = codes[at(i, j, k)] != 0;
+    if (!any_left) return q;  // truncation left only zeros: the brick is its mean
     for (std::size_t n = 0; n < 3; ++n) {
         q.ranks[n] = static_cast<std::uint32_t>(r[n]);
         if (has_factors) q.dims[n] = static_cast<std::uint32_t>(model.factors[n].dim(0));

@@ -38,4 +38,14 @@ std::filesystem::path reserve_temporary_file(const std::filesystem::path& path) 
     return temporary;
 }
 
+void sync_parent_directory(const std::filesystem::path& file) {
+    const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0) throw IoError("cannot open the directory " + dir.string() + " to flush it: " + std::strerror(errno));
+    const int rc = ::fsync(fd);
+    const int error = errno;
+    ::close(fd);
+    if (rc != 0 && error != EINVAL) throw IoError("cannot flush the directory " + dir.string() + ": " + std::strerror(error));
+}
+
 }  // namespace tamr

@@ -54,6 +54,15 @@ struct Interpolation {
     std::vector<double> qsum;  // Q^T 1
 };
 
+// Ranks of the global bases: R, at most the dims and the product of the other two.
+std::array<std::size_t, 3> mode_ranks(const Dims3& d, std::size_t rank) {
+    std::array<std::size_t, 3> ranks;
+    for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(rank, d[n]);
+    for (int sweep = 0; sweep < 2; ++sweep)
+        for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(ranks[n], ranks[(n + 1) % 3] * ranks[(n + 2) % 3]);
+    return ranks;
+}
+
 class GlobalBuilder {
 public:
     GlobalBuilder(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& o)
@@ -67,6 +76,10 @@ public:
                 throw InvalidArgument("LOD rank " + std::to_string(o.lod_ranks[i]) + " outside [1, " + std::to_string(o.rank) + "]");
             if (i && o.lod_ranks[i] <= o.lod_ranks[i - 1]) throw InvalidArgument("LOD ranks must ascend");
         }
+        const std::size_t used = global_bases_rank(source.dims(), o.rank);
+        if (!o.lod_ranks.empty() && o.lod_ranks.back() > used)
+            throw InvalidArgument("LOD rank " + std::to_string(o.lod_ranks.back()) + " above the rank the bases of a " +
+                                  dims_to_string(source.dims()) + " volume can have (" + std::to_string(used) + ")");
         for (std::size_t l = 0; l < octree_.level_count(); ++l) {
             rings_.emplace_back(octree_.level_dims(l));
             report_.bricks_per_level.push_back(octree_.brick_count(l));
@@ -79,11 +92,7 @@ public:
     BuildReport run() {
         Stopwatch total;
         const Dims3 d = source_.dims();
-        // Ranks of the global bases: R, at most the dims and the product of the other two.
-        std::array<std::size_t, 3> ranks;
-        for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(options_.rank, d[n]);
-        for (int sweep = 0; sweep < 2; ++sweep)
-            for (std::size_t n = 0; n < 3; ++n) ranks[n] = std::min(ranks[n], ranks[(n + 1) % 3] * ranks[(n + 2) % 3]);
+        const std::array<std::size_t, 3> ranks = mode_ranks(d, options_.rank);
         Stopwatch watch;
         GlobalHooiResult hooi = global_hooi(source_, ranks, options_.hooi);
         report_.times.add("hooi", watch.seconds());
@@ -143,6 +152,7 @@ public:
         report_.payload_bytes = payload_bytes_.load();
         report_.source_voxels = source_.info().voxels();
         report_.level0_squared_error = level0_squared_error_;
+        report_.rank_sum = rank_sum_.load();
         report_.times.add("cores", thread_seconds_[0]);
         report_.times.add("encode", thread_seconds_[1]);
         report_.times.add("lod", thread_seconds_[2]);
@@ -403,6 +413,7 @@ private:
         } else {
             sink_.add_brick(id, payload, stored_rank, errors);
             payload_bytes_ += payload.size();
+            rank_sum_ += stored_rank;
         }
         const std::uint64_t done = ++bricks_done_;
         std::lock_guard lock(progress_mutex_);
@@ -504,6 +515,7 @@ private:
     std::mutex lod_mutex_, progress_mutex_;
     std::vector<std::atomic<std::uint64_t>> constants_;
     double level0_squared_error_ = 0;
+    std::atomic<std::uint64_t> rank_sum_{0};
     std::atomic<std::uint64_t> payload_bytes_{0}, bricks_done_{0};
     std::uint64_t bytes_read_ = 0;
     double thread_seconds_[3] = {0, 0, 0};
@@ -557,6 +569,11 @@ Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases,
     return q;
 }
 
+
+std::size_t global_bases_rank(const Dims3& dims, std::size_t rank) {
+    const auto r = mode_ranks(dims, rank);
+    return *std::max_element(r.begin(), r.end());
+}
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
     GlobalBuilder builder(source, sink, options);

@@ -35,7 +35,8 @@ ContainerHeader container_header(const VolumeInfo& source, const GlobalBuildOpti
     h.model = ModelType::global;
     h.inner = static_cast<std::uint32_t>(o.inner);
     h.border = static_cast<std::uint32_t>(o.border);
-    h.rank = static_cast<std::uint32_t>(o.rank);
+    // The rank the bases will have: below R when the volume is smaller than R.
+    h.rank = static_cast<std::uint32_t>(global_bases_rank(source.dims, o.rank));
     h.quantization = o.quantization;
     if (o.step.step > 0) {
         h.quantization = coded_quantization_scheme();

@@ -156,18 +156,6 @@ void disarm_cleanup(std::size_t slot) {
     g_cleanup[slot].used.store(false, std::memory_order_release);
 }
 
-// The rename is durable only once the directory entry is on disk.
-void sync_directory(const std::filesystem::path& file) {
-    const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
-    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (fd < 0) throw IoError("cannot open the directory " + dir.string() + " to flush it: " + std::strerror(errno));
-    const int rc = ::fsync(fd);
-    const int error = errno;
-    ::close(fd);
-    // Some file systems cannot sync a directory (EINVAL): the rename is then as durable as they allow.
-    if (rc != 0 && error != EINVAL) throw IoError("cannot flush the directory " + dir.string() + ": " + std::strerror(error));
-}
-
 // Every block of the bases has orthonormal columns (Alg. 9's SVD): a cheap check that the
 // numbers behind a valid checksum are bases at all (a value of 1e30 passes every size check).
 void check_orthonormal_columns(const GlobalBases& bases, const Octree& octree, const std::string& name) {
@@ -354,7 +342,7 @@ void ContainerWriter::finish() {
     finished_ = true;
     disarm_cleanup(cleanup_slot_);
     cleanup_slot_ = kCleanupSlots;
-    sync_directory(path_);
+    sync_parent_directory(path_);
 }
 
 bool is_container(const std::filesystem::path& path) {

@@ -156,6 +156,22 @@ TEST_F(CliCoded, BenchLevelDecodesTheWholeLevelAndComparesZfpAtNoLowerPsnr) {
     EXPECT_NEAR(j["tamr"]["psnr_db"].get<double>(), extracted_psnr(at("c.tamr"), source, DType::i16), 0.05);
 }
 
+TEST_F(CliCoded, AModelTwoRankAboveEveryDimRecordsTheRankTheBasesHave) {
+    // Issue 16: a 70 x 45 x 61 volume cannot have rank-80 bases; the header said 80, the bases 70.
+    const Tensor<float> source = write_volume("v.raw", DType::u8);
+    for (const char* mode : {"", " --step 2"}) {
+        const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("g.tamr") +
+                               " --model global --rank 80" + mode);
+        ASSERT_EQ(c.status, 0) << mode << "\n" << c.err;
+        const Outcome info = tamr("info " + at("g.tamr") + " --json");
+        ASSERT_EQ(info.status, 0) << mode << "\n" << info.err;
+        // At most the largest dim (70) and the stored brick edge.
+        const auto j = nlohmann::json::parse(info.out);
+        EXPECT_EQ(j["rank"].get<std::size_t>(), std::min<std::size_t>(70, j["brick_size"].get<std::size_t>())) << info.out;
+        EXPECT_GT(extracted_psnr(at("g.tamr"), source, DType::u8), 30.0) << mode;
+    }
+}
+
 TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {
     write_volume("v.raw", DType::u8);
     const std::string base = "-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr");

@@ -81,12 +81,12 @@ TEST(RangeCoder, DirectBitsRoundTripBesideAdaptiveOnes) {
     std::vector<std::pair<std::uint32_t, unsigned>> values;
     std::vector<unsigned> flags;
     for (int i = 0; i < 3000; ++i) {
-        const unsigned bits = 1 + unsigned(engine() % 24);
+        const unsigned bits = 1 + unsigned(engine() % 16);  // the widest direct symbol: 16 bits
         values.push_back({std::uint32_t(engine()) & ((1u << bits) - 1), bits});
         flags.push_back(engine() % 7 == 0);
     }
-    values.push_back({0xFFFFFFu, 24});
-    values.push_back({0, 24});
+    values.push_back({0xFFFFu, 16});
+    values.push_back({0, 16});
     flags.push_back(1);
     flags.push_back(0);
     BitModel m;

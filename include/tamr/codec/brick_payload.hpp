@@ -58,7 +58,7 @@ std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, co
 struct PayloadLimits {
     /// Largest dim and rank a payload may claim: the container's brick edge (a claimed size
     /// beyond it is refused before any allocation: no decompression bomb).
-    std::uint32_t max_edge = 1024;
+    std::uint32_t max_edge = 65535;
     /// Coded payloads: decode only the shells below this rank (0: all); a decoder then asks
     /// for rank <= shells only.
     std::size_t shells = 0;

@@ -97,8 +97,9 @@ private:
 };
 
 /// The adaptive models of one integer context: a zero flag, the exponent of the magnitude in
-/// unary (Elias-gamma style) and the first bit below the leading one; the other mantissa bits and
-/// the sign are coded at one bit each.
+/// unary (Elias-gamma style) and the first bit below the leading one; the other mantissa bits
+/// go as equiprobable symbols of at most 16 bits (most significant chunk first), the sign as one
+/// equiprobable bit.
 struct IntegerModel {
     static constexpr unsigned kMaxExponent = 30;  ///< magnitudes below 2^31
     BitModel zero;

@@ -16,4 +16,8 @@ int create_temporary_file(const std::filesystem::path& path, std::filesystem::pa
 /// that open files by name). Throws IoError.
 std::filesystem::path reserve_temporary_file(const std::filesystem::path& path);
 
+/// fsyncs the directory that holds `file`: a rename is durable only once the directory entry is
+/// on disk. File systems that cannot sync a directory (EINVAL) are accepted. Throws IoError.
+void sync_parent_directory(const std::filesystem::path& file);
+
 }  // namespace tamr

@@ -55,6 +55,10 @@ struct GlobalBuildOptions {
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
 };
 
+/// The rank the global bases of a `dims` volume have when R = `rank` is asked for: the largest
+/// per-mode rank, each at most its dim and the product of the other two (the header records it).
+std::size_t global_bases_rank(const Dims3& dims, std::size_t rank);
+
 /// Builds model 2 of `source` into `sink` (bases first, then every brick). report.fits holds
 /// the global HOOI fit per pass and, last, the fit of the final bases. Throws InvalidArgument on
 /// bad options; whatever the source or sink throw.
