@@ -53,7 +53,7 @@ tamr_add_test_suite(tamr_decode_tests
 
 tamr_add_test_suite(tamr_store_tests
   SOURCES store/container_test.cpp store/hostile_container_test.cpp
-  LIBS tamr::store)
+  LIBS tamr::store tamr::decode)
 
 tamr_add_test_suite(tamr_render_tests
   SOURCES render/raycaster_test.cpp render/lod_selection_test.cpp render/volume_renderer_test.cpp render/render_files_test.cpp

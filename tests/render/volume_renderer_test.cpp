@@ -139,6 +139,30 @@ TEST(GpuReconstruction, MatchesTheCpuDecoderForEveryQuantization) {
     expect_gpu_matches_cpu(*packed->reader, 5, "zstd stage");
 }
 
+TEST(GpuReconstruction, MatchesTheCpuDecoderForCodedPayloadsOfBothModels) {
+    // The rate–distortion payloads: ranks differ per brick and mode, cores on full-rank bases.
+    REQUIRE_GL();
+    Container bricked;
+    BrickedBuildOptions b;
+    b.inner = 12;
+    b.border = 2;
+    b.step.step = 0.01;
+    bricked.reader = test::build_container(bricked.dir, blobs_volume(Shape{40, 36, 30}, 3), b, "coded1.tamr");
+    ASSERT_EQ(bricked.reader->header().quantization.core, CoreQuantization::coded);
+    expect_gpu_matches_cpu(*bricked.reader, 0, "coded model 1");
+    expect_gpu_matches_cpu(*bricked.reader, 3, "coded model 1 at rank 3");
+    Container global;
+    GlobalBuildOptions g;
+    g.inner = 16;
+    g.border = 2;
+    g.rank = 20;
+    g.lod_ranks = {4, 8, 20};
+    g.step.step = 0.01;
+    global.reader = test::build_container(global.dir, blobs_volume(Shape{50, 40, 36}, 6), g, "coded2.tamr");
+    expect_gpu_matches_cpu(*global.reader, 0, "coded model 2");
+    expect_gpu_matches_cpu(*global.reader, 4, "coded model 2 at rank 4");
+}
+
 TEST(GpuReconstruction, MatchesTheCpuDecoderOnGlobalBases) {
     REQUIRE_GL();
     expect_gpu_matches_cpu(*model2().reader, 0, "model 2");

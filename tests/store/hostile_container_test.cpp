@@ -16,6 +16,7 @@
 #include "support/temp_dir.hpp"
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/decode/extract.hpp"
 #include "tamr/store/payload_check.hpp"
 
 namespace tamr {
@@ -202,6 +203,33 @@ TEST(ContainerWriter, AnExistingFileIsNeverOpenedAsTheTemporaryFile) {
     }
     EXPECT_EQ(test::read_bytes(dir / "k.tamr.partial"), "someone else's");
     EXPECT_EQ(ContainerReader::open(dir / "k.tamr")->entry(0).constant, 3.f);
+}
+
+TEST(ContainerVersions, AVersionOneFileStillOpensAndAVersionOneCodedOneIsRefused) {
+    // Version 2 added the core step (offset 220) and coded payloads; a version-1 file has
+    // neither, and decodes as before.
+    test::TempDir dir;
+    const auto reader = bricked(dir);
+    const Tensor<float> expected = extract_region(*reader, ExtractRequest{});
+    test::ContainerBytes c{test::read_bytes(dir / "m1.tamr")};
+    c.put(8, std::uint32_t{1});
+    c.reseal();
+    test::write_bytes(dir / "v1.tamr", c.bytes);
+    const auto old = ContainerReader::open(dir / "v1.tamr");
+    const Tensor<float> back = extract_region(*old, ExtractRequest{});
+    ASSERT_EQ(back.numel(), expected.numel());
+    for (std::size_t i = 0; i < back.numel(); ++i) ASSERT_EQ(back.data()[i], expected.data()[i]) << i;
+    // A version-1 header cannot say "coded" (core kind 4).
+    c.put(20, std::uint8_t{4});
+    c.reseal();
+    test::write_bytes(dir / "v1coded.tamr", c.bytes);
+    EXPECT_THROW(ContainerReader::open(dir / "v1coded.tamr"), FormatError);
+    // Nor can a version-2 header give a step to a container that is not coded.
+    test::ContainerBytes d{test::read_bytes(dir / "m1.tamr")};
+    d.put(220, 0.5);
+    d.reseal();
+    test::write_bytes(dir / "stepped.tamr", d.bytes);
+    EXPECT_THROW(ContainerReader::open(dir / "stepped.tamr"), FormatError);
 }
 
 }  // namespace
