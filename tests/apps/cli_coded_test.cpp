@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "support/cli_runner.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/tensor/tensor.hpp"
 #include "tamr/volume/raw.hpp"
@@ -19,23 +20,11 @@
 namespace tamr {
 namespace {
 
-struct Outcome {
-    int status = -1;
-    std::string out, err;
-};
+using Outcome = test::CliOutcome;
 
 class CliCoded : public ::testing::Test {
 protected:
-    Outcome tamr(const std::string& args) {
-        const auto out = dir_ / "stdout", err = dir_ / "stderr";
-        const std::string command = "timeout 120 " + std::string(TAMR_EXECUTABLE) + " " + args + " >" + out.string() + " 2>" + err.string();
-        const int raw = std::system(command.c_str());
-        Outcome r;
-        r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 1000;
-        r.out = test::read_bytes(out);
-        r.err = test::read_bytes(err);
-        return r;
-    }
+    Outcome tamr(const std::string& args) { return test::run_tamr(dir_.path(), args, 120); }
     std::string at(const std::string& name) const { return (dir_ / name).string(); }
 
     // Blobs scaled to the type's range and rounded: a u8 (0..255) or i16 (-2000..30000) volume

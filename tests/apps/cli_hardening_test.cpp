@@ -12,30 +12,19 @@
 #include <limits>
 #include <sstream>
 
+#include "support/cli_runner.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/volume/raw.hpp"
 
 namespace tamr {
 namespace {
 
-struct Outcome {
-    int status = -1;
-    std::string out, err;
-};
+using Outcome = test::CliOutcome;
 
 class CliHardening : public ::testing::Test {
 protected:
     // `timeout` guards the cases that once hung: a hang is exit 124, not a stuck test.
-    Outcome tamr(const std::string& args) {
-        const auto out = dir_ / "stdout", err = dir_ / "stderr";
-        const std::string command = "timeout 60 " + std::string(TAMR_EXECUTABLE) + " " + args + " >" + out.string() + " 2>" + err.string();
-        const int raw = std::system(command.c_str());
-        Outcome r;
-        r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 1000;
-        r.out = test::read_bytes(out);
-        r.err = test::read_bytes(err);
-        return r;
-    }
+    Outcome tamr(const std::string& args) { return test::run_tamr(dir_.path(), args, 60); }
     // One line "tamr: error: ..." holding `fragment`, exit status 2.
     void expect_usage_error(const std::string& args, const std::string& fragment) {
         const Outcome r = tamr(args);
