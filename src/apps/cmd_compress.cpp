@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <numeric>
 #include <optional>
 #include <thread>
 
@@ -271,13 +272,10 @@ void run_compress_coded(const CompressOptions& o) {
                 target ? (", target " + target->to_string()).c_str() : "");
     auto reader = ContainerReader::open(output);
     print_levels(reader->octree(), b.report);
+    const std::uint64_t constant = std::accumulate(b.report.constant_per_level.begin(), b.report.constant_per_level.end(), std::uint64_t{0});
+    const double coded_bricks = std::max(1.0, double(reader->brick_count() - constant));
     std::printf("  level 0: PSNR %.2f dB, rmse %.5g (as extracted, full rank); %.4f bits/voxel; mean max-rank %.1f over coded bricks\n",
-                psnr, b.trial.rmse, b.trial.bits_per_voxel,
-                double(b.report.rank_sum) / std::max<double>(1.0, double(reader->brick_count() - [&] {
-                    std::uint64_t c = 0;
-                    for (auto v : b.report.constant_per_level) c += v;
-                    return c;
-                }())));
+                psnr, b.trial.rmse, b.trial.bits_per_voxel, double(b.report.rank_sum) / coded_bricks);
     if (builds.size() > 1) std::printf("  %zu trial builds, %.2f s in all\n", builds.size(), watch.seconds());
     print_summary(o, reader->header(), b.report, b.seconds);
     std::printf("  read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds)\n", b.report.times.get("read"),

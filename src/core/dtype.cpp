@@ -1,5 +1,8 @@
 #include "tamr/core/dtype.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <array>
 #include <limits>
 
@@ -38,6 +41,11 @@ std::string_view dtype_name(DType type) { return info(type).name; }
 bool dtype_is_float(DType type) { return type == DType::f32 || type == DType::f64; }
 double dtype_lowest(DType type) { return info(type).lowest; }
 double dtype_highest(DType type) { return info(type).highest; }
+
+double as_sample(double value, DType type) {
+    if (dtype_is_float(type)) return value;
+    return std::clamp(std::nearbyint(value), dtype_lowest(type), dtype_highest(type));
+}
 
 DType parse_dtype(std::string_view name) {
     struct Alias {

@@ -162,16 +162,12 @@ private:
         const Box box = octree_.inner_box(id);
         const std::size_t border = options_.border;
         const DType type = source_.info().dtype;
-        const bool integer = !dtype_is_float(type);
-        const double lo = dtype_lowest(type), hi = dtype_highest(type);
         double sum = 0;
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
                 for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
                     const std::size_t i = x - box.begin[0] + border, j = y - box.begin[1] + border, k = z - box.begin[2] + border;
-                    double v = back(i, j, k);
-                    if (integer) v = std::clamp(std::nearbyint(v), lo, hi);
-                    const double e = v - double(original(i, j, k));
+                    const double e = as_sample(back(i, j, k), type) - double(original(i, j, k));
                     sum += e * e;
                 }
         return sum;

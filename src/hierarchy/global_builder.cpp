@@ -439,8 +439,6 @@ private:
             back = &w.reconstruction;
         }
         const DType type = source_.info().dtype;
-        const bool integer = !dtype_is_float(type);
-        const double lo = dtype_lowest(type), hi = dtype_highest(type);
         std::array<std::array<std::size_t, 2>, 3> inner;
         for (std::size_t n = 0; n < 3; ++n) inner[n] = brick_fine_rows(octree_, 0, n, id.position[n]);
         const std::size_t jx = rows[0][1] - rows[0][0], jy = rows[1][1] - rows[1][0];
@@ -449,9 +447,7 @@ private:
             for (std::size_t y = inner[1][0]; y < inner[1][1]; ++y)
                 for (std::size_t x = inner[0][0]; x < inner[0][1]; ++x) {
                     const std::size_t at = (x - rows[0][0]) + jx * ((y - rows[1][0]) + jy * (z - rows[2][0]));
-                    double v = back ? back->data()[at] : value;
-                    if (integer) v = std::clamp(std::nearbyint(v), lo, hi);
-                    const double e = v - double(w.region.data()[at]);
+                    const double e = as_sample(back ? back->data()[at] : value, type) - double(w.region.data()[at]);
                     sum += e * e;
                 }
         std::lock_guard lock(progress_mutex_);

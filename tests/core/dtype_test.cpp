@@ -33,5 +33,14 @@ TEST(DType, UnknownNameIsRejectedWithTheAcceptedSpellings) {
     }
 }
 
+TEST(DType, AsSampleRoundsAndClampsIntegersAndKeepsFloats) {
+    EXPECT_EQ(as_sample(2.5, DType::u8), 2.0);  // nearest, ties to even, as the writers
+    EXPECT_EQ(as_sample(2.6, DType::u8), 3.0);
+    EXPECT_EQ(as_sample(-4.0, DType::u8), 0.0);
+    EXPECT_EQ(as_sample(300.0, DType::u8), 255.0);
+    EXPECT_EQ(as_sample(-40000.0, DType::i16), -32768.0);
+    EXPECT_EQ(as_sample(2.6, DType::f32), 2.6);
+}
+
 }  // namespace
 }  // namespace tamr

@@ -3,7 +3,8 @@
 // DESIGN.md, "Rate–distortion"; docs/decisions.md, "One quantization step"). With orthonormal
 // factors the squared error of the core is the squared error of the brick (Parseval), so one
 // uniform step for every core coefficient of every brick spends bits where they lower the error
-// most; ranks follow from it (a mode keeps the slices that still hold a non-zero code), and each
+// most; ranks follow from it (a mode keeps its slices up to the last non-zero code, less the
+// trailing slices whose error reduction is worth less than their bits), and each
 // factor column gets the step at which its error costs as much as the core's: step / ‖core
 // slice‖ (an error e in column j of U_n adds ‖e‖²·‖B_j‖² to the brick's squared error).
 

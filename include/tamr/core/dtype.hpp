@@ -26,4 +26,8 @@ bool dtype_is_float(DType type);
 double dtype_lowest(DType type);
 double dtype_highest(DType type);
 
+/// `value` as a sample of `type` holds it: integers round to nearest and clamp to their range
+/// (as the volume writers store them), floats stay. For errors "as extracted" without writing.
+double as_sample(double value, DType type);
+
 }  // namespace tamr
