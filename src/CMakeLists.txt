@@ -1,3 +1,7 @@
+# The modules of DESIGN.md in dependency order. Optional components (CMakeLists.txt) decide
+# which formats and modules are built; a format that is not gets a stub that throws
+# tamr::Unsupported naming its option (volume/unsupported_formats.cpp).
+
 tamr_add_module(core
   SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp
   DEPENDS Threads::Threads)
@@ -8,7 +12,7 @@ tamr_add_module(tensor
   DEPENDS tamr::core
   PRIVATE_DEPENDS PkgConfig::OPENBLAS ${LAPACKE_LIBRARY})
 # The BLAS and LAPACKE libraries must follow the static library on the link line.
-target_link_libraries(tamr_tensor INTERFACE PkgConfig::OPENBLAS ${LAPACKE_LIBRARY})
+target_link_libraries(tamr_tensor INTERFACE $<BUILD_INTERFACE:PkgConfig::OPENBLAS> $<BUILD_INTERFACE:${LAPACKE_LIBRARY}>)
 
 tamr_add_module(tucker
   SOURCES tucker/tucker_model.cpp tucker/cp_model.cpp tucker/hosvd.cpp tucker/hooi.cpp
@@ -21,20 +25,34 @@ tamr_add_module(codec
           codec/brick_payload.cpp codec/range_coder.cpp codec/coefficient_coder.cpp codec/step_quantizer.cpp codec/step_search.cpp
   DEPENDS tamr::tucker
   PRIVATE_DEPENDS PkgConfig::ZSTD)
-target_link_libraries(tamr_codec INTERFACE PkgConfig::ZSTD)
 
-find_package(zfp REQUIRED)
+# RGBA images and PNG files, below the renderer and the evaluation.
+tamr_add_module(image
+  SOURCES image/png.cpp
+  DEPENDS tamr::core
+  PRIVATE_DEPENDS $<$<BOOL:${TAMR_WITH_PNG}>:PNG::PNG>)
+
+set(volume_sources volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
+    volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/open_volume.cpp volume/synthetic.cpp
+    volume/block_average.cpp volume/array_source.cpp volume/unsupported_formats.cpp)
+if(TAMR_WITH_TIFF)
+  list(APPEND volume_sources volume/tiff.cpp)
+endif()
+if(TAMR_WITH_HDF5)
+  list(APPEND volume_sources volume/hdf5.cpp)
+endif()
+if(TAMR_WITH_ZFP)
+  list(APPEND volume_sources volume/zfp_stream.cpp)
+endif()
 tamr_add_module(volume
-  SOURCES volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
-          volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/tiff.cpp volume/hdf5.cpp
-          volume/open_volume.cpp volume/synthetic.cpp volume/zfp_stream.cpp
+  SOURCES ${volume_sources}
   DEPENDS tamr::tensor
-  PRIVATE_DEPENDS ZLIB::ZLIB TIFF::TIFF HDF5::HDF5 zfp::zfp)
-target_link_libraries(tamr_volume INTERFACE zfp::zfp)
+  PRIVATE_DEPENDS $<$<BOOL:${TAMR_WITH_ZLIB}>:ZLIB::ZLIB> $<$<BOOL:${TAMR_WITH_TIFF}>:TIFF::TIFF>
+                  $<$<BOOL:${TAMR_WITH_HDF5}>:HDF5::HDF5> $<$<BOOL:${TAMR_WITH_ZFP}>:zfp::zfp>)
 
 tamr_add_module(hierarchy
   SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp hierarchy/global_hooi.cpp hierarchy/global_bases.cpp
-          hierarchy/global_builder.cpp
+          hierarchy/global_builder.cpp hierarchy/lod_geometry.cpp
   DEPENDS tamr::codec tamr::volume)
 
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
@@ -42,36 +60,40 @@ tamr_add_module(store
   SOURCES store/container.cpp store/build_header.cpp store/payload_check.cpp
   DEPENDS tamr::hierarchy
   PRIVATE_DEPENDS ${XXHASH_LIBRARY})
-target_link_libraries(tamr_store INTERFACE ${XXHASH_LIBRARY})
 
 tamr_add_module(decode
   SOURCES decode/extract.cpp decode/brick_decoder.cpp decode/brick_cache.cpp
   DEPENDS tamr::store)
 
-find_package(PNG REQUIRED)
-pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
-find_package(nlohmann_json REQUIRED)
-tamr_add_module(render
-  SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
-          render/lod_selection.cpp render/raycast_pass.cpp render/brick_atlas.cpp render/gpu_reconstruct.cpp
-          render/volume_renderer.cpp render/render_files.cpp
+# The stable facade (include/tamr/tamr.hpp, docs/api.md): open, read, compress.
+tamr_add_module(api
+  SOURCES api/container.cpp api/compress.cpp
   DEPENDS tamr::decode
-  PRIVATE_DEPENDS PkgConfig::EPOXY PNG::PNG nlohmann_json::nlohmann_json)
-target_link_libraries(tamr_render INTERFACE PkgConfig::EPOXY PNG::PNG)
+  PRIVATE_DEPENDS fmt::fmt nlohmann_json::nlohmann_json)
 
 tamr_add_module(eval
-  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp eval/line_chart.cpp eval/studies.cpp
-  DEPENDS tamr::render tamr::hierarchy
-  PRIVATE_DEPENDS fmt::fmt zfp::zfp)
-# zfp must follow the static library on the link line.
-target_link_libraries(tamr_eval INTERFACE zfp::zfp)
+  SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp
+          eval/line_chart.cpp eval/studies.cpp
+  DEPENDS tamr::decode tamr::image
+  PRIVATE_DEPENDS fmt::fmt $<$<BOOL:${TAMR_WITH_ZFP}>:zfp::zfp>)
 
-tamr_add_module(view
-  SOURCES view/viewer_state.cpp
-  DEPENDS tamr::render)
+if(TAMR_WITH_GL)
+  tamr_add_module(render
+    SOURCES render/render_types.cpp render/cpu_raycaster.cpp render/gl_context.cpp render/gl_raycaster.cpp
+            render/lod_selection.cpp render/raycast_pass.cpp render/brick_atlas.cpp render/gpu_reconstruct.cpp
+            render/volume_renderer.cpp render/render_files.cpp
+    DEPENDS tamr::decode tamr::image
+    PRIVATE_DEPENDS PkgConfig::EPOXY nlohmann_json::nlohmann_json)
 
-# Everything of tamr in one target.
+  tamr_add_module(view
+    SOURCES view/viewer_state.cpp
+    DEPENDS tamr::render)
+endif()
+
+# Everything of tamr this build has in one target (tamr::tamr).
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)
-target_link_libraries(tamr_all INTERFACE tamr::core tamr::tensor tamr::tucker tamr::codec tamr::volume tamr::hierarchy tamr::store
-  tamr::decode tamr::eval tamr::render tamr::view)
+set_target_properties(tamr_all PROPERTIES EXPORT_NAME tamr)
+foreach(module ${TAMR_MODULES})
+  target_link_libraries(tamr_all INTERFACE tamr::${module})
+endforeach()

@@ -77,22 +77,12 @@ add_test(NAME SharedData.FetchedCraniumEqualsTheSharedCopy
 set_tests_properties(SharedData.FetchedCraniumEqualsTheSharedCopy PROPERTIES FIXTURES_REQUIRED cranium LABELS data
                      ENVIRONMENT TAMR_FETCHED_CRANIUM=${TAMR_FETCHED_CRANIUM})
 
-# Every public header compiles on its own (STYLE.md, "Tests").
-set(TAMR_PUBLIC_HEADERS
-  core/error.hpp core/dtype.hpp core/log.hpp core/timer.hpp core/thread_pool.hpp core/version.hpp
-  tensor/shape.hpp tensor/tensor.hpp tensor/blas.hpp tensor/lapack.hpp tensor/ttm.hpp
-  tensor/unfolding.hpp tensor/norms.hpp tensor/blas_kernel.hpp
-  tucker/tucker_model.hpp tucker/cp_model.hpp tucker/hosvd.hpp tucker/hooi.hpp tucker/cp_als.hpp
-  tucker/reconstruct.hpp tucker/model_io.hpp
-  volume/raw.hpp volume/synthetic.hpp volume/volume_info.hpp volume/volume_source.hpp
-  volume/volume_sink.hpp volume/open_volume.hpp core/progress.hpp
-  codec/quantization_scheme.hpp codec/linear_quantizer.hpp codec/log_quantizer.hpp codec/bit_packing.hpp
-  codec/brick_payload.hpp eval/metrics.hpp eval/bar_chart.hpp eval/quantization_study.hpp eval/zfp_codec.hpp eval/wavelet.hpp eval/line_chart.hpp eval/studies.hpp render/render_types.hpp render/cpu_raycaster.hpp
-  render/gl_context.hpp render/gl_raycaster.hpp render/lod_selection.hpp render/brick_atlas.hpp render/gpu_reconstruct.hpp
-  render/volume_renderer.hpp render/render_files.hpp view/viewer_state.hpp
-  hierarchy/octree.hpp hierarchy/brick_sink.hpp hierarchy/bricked_builder.hpp hierarchy/global_hooi.hpp
-  hierarchy/global_bases.hpp hierarchy/global_builder.hpp store/container.hpp store/build_header.hpp store/payload_check.hpp decode/extract.hpp
-  decode/brick_decoder.hpp decode/brick_cache.hpp)
+# Every public header of the modules this build has compiles on its own (STYLE.md, "Tests").
+set(TAMR_PUBLIC_HEADERS tamr.hpp)
+foreach(module ${TAMR_MODULES})
+  file(GLOB module_headers RELATIVE ${PROJECT_SOURCE_DIR}/include/tamr ${PROJECT_SOURCE_DIR}/include/tamr/${module}/*.hpp)
+  list(APPEND TAMR_PUBLIC_HEADERS ${module_headers})
+endforeach()
 set(header_sources "")
 foreach(header ${TAMR_PUBLIC_HEADERS})
   string(REPLACE "/" "_" stem ${header})
@@ -101,7 +91,7 @@ foreach(header ${TAMR_PUBLIC_HEADERS})
   list(APPEND header_sources ${source})
 endforeach()
 add_library(tamr_header_check OBJECT ${header_sources})
-target_include_directories(tamr_header_check PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_include_directories(tamr_header_check PRIVATE ${PROJECT_SOURCE_DIR}/include ${PROJECT_BINARY_DIR}/include)
 target_compile_options(tamr_header_check PRIVATE -Wall -Wextra -Wpedantic -Werror)
 
 if(TAMR_BUILD_APPS)

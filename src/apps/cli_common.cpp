@@ -119,14 +119,6 @@ void add_number_checks(CLI::App& app) {
 
 void refuse_malformed_numbers(CLI::App& app) { add_number_checks(app); }
 
-void refuse_huge_values(VolumeSource& source) {
-    if (!dtype_is_float(source.info().dtype)) return;
-    const ValueRange r = source.value_range();
-    if (!(std::abs(r.min) <= kLargestSample) || !(std::abs(r.max) <= kLargestSample))
-        throw InvalidArgument(source.name() + ": values from " + std::to_string(r.min) + " to " + std::to_string(r.max) +
-                              " go beyond +-1e30, more than float arithmetic can square and sum; rescale the data");
-}
-
 std::string one_line(const std::string& text) {
     std::string line;
     for (std::size_t i = 0; i < text.size(); ++i) {

@@ -65,9 +65,6 @@ private:
 /// that reads as a non-finite number (nan, inf, 1e999). Call once, after every option is added.
 void refuse_malformed_numbers(CLI::App& app);
 
-/// Throws InvalidArgument when a float volume's (finite) values go beyond +-kLargestSample,
-/// which the decompositions cannot square and sum (one pass over the volume, cached).
-void refuse_huge_values(VolumeSource& source);
 
 /// `text` with its line breaks replaced by "; ": every error is one line on stderr.
 std::string one_line(const std::string& text);

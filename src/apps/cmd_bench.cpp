@@ -37,7 +37,7 @@ struct BenchOptions {
     std::string backend = "cpu";
     std::string model = "bricked";
     std::string output = "f32";
-    bool zfp = true;
+    bool zfp = zfp_supported();
     double seconds = 2.0;
     bool json = false;
 };
@@ -216,7 +216,7 @@ struct LevelBenchOptions {
     std::string container, original;
     InputOptions in;
     double seconds = 3;
-    bool zfp = true;
+    bool zfp = zfp_supported();
     bool json = false;
 };
 
@@ -290,7 +290,7 @@ void add_bench_command(CLI::App& app) {
     d->add_option("--backend", o->backend, "cpu")->capture_default_str();
     d->add_option("--model", o->model, "bricked (model 1) or global (model 2: cores on shared bases)")->capture_default_str();
     d->add_option("--output", o->output, "f32, or u16 over the volume's range")->capture_default_str();
-    d->add_flag("!--no-zfp", o->zfp, "Skip the ZFP comparison");
+    d->add_flag("!--no-zfp", o->zfp, "Skip the ZFP comparison (skipped where tamr is built without ZFP)");
     d->add_option("--seconds", o->seconds, "Seconds to decode")->check(CLI::Range(0.1, 600.0))->capture_default_str();
     d->add_flag("--json", o->json, "One JSON object on stdout");
     d->callback([o] { run_bench_decode(*o); });
@@ -300,7 +300,7 @@ void add_bench_command(CLI::App& app) {
     level->add_option("original", l->original, "The volume it was built from")->required();
     add_input_options(*level, l->in);
     level->add_option("--seconds", l->seconds, "Seconds to decode each")->check(CLI::Range(0.1, 600.0))->capture_default_str();
-    level->add_flag("!--no-zfp", l->zfp, "Skip the ZFP comparison");
+    level->add_flag("!--no-zfp", l->zfp, "Skip the ZFP comparison (skipped where tamr is built without ZFP)");
     level->add_flag("--json", l->json, "One JSON object on stdout");
     level->callback([l] { run_bench_level(*l); });
 }

@@ -12,6 +12,7 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/progress.hpp"
+#include "tamr/volume/block_average.hpp"
 
 namespace tamr::cli {
 
@@ -40,7 +41,7 @@ void run_convert(const ConvertOptions& o) {
     const std::size_t f = o.downsample;
     const Dims3 size = box.size();
     VolumeInfo out_info;
-    out_info.dims = {(size[0] + f - 1) / f, (size[1] + f - 1) / f, (size[2] + f - 1) / f};
+    out_info.dims = block_average_dims(size, f);
     out_info.dtype = o.type.empty() ? in_info.dtype : parse_dtype(o.type);
     out_info.spacing = {in_info.spacing[0] * double(f), in_info.spacing[1] * double(f), in_info.spacing[2] * double(f)};
     auto sink = create_volume(o.output, out_info);
@@ -52,7 +53,6 @@ void run_convert(const ConvertOptions& o) {
     const std::size_t depth = std::max<std::size_t>(1, (std::size_t{64} << 20) / (sizeof(float) * in_slice * f));
     std::vector<float> in_slab(in_slice * depth * f);
     std::vector<float> out_slab(out_info.slice_voxels() * depth);
-    std::vector<float> weight(out_info.slice_voxels());
     Progress progress("converting", out_info.bytes());
     for (std::size_t oz = 0; oz < out_info.dims[2]; oz += depth) {
         const std::size_t od = std::min(depth, out_info.dims[2] - oz);
@@ -66,21 +66,9 @@ void run_convert(const ConvertOptions& o) {
             sink->write_slab(oz, od, std::span(in_slab).first(in_slice * od));
         } else {
             // Each output voxel is the mean of its f^3 block (fewer voxels at the far edges).
-            for (std::size_t k = 0; k < od; ++k) {
-                std::fill(weight.begin(), weight.end(), 0.f);
-                float* out = out_slab.data() + out_info.slice_voxels() * k;
-                std::fill(out, out + out_info.slice_voxels(), 0.f);
-                for (std::size_t z = k * f; z < std::min((k + 1) * f, iz1 - iz0); ++z)
-                    for (std::size_t y = 0; y < size[1]; ++y) {
-                        const float* row = in_slab.data() + size[0] * (y + size[1] * z);
-                        const std::size_t orow = out_info.dims[0] * (y / f);
-                        for (std::size_t x = 0; x < size[0]; ++x) {
-                            out[orow + x / f] += row[x];
-                            weight[orow + x / f] += 1.f;
-                        }
-                    }
-                for (std::size_t i = 0; i < out_info.slice_voxels(); ++i) out[i] /= weight[i];
-            }
+            std::vector<const float*> slices(iz1 - iz0);
+            for (std::size_t z = 0; z < slices.size(); ++z) slices[z] = in_slab.data() + in_slice * z;
+            block_average(slices, size[0], size[1], f, std::span(out_slab).first(out_info.slice_voxels() * od));
             sink->write_slab(oz, od, std::span(out_slab).first(out_info.slice_voxels() * od));
         }
         progress.advance(out_info.slice_voxels() * od * dtype_size(out_info.dtype));

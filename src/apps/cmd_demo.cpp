@@ -16,9 +16,12 @@
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
 #include "tamr/decode/extract.hpp"
+#include "tamr/config.hpp"
+#if TAMR_WITH_GL
 #include "tamr/render/cpu_raycaster.hpp"
-#include "tamr/render/volume_renderer.hpp"
 #include "tamr/render/lod_selection.hpp"
+#include "tamr/render/volume_renderer.hpp"
+#endif
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
@@ -39,6 +42,7 @@ struct DemoOptions {
     std::string images = "tamr_demo";
 };
 
+#if TAMR_WITH_GL
 // Model 2 of the same volume rendered at three feature scales with its bricks drawn (Fig. 6.10):
 // the root alone, a mixture, every leaf at full rank. GL through EGL where there is GL (Mesa
 // llvmpipe without a GPU), else the CPU reference.
@@ -103,6 +107,7 @@ void render_feature_scales(const DemoOptions& o, VolumeSource& source, const Ten
                     how.c_str(), watch.seconds());
     }
 }
+#endif
 
 void run_demo(const DemoOptions& o) {
     const Shape dims{o.size, o.size, o.size};
@@ -182,7 +187,11 @@ void run_demo(const DemoOptions& o) {
         std::printf("  %-6d %-6zu %-14s %10.2f   (extracted in %.3f s)\n", 0, k, dims_to_string(reader->octree().level_dims(0)).c_str(),
                     f.psnr_db(), watch.seconds());
     }
+#if TAMR_WITH_GL
     if (!o.images.empty()) render_feature_scales(o, *source, volume, dir);
+#else
+    if (!o.images.empty()) log_info("no rendered images: this tamr was built without GL (-DTAMR_WITH_GL=ON builds the renderers)");
+#endif
     (void)report;
 }
 

@@ -22,6 +22,7 @@
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/block_average.hpp"
 
 namespace tamr::cli {
 
@@ -101,22 +102,6 @@ struct LevelsOptions {
     std::string csv;
 };
 
-// The original at level L: repeated 2x2x2 means, odd edges averaging the voxels that exist
-// (the averaging the model-1 builder applies to its reconstructions).
-Tensor<float> halve(const Tensor<float>& v) {
-    const std::size_t X = v.dim(0), Y = v.dim(1), Z = v.dim(2);
-    Tensor<float> out(Shape{(X + 1) / 2, (Y + 1) / 2, (Z + 1) / 2});
-    Tensor<float> weight(out.shape());
-    for (std::size_t z = 0; z < Z; ++z)
-        for (std::size_t y = 0; y < Y; ++y)
-            for (std::size_t x = 0; x < X; ++x) {
-                out(x / 2, y / 2, z / 2) += v(x, y, z);
-                weight(x / 2, y / 2, z / 2) += 1.f;
-            }
-    for (std::size_t i = 0; i < out.numel(); ++i) out.data()[i] /= weight.data()[i];
-    return out;
-}
-
 void run_levels(const LevelsOptions& o) {
     const auto reader = ContainerReader::open(o.container);
     auto source = open_input(o.input, o.in);
@@ -128,7 +113,7 @@ void run_levels(const LevelsOptions& o) {
     std::printf("%s: %.4f bytes per voxel\n%-6s %-5s %9s %9s %12s\n", o.container.c_str(), bytes_per_voxel, "level", "rank", "psnr_db",
                 "snr_db", "rmse");
     for (std::size_t level = 0; level < std::min(o.levels, reader->octree().level_count()); ++level) {
-        if (level > 0) original = halve(original);
+        if (level > 0) original = block_average(original.view());
         for (std::size_t k : ranks) {
             if (k > reader->header().rank) continue;
             ExtractRequest request;
@@ -215,38 +200,16 @@ struct MipmapOptions {
 // global core, against a direct TA of the averaged data at the same rank.
 void run_mipmap(const MipmapOptions& o) {
     auto source = open_input(o.input, o.in);
-    Tensor<float> level = source->read_all();
-    HooiOptions h;
-    h.init = Init::hosvd;
-    h.max_iterations = 3;
-    const std::size_t r = o.rank;
-    const auto ranks_for = [&](const Tensor<float>& t) {
-        std::vector<std::size_t> k(3);
-        for (std::size_t n = 0; n < 3; ++n) k[n] = std::min(r, t.dim(n));
-        return k;
-    };
-    const TuckerModel<float> global = hooi<float>(level.view(), ranks_for(level), h).model;
-    std::array<Tensor<double>, 3> factors;
-    for (std::size_t n = 0; n < 3; ++n) factors[n] = Tensor<double>::from(global.factors[n].view());
+    const Tensor<float> volume = source->read_all();
     std::string csv = "level,dims,rank,rmse_mipmapped,rmse_direct,psnr_mipmapped_db,psnr_direct_db\n";
     std::printf("%-6s %-14s %5s %15s %12s %10s %10s\n", "level", "dims", "rank", "rmse_mipmapped", "rmse_direct", "psnr_mip", "psnr_dir");
-    for (std::size_t l = 0; l < o.levels; ++l) {
-        if (l > 0) {
-            level = halve(level);
-            for (auto& f : factors) f = mipmap_rows(f);
-        }
-        if (level.dim(0) < 2 || level.dim(1) < 2 || level.dim(2) < 2) break;
-        TuckerModel<float> mip;
-        mip.core = global.core;
-        for (std::size_t n = 0; n < 3; ++n) mip.factors.push_back(Tensor<float>::from(factors[n].view()));
-        const ErrorAccumulator em = compare(level.view(), reconstruct(mip).view());
-        const auto direct_ranks = ranks_for(level);
-        const TuckerModel<float> direct = hooi<float>(level.view(), direct_ranks, h).model;
-        const ErrorAccumulator ed = compare(level.view(), reconstruct(direct).view());
-        const std::string dims = fmt::format("{}x{}x{}", level.dim(0), level.dim(1), level.dim(2));
-        std::printf("%-6zu %-14s %5zu %15.6g %12.6g %10.2f %10.2f\n", l, dims.c_str(), r, em.rmse(), ed.rmse(), em.psnr_db(),
-                    ed.psnr_db());
-        csv += fmt::format("{},{},{},{:.6g},{:.6g},{:.4f},{:.4f}\n", l, dims, r, em.rmse(), ed.rmse(), em.psnr_db(), ed.psnr_db());
+    for (const MipmapRow& row : mipmap_study(volume.view(), o.rank, o.levels)) {
+        const ErrorAccumulator &em = row.mipmapped, &ed = row.direct;
+        const std::string dims = dims_to_string(row.dims);
+        std::printf("%-6zu %-14s %5zu %15.6g %12.6g %10.2f %10.2f\n", row.level, dims.c_str(), row.rank, em.rmse(), ed.rmse(),
+                    em.psnr_db(), ed.psnr_db());
+        csv += fmt::format("{},{},{},{:.6g},{:.6g},{:.4f},{:.4f}\n", row.level, dims, row.rank, em.rmse(), ed.rmse(), em.psnr_db(),
+                           ed.psnr_db());
     }
     if (!o.csv.empty()) {
         std::ofstream out(o.csv, std::ios::trunc);

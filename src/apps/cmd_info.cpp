@@ -12,6 +12,7 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "tamr/core/progress.hpp"
+#include "tamr/api/container.hpp"
 #include "tamr/store/container.hpp"
 
 namespace tamr::cli {
@@ -25,37 +26,9 @@ struct InfoOptions {
     bool bricks = false;
 };
 
-// Mean, standard deviation and maximum of the brick LOD errors of one level and rank.
-struct LodStats {
-    double mean = 0, std = 0, max = 0;
-};
-
-std::vector<std::vector<LodStats>> lod_statistics(const ContainerReader& reader) {
-    const std::size_t levels = reader.octree().level_count(), ranks = reader.header().lod_ranks.size();
-    std::vector<std::vector<LodStats>> out(levels, std::vector<LodStats>(ranks));
-    std::vector<std::vector<double>> sum(levels, std::vector<double>(ranks)), squares = sum;
-    std::vector<std::uint64_t> count(levels, 0);
-    for (std::uint64_t i = 0; i < reader.brick_count(); ++i) {
-        const BrickEntry& e = reader.entry(i);
-        count[e.brick.level]++;
-        for (std::size_t r = 0; r < ranks; ++r) {
-            const double v = e.lod_errors[r];
-            sum[e.brick.level][r] += v;
-            squares[e.brick.level][r] += v * v;
-            out[e.brick.level][r].max = std::max(out[e.brick.level][r].max, v);
-        }
-    }
-    for (std::size_t l = 0; l < levels; ++l)
-        for (std::size_t r = 0; r < ranks; ++r) {
-            const double n = double(std::max<std::uint64_t>(1, count[l]));
-            out[l][r].mean = sum[l][r] / n;
-            out[l][r].std = std::sqrt(std::max(0.0, squares[l][r] / n - out[l][r].mean * out[l][r].mean));
-        }
-    return out;
-}
-
 void run_container_info(const InfoOptions& o) {
-    const auto reader = ContainerReader::open(o.input);
+    const Container container = Container::open(o.input, 0);
+    const ContainerReader* reader = &container.reader();
     const ContainerHeader& h = reader->header();
     const Octree& octree = reader->octree();
     std::vector<std::uint64_t> constant(octree.level_count(), 0), payload(octree.level_count(), 0);
@@ -66,61 +39,7 @@ void run_container_info(const InfoOptions& o) {
     }
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
     if (o.json) {
-        nlohmann::json j;
-        j["file"] = o.input;
-        j["format"] = "tamr";
-        j["model"] = h.model == ModelType::bricked ? "bricked" : "global";
-        j["dims"] = {h.dims[0], h.dims[1], h.dims[2]};
-        j["dtype"] = std::string(dtype_name(h.dtype));
-        j["spacing"] = {h.spacing[0], h.spacing[1], h.spacing[2]};
-        j["min"] = h.range.min;
-        j["max"] = h.range.max;
-        j["brick_size"] = octree.brick_size();
-        j["brick_inner"] = h.inner;
-        j["border"] = h.border;
-        j["rank"] = h.rank;
-        j["quantization"] = h.quantization.name();
-        j["bytes"] = reader->file_size();
-        j["bytes_per_voxel"] = double(reader->file_size()) / voxels;
-        j["bases_bytes"] = reader->bases().size();
-        nlohmann::json levels = nlohmann::json::array();
-        for (std::size_t l = 0; l < octree.level_count(); ++l) {
-            const Dims3& d = octree.level_dims(l);
-            const auto& g = octree.grid(l);
-            levels.push_back({{"level", l}, {"dims", {d[0], d[1], d[2]}}, {"grid", {g[0], g[1], g[2]}},
-                              {"bricks", octree.brick_count(l)}, {"constant_bricks", constant[l]}, {"payload_bytes", payload[l]}});
-        }
-        j["lod_ranks"] = h.lod_ranks;
-        if (!h.lod_ranks.empty()) {
-            // RMSE against the original at full resolution per brick (Sec. 6.3): mean, std, max
-            // over the bricks of each level, per LOD rank.
-            const auto stats = lod_statistics(*reader);
-            for (std::size_t l = 0; l < octree.level_count(); ++l) {
-                nlohmann::json errors = nlohmann::json::array();
-                for (std::size_t r = 0; r < h.lod_ranks.size(); ++r)
-                    errors.push_back({{"rank", h.lod_ranks[r]}, {"mean", stats[l][r].mean}, {"std", stats[l][r].std},
-                                      {"max", stats[l][r].max}});
-                levels[l]["lod_errors"] = errors;
-            }
-        }
-        j["levels"] = levels;
-        if (o.bricks) {
-            nlohmann::json bricks = nlohmann::json::array();
-            for (std::uint64_t i = 0; i < reader->brick_count(); ++i) {
-                const BrickEntry& e = reader->entry(i);
-                nlohmann::json b{{"node", i},
-                                 {"level", e.brick.level},
-                                 {"position", {e.brick.position[0], e.brick.position[1], e.brick.position[2]}},
-                                 {"constant", e.is_constant()},
-                                 {"rank", e.rank},
-                                 {"bytes", e.size}};
-                if (e.is_constant()) b["value"] = e.constant;
-                b["lod_errors"] = std::vector<float>(e.lod_errors.begin(), e.lod_errors.begin() + std::ptrdiff_t(h.lod_ranks.size()));
-                bricks.push_back(std::move(b));
-            }
-            j["bricks"] = bricks;
-        }
-        std::printf("%s\n", j.dump(2).c_str());
+        std::printf("%s\n", container.info_json(o.bricks).c_str());
         return;
     }
     std::printf("file:         %s (tamr container, %s model)\n", o.input.c_str(), h.model == ModelType::bricked ? "bricked" : "global");
@@ -142,10 +61,9 @@ void run_container_info(const InfoOptions& o) {
     std::printf("LOD errors:   mean brick RMSE against the original at full resolution, per rank\n  level");
     for (const std::uint32_t r : h.lod_ranks) std::printf("  %10s", fmt::format("K={}", r).c_str());
     std::printf("\n");
-    const auto stats = lod_statistics(*reader);
     for (std::size_t l = 0; l < octree.level_count(); ++l) {
         std::printf("  %-5zu", l);
-        for (const LodStats& s : stats[l]) std::printf("  %10.4g", s.mean);
+        for (const LodErrorStats& s : container.lod_errors(l)) std::printf("  %10.4g", s.mean);
         std::printf("\n");
     }
 }

@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "tamr/core/error.hpp"
-#include "tamr/render/render_types.hpp"
+#include "tamr/image/image.hpp"
 #include "text_output.hpp"
 
 namespace tamr {

@@ -13,10 +13,12 @@
 #include "tamr/eval/zfp_codec.hpp"
 #include "text_output.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/block_average.hpp"
 #include "tamr/volume/raw.hpp"
 
 namespace tamr {
@@ -157,7 +159,10 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
             points.push_back(point(wavelet_name(w), std::to_string(ranks[i]), wavelet_bits_per_voxel(nncs[i], voxels), nncs[i],
                                    compare(volume.view(), wavelet_approximation(c, w, levels, nncs[i]).view())));
     }
-    for (const double rate : o.zfp_rates) {
+    const bool zfp = zfp_supported();
+    if (!zfp && (!o.zfp_rates.empty() || !o.zfp_tolerances.empty()))
+        say("zfp skipped: this tamr was built without it (-DTAMR_WITH_ZFP=ON builds it)");
+    for (const double rate : zfp ? o.zfp_rates : std::vector<double>{}) {
         say(fmt::format("zfp rate {}", rate));
         const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::rate, rate});
         Tensor<float> back(volume.shape(), uninitialized);
@@ -165,7 +170,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         points.push_back(point("zfp", fmt::format("{}", rate), z.bits_per_voxel(), static_cast<std::uint64_t>(z.bytes() * 8 / 32),
                                compare(volume.view(), back.view())));
     }
-    for (const double tolerance : o.zfp_tolerances) {
+    for (const double tolerance : zfp ? o.zfp_tolerances : std::vector<double>{}) {
         if (!(span > 0)) break;
         say(fmt::format("zfp accuracy {}", tolerance));
         const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::accuracy, tolerance * span});
@@ -292,6 +297,42 @@ std::vector<TruncationRow> truncation_study(TensorView<const float> volume, std:
     }
     detail::write_text_file(dir / "truncation.csv", csv);
     detail::write_text_file(dir / "truncation.md", md);
+    return rows;
+}
+
+std::vector<MipmapRow> mipmap_study(TensorView<const float> volume, std::size_t rank, std::size_t levels) {
+    if (rank == 0) throw InvalidArgument("mipmap study: rank 0");
+    HooiOptions h;
+    h.init = Init::hosvd;
+    h.max_iterations = 3;
+    const auto ranks_for = [&](const Tensor<float>& t) {
+        std::vector<std::size_t> k(3);
+        for (std::size_t n = 0; n < 3; ++n) k[n] = std::min(rank, t.dim(n));
+        return k;
+    };
+    Tensor<float> level = Tensor<float>::from(volume);
+    const TuckerModel<float> global = hooi<float>(level.view(), ranks_for(level), h).model;
+    std::array<Tensor<double>, 3> factors;
+    for (std::size_t n = 0; n < 3; ++n) factors[n] = Tensor<double>::from(global.factors[n].view());
+    std::vector<MipmapRow> rows;
+    for (std::size_t l = 0; l < levels; ++l) {
+        if (l > 0) {
+            level = block_average(level.view());
+            for (auto& f : factors) f = mipmap_rows(f);
+        }
+        if (level.dim(0) < 2 || level.dim(1) < 2 || level.dim(2) < 2) break;
+        TuckerModel<float> mip;
+        mip.core = global.core;
+        for (std::size_t n = 0; n < 3; ++n) mip.factors.push_back(Tensor<float>::from(factors[n].view()));
+        MipmapRow row;
+        row.level = l;
+        row.dims = {level.dim(0), level.dim(1), level.dim(2)};
+        row.rank = rank;
+        row.mipmapped = compare(level.view(), reconstruct(mip).view());
+        const TuckerModel<float> direct = hooi<float>(level.view(), ranks_for(level), h).model;
+        row.direct = compare(level.view(), reconstruct(direct).view());
+        rows.push_back(row);
+    }
     return rows;
 }
 

@@ -1,8 +1,11 @@
 #include "tamr/eval/zfp_codec.hpp"
 
+#include "tamr/config.hpp"
 #include "tamr/eval/metrics.hpp"
 
+#if TAMR_WITH_ZFP
 #include <zfp.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +16,20 @@
 #include "tamr/core/thread_pool.hpp"
 
 namespace tamr {
+
+bool zfp_supported() { return TAMR_WITH_ZFP; }
+
+std::size_t ZfpVolume::bytes() const {
+    std::size_t total = 0;
+    for (const auto& c : chunks) total += c.size();
+    return total;
+}
+
+double ZfpVolume::bits_per_voxel() const {
+    return 8.0 * double(bytes()) / double(dims[0] * dims[1] * dims[2]);
+}
+
+#if TAMR_WITH_ZFP
 
 namespace {
 
@@ -34,16 +51,6 @@ std::unique_ptr<zfp_stream, StreamDeleter> make_stream(const ZfpSettings& s) {
 }
 
 }  // namespace
-
-std::size_t ZfpVolume::bytes() const {
-    std::size_t total = 0;
-    for (const auto& c : chunks) total += c.size();
-    return total;
-}
-
-double ZfpVolume::bits_per_voxel() const {
-    return 8.0 * double(bytes()) / double(dims[0] * dims[1] * dims[2]);
-}
 
 ZfpVolume zfp_compress(TensorView<const float> volume, const ZfpSettings& settings, std::size_t slab) {
     if (volume.order() != 3 || !volume.is_contiguous()) throw InvalidArgument("zfp: needs a contiguous order-3 volume");
@@ -115,5 +122,17 @@ ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr) {
     }
     return best;
 }
+
+#else
+
+namespace {
+[[noreturn]] void unsupported() { throw Unsupported("the ZFP baseline needs a tamr built with -DTAMR_WITH_ZFP=ON"); }
+}  // namespace
+
+ZfpVolume zfp_compress(TensorView<const float>, const ZfpSettings&, std::size_t) { unsupported(); }
+void zfp_decompress(const ZfpVolume&, float*) { unsupported(); }
+ZfpVolume zfp_at_psnr(TensorView<const float>, double) { unsupported(); }
+
+#endif
 
 }  // namespace tamr

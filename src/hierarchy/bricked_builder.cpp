@@ -13,6 +13,7 @@
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/hosvd.hpp"
 #include "tamr/tucker/reconstruct.hpp"
+#include "tamr/volume/block_average.hpp"
 
 namespace tamr {
 
@@ -272,16 +273,10 @@ private:
         // Level + 1 from 2x2x2 averages of the reconstruction (Sec. 4.2), odd edges averaged alone.
         const Dims3& pd = octree_.level_dims(level + 1);
         const std::size_t parent_depth = (depth + 1) / 2;
-        std::vector<float> parent(pd[0] * pd[1] * parent_depth, 0.f);
-        std::vector<float> weight(parent.size(), 0.f);
-        for (std::size_t z = 0; z < depth; ++z)
-            for (std::size_t y = 0; y < w.dims[1]; ++y)
-                for (std::size_t x = 0; x < w.dims[0]; ++x) {
-                    const std::size_t p = x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2));
-                    parent[p] += reconstructed[x + w.dims[0] * (y + w.dims[1] * z)];
-                    weight[p] += 1.f;
-                }
-        for (std::size_t i = 0; i < parent.size(); ++i) parent[i] /= weight[i];
+        std::vector<float> parent(pd[0] * pd[1] * parent_depth);
+        std::vector<const float*> slices(depth);
+        for (std::size_t z = 0; z < depth; ++z) slices[z] = reconstructed.data() + w.dims[0] * w.dims[1] * z;
+        block_average(slices, w.dims[0], w.dims[1], 2, parent);
         feed(level + 1, parent.data(), parent_depth);
     }
 

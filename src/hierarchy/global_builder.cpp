@@ -15,6 +15,7 @@
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tensor/ttm.hpp"
 #include "tamr/tucker/hooi.hpp"
+#include "tamr/volume/block_average.hpp"
 
 namespace tamr {
 
@@ -276,8 +277,8 @@ private:
         }
     }
 
-    // Level + 1 slices from 2x2x2 averages of this level (odd edges averaged alone), as soon as
-    // both slices of a pair are here.
+    // Level + 1 slices from 2x2x2 averages of this level (Sec. 5.2; odd edges averaged alone),
+    // as soon as both slices of a pair are here.
     void downsample(std::size_t level) {
         if (level + 1 >= octree_.level_count()) return;
         const SliceRing& ring = rings_[level];
@@ -291,17 +292,8 @@ private:
             const std::size_t z1 = std::min(z0 + 1, d[2] - 1);
             if (ring.end() <= z1) break;
             float* out = next.append();
-            const float* a = ring.slice(z0);
-            const float* b = ring.slice(z1);
-            default_thread_pool().parallel_for(p[1], [&](std::size_t y) {
-                const std::size_t y0 = 2 * y, y1 = std::min(y0 + 1, d[1] - 1);
-                for (std::size_t x = 0; x < p[0]; ++x) {
-                    const std::size_t x0 = 2 * x, x1 = std::min(x0 + 1, d[0] - 1);
-                    // An odd edge repeats its last sample: the mean of the samples there.
-                    const auto at = [&](const float* s, std::size_t yy) { return s[x0 + d[0] * yy] + s[x1 + d[0] * yy]; };
-                    out[x + p[0] * y] = 0.125f * (at(a, y0) + at(a, y1) + at(b, y0) + at(b, y1));
-                }
-            });
+            const std::array<const float*, 2> pair{ring.slice(z0), ring.slice(z1)};
+            block_average(std::span(pair).first(z1 > z0 ? 2 : 1), d[0], d[1], 2, std::span(out, p[0] * p[1]));
             ++next_down_[level];
             produced = true;
         }
@@ -526,31 +518,6 @@ std::vector<std::uint32_t> default_lod_ranks(std::size_t rank) {
         if (r <= rank) out.push_back(r);
     if ((out.empty() || out.back() != rank) && out.size() < kMaxLodRanks) out.push_back(static_cast<std::uint32_t>(rank));
     return out;
-}
-
-std::array<std::size_t, 2> brick_fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
-    const std::size_t span = octree.inner() << level;
-    return {index * span, std::min(octree.dims()[mode], (index + 1) * span)};
-}
-
-LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index) {
-    LodTaps t;
-    t.fine = brick_fine_rows(octree, level, mode, index);
-    const auto b = GlobalBases::block_rows(octree, level, mode, index);
-    t.block_first = b[0];
-    const double scale = double(std::size_t(1) << level);
-    for (std::size_t x = t.fine[0]; x < t.fine[1]; ++x) {
-        // Samples clamp to the block, whose borders hold the neighbours at every inner edge and
-        // which ends where the volume does.
-        const double c = (double(x) + 0.5) / scale - 0.5, c0 = std::floor(c);
-        const auto row = [&](double v) {
-            return static_cast<std::size_t>(std::clamp<double>(v, double(b[0]), double(b[1] - 1)) - double(b[0]));
-        };
-        t.lo.push_back(row(c0));
-        t.hi.push_back(row(c0 + 1));
-        t.weight.push_back(c - c0);
-    }
-    return t;
 }
 
 Tensor<double> lod_interpolation(const Octree& octree, const GlobalBases& bases, std::size_t level, std::size_t mode,

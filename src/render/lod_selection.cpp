@@ -9,7 +9,7 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/decode/extract.hpp"
-#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/hierarchy/lod_geometry.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr {

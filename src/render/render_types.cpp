@@ -1,7 +1,5 @@
 #include "tamr/render/render_types.hpp"
 
-#include <png.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -148,36 +146,6 @@ std::array<float, 4> PreintegratedTable::at(float front, float back) const {
     return out;
 }
 
-double Image::coverage() const {
-    std::size_t lit = 0;
-    for (std::size_t i = 0; i < width * height; ++i)
-        if (rgba[4 * i] || rgba[4 * i + 1] || rgba[4 * i + 2]) ++lit;
-    return width != 0 && height != 0 ? double(lit) / double(width * height) : 0.0;
-}
-
-void write_png(const std::string& path, const Image& image) {
-    const std::string temporary = path + ".partial";
-    FILE* f = std::fopen(temporary.c_str(), "wb");
-    if (!f) throw IoError("cannot write " + temporary);
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-    png_infop info = png ? png_create_info_struct(png) : nullptr;
-    if (!png || !info || setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &info);
-        std::fclose(f);
-        std::filesystem::remove(temporary);
-        throw IoError("libpng failed writing " + path);
-    }
-    png_init_io(png, f);
-    png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), 8, PNG_COLOR_TYPE_RGBA,
-                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_write_info(png, info);
-    for (std::size_t y = 0; y < image.height; ++y) png_write_row(png, image.rgba.data() + 4 * image.width * y);
-    png_write_end(png, nullptr);
-    png_destroy_write_struct(&png, &info);
-    if (std::fclose(f) != 0) throw IoError("cannot write " + temporary);
-    std::filesystem::rename(temporary, path);
-}
-
 Image slice_image(const float* volume, const std::array<std::size_t, 3>& dims, std::size_t axis, std::size_t index,
                   const TransferFunction& tf) {
     if (axis > 2 || index >= dims[axis]) throw InvalidArgument("slice: plane outside the volume");
@@ -192,21 +160,6 @@ Image slice_image(const float* volume, const std::array<std::size_t, 3>& dims, s
             for (std::size_t ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(std::clamp(e[ch], 0.f, 1.f) * 255.f + 0.5f);
             px[3] = 255;
         }
-    return image;
-}
-
-Image read_png(const std::string& path) {
-    if (!std::filesystem::exists(path)) throw IoError("cannot read " + path + ": no such file");
-    png_image png{};
-    png.version = PNG_IMAGE_VERSION;
-    if (!png_image_begin_read_from_file(&png, path.c_str())) throw FormatError(path + " is not a PNG: " + png.message);
-    png.format = PNG_FORMAT_RGBA;
-    Image image{png.width, png.height, std::vector<std::uint8_t>(PNG_IMAGE_SIZE(png))};
-    if (!png_image_finish_read(&png, nullptr, image.rgba.data(), 0, nullptr)) {
-        const std::string message = png.message;
-        png_image_free(&png);
-        throw FormatError(path + ": " + message);
-    }
     return image;
 }
 

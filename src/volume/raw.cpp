@@ -3,11 +3,12 @@
 
 #include "tamr/volume/raw.hpp"
 
+#include "tamr/config.hpp"
+
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -16,6 +17,10 @@
 #include <limits>
 #include <string>
 #include <vector>
+
+#if TAMR_WITH_ZLIB
+#include <zlib.h>
+#endif
 
 #include "formats.hpp"
 #include "tamr/core/error.hpp"
@@ -91,6 +96,7 @@ private:
     bool big_endian_;
 };
 
+#if TAMR_WITH_ZLIB
 // Sequential gzip stream; reading backwards restarts from the beginning of the stream.
 class GzipRawSource final : public VolumeSource {
 public:
@@ -182,6 +188,7 @@ private:
     std::vector<unsigned char> input_;
     std::vector<unsigned char> buffer_;
 };
+#endif
 
 class RawSink final : public VolumeSink {
 public:
@@ -222,10 +229,12 @@ std::unique_ptr<VolumeSource> open_raw(const std::filesystem::path& path, Volume
     return std::make_unique<MappedRawSource>(path, std::move(info), offset, big_endian, exact);
 }
 
+#if TAMR_WITH_ZLIB
 std::unique_ptr<VolumeSource> open_gzip_raw(const std::filesystem::path& path, VolumeInfo info, std::size_t offset,
                                             std::size_t skip, bool big_endian) {
     return std::make_unique<GzipRawSource>(path, std::move(info), offset, skip, big_endian);
 }
+#endif
 
 bool split_header_line(const std::string& text, char separator, std::string& key, std::string& value) {
     const std::size_t at = text.find(separator);

@@ -39,4 +39,11 @@ public:
     using Error::Error;
 };
 
+/// A feature this build was configured without (a CMake option such as TAMR_WITH_HDF5 was OFF).
+/// what() names the option that enables it.
+class Unsupported : public Error {
+public:
+    using Error::Error;
+};
+
 }  // namespace tamr

@@ -1,8 +1,10 @@
 #pragma once
 
+#include "tamr/config.hpp"
+
 namespace tamr {
 
-/// The release of tamr; also the `project(VERSION)` in CMakeLists.txt.
-inline constexpr const char* kVersion = "0.1.0";
+/// The release of tamr: the `project(VERSION)` in CMakeLists.txt.
+inline constexpr const char* kVersion = TAMR_VERSION;
 
 }  // namespace tamr

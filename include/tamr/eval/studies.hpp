@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "tamr/eval/metrics.hpp"
 #include "tamr/eval/wavelet.hpp"
 #include "tamr/tensor/tensor.hpp"
 #include "tamr/volume/volume_source.hpp"
@@ -79,5 +80,17 @@ struct TruncationRow {
 /// base/4, ... down to 4.
 std::vector<TruncationRow> truncation_study(TensorView<const float> volume, std::vector<std::size_t> ranks,
                                             const std::filesystem::path& dir);
+
+struct MipmapRow {
+    std::size_t level = 0;
+    Dims3 dims{};            ///< the level's dims (2x2x2 means of the one below)
+    std::size_t rank = 0;
+    ErrorAccumulator mipmapped, direct;
+};
+
+/// Fig. 4.7: level L from the mipmapped global factors (row pairs averaged L times, Sec. 4.2)
+/// and the global core of one rank-`rank` HOOI of `volume`, against a direct HOOI of the averaged
+/// data at the same rank, for levels 0 .. levels - 1 (fewer where a dim falls below 2).
+std::vector<MipmapRow> mipmap_study(TensorView<const float> volume, std::size_t rank, std::size_t levels);
 
 }  // namespace tamr

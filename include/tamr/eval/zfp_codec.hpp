@@ -11,6 +11,10 @@
 
 namespace tamr {
 
+/// Whether this build has ZFP (CMake option TAMR_WITH_ZFP); without it the functions below
+/// throw Unsupported.
+bool zfp_supported();
+
 struct ZfpSettings {
     enum class Mode { rate, accuracy };
     Mode mode = Mode::rate;

@@ -25,6 +25,7 @@
 #include "tamr/codec/step_quantizer.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
+#include "tamr/hierarchy/lod_geometry.hpp"
 #include "tamr/hierarchy/global_hooi.hpp"
 
 namespace tamr {
@@ -63,22 +64,6 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank);
 /// the global HOOI fit per pass and, last, the fit of the final bases. Throws InvalidArgument on
 /// bad options; whatever the source or sink throw.
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options = {});
-
-/// The full-resolution rows [first, end) of the inner region of brick `index` along `mode` at `level`.
-std::array<std::size_t, 2> brick_fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
-
-/// The interpolation behind the LOD errors (and the LOD composition that shows them), one brick
-/// and mode: the full-resolution rows `fine` of the brick's inner region and, for each, the two
-/// level samples as rows of the brick's block (relative to its first row `block_first`, clamped
-/// to the block) and the weight of the second. A fine voxel x sits at level coordinate
-/// (x + 1/2) / 2^level - 1/2.
-struct LodTaps {
-    std::array<std::size_t, 2> fine{0, 0};
-    std::size_t block_first = 0;
-    std::vector<std::size_t> lo, hi;
-    std::vector<double> weight;
-};
-LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
 
 /// The LOD-error geometry of one brick along one mode: rows `fine` of the full-resolution
 /// volume (the brick's inner region there) and the interpolation from its block rows, Q = Up P

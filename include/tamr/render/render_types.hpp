@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "tamr/image/image.hpp"
+
 namespace tamr {
 
 enum class RenderMode { dvr, mip, iso, normals };
@@ -86,25 +88,12 @@ struct RenderSettings {
     static std::array<float, 4> parse_clip_plane(const std::string& text);
 };
 
-/// RGBA8, rows from the top, x fastest.
-struct Image {
-    std::size_t width = 0, height = 0;
-    std::vector<std::uint8_t> rgba;
-    /// Fraction of pixels with any colour: a quick "is something there".
-    double coverage() const;
-};
-
-/// Writes an RGBA PNG (libpng). Throws IoError.
-void write_png(const std::string& path, const Image& image);
 /// A 2D section of a volume normalized to [0, 1] (order 3, x fastest): plane `index` across
 /// `axis` through the transfer function, opaque; across the image the lower of the other two
 /// axes, up the image the higher (rows from the top). Throws InvalidArgument for an axis or
 /// index outside the volume.
 Image slice_image(const float* volume, const std::array<std::size_t, 3>& dims, std::size_t axis, std::size_t index,
                   const TransferFunction& tf);
-
-/// Reads any PNG as RGBA8 (for comparing renders). Throws IoError, FormatError.
-Image read_png(const std::string& path);
 
 }  // namespace tamr
 

@@ -1,0 +1,83 @@
+#pragma once
+// The stable facade for writing (docs/api.md): a volume — any input path tamr reads, or a
+// caller's array — into a .tamr container, with the options of `tamr compress`. The CLI's
+// compress command and the Python module call this.
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tamr/codec/step_search.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/volume/array_source.hpp"
+#include "tamr/volume/open_volume.hpp"
+
+namespace tamr {
+
+/// One step of a long build, for a progress display: `done` of `total` `unit` in `phase`
+/// ("global HOOI" slices, "compressing" bricks, "trial 2 (step 0.5)" bricks). A new phase
+/// starts at done 0 or above; the last call of a phase has done == total.
+struct CompressProgress {
+    std::string phase, unit;
+    std::uint64_t done = 0, total = 0;
+};
+
+/// `tamr compress`'s options (its --help says more); 0 and NaN mean "the default".
+struct CompressOptions {
+    ModelType model = ModelType::bricked;
+    std::size_t brick = 0;  ///< bricked: stored edge (default 32; 64 coded); global: inner edge (default 64)
+    std::size_t rank = 0;   ///< per mode (default 16 bricked, 32 global)
+    std::size_t border = 0; ///< global: neighbour overlap; 0 = 6 (2 in the rate–distortion mode)
+    bool border_given = false;  ///< border is the caller's, even 0
+    std::vector<std::uint32_t> lod_ranks;  ///< global: default 8,10,12,16,24,32 up to the rank
+    bool weighted_blocks = true;           ///< global: row blocks ordered by the mode energies (else Alg. 9 plain)
+    std::string quant;  ///< e.g. "U:16lin B:8log+" (default U:16lin B:8logs+)
+    bool zstd = false;
+    std::size_t threads = 0;     ///< 0: all cores (the process's pool and BLAS)
+    std::size_t iterations = 0;  ///< bricked: HOOI sweeps (1); global: passes (2)
+    std::uint64_t seed = 1;      ///< global: random HOOI start
+    bool hosvd_init = false;     ///< global: HOSVD start instead of random
+    // Rate–distortion mode: at most one of these four.
+    double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
+    double factor_scale = 1, deadzone = 0.1, level_growth = 2;
+    std::size_t max_trials = 8;
+
+    bool coded() const { return !std::isnan(psnr) || !std::isnan(rmse) || !std::isnan(bits_per_voxel) || !std::isnan(step); }
+
+    std::function<void(const CompressProgress&)> progress;  ///< may be empty
+    std::function<void(const std::string&)> message;        ///< trial results, warnings; may be empty
+};
+
+struct CompressReport {
+    ContainerHeader header;  ///< as written (range filled in)
+    BuildReport build;       ///< of the kept build
+    std::vector<StepTrial> trials;  ///< rate–distortion mode: every build tried, in order
+    std::string target;             ///< rate–distortion mode: the target met ("psnr 45 dB"), empty for a step
+    std::size_t kept = 0;           ///< the trial written to the output
+    bool target_met = true;         ///< false: the closest trial within the window was kept
+    double seconds = 0;             ///< the kept build's wall time
+    double total_seconds = 0;       ///< every trial included
+    std::uint64_t file_bytes = 0;
+    double level0_rmse = NAN, level0_psnr = NAN;  ///< rate–distortion mode, as extracted at full rank
+};
+
+/// Opens the source afresh (a rate–distortion search builds several times).
+using SourceFactory = std::function<std::unique_ptr<VolumeSource>()>;
+
+/// Compresses what `open` gives into `output` (written under a temporary name, renamed when
+/// complete: an old file of that name stays until then). Throws InvalidArgument for options
+/// that contradict each other or a target not reached, and whatever reading or writing throws.
+CompressReport compress(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& options);
+/// From any input tamr reads (open_volume's names and options).
+CompressReport compress(const std::string& input, const std::filesystem::path& output, const CompressOptions& options,
+                        const OpenOptions& open = {});
+/// From a caller's memory, read in place.
+CompressReport compress(const ArrayView& array, const std::filesystem::path& output, const CompressOptions& options);
+
+}  // namespace tamr

@@ -1,0 +1,30 @@
+#pragma once
+// The geometry of a level's bricks on the full-resolution grid and the interpolation behind the
+// LOD errors (Sec. 5.3): shared by the model-2 builder, which computes the errors, and the
+// renderer, which composes levels with the same taps.
+
+#include <array>
+#include <cstddef>
+#include <vector>
+
+#include "tamr/hierarchy/octree.hpp"
+
+namespace tamr {
+
+/// The full-resolution rows [first, end) of the inner region of brick `index` along `mode` at `level`.
+std::array<std::size_t, 2> brick_fine_rows(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
+
+/// The interpolation behind the LOD errors (and the LOD composition that shows them), one brick
+/// and mode: the full-resolution rows `fine` of the brick's inner region and, for each, the two
+/// level samples as rows of the brick's block (relative to its first row `block_first`, clamped
+/// to the block) and the weight of the second. A fine voxel x sits at level coordinate
+/// (x + 1/2) / 2^level - 1/2.
+struct LodTaps {
+    std::array<std::size_t, 2> fine{0, 0};
+    std::size_t block_first = 0;
+    std::vector<std::size_t> lo, hi;
+    std::vector<double> weight;
+};
+LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
+
+}  // namespace tamr

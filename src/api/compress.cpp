@@ -1,0 +1,281 @@
+#include "tamr/api/compress.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <optional>
+
+#include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/core/timer.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/tensor/blas.hpp"
+
+namespace tamr {
+
+namespace {
+
+// A float volume's (finite) values beyond +-kLargestSample cannot be squared and summed by
+// the decompositions (one pass over the volume, cached by the source).
+void refuse_huge_values(VolumeSource& source) {
+    if (!dtype_is_float(source.info().dtype)) return;
+    const ValueRange r = source.value_range();
+    if (!(std::abs(r.min) <= kLargestSample) || !(std::abs(r.max) <= kLargestSample))
+        throw InvalidArgument(source.name() + ": values from " + std::to_string(r.min) + " to " + std::to_string(r.max) +
+                              " go beyond +-1e30, more than float arithmetic can square and sum; rescale the data");
+}
+
+std::unique_ptr<VolumeSource> open_checked(const SourceFactory& open) {
+    auto source = open();
+    if (!source) throw InvalidArgument("compress: the source factory gave no source");
+    refuse_huge_values(*source);
+    return source;
+}
+
+void say(const CompressOptions& o, const std::string& text) {
+    if (o.message) o.message(text);
+}
+
+// Progress of one phase of bricks, as the builders report it.
+std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> brick_progress(const CompressOptions& o, std::string phase) {
+    if (!o.progress) return {};
+    return [&o, phase = std::move(phase)](std::uint64_t done, std::uint64_t total, std::uint64_t) {
+        o.progress({phase, "bricks", done, total});
+    };
+}
+
+// The target of a coded build; throws InvalidArgument unless at most one is given.
+std::optional<RateTarget> rate_target(const CompressOptions& o) {
+    std::vector<RateTarget> given;
+    if (!std::isnan(o.psnr)) given.push_back({RateTarget::Kind::psnr, o.psnr});
+    if (!std::isnan(o.rmse)) given.push_back({RateTarget::Kind::rmse, o.rmse});
+    if (!std::isnan(o.bits_per_voxel)) given.push_back({RateTarget::Kind::bits_per_voxel, o.bits_per_voxel});
+    if (given.size() + (std::isnan(o.step) ? 0 : 1) > 1) throw InvalidArgument("give one of --psnr, --rmse, --bpv and --step");
+    if (!std::isnan(o.step) && !(o.step > 0 && std::isfinite(o.step))) throw InvalidArgument("--step must be finite and > 0");
+    for (const RateTarget& t : given)
+        if (!std::isfinite(t.value)) throw InvalidArgument("the target " + t.to_string() + " is not finite");
+    if (given.empty()) return std::nullopt;
+    return given[0];
+}
+
+void finish_report(CompressReport& r, const std::filesystem::path& output) {
+    r.file_bytes = std::filesystem::file_size(output);
+}
+
+CompressReport compress_global(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
+    auto source = open_checked(open);
+    GlobalBuildOptions options;
+    options.inner = o.brick ? o.brick : 64;
+    options.border = o.border_given ? o.border : 6;
+    // A volume smaller than R has bases of a lower rank: build (and record) that one.
+    options.rank = global_bases_rank(source->dims(), o.rank ? o.rank : 32);
+    options.lod_ranks = o.lod_ranks.empty() ? default_lod_ranks(options.rank) : o.lod_ranks;
+    // Model 2's bases are float32: a factor setting would be recorded but change nothing.
+    if (o.quant.find("U:") != std::string::npos)
+        throw InvalidArgument("--quant '" + o.quant + "': the U: part has no effect with --model global (its bases are "
+                              "float32); give only the core part, e.g. --quant B:8logs+");
+    if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
+    options.payload.lossless = o.zstd;
+    options.hooi.iterations = o.iterations ? o.iterations : 2;
+    options.hooi.seed = o.seed;
+    options.hooi.init = o.hosvd_init ? Init::hosvd : Init::random;
+    options.bases.weighted = o.weighted_blocks;
+    CompressReport r;
+    r.header = container_header(source->info(), options);
+    ContainerWriter writer(output, r.header);
+    const Octree octree = r.header.octree();
+    say(o, fmt::format("{} {} {} -> {}: model 2, {} levels, {} bricks of {}^3 (+{} border), rank {}, {}", source->name(),
+                       dims_to_string(r.header.dims), dtype_name(r.header.dtype), output.string(), octree.level_count(),
+                       octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name()));
+    const std::size_t depth = r.header.dims[2];
+    const std::size_t passes = options.hooi.iterations + (options.hooi.init == Init::hosvd ? 1 : 0);
+    if (o.progress) {
+        options.hooi.progress = [&](std::size_t pass, std::size_t, std::size_t done, std::size_t) {
+            o.progress({"global HOOI", "slices", (pass - 1) * depth + done, passes * depth});
+        };
+    }
+    options.progress = brick_progress(o, "compressing");
+    Stopwatch watch;
+    r.build = build_global(*source, writer, options);
+    writer.finish();
+    r.header.range = r.build.range;
+    r.seconds = r.total_seconds = watch.seconds();
+    finish_report(r, output);
+    return r;
+}
+
+CompressReport compress_bricked(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
+    if (!o.lod_ranks.empty()) throw InvalidArgument("--lod-ranks is for --model global");
+    auto source = open_checked(open);
+    BrickedBuildOptions options;
+    options.border = 2;
+    options.inner = (o.brick ? o.brick : 32) - 2 * options.border;
+    options.rank = o.rank ? o.rank : 16;
+    if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
+    options.payload.lossless = o.zstd;
+    options.hooi_iterations = o.iterations ? o.iterations : 1;
+    CompressReport r;
+    r.header = container_header(source->info(), options);
+    ContainerWriter writer(output, r.header);
+    const Octree octree = r.header.octree();
+    say(o, fmt::format("{} {} {} -> {}: {} levels, {} bricks of {}^3, rank {}, {}", source->name(), dims_to_string(r.header.dims),
+                       dtype_name(r.header.dtype), output.string(), octree.level_count(), octree.total_bricks(), octree.brick_size(),
+                       options.rank, options.quantization.name()));
+    options.progress = brick_progress(o, "compressing");
+    Stopwatch watch;
+    r.build = build_bricked(*source, writer, options);
+    Stopwatch write_watch;
+    writer.finish();
+    r.build.times.add("finish", write_watch.seconds());
+    r.header.range = r.build.range;
+    r.seconds = r.total_seconds = watch.seconds();
+    finish_report(r, output);
+    return r;
+}
+
+// One coded build (rate–distortion mode) at `step` into `path`.
+struct CodedBuild {
+    StepTrial trial;
+    BuildReport report;
+    ContainerHeader header;
+    double seconds = 0;
+};
+
+CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
+                       const std::string& label) {
+    auto source = open_checked(open);
+    const bool global = o.model == ModelType::global;
+    BrickedBuildOptions bricked;
+    GlobalBuildOptions model2;
+    if (global) {
+        model2.inner = o.brick ? o.brick : 64;
+        model2.border = o.border_given ? o.border : 2;
+        // The bases span every row block at full rank unless a rank asks for fewer columns.
+        const std::size_t edge = model2.inner + 2 * model2.border;
+        model2.rank = global_bases_rank(source->dims(), std::min(o.rank ? o.rank : edge, edge));
+        model2.lod_ranks = o.lod_ranks.empty() ? default_lod_ranks(model2.rank) : o.lod_ranks;
+        model2.hooi.iterations = o.iterations ? o.iterations : 2;
+        model2.hooi.seed = o.seed;
+        model2.hooi.init = o.hosvd_init ? Init::hosvd : Init::random;
+        model2.bases.weighted = o.weighted_blocks;
+        model2.step = {step, o.factor_scale, o.deadzone};
+        model2.level_step_growth = o.level_growth;
+    } else {
+        bricked.border = 2;
+        bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;
+        bricked.step = {step, o.factor_scale, o.deadzone};
+        bricked.level_step_growth = o.level_growth;
+    }
+    CodedBuild out;
+    out.header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);
+    ContainerWriter writer(path, out.header);
+    bricked.progress = model2.progress = brick_progress(o, label);
+    Stopwatch watch;
+    out.report = global ? build_global(*source, writer, model2) : build_bricked(*source, writer, bricked);
+    writer.finish();
+    out.header.range = out.report.range;
+    out.seconds = watch.seconds();
+    const double voxels = double(out.report.source_voxels);
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(std::filesystem::file_size(path)) / voxels};
+    return out;
+}
+
+CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
+    const bool global = o.model == ModelType::global;
+    if (o.rank && !global)
+        throw InvalidArgument("--rank has no effect with --psnr, --rmse, --bpv or --step (ranks follow from the target)");
+    if (!o.quant.empty()) throw InvalidArgument("--quant has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
+    if (o.zstd) throw InvalidArgument("--zstd has no effect with --psnr, --rmse, --bpv or --step (coefficients are entropy coded)");
+    if (o.iterations && !global)
+        throw InvalidArgument("--iterations has no effect with --psnr, --rmse, --bpv or --step (one HOSVD per brick)");
+    if (!o.lod_ranks.empty() && !global) throw InvalidArgument("--lod-ranks is for --model global");
+    if (o.max_trials < 1 || o.max_trials > 20) throw InvalidArgument("--max-trials " + std::to_string(o.max_trials) + " outside [1, 20]");
+    const std::optional<RateTarget> target = rate_target(o);
+    Stopwatch watch;
+    std::vector<CodedBuild> builds;
+    std::vector<std::filesystem::path> paths;
+    // Trial files go when this function leaves, whatever happens; the kept one is renamed first.
+    struct Cleanup {
+        std::vector<std::filesystem::path>* paths;
+        ~Cleanup() {
+            for (const auto& p : *paths) {
+                std::error_code ignored;
+                std::filesystem::remove(p, ignored);
+            }
+        }
+    } cleanup{&paths};
+    CompressReport r;
+    ValueRange range;
+    if (!target) {
+        builds.push_back(build_coded(open, o, o.step, output, "compressing"));
+        range = builds[0].report.range;
+    } else {
+        range = open()->value_range();
+        StepSearch search(*target, range.max - range.min, o.max_trials);
+        while (true) {
+            const double step = search.next_step();
+            // Trials are this writer's own temporary files (the documented
+            // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable).
+            paths.push_back(reserve_temporary_file(output));
+            builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
+            const StepTrial& t = builds.back().trial;
+            say(o, fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
+                               search.psnr(t), t.rmse, t.bits_per_voxel));
+            if (search.record(t) || search.exhausted()) break;
+        }
+        const auto best = search.best();
+        if (!best)
+            throw InvalidArgument(fmt::format("{} not reached in {} trials (the closest: {:.2f} dB at {:.4f} bits/voxel)",
+                                              target->to_string(), builds.size(), search.psnr(builds.back().trial),
+                                              builds.back().trial.bits_per_voxel));
+        r.kept = *best;
+        r.target_met = search.meets(builds[r.kept].trial);
+        if (!r.target_met)
+            say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
+                               builds.size()));
+        std::filesystem::rename(paths[r.kept], output);
+        sync_parent_directory(output);
+    }
+    const CodedBuild& b = builds[r.kept];
+    for (const CodedBuild& t : builds) r.trials.push_back(t.trial);
+    if (target) r.target = target->to_string();
+    r.header = b.header;
+    r.build = b.report;
+    r.seconds = b.seconds;
+    r.total_seconds = watch.seconds();
+    r.level0_rmse = b.trial.rmse;
+    r.level0_psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;
+    finish_report(r, output);
+    return r;
+}
+
+}  // namespace
+
+CompressReport compress(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
+    if (o.model != ModelType::bricked && o.model != ModelType::global) throw InvalidArgument("compress: unknown model");
+    if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
+    if (o.threads) {
+        if (o.threads > ThreadPool::kMaxThreads) throw InvalidArgument("--threads " + std::to_string(o.threads) + " above " +
+                                                                       std::to_string(ThreadPool::kMaxThreads));
+        set_default_thread_count(o.threads);
+        set_blas_threads(static_cast<int>(o.threads));
+    }
+    if (o.coded()) return compress_coded(open, output, o);
+    if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)
+        throw InvalidArgument("--factor-scale, --deadzone and --level-growth need --psnr, --rmse, --bpv or --step");
+    return o.model == ModelType::global ? compress_global(open, output, o) : compress_bricked(open, output, o);
+}
+
+CompressReport compress(const std::string& input, const std::filesystem::path& output, const CompressOptions& options,
+                        const OpenOptions& open) {
+    return compress([&] { return open_volume(input, open); }, output, options);
+}
+
+CompressReport compress(const ArrayView& array, const std::filesystem::path& output, const CompressOptions& options) {
+    make_array_source(array);  // validates before anything is written
+    return compress([&] { return make_array_source(array); }, output, options);
+}
+
+}  // namespace tamr

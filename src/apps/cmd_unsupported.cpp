@@ -1,0 +1,31 @@
+// The commands of components this build was configured without: each is listed in --help and
+// says which CMake option builds it, instead of CLI11's "unknown command".
+#include <CLI/CLI.hpp>
+
+#include "commands.hpp"
+#include "tamr/config.hpp"
+#include "tamr/core/error.hpp"
+
+namespace tamr::cli {
+
+namespace {
+
+void add_unsupported(CLI::App& app, const char* name, const char* what, const char* option) {
+    CLI::App* cmd = app.add_subcommand(name, std::string(what) + " (not in this build: -D" + option + "=ON)");
+    cmd->allow_extras();
+    const std::string message = std::string("tamr ") + name + " needs a tamr built with -D" + option + "=ON";
+    cmd->callback([message] { throw Unsupported(message); });
+}
+
+}  // namespace
+
+#if !TAMR_WITH_GL
+void add_render_command(CLI::App& app) { add_unsupported(app, "render", "Render a container or a volume to PNG", "TAMR_WITH_GL"); }
+#endif
+#if !TAMR_WITH_VIEWER
+void add_view_command(CLI::App& app) {
+    add_unsupported(app, "view", "Explore a container interactively", TAMR_WITH_GL ? "TAMR_WITH_VIEWER" : "TAMR_WITH_GL -DTAMR_WITH_VIEWER");
+}
+#endif
+
+}  // namespace tamr::cli
