@@ -5,7 +5,7 @@
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all demo test setup build build-sanitize test-sanitize test-tsan test-fuzz bench clean
+.PHONY: all demo test setup build build-sanitize test-sanitize test-tsan test-fuzz test-minimal bench clean
 
 all: build
 
@@ -21,7 +21,7 @@ demo: build
 
 # TAMR_REQUIRE_GL=1: the GL and viewer tests fail where EGL or Xvfb is missing instead of skipping
 # (a developer without GL runs ctest directly and they skip).
-test: build test-sanitize test-tsan test-fuzz
+test: build test-sanitize test-tsan test-fuzz test-minimal
 	TAMR_REQUIRE_GL=1 ctest --test-dir build/release --output-on-failure -j $(JOBS)
 
 build-sanitize: setup
@@ -63,6 +63,18 @@ test-fuzz: setup
 	TAMR_FUZZ_SEED=build/fuzz/corpus/seed.tamr ./build/fuzz/fuzz/tamr_fuzz_container
 	ASAN_OPTIONS=detect_leaks=1 ./build/fuzz/fuzz/tamr_fuzz_container -max_total_time=$(FUZZ_SECONDS) \
 	  -artifact_prefix=tests/store/regressions/ -print_final_stats=1 build/fuzz/corpus tests/store/regressions
+
+# The build with every optional component OFF (docs/build.md): only a compiler, CMake,
+# OpenBLAS/LAPACKE, zstd, xxhash, CLI11, fmt and nlohmann-json (and GoogleTest for the tests).
+# It still compresses, extracts, evaluates and passes its tests; the commands and formats it
+# lacks name their options (tests/apps/components_test.cpp). -O1: it is built for its tests.
+MINIMAL_OPTIONS = -DTAMR_WITH_GL=OFF -DTAMR_WITH_VIEWER=OFF -DTAMR_WITH_HDF5=OFF -DTAMR_WITH_TIFF=OFF \
+  -DTAMR_WITH_ZFP=OFF -DTAMR_WITH_PNG=OFF -DTAMR_WITH_ZLIB=OFF -DTAMR_WITH_PYTHON=OFF
+test-minimal: setup
+	@cmake -S . -B build/minimal -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 $(MINIMAL_OPTIONS) \
+	  -DTAMR_BUILD_BENCH=OFF $(CMAKE_FLAGS) >/dev/null
+	@cmake --build build/minimal -j $(JOBS)
+	ctest --test-dir build/minimal --output-on-failure -j $(JOBS)
 
 bench: build
 	./build/release/bench/tamr_bench_tucker --benchmark_counters_tabular=true

@@ -10,6 +10,7 @@ packages=(
   libepoxy-dev libegl-mesa0 libgl1-mesa-dri
   libglfw3-dev libimgui-dev libglx-mesa0 xvfb xauth
   clang-14 libclang-rt-14-dev
+  python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
 )
 missing=()
 for p in "${packages[@]}"; do

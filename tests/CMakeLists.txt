@@ -35,12 +35,32 @@ tamr_add_test_suite(tamr_codec_tests
           codec/coded_payload_test.cpp
   LIBS tamr::codec)
 
+# A format's tests where its component is built (tests/apps/components_test.cpp checks the
+# message of each one that is not).
+set(volume_test_sources volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
+    volume/metaimage_test.cpp volume/synthetic_test.cpp volume/hostile_input_test.cpp
+    volume/block_average_test.cpp volume/array_source_test.cpp)
+set(volume_test_libs tamr::volume)
+if(TAMR_WITH_ZLIB)
+  # The shared volumes are gzip-compressed NRRDs.
+  list(APPEND volume_test_sources volume/shared_data_test.cpp)
+  list(APPEND volume_test_libs ZLIB::ZLIB)
+endif()
+if(TAMR_WITH_TIFF)
+  list(APPEND volume_test_sources volume/tiff_test.cpp)
+  list(APPEND volume_test_libs TIFF::TIFF)
+endif()
+if(TAMR_WITH_HDF5)
+  list(APPEND volume_test_sources volume/hdf5_test.cpp)
+  list(APPEND volume_test_libs HDF5::HDF5)
+endif()
+if(TAMR_WITH_ZFP)
+  list(APPEND volume_test_sources volume/zfp_stream_test.cpp)
+endif()
 tamr_add_test_suite(tamr_volume_tests
-  SOURCES volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
-          volume/metaimage_test.cpp volume/tiff_test.cpp volume/hdf5_test.cpp volume/shared_data_test.cpp
-          volume/synthetic_test.cpp volume/zfp_stream_test.cpp volume/hostile_input_test.cpp
+  SOURCES ${volume_test_sources}
   FILTER "-FetchedCranium.*"
-  LIBS tamr::volume ZLIB::ZLIB HDF5::HDF5 TIFF::TIFF)
+  LIBS ${volume_test_libs})
 
 tamr_add_test_suite(tamr_hierarchy_tests
   SOURCES hierarchy/octree_test.cpp hierarchy/bricked_builder_test.cpp hierarchy/global_builder_test.cpp
@@ -55,18 +75,29 @@ tamr_add_test_suite(tamr_store_tests
   SOURCES store/container_test.cpp store/hostile_container_test.cpp
   LIBS tamr::store tamr::decode)
 
-tamr_add_test_suite(tamr_render_tests
-  SOURCES render/raycaster_test.cpp render/lod_selection_test.cpp render/volume_renderer_test.cpp render/render_files_test.cpp
-  LIBS tamr::render tamr::decode)
+if(TAMR_WITH_GL)
+  tamr_add_test_suite(tamr_render_tests
+    SOURCES render/raycaster_test.cpp render/lod_selection_test.cpp render/volume_renderer_test.cpp render/render_files_test.cpp
+    LIBS tamr::render tamr::decode)
 
-tamr_add_test_suite(tamr_view_state_tests
-  SOURCES view/viewer_state_test.cpp
-  LIBS tamr::view)
+  tamr_add_test_suite(tamr_view_state_tests
+    SOURCES view/viewer_state_test.cpp
+    LIBS tamr::view)
+endif()
 
+set(eval_test_sources eval/metrics_test.cpp eval/quantization_study_test.cpp eval/wavelet_test.cpp eval/studies_test.cpp)
+if(TAMR_WITH_ZFP)
+  list(APPEND eval_test_sources eval/zfp_codec_test.cpp)
+endif()
 tamr_add_test_suite(tamr_eval_tests
-  SOURCES eval/metrics_test.cpp eval/quantization_study_test.cpp eval/zfp_codec_test.cpp eval/wavelet_test.cpp eval/studies_test.cpp
+  SOURCES ${eval_test_sources}
   LIBS tamr::eval)
 
+tamr_add_test_suite(tamr_api_tests
+  SOURCES api/container_test.cpp api/compress_test.cpp
+  LIBS tamr::api tamr::eval)
+
+if(TAMR_WITH_ZLIB)
 # The Cranium CT fetched from Debian's invesalius-examples (scripts/fetch_cranium.sh): skipped
 # (exit 3) when the package cannot be had; the comparison test then skips too.
 set(TAMR_FETCHED_CRANIUM ${CMAKE_BINARY_DIR}/data/cranium.nrrd)
@@ -76,6 +107,7 @@ add_test(NAME SharedData.FetchedCraniumEqualsTheSharedCopy
          COMMAND tamr_volume_tests --gtest_filter=FetchedCranium.*)
 set_tests_properties(SharedData.FetchedCraniumEqualsTheSharedCopy PROPERTIES FIXTURES_REQUIRED cranium LABELS data
                      ENVIRONMENT TAMR_FETCHED_CRANIUM=${TAMR_FETCHED_CRANIUM})
+endif()
 
 # Every public header of the modules this build has compiles on its own (STYLE.md, "Tests").
 set(TAMR_PUBLIC_HEADERS tamr.hpp)
@@ -95,15 +127,25 @@ target_include_directories(tamr_header_check PRIVATE ${PROJECT_SOURCE_DIR}/inclu
 target_compile_options(tamr_header_check PRIVATE -Wall -Wextra -Wpedantic -Werror)
 
 if(TAMR_BUILD_APPS)
-  find_package(nlohmann_json REQUIRED)
   tamr_add_test_suite(tamr_cli_tests
-    SOURCES apps/cli_test.cpp apps/cli_hardening_test.cpp apps/cli_coded_test.cpp
+    SOURCES apps/cli_test.cpp apps/cli_hardening_test.cpp apps/cli_coded_test.cpp apps/components_test.cpp
     LIBS tamr::tamr nlohmann_json::nlohmann_json)
   target_compile_definitions(tamr_cli_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
   add_dependencies(tamr_cli_tests tamr)
-  tamr_add_test_suite(tamr_view_tests
-    SOURCES apps/view_test.cpp
-    LIBS tamr::render)
-  target_compile_definitions(tamr_view_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
-  add_dependencies(tamr_view_tests tamr)
+  if(TAMR_WITH_VIEWER)
+    tamr_add_test_suite(tamr_view_tests
+      SOURCES apps/view_test.cpp
+      LIBS tamr::render)
+    target_compile_definitions(tamr_view_tests PRIVATE TAMR_EXECUTABLE="$<TARGET_FILE:tamr>")
+    add_dependencies(tamr_view_tests tamr)
+  endif()
+endif()
+
+# The installed package from outside: install this build, build tests/package against it, run.
+if(TAMR_BUILD_APPS)
+  add_test(NAME package.OutsideProjectBuildsAgainstTheInstall
+           COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DWORK=${CMAKE_BINARY_DIR}/package-test
+                   -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/package -DGENERATOR=${CMAKE_GENERATOR}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/package/run_package_test.cmake)
+  set_tests_properties(package.OutsideProjectBuildsAgainstTheInstall PROPERTIES LABELS package TIMEOUT 600)
 endif()

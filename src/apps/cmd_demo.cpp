@@ -190,7 +190,8 @@ void run_demo(const DemoOptions& o) {
 #if TAMR_WITH_GL
     if (!o.images.empty()) render_feature_scales(o, *source, volume, dir);
 #else
-    if (!o.images.empty()) log_info("no rendered images: this tamr was built without GL (-DTAMR_WITH_GL=ON builds the renderers)");
+    if (!o.images.empty())
+        std::printf("\n  no rendered images: this tamr was built without GL (-DTAMR_WITH_GL=ON builds the renderers)\n");
 #endif
     (void)report;
 }

@@ -12,7 +12,10 @@ namespace {
 
 void add_unsupported(CLI::App& app, const char* name, const char* what, const char* option) {
     CLI::App* cmd = app.add_subcommand(name, std::string(what) + " (not in this build: -D" + option + "=ON)");
+    // Whatever follows is this command's: taken, not parsed.
+    cmd->fallthrough(false);
     cmd->allow_extras();
+    cmd->prefix_command();
     const std::string message = std::string("tamr ") + name + " needs a tamr built with -D" + option + "=ON";
     cmd->callback([message] { throw Unsupported(message); });
 }
@@ -20,7 +23,10 @@ void add_unsupported(CLI::App& app, const char* name, const char* what, const ch
 }  // namespace
 
 #if !TAMR_WITH_GL
-void add_render_command(CLI::App& app) { add_unsupported(app, "render", "Render a container or a volume to PNG", "TAMR_WITH_GL"); }
+void add_render_command(CLI::App& app) {
+    add_unsupported(app, "render", "Ray cast a .tamr (or a volume) to a PNG", "TAMR_WITH_GL");
+    add_unsupported(app, "slice", "A 2-D section of a .tamr (or a volume) as a PNG", "TAMR_WITH_GL");
+}
 #endif
 #if !TAMR_WITH_VIEWER
 void add_view_command(CLI::App& app) {

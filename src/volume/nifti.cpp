@@ -1,7 +1,10 @@
 // NIfTI-1 (nifti.nimh.nih.gov/nifti-1): a 348-byte binary header, then the samples at
 // vox_offset, in one .nii file (magic "n+1"), a .hdr/.img pair ("ni1"), or a gzipped .nii.gz.
 
+#include "tamr/config.hpp"
+#if TAMR_WITH_ZLIB
 #include <zlib.h>
+#endif
 
 #include <algorithm>
 #include <array>
@@ -58,12 +61,16 @@ std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, cons
     const bool gzipped = ends_with(file, ".gz");
     Fields h;
     if (gzipped) {
+#if !TAMR_WITH_ZLIB
+        throw Unsupported(file + ": gzip-compressed data needs a tamr built with -DTAMR_WITH_ZLIB=ON");
+#else
         gzFile gz = gzopen(file.c_str(), "rb");
         if (!gz) throw IoError("cannot open " + file);
         const int got = gzread(gz, h.bytes.data(), kHeaderSize);
         gzclose(gz);
         if (got != static_cast<int>(kHeaderSize))
             throw FormatError(file + ": shorter than a NIfTI-1 header (" + std::to_string(std::max(got, 0)) + " of 348 bytes)");
+#endif
     } else {
         std::FILE* f = std::fopen(file.c_str(), "rb");
         if (!f) throw IoError("cannot open " + file);

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tamr/config.hpp"
 #include "support/cli_runner.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/tensor/tensor.hpp"
@@ -138,10 +139,13 @@ TEST_F(CliCoded, BenchLevelDecodesTheWholeLevelAndComparesZfpAtNoLowerPsnr) {
     const auto j = nlohmann::json::parse(b.out);
     EXPECT_EQ(j["voxels"].get<std::size_t>(), source.numel());
     EXPECT_GT(j["tamr"]["voxels_per_second"].get<double>(), 0);
-    EXPECT_GT(j["zfp_accuracy"]["voxels_per_second"].get<double>(), 0);
     // The PSNR is of the float extraction (not rounded), ZFP's at least as high.
     EXPECT_NEAR(j["tamr"]["bits_per_voxel"].get<double>(), 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / double(source.numel()), 1e-9);
-    EXPECT_GE(j["zfp_accuracy"]["psnr_db"].get<double>(), j["tamr"]["psnr_db"].get<double>());
+    EXPECT_EQ(j.contains("zfp_accuracy"), bool(TAMR_WITH_ZFP));
+    if (TAMR_WITH_ZFP) {
+        EXPECT_GT(j["zfp_accuracy"]["voxels_per_second"].get<double>(), 0);
+        EXPECT_GE(j["zfp_accuracy"]["psnr_db"].get<double>(), j["tamr"]["psnr_db"].get<double>());
+    }
     EXPECT_NEAR(j["tamr"]["psnr_db"].get<double>(), extracted_psnr(at("c.tamr"), source, DType::i16), 0.05);
 }
 

@@ -12,6 +12,7 @@
 #include <limits>
 #include <sstream>
 
+#include "tamr/config.hpp"
 #include "support/cli_runner.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/volume/raw.hpp"
@@ -71,13 +72,16 @@ TEST_F(CliHardening, CountsHaveRangesAndMinusOneNeverWraps) {
     expect_usage_error(compress + " --seed -1", "negative");
     expect_usage_error("extract " + at("c.tamr") + " --rank 0 -o " + at("x.raw"), "--rank");
     expect_usage_error("extract " + at("c.tamr") + " --level -1 -o " + at("x.raw"), "--level");
-    expect_usage_error("render " + at("c.tamr") + " --cpu --frames 0 -o " + at("x.png"), "--frames");
+    if (TAMR_WITH_GL) expect_usage_error("render " + at("c.tamr") + " --cpu --frames 0 -o " + at("x.png"), "--frames");
     expect_usage_error("bench decode --threads 5000", "--threads");
     EXPECT_FALSE(std::filesystem::exists(dir_ / "d.tamr"));
 }
 
 TEST_F(CliHardening, NonFiniteNumbersInAnyOptionAreRefused) {
     make_container();
+    expect_usage_error("compress " + at("w.raw") + " --dims 16,16,16 --type u8 -o " + at("n.tamr") + " --psnr nan", "--psnr");
+    expect_usage_error("compress " + at("w.raw") + " --dims 16,16,16 --type u8 -o " + at("n.tamr") + " --step inf", "--step");
+    if (!TAMR_WITH_GL) return;  // the renderers' options below
     const std::string render = "render " + at("c.tamr") + " --cpu --size 16x16 -o " + at("r.png");
     // The CPU ray caster once looped forever on these; GL drew a blank image with exit 0.
     for (const std::string camera : {"inf,0,2", "nan,0,2", "0,nan,2", "0,0,inf", "0,0,1e999", "0,0,1e300"})
@@ -102,9 +106,11 @@ TEST_F(CliHardening, AnOutputThatIsAnInputIsRefusedAndTheInputKept) {
     expect_usage_error("compress " + raw_in + " -o " + at("w.raw"), "is the input");
     expect_usage_error("compress " + raw_in + " -o " + at("link.tamr"), "is the input");
     expect_usage_error("compress " + raw_in + " -o " + dir_.path().string() + "/./w.raw", "is the input");
-    expect_usage_error("render " + at("c.tamr") + " --cpu -o " + at("c.tamr"), "is the input");
-    expect_usage_error("render " + at("c.tamr") + " --cpu -o " + at("hard.png"), "is the input");
-    expect_usage_error("slice " + at("c.tamr") + " -o " + at("c.tamr"), "is the input");
+    if (TAMR_WITH_GL) {
+        expect_usage_error("render " + at("c.tamr") + " --cpu -o " + at("c.tamr"), "is the input");
+        expect_usage_error("render " + at("c.tamr") + " --cpu -o " + at("hard.png"), "is the input");
+        expect_usage_error("slice " + at("c.tamr") + " -o " + at("c.tamr"), "is the input");
+    }
     expect_usage_error("convert " + raw_in + " " + at("w.raw"), "is the input");
     expect_usage_error("convert " + raw_in + " " + at("w.nhdr"), "is the input");  // its data file is w.raw
     expect_usage_error("extract " + at("c.tamr") + " -o " + at("c.tamr"), "is the input");

@@ -16,6 +16,7 @@
 
 #include "support/planted.hpp"
 #include "support/temp_dir.hpp"
+#include "tamr/config.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/volume/open_volume.hpp"
@@ -212,7 +213,7 @@ TEST_F(CliTest, ConvertCropsDownsamplesAndRetypesAndKeepsTheTypeByDefault) {
         for (int y = 0; y < 2; ++y)
             for (int x = 0; x < 2; ++x) mean += volume_(2 + 2 + x, 2 + y, 2 + 2 + z) / 8.0;
     EXPECT_NEAR(s(1, 0, 1), mean, 1e-4);
-    const auto u8 = dir_ / "v8.tif";
+    const auto u8 = dir_ / (TAMR_WITH_TIFF ? "v8.tif" : "v8.nrrd");
     const Result c = tamr("-q convert " + nrrd.string() + " " + u8.string() + " --type u8");
     ASSERT_EQ(c.status, 0) << c.err;
     EXPECT_EQ(nlohmann::json::parse(tamr("info " + u8.string() + " --json").out)["dtype"], "u8");
@@ -330,6 +331,7 @@ TEST_F(CliTest, EvalMipmapComparesMipmappedFactorsWithADirectDecomposition) {
     for (std::size_t l = 1; l < 3; ++l) EXPECT_GE(std::stod(rows[l][3]) * 1.0001, std::stod(rows[l][4]));
 }
 
+#if TAMR_WITH_ZFP
 TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {
     const Result r = tamr("-q bench decode --brick 16 --rank 8 --k 4 --threads 1 --seconds 0.2 --json");
     ASSERT_EQ(r.status, 0) << r.err;
@@ -349,6 +351,8 @@ TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {
     expect_clear_error("bench decode --output u8", "--output u8");
 }
 
+#endif
+
 TEST_F(CliTest, BenchDecodeRunsModelTwoWithSixteenBitOutput) {
     const Result r = tamr("-q bench decode --model global --output u16 --brick 28 --rank 8 --k 8 --threads 1 --seconds 0.2 --no-zfp --json");
     ASSERT_EQ(r.status, 0) << r.err;
@@ -360,6 +364,7 @@ TEST_F(CliTest, BenchDecodeRunsModelTwoWithSixteenBitOutput) {
 }
 
 }  // namespace
+#if TAMR_WITH_GL
 TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
     const auto nrrd = dir_ / "r.nrrd";
     ASSERT_EQ(tamr("-q synth procedural --size 40,33,29 -o " + nrrd.string()).status, 0);
@@ -385,6 +390,9 @@ TEST_F(CliTest, RenderAndSliceWritePngsOfAContainer) {
     expect_clear_error("render " + out.string() + " -o x.png --feature-scale 0.1", "records no LOD errors");
 }
 
+#endif
+
+#if TAMR_WITH_GL
 TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     const auto nrrd = dir_ / "f.nrrd";
     ASSERT_EQ(tamr("-q synth procedural --size 48,40,36 -o " + nrrd.string()).status, 0);
@@ -430,6 +438,9 @@ TEST_F(CliTest, RenderChoosesBricksByFeatureScaleAndDrawsThem) {
     expect_clear_error("render " + out.string() + " -o x%d.png --frames 3 --path spiral", "--path spiral");
 }
 
+#endif
+
+#if TAMR_WITH_GL
 TEST_F(CliTest, RenderReadsCameraTransferFunctionAndPathFiles) {
     const auto nrrd = dir_ / "p.nrrd";
     ASSERT_EQ(tamr("-q synth procedural --size 40,36,30 -o " + nrrd.string()).status, 0);
@@ -464,11 +475,19 @@ TEST_F(CliTest, RenderReadsCameraTransferFunctionAndPathFiles) {
     expect_clear_error("render " + out.string() + " -o x.png --tf " + (dir_ / "cam.json").string(), "expected 'points' or 'preset'");
 }
 
+#endif
+
 TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeFeatureScales) {
     const auto images = dir_ / "demo";
     const Result r = tamr("-q demo --size 40 --rank 8 --images " + images.string());
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find("bytes per voxel"), std::string::npos) << r.out;
+    if (!TAMR_WITH_GL) {
+        // Without the renderers the demo says so and renders nothing.
+        EXPECT_NE(r.out.find("TAMR_WITH_GL=ON"), std::string::npos) << r.out;
+        EXPECT_FALSE(std::filesystem::exists(images / "demo_feature_scale1.png"));
+        return;
+    }
     EXPECT_NE(r.out.find("rendered at three feature scales"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("scale 0, 27 bricks"), std::string::npos) << r.out;  // 40^3 in 16^3 bricks: every leaf
     for (const char* k : {"1", "2", "3"})

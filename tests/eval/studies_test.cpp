@@ -9,6 +9,7 @@
 #include <map>
 #include <sstream>
 
+#include "tamr/config.hpp"
 #include "support/raw_source.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/eval/line_chart.hpp"
@@ -53,7 +54,8 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
     std::string header;
     const auto rows = read_csv(dir / "out" / "rd.csv", header);
     EXPECT_EQ(header, "method,param,bits_per_voxel,nnc,rmse,psnr_db,max_error");
-    ASSERT_EQ(rows.size(), 3u + 2 + 2 + 2 + 3 * 3 + 4 + 2);
+    // Without ZFP its two series are left out (the study says so).
+    ASSERT_EQ(rows.size(), 3u + 2 + 2 + 2 + 3 * 3 + (TAMR_WITH_ZFP ? 4 + 2 : 0));
     std::map<std::string, std::vector<std::pair<double, double>>> by_method;  // bits -> psnr
     std::map<std::string, std::vector<std::uint64_t>> nncs;
     for (const auto& row : rows) {
@@ -62,7 +64,7 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
         by_method[row[0]].push_back({std::stod(row[2]), std::stod(row[5])});
         nncs[row[0]].push_back(std::stoull(row[3]));
     }
-    EXPECT_EQ(by_method.size(), 9u);
+    EXPECT_EQ(by_method.size(), TAMR_WITH_ZFP ? 9u : 7u);
     for (auto& [method, pts] : by_method) {
         std::sort(pts.begin(), pts.end());
         for (std::size_t i = 1; i < pts.size(); ++i) EXPECT_GT(pts[i].second, pts[i - 1].second) << method;
@@ -78,6 +80,8 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
     EXPECT_THROW(rd_study(*source, r), InvalidArgument);
 }
 
+// The studies of images need PNG (components_test.cpp checks the message without it).
+#if TAMR_WITH_PNG
 TEST(FeatureStudy, PanelsForEveryMethodAndRankWithFeatureErrors) {
     test::TempDir dir;
     const Tensor<float> v = make_dental_source({40, 40, 40})->read_all();
@@ -120,6 +124,8 @@ TEST(TruncationStudy, TruncationStaysCloseToDirectDecompositions) {
     EXPECT_THROW(truncation_study(v.view(), {17}, dir / "t"), InvalidArgument);
 }
 
+#endif
+
 TEST(Charts, LineChartsAndPngsAreWrittenAndBadInputRefused) {
     test::TempDir dir;
     LineChart c{"t", "x", "y", true, false, {{"a", {1, 10, 100}, {3, 2, 1}}, {"b", {2, 20}, {1, 0.5}}}};
@@ -134,12 +140,14 @@ TEST(Charts, LineChartsAndPngsAreWrittenAndBadInputRefused) {
     EXPECT_THROW(write_svg(c, dir / "bad.svg"), InvalidArgument);
     Tensor<float> image(Shape{7, 5});
     for (std::size_t i = 0; i < image.numel(); ++i) image.data()[i] = float(i);
-    write_png(dir / "i.png", image.view(), 0, 34);
-    const std::string png = read_text(dir / "i.png");
-    ASSERT_GT(png.size(), 24u);
-    EXPECT_EQ(png.substr(1, 3), "PNG");
-    EXPECT_EQ(static_cast<unsigned char>(png[19]), 7u);  // IHDR width (big endian, low byte)
-    EXPECT_EQ(static_cast<unsigned char>(png[23]), 5u);  // IHDR height
+    if (TAMR_WITH_PNG) {
+        write_png(dir / "i.png", image.view(), 0, 34);
+        const std::string png = read_text(dir / "i.png");
+        ASSERT_GT(png.size(), 24u);
+        EXPECT_EQ(png.substr(1, 3), "PNG");
+        EXPECT_EQ(static_cast<unsigned char>(png[19]), 7u);  // IHDR width (big endian, low byte)
+        EXPECT_EQ(static_cast<unsigned char>(png[23]), 5u);  // IHDR height
+    }
     const Tensor<float> vol = blobs_volume(Shape{6, 5, 4}, 1);
     const Tensor<float> mip = max_projection(vol.view());
     for (std::size_t z = 0; z < 4; ++z) EXPECT_GE(mip(2, 3), vol(2, 3, z));

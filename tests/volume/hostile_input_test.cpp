@@ -6,6 +6,7 @@
 #include <cstring>
 #include <vector>
 
+#include "tamr/config.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/volume/open_volume.hpp"
@@ -31,7 +32,7 @@ void expect_refused(const std::filesystem::path& path, const std::string& fragme
     }
 }
 
-void write_u8_tiff(const std::filesystem::path& path, std::size_t depth, unsigned char value) {
+[[maybe_unused]] void write_u8_tiff(const std::filesystem::path& path, std::size_t depth, unsigned char value) {
     VolumeInfo info;
     info.dims = {3, 2, depth};
     info.dtype = DType::u8;
@@ -52,16 +53,18 @@ TEST(HostileNames, PercentAndStarInAnExistingNameAreJustCharacters) {
         EXPECT_EQ(v(3, 3, 3), 63.f) << name;
         EXPECT_EQ(v(1, 2, 0), 9.f) << name;
     }
+    if (!TAMR_WITH_TIFF) return;
     write_u8_tiff(dir / "x%n.tif", 2, 7);
     EXPECT_EQ(open_volume((dir / "x%n.tif").string())->read_all()(2, 1, 1), 7.f);
 }
 
 TEST(HostileNames, AMissingNameWithPercentOrStarIsNoSuchFileNotAPattern) {
     test::TempDir dir;
-    write_u8_tiff(dir / "s_0.tif", 1, 1);
+    if (TAMR_WITH_TIFF) write_u8_tiff(dir / "s_0.tif", 1, 1);
     for (const std::string name : {"s_%d.tif", "s_*.tif", "s_%n.tif"}) expect_refused(dir / name, "no such file");
 }
 
+#if TAMR_WITH_TIFF
 TEST(HostileNames, StackPatternsAreExplicitAndParsedNotFormatted) {
     test::TempDir dir;
     for (std::size_t z = 0; z < 3; ++z) {
@@ -88,6 +91,8 @@ TEST(HostileNames, StackPatternsAreExplicitAndParsedNotFormatted) {
     }
     EXPECT_THROW(open_volume("stack:" + (dir / "none_*.tif").string()), IoError);
 }
+
+#endif
 
 TEST(HostileHeaders, NrrdSkipsAreBoundedByTheFileAndMustBeIntegers) {
     test::TempDir dir;

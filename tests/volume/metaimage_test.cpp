@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
+
+#include "tamr/config.hpp"
+#if TAMR_WITH_ZLIB
 #include <zlib.h>
+#endif
 
 #include <cstring>
 
@@ -26,6 +30,7 @@ TEST(MetaImage, LocalDetachedAndCompressedDataAreRead) {
     test::write_bytes(dir / "local.mha", header + "ElementDataFile = LOCAL\n" + float_samples(24));
     test::write_bytes(dir / "data.raw", float_samples(24));
     test::write_bytes(dir / "detached.mhd", header + "ElementDataFile = data.raw\n");
+#if TAMR_WITH_ZLIB
     const std::string raw = float_samples(24);
     std::string packed(compressBound(96), '\0');
     uLongf packed_size = static_cast<uLongf>(packed.size());
@@ -33,6 +38,9 @@ TEST(MetaImage, LocalDetachedAndCompressedDataAreRead) {
     packed.resize(packed_size);
     test::write_bytes(dir / "packed.mha", header + "CompressedData = True\nElementDataFile = LOCAL\n" + packed);
     for (const char* name : {"local.mha", "detached.mhd", "packed.mha"}) {
+#else
+    for (const char* name : {"local.mha", "detached.mhd"}) {
+#endif
         auto source = open_volume((dir / name).string());
         EXPECT_EQ(source->info().format, "metaimage");
         EXPECT_EQ(source->info().dims, (Dims3{3, 4, 2}));

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
+
+#include "tamr/config.hpp"
+#if TAMR_WITH_ZLIB
 #include <zlib.h>
+#endif
 
 #include <cstring>
 
@@ -39,10 +43,14 @@ TEST(Nifti, SingleFileAndGzippedImagesAreReadWithSpacingAndScaling) {
     }
     const std::string file = nifti_file(4, 16, 4, 3, 2, samples, 2.f, -1024.f);
     test::write_bytes(dir / "ct.nii", file);
+#if TAMR_WITH_ZLIB
     gzFile gz = gzopen((dir / "ct.nii.gz").c_str(), "wb");
     gzwrite(gz, file.data(), static_cast<unsigned>(file.size()));
     gzclose(gz);
     for (const char* name : {"ct.nii", "ct.nii.gz"}) {
+#else
+    for (const char* name : {"ct.nii"}) {
+#endif
         auto source = open_volume((dir / name).string());
         EXPECT_EQ(source->info().format, "nifti");
         EXPECT_EQ(source->info().dtype, DType::i16);

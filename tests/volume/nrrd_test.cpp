@@ -1,8 +1,13 @@
 #include <gtest/gtest.h>
+
+#include "tamr/config.hpp"
+#if TAMR_WITH_ZLIB
 #include <zlib.h>
+#endif
 
 #include <cstring>
 
+#include "tamr/config.hpp"
 #include "support/planted.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
@@ -53,6 +58,7 @@ TEST(Nrrd, AttachedAndDetachedRoundTripEveryTypeBitExactly) {
         }
 }
 
+#if TAMR_WITH_ZLIB
 std::string gzip(const std::string& data) {
     std::string out(compressBound(static_cast<uLong>(data.size())) + 64, '\0');
     z_stream s{};
@@ -67,6 +73,8 @@ std::string gzip(const std::string& data) {
     return out;
 }
 
+#endif
+
 std::string u16_samples(std::size_t count, bool big_endian) {
     std::string bytes;
     for (std::size_t i = 0; i < count; ++i) {
@@ -77,6 +85,7 @@ std::string u16_samples(std::size_t count, bool big_endian) {
     return bytes;
 }
 
+#if TAMR_WITH_ZLIB
 TEST(Nrrd, GzipBigEndianSpaceDirectionsAndSlabsInAnyOrder) {
     test::TempDir dir;
     const std::string header =
@@ -97,6 +106,8 @@ TEST(Nrrd, GzipBigEndianSpaceDirectionsAndSlabsInAnyOrder) {
     EXPECT_EQ(box[7], (2 + 6 * (3 + 4 * 4)) * 3 + 1);
 }
 
+#endif
+
 TEST(Nrrd, MalformedHeadersAndDataAreRejectedClearly) {
     test::TempDir dir;
     auto expect_error = [&](const std::string& bytes, const std::string& fragment) {
@@ -116,9 +127,13 @@ TEST(Nrrd, MalformedHeadersAndDataAreRejectedClearly) {
     expect_error(ok + std::string(10, 'x'), "but dims 4x4x4 of u8");
     expect_error("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: bzip2\n\n", "bzip2");
     expect_error("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 0 4\n\n", "positive integer");
+#if TAMR_WITH_ZLIB
     const std::string gz = gzip(std::string(64, 'a'));
     expect_error("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\n\n" + gz.substr(0, gz.size() / 2),
                  "truncated gzip");
+#else
+    expect_error("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\n\n", "TAMR_WITH_ZLIB=ON");
+#endif
     expect_error("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: nowhere.raw\n\n",
                  "nowhere.raw");
 }

@@ -1,0 +1,140 @@
+// The writing facade: a caller's array in any memory order, a file, and the rate–distortion
+// mode give the containers `tamr compress` gives; bad options are refused before anything is
+// written over.
+#include "tamr/api/compress.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "support/temp_dir.hpp"
+#include "tamr/api/container.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/eval/metrics.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
+
+namespace tamr {
+namespace {
+
+const Dims3 kDims{41, 36, 30};
+
+Tensor<float> volume() { return make_procedural_source(kDims)->read_all(); }
+
+TEST(Compress, AnArrayInEitherOrderAndItsFileGiveTheSameVoxels) {
+    test::TempDir dir;
+    const Tensor<float> v = volume();
+    // The same samples z fastest (a Fortran-order numpy array of shape (z, y, x)).
+    std::vector<float> z_fastest(v.numel());
+    for (std::size_t z = 0; z < kDims[2]; ++z)
+        for (std::size_t y = 0; y < kDims[1]; ++y)
+            for (std::size_t x = 0; x < kDims[0]; ++x) z_fastest[z + kDims[2] * (y + kDims[1] * x)] = v(x, y, z);
+    ArrayView fortran;
+    fortran.data = z_fastest.data();
+    fortran.dims = kDims;
+    fortran.strides = {std::ptrdiff_t(kDims[2] * kDims[1]), std::ptrdiff_t(kDims[2]), 1};
+    write_raw(dir / "v.raw", v.view(), DType::f32);
+    CompressOptions o;
+    o.rank = 8;
+    for (const ModelType model : {ModelType::bricked, ModelType::global}) {
+        o.model = model;
+        compress(ArrayView::contiguous(v.data(), DType::f32, kDims), dir / "a.tamr", o);
+        compress(fortran, dir / "f.tamr", o);
+        OpenOptions raw;
+        raw.dims = kDims;
+        raw.dtype = DType::f32;
+        const CompressReport r = compress((dir / "v.raw").string(), dir / "r.tamr", o, raw);
+        EXPECT_EQ(r.file_bytes, std::filesystem::file_size(dir / "r.tamr"));
+        EXPECT_EQ(r.header.model, model);
+        const Tensor<float> a = Container::open(dir / "a.tamr").read();
+        const Tensor<float> f = Container::open(dir / "f.tamr").read();
+        const Tensor<float> b = Container::open(dir / "r.tamr").read();
+        EXPECT_EQ(std::memcmp(a.data(), f.data(), a.numel() * sizeof(float)), 0);
+        EXPECT_EQ(std::memcmp(a.data(), b.data(), a.numel() * sizeof(float)), 0);
+        // And it approximates the volume: far better than its mean everywhere.
+        Tensor<float> mean(v.shape());
+        double sum = 0;
+        for (std::size_t i = 0; i < v.numel(); ++i) sum += v.data()[i];
+        for (std::size_t i = 0; i < v.numel(); ++i) mean.data()[i] = float(sum / double(v.numel()));
+        EXPECT_GT(compare(v.view(), a.view()).psnr_db(), compare(v.view(), mean.view()).psnr_db() + 3) << int(model);
+    }
+}
+
+TEST(Compress, TheRateDistortionModeMeetsItsTargetAndReportsItsTrials) {
+    test::TempDir dir;
+    const Tensor<float> v = volume();
+    CompressOptions o;
+    o.psnr = 45;
+    std::vector<CompressProgress> calls;
+    std::vector<std::string> messages;
+    o.progress = [&](const CompressProgress& p) { calls.push_back(p); };
+    o.message = [&](const std::string& m) { messages.push_back(m); };
+    const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, kDims), dir / "c.tamr", o);
+    ASSERT_FALSE(r.trials.empty());
+    EXPECT_LT(r.kept, r.trials.size());
+    EXPECT_EQ(r.target, "psnr 45 dB");
+    EXPECT_GE(r.level0_psnr, 45);
+    EXPECT_LE(r.level0_psnr, 46.5);
+    const double measured = compare(v.view(), Container::open(dir / "c.tamr").read().view()).psnr_db();
+    EXPECT_NEAR(measured, r.level0_psnr, 0.01);
+    EXPECT_NEAR(r.trials[r.kept].bits_per_voxel, 8.0 * double(r.file_bytes) / double(v.numel()), 1e-9);
+    // A phase per trial, each reaching its total; a message per trial.
+    ASSERT_FALSE(calls.empty());
+    EXPECT_EQ(calls.back().done, calls.back().total);
+    EXPECT_EQ(calls.back().unit, "bricks");
+    EXPECT_GE(messages.size(), r.trials.size());
+    // No trial file is left next to the output.
+    std::size_t files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+    EXPECT_EQ(files, 1u);
+}
+
+TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
+    test::TempDir dir;
+    const Tensor<float> v = volume();
+    test::write_bytes(dir / "old.tamr", "old");
+    const ArrayView a = ArrayView::contiguous(v.data(), DType::f32, kDims);
+    const auto refused = [&](CompressOptions o) {
+        EXPECT_THROW(compress(a, dir / "old.tamr", o), InvalidArgument);
+        EXPECT_EQ(test::read_bytes(dir / "old.tamr"), "old");
+    };
+    CompressOptions o;
+    o.psnr = 40;
+    o.bits_per_voxel = 1;
+    refused(o);
+    o = {};
+    o.psnr = 40;
+    o.quant = "B:8log";
+    refused(o);
+    o = {};
+    o.deadzone = 0.2;  // a tuning of the rate–distortion mode without it
+    refused(o);
+    o = {};
+    o.lod_ranks = {4};  // model 2 only
+    refused(o);
+    o = {};
+    o.brick = 4;
+    refused(o);
+    o = {};
+    o.model = ModelType::global;
+    o.quant = "U:8lin B:8log";  // model 2's bases are float32
+    refused(o);
+    o = {};
+    o.step = -1;
+    refused(o);
+    EXPECT_THROW(compress(ArrayView::contiguous(nullptr, DType::f32, kDims), dir / "old.tamr", {}), InvalidArgument);
+    EXPECT_EQ(test::read_bytes(dir / "old.tamr"), "old");
+}
+
+TEST(Compress, HugeFloatValuesAreRefused) {
+    test::TempDir dir;
+    std::vector<float> data(16 * 16 * 16, 1.f);
+    data[7] = 1e31f;
+    EXPECT_THROW(compress(ArrayView::contiguous(data.data(), DType::f32, {16, 16, 16}), dir / "h.tamr", {}), InvalidArgument);
+    EXPECT_FALSE(std::filesystem::exists(dir / "h.tamr"));
+}
+
+}  // namespace
+}  // namespace tamr
