@@ -64,10 +64,15 @@ endif()
 if(TAMR_WITH_HDF5)
   find_package(HDF5 COMPONENTS C)
   tamr_require(TAMR_WITH_HDF5 HDF5_FOUND "HDF5 (libhdf5-dev)")
+  # By file (not HDF5::HDF5): an installed static tamr then needs no FindHDF5 (a C project) in
+  # its users' projects.
+  set(TAMR_HDF5_LIBRARIES ${HDF5_C_LIBRARIES})
 endif()
 if(TAMR_WITH_ZFP)
   find_package(zfp QUIET)
   tamr_require(TAMR_WITH_ZFP zfp_FOUND "zfp (libzfp-dev)")
+  # By file, as HDF5: zfp's package needs OpenMP for C in whatever project finds it.
+  get_target_property(TAMR_ZFP_LIBRARY zfp::zfp LOCATION)
 endif()
 if(TAMR_WITH_PNG)
   find_package(PNG)

@@ -48,7 +48,14 @@ tamr_add_module(volume
   SOURCES ${volume_sources}
   DEPENDS tamr::tensor
   PRIVATE_DEPENDS $<$<BOOL:${TAMR_WITH_ZLIB}>:ZLIB::ZLIB> $<$<BOOL:${TAMR_WITH_TIFF}>:TIFF::TIFF>
-                  $<$<BOOL:${TAMR_WITH_HDF5}>:HDF5::HDF5> $<$<BOOL:${TAMR_WITH_ZFP}>:zfp::zfp>)
+                  ${TAMR_HDF5_LIBRARIES} ${TAMR_ZFP_LIBRARY})
+if(TAMR_WITH_HDF5)
+  target_include_directories(tamr_volume PRIVATE ${HDF5_C_INCLUDE_DIRS})
+  target_compile_definitions(tamr_volume PRIVATE ${HDF5_C_DEFINITIONS})
+endif()
+if(TAMR_WITH_ZFP)
+  target_include_directories(tamr_volume PRIVATE $<TARGET_PROPERTY:zfp::zfp,INTERFACE_INCLUDE_DIRECTORIES>)
+endif()
 
 tamr_add_module(hierarchy
   SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp hierarchy/global_hooi.cpp hierarchy/global_bases.cpp
@@ -75,7 +82,10 @@ tamr_add_module(eval
   SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp
           eval/line_chart.cpp eval/studies.cpp
   DEPENDS tamr::decode tamr::image
-  PRIVATE_DEPENDS fmt::fmt $<$<BOOL:${TAMR_WITH_ZFP}>:zfp::zfp>)
+  PRIVATE_DEPENDS fmt::fmt ${TAMR_ZFP_LIBRARY})
+if(TAMR_WITH_ZFP)
+  target_include_directories(tamr_eval PRIVATE $<TARGET_PROPERTY:zfp::zfp,INTERFACE_INCLUDE_DIRECTORIES>)
+endif()
 
 if(TAMR_WITH_GL)
   tamr_add_module(render
