@@ -25,7 +25,7 @@ test: build test-sanitize test-tsan test-fuzz test-minimal
 	TAMR_REQUIRE_GL=1 ctest --test-dir build/release --output-on-failure -j $(JOBS)
 
 build-sanitize: setup
-	@cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTAMR_SANITIZE=address,undefined \
+	@cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTAMR_SANITIZE=address,undefined -DTAMR_WITH_PYTHON=OFF \
 	  -DTAMR_BUILD_BENCH=OFF $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build/sanitize -j $(JOBS)
 
@@ -41,7 +41,7 @@ test-sanitize: build-sanitize
 TSAN_TESTS = ThreadPool.*:DecodedBrickCache.*:Models/DecodeBatch.ManyThreads*
 TSAN_RENDER_TESTS = SlotCache.*:VolumeRenderer.*
 test-tsan: setup
-	@cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTAMR_SANITIZE=thread \
+	@cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTAMR_SANITIZE=thread -DTAMR_WITH_PYTHON=OFF \
 	  -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build/tsan -j $(JOBS) --target tamr_core_tests tamr_decode_tests tamr_render_tests
 	OPENBLAS_NUM_THREADS=1 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
@@ -57,7 +57,7 @@ FUZZ_SECONDS ?= 20
 test-fuzz: setup
 	@cmake -S . -B build/fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 \
 	  -DCMAKE_CXX_COMPILER=clang++-14 -DTAMR_SANITIZE=address,undefined -DTAMR_BUILD_FUZZ=ON \
-	  -DTAMR_BUILD_TESTS=OFF -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF $(CMAKE_FLAGS) >/dev/null
+	  -DTAMR_BUILD_TESTS=OFF -DTAMR_BUILD_BENCH=OFF -DTAMR_BUILD_APPS=OFF -DTAMR_WITH_PYTHON=OFF $(CMAKE_FLAGS) >/dev/null
 	@cmake --build build/fuzz -j $(JOBS) --target tamr_fuzz_container
 	@mkdir -p build/fuzz/corpus tests/store/regressions
 	TAMR_FUZZ_SEED=build/fuzz/corpus/seed.tamr ./build/fuzz/fuzz/tamr_fuzz_container

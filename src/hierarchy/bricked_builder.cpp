@@ -6,6 +6,7 @@
 #include <limits>
 #include <mutex>
 
+#include "row_ordered_sink.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/hierarchy/octree.hpp"
@@ -148,7 +149,7 @@ private:
         const auto edge = static_cast<std::uint32_t>(size);
         const auto payload = encode_coded(q, float(step), {edge, edge, edge});
         const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
-        writer_->add_brick(id, payload, rank, {});
+        ordered_.add_brick(id, payload, rank);
         payload_bytes_ += payload.size();
         rank_sum_ += rank;
         seconds_encode += watch.seconds();
@@ -215,7 +216,7 @@ private:
                 double seconds[3] = {0, 0, 0};
                 const bool needs_back = !root || level == 0;
                 if (coded() && (mn == mx || !encode_coded_brick(id, brick, &back, seconds[0], seconds[1], seconds[2], mean))) {
-                    writer_->add_constant_brick(id, mean);
+                    ordered_.add_constant_brick(id, mean);
                     constants_[level]++;
                     if (needs_back) back = Tensor<float>(Shape{size, size, size}), back.fill(mean);
                 } else if (coded()) {
@@ -223,7 +224,7 @@ private:
                     for (int t = 0; t < 3; ++t) thread_seconds_[t] += seconds[t];
                 } else if (mn == mx) {
                     // An empty (constant) brick: the value, no coefficients.
-                    writer_->add_constant_brick(id, mn);
+                    ordered_.add_constant_brick(id, mn);
                     constants_[level]++;
                     if (needs_back) back = Tensor<float>(Shape{size, size, size}), back.fill(mn);
                 } else {
@@ -236,7 +237,7 @@ private:
                     const double decompose = watch.seconds();
                     watch.restart();
                     const auto payload = encode_brick(model, options_.quantization, options_.payload);
-                    writer_->add_brick(id, payload, static_cast<std::uint32_t>(options_.rank), {});
+                    ordered_.add_brick(id, payload, static_cast<std::uint32_t>(options_.rank));
                     payload_bytes_ += payload.size();
                     rank_sum_ += options_.rank;
                     const double encode = watch.seconds();
@@ -269,6 +270,7 @@ private:
                 }
             });
         }
+        ordered_.flush();
         if (root) return;
         // Level + 1 from 2x2x2 averages of the reconstruction (Sec. 4.2), odd edges averaged alone.
         const Dims3& pd = octree_.level_dims(level + 1);
@@ -284,6 +286,7 @@ private:
     BrickedBuildOptions options_;
     Octree octree_;
     BrickSink* writer_;
+    detail::RowOrderedSink ordered_{*writer_};
     std::atomic<std::uint64_t> payload_bytes_{0};
     std::atomic<std::uint64_t> rank_sum_{0};
     double squared_error_ = 0;

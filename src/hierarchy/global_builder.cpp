@@ -8,6 +8,7 @@
 #include <mutex>
 #include <string>
 
+#include "row_ordered_sink.hpp"
 #include "slice_ring.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
@@ -310,6 +311,7 @@ private:
                            static_cast<std::uint32_t>(row)};
             process_brick(id);
         });
+        ordered_.flush();
     }
 
     void process_brick(const BrickId& id) {
@@ -400,10 +402,10 @@ private:
         const auto errors = lod_errors(id, sums, constant ? nullptr : &core, value);
         const double lod_seconds = watch.seconds();
         if (constant) {
-            sink_.add_constant_brick(id, value, errors);
+            ordered_.add_constant_brick(id, value, errors);
             constants_[level]++;
         } else {
-            sink_.add_brick(id, payload, stored_rank, errors);
+            ordered_.add_brick(id, payload, stored_rank, errors);
             payload_bytes_ += payload.size();
             rank_sum_ += stored_rank;
         }
@@ -492,6 +494,7 @@ private:
 
     VolumeSource& source_;
     BrickSink& sink_;
+    detail::RowOrderedSink ordered_{sink_};
     GlobalBuildOptions options_;
     Octree octree_;
     GlobalBases bases_;

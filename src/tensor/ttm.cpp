@@ -15,6 +15,7 @@ namespace {
 constexpr double kSliceParallelFlops = 64.0 * 1024 * 1024;
 // First and last mode products are cut into blocks of at least this many columns (rows).
 constexpr std::size_t kMinBlock = 512;
+constexpr std::size_t kBlocks = 32;
 
 template <class T>
 void check_ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op,
@@ -61,8 +62,9 @@ void ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op, 
         // than one multithreaded call for these flat shapes (docs/decisions.md, "TTM").
         const bool first_mode = lead == 1;
         const std::size_t extent = first_mode ? trail : lead;
-        const std::size_t blocks =
-            may_fan_out && extent >= kMinBlock * pool.size() ? std::min(extent / kMinBlock, 4 * pool.size()) : 1;
+        // Blocks of output columns independent of the thread count (reproducible results,
+        // issue 18): each runs on one BLAS thread, on the pool where it has more than one.
+        const std::size_t blocks = std::max<std::size_t>(1, std::min(extent / kMinBlock, kBlocks));
         const Op op_rhs = op == Op::none ? Op::transpose : Op::none;
         auto block = [&](std::size_t b) {
             const std::size_t begin = extent * b / blocks, end = extent * (b + 1) / blocks;
@@ -77,11 +79,11 @@ void ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op, 
                 gemm<T>(Op::none, op_rhs, T(1), a_rows, m, T(0), out_rows);
             }
         };
-        if (blocks > 1) {
-            ScopedBlasThreads single(1);
+        ScopedBlasThreads single(1);
+        if (blocks > 1 && may_fan_out) {
             pool.parallel_for(blocks, block);
         } else {
-            block(0);
+            for (std::size_t b = 0; b < blocks; ++b) block(b);
         }
         return;
     }

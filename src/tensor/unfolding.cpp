@@ -1,7 +1,7 @@
 #include "tamr/tensor/unfolding.hpp"
 
 #include <algorithm>
-#include <mutex>
+#include <vector>
 #include <string>
 
 #include "tamr/core/thread_pool.hpp"
@@ -75,13 +75,15 @@ Tensor<double> gram(TensorView<const T> a, std::size_t mode) {
             add_gram<T>(TensorView<const T>(a.data(), Shape{lead, dim}), Op::transpose, temp, g);
         return g;
     }
-    // Middle modes: G = sum_t A_t^T A_t over the L x I slices, split over the pool with a
-    // private accumulator per chunk of slices.
+    // Middle modes: G = sum_t A_t^T A_t over the L x I slices, in a fixed number of chunks of
+    // slices, each with a private accumulator, merged in chunk order: the same sums in the same
+    // order whatever the thread count (reproducible containers, issue 18). Four chunks: the
+    // accumulators are I x I doubles each, and four threads already saturate these sums.
+    constexpr std::size_t kChunks = 4;
+    const std::size_t chunks = std::min(trail, kChunks);
     ThreadPool& pool = default_thread_pool();
-    const bool parallel = !ThreadPool::in_parallel_region() && pool.size() > 1 &&
-                          trail >= 2 * pool.size();
-    const std::size_t chunks = parallel ? pool.size() : 1;
-    std::mutex merge;
+    const bool parallel = !ThreadPool::in_parallel_region() && pool.size() > 1 && trail >= 2 * pool.size();
+    std::vector<Tensor<double>> locals(chunks);
     auto run_chunk = [&](std::size_t c) {
         const std::size_t t0 = trail * c / chunks, t1 = trail * (c + 1) / chunks;
         Tensor<T> temp(Shape{dim, dim});
@@ -89,15 +91,16 @@ Tensor<double> gram(TensorView<const T> a, std::size_t mode) {
         for (std::size_t t = t0; t < t1; ++t)
             add_gram<T>(TensorView<const T>(a.data() + t * lead * dim, Shape{lead, dim}),
                         Op::transpose, temp, local);
-        std::lock_guard lock(merge);
-        for (std::size_t i = 0; i < dim * dim; ++i) g.data()[i] += local.data()[i];
+        locals[c] = std::move(local);
     };
     if (parallel) {
         ScopedBlasThreads single(1);
         pool.parallel_for(chunks, run_chunk);
     } else {
-        run_chunk(0);
+        for (std::size_t c = 0; c < chunks; ++c) run_chunk(c);
     }
+    for (const Tensor<double>& local : locals)
+        for (std::size_t i = 0; i < dim * dim; ++i) g.data()[i] += local.data()[i];
     return g;
 }
 

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "support/cli_runner.hpp"
 #include "support/planted.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/config.hpp"
@@ -494,4 +495,30 @@ TEST_F(CliTest, DemoCompressesExtractsAndRendersThreeFeatureScales) {
         EXPECT_EQ(test::read_bytes(images / (std::string("demo_feature_scale") + k + ".png")).substr(1, 3), "PNG") << k;
 }
 
+}  // namespace tamr
+
+namespace tamr {
+namespace {
+
+// Issue 18: bricks finish in any order on the pool; the container does not depend on it.
+TEST(Reproducible, TheSameInputAndOptionsGiveTheSameBytesWhateverTheThreadCount) {
+    test::TempDir dir;
+    const auto synth = test::run_tamr(dir.path(), "-q synth procedural --size 70,60,50 -o " + (dir / "v.nrrd").string());
+    ASSERT_EQ(synth.status, 0) << synth.err;
+    for (const std::string options : {"--brick 16 --rank 6", "--model global --brick 16 --rank 8", "--psnr 40 --brick 16",
+                                      "--model global --brick 16 --step 0.01"}) {
+        std::string first;
+        for (const int threads : {1, 3, 2}) {
+            const auto out = dir / ("t" + std::to_string(threads) + ".tamr");
+            const auto r = test::run_tamr(dir.path(), "-q compress " + (dir / "v.nrrd").string() + " -o " + out.string() + " " +
+                                                          options + " --threads " + std::to_string(threads));
+            ASSERT_EQ(r.status, 0) << options << "\n" << r.err;
+            const std::string bytes = test::read_bytes(out);
+            if (first.empty()) first = bytes;
+            else EXPECT_TRUE(bytes == first) << options << ": --threads " << threads << " wrote other bytes than --threads 1";
+        }
+    }
+}
+
+}  // namespace
 }  // namespace tamr
