@@ -5,6 +5,9 @@ set(app_sources main.cpp cli_common.cpp cmd_decompose.cpp cmd_reconstruct.cpp cm
 set(app_libraries tamr::tamr CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 if(TAMR_WITH_GL)
   list(APPEND app_sources cmd_render.cpp)
+  # The viewer and the render command call GL themselves (a shared tamr_render does not pass
+  # its libepoxy on).
+  list(APPEND app_libraries PkgConfig::EPOXY)
 endif()
 if(TAMR_WITH_VIEWER)
   # The viewer's window and panels: GLFW and Dear ImGui (Debian's libimgui-dev carries the GLFW
