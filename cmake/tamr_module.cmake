@@ -13,7 +13,8 @@ function(tamr_add_module name)
   target_compile_options(tamr_${name} PRIVATE -Wall -Wextra -Wpedantic)
   target_compile_features(tamr_${name} PUBLIC cxx_std_20)
   target_link_libraries(tamr_${name} PUBLIC ${ARG_DEPENDS} PRIVATE ${ARG_PRIVATE_DEPENDS})
-  set_target_properties(tamr_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${name}
+  # Installed shared libraries find each other next to themselves.
+  set_target_properties(tamr_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${name} INSTALL_RPATH "$ORIGIN"
                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
   set(TAMR_MODULES ${TAMR_MODULES} ${name} CACHE INTERNAL "")
 endfunction()
