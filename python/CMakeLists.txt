@@ -4,7 +4,12 @@
 set(TAMR_PYTHON_PACKAGE_DIR ${CMAKE_BINARY_DIR}/python/tamr)
 set(TAMR_PYTHON_FILES __init__.py)
 
-pybind11_add_module(_tamr src/tamr_module.cpp)
+# NO_EXTRAS: without pybind11's -flto, which gains nothing for one file over libraries built
+# without it and has the linker warn on every build; stripped as pybind11 would.
+pybind11_add_module(_tamr NO_EXTRAS src/tamr_module.cpp)
+if(CMAKE_BUILD_TYPE MATCHES "^(Release|MinSizeRel)$")
+  pybind11_strip(_tamr)
+endif()
 target_link_libraries(_tamr PRIVATE tamr::api)
 target_compile_options(_tamr PRIVATE -Wall -Wextra -Wpedantic)
 # $<1:...> keeps multi-config generators from adding a configuration folder.
@@ -24,7 +29,9 @@ install(TARGETS _tamr LIBRARY DESTINATION ${TAMR_PYTHON_INSTALL_DIR})
 list(TRANSFORM TAMR_PYTHON_FILES PREPEND tamr/ OUTPUT_VARIABLE tamr_python_sources)
 install(FILES ${tamr_python_sources} DESTINATION ${TAMR_PYTHON_INSTALL_DIR})
 
-if(TAMR_BUILD_TESTS)
+# Not under sanitizers: an instrumented extension loads only into an interpreter run with the
+# sanitizer's runtime preloaded.
+if(TAMR_BUILD_TESTS AND NOT TAMR_SANITIZE)
   enable_testing()  # the top level enables it after this directory; add_test needs it now
   execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest" RESULT_VARIABLE tamr_no_pytest OUTPUT_QUIET ERROR_QUIET)
   if(tamr_no_pytest)

@@ -263,11 +263,10 @@ private:
                                 reconstructed[x + w.dims[0] * (y + w.dims[1] * (z - z0))] =
                                     back(x - box.begin[0] + border, y - box.begin[1] + border, z - box.begin[2] + border);
                 }
+                // Counted under the lock that reports: the counts a callback sees only grow.
+                std::lock_guard lock(progress_mutex_);
                 const std::uint64_t done = ++bricks_done_;
-                if (options_.progress) {
-                    std::lock_guard lock(progress_mutex_);
-                    options_.progress(done, octree_.total_bricks(), bytes_read_);
-                }
+                if (options_.progress) options_.progress(done, octree_.total_bricks(), bytes_read_);
             });
         }
         ordered_.flush();

@@ -409,8 +409,9 @@ private:
             payload_bytes_ += payload.size();
             rank_sum_ += stored_rank;
         }
-        const std::uint64_t done = ++bricks_done_;
+        // Counted under the lock that reports: the counts a callback sees only grow.
         std::lock_guard lock(progress_mutex_);
+        const std::uint64_t done = ++bricks_done_;
         thread_seconds_[0] += core_seconds;
         thread_seconds_[1] += encode_seconds;
         thread_seconds_[2] += lod_seconds;

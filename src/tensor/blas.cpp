@@ -1,5 +1,7 @@
 #include "tamr/tensor/blas.hpp"
 
+#include <mutex>
+
 #include <cblas.h>
 
 #include <string>
@@ -101,5 +103,26 @@ template void gemm(Op, Op, double, TensorView<const double>, TensorView<const do
                    TensorView<double>);
 template void syrk(Op, float, TensorView<const float>, float, TensorView<float>);
 template void syrk(Op, double, TensorView<const double>, double, TensorView<double>);
+
+namespace {
+
+std::mutex scope_mutex;
+int open_scopes = 0;
+int saved_threads = 0;
+
+}  // namespace
+
+ScopedBlasThreads::ScopedBlasThreads(int threads) {
+    std::lock_guard lock(scope_mutex);
+    if (open_scopes++ == 0) {
+        saved_threads = blas_threads();
+        set_blas_threads(threads);
+    }
+}
+
+ScopedBlasThreads::~ScopedBlasThreads() {
+    std::lock_guard lock(scope_mutex);
+    if (--open_scopes == 0) set_blas_threads(saved_threads);
+}
 
 }  // namespace tamr

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+#include <vector>
+
 #include "support/planted.hpp"
 
 namespace tamr {
@@ -67,6 +70,24 @@ TEST(BlasThreads, ScopedThreadCountIsRestored) {
         ScopedBlasThreads one(1);
         EXPECT_EQ(blas_threads(), 1);
     }
+    EXPECT_EQ(blas_threads(), before);
+}
+
+TEST(BlasThreads, ConcurrentScopesRestoreTheCountOfBeforeAllOfThem) {
+    // Each saved and restored the count on its own: interleaved, the last restore could be
+    // another scope's 1, and the process stayed single-threaded for good.
+    set_blas_threads(2);
+    const int before = blas_threads();
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 8; ++t)
+        threads.emplace_back([t] {
+            for (int i = 0; i < 200; ++i) {
+                ScopedBlasThreads one(1);
+                EXPECT_EQ(blas_threads(), 1);
+                if ((i + t) % 7 == 0) std::this_thread::yield();
+            }
+        });
+    for (auto& t : threads) t.join();
     EXPECT_EQ(blas_threads(), before);
 }
 

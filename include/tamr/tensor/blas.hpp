@@ -26,13 +26,14 @@ void set_blas_threads(int threads);
 /// Sets the OpenBLAS thread count for a scope and restores it afterwards.
 class ScopedBlasThreads {
 public:
-    explicit ScopedBlasThreads(int threads) : previous_(blas_threads()) { set_blas_threads(threads); }
-    ~ScopedBlasThreads() { set_blas_threads(previous_); }
+    /// OpenBLAS's thread count is one setting of the process: scopes on several threads at once
+    /// share it. The first scope to open sets `threads` and remembers the count before; the
+    /// last to close restores it (a scope opened while others with another count are open
+    /// changes nothing). So concurrent scopes never leave the process at their count.
+    explicit ScopedBlasThreads(int threads);
+    ~ScopedBlasThreads();
     ScopedBlasThreads(const ScopedBlasThreads&) = delete;
     ScopedBlasThreads& operator=(const ScopedBlasThreads&) = delete;
-
-private:
-    int previous_;
 };
 
 /// Checks that a view can be passed to BLAS as a matrix (order 2, unit row stride);
