@@ -40,4 +40,14 @@ execute_process(COMMAND ${WORK}/prefix/bin/tamr info ${WORK}/example.tamr RESULT
 if(rc)
   message(FATAL_ERROR "the installed tamr did not run: ${rc}")
 endif()
+# The Python package, where this build has it: importable from the prefix alone.
+if(EXISTS ${WORK}/prefix/lib/python3/dist-packages/tamr AND EXISTS /usr/bin/python3)
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${WORK}/prefix/lib/python3/dist-packages PYTHONDONTWRITEBYTECODE=1
+                          /usr/bin/python3 -c "import tamr, sys; c = tamr.open(sys.argv[1]); assert c.read(level=1).shape == c.shape(1)"
+                          ${WORK}/example.tamr
+                  RESULT_VARIABLE rc)
+  if(rc)
+    message(FATAL_ERROR "the installed Python package did not import or read")
+  endif()
+endif()
 message(STATUS "tamr package: installed, found, built against and run")
