@@ -30,8 +30,12 @@ def test_the_document_has_its_snippets():
 @pytest.mark.parametrize("number", range(len(BLOCKS)), ids=lambda n: f"block{n + 1}")
 def test_snippet_runs(session, number):
     block = BLOCKS[number]
-    if "matplotlib" in block:
-        pytest.importorskip("matplotlib", reason="the plotting snippet needs matplotlib")
     exec(compile(block, f"{DOC}:block{number + 1}", "exec"), session)
     if "matplotlib" in block:
-        assert os.path.getsize("slices.png") > 0
+        # The plotting snippet guards itself: a figure where matplotlib is, none elsewhere.
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            assert not os.path.exists("slices.png")
+        else:
+            assert os.path.getsize("slices.png") > 0
