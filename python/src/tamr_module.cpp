@@ -61,14 +61,6 @@ PyObject* add_exception(py::module_& m, const char* name, const char* doc, std::
     return type;  // the module keeps a reference, and this one is never released
 }
 
-// IoError does not say why the system refused; its messages name a missing file so.
-bool names_missing_file(std::string_view message) {
-    std::string lower(message);
-    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return lower.find("no such file") != std::string::npos || lower.find("does not exist") != std::string::npos ||
-           lower.find("no files match") != std::string::npos;
-}
-
 void raise_os_error(PyObject* type, int error_number, const char* message) {
     py::object args = error_number ? py::object(py::make_tuple(error_number, message)) : py::object(py::make_tuple(message));
     PyErr_SetObject(type, args.ptr());
@@ -82,9 +74,10 @@ void translate_exception(std::exception_ptr thrown) {
         PyErr_SetString(t.invalid_argument, e.what());
     } catch (const tamr::FormatError& e) {
         PyErr_SetString(t.format_error, e.what());
+    } catch (const tamr::NotFound& e) {
+        raise_os_error(t.missing_file, ENOENT, e.what());
     } catch (const tamr::IoError& e) {
-        if (names_missing_file(e.what())) raise_os_error(t.missing_file, ENOENT, e.what());
-        else raise_os_error(t.io_error, 0, e.what());
+        raise_os_error(t.io_error, 0, e.what());
     } catch (const tamr::NumericalError& e) {
         PyErr_SetString(t.numerical_error, e.what());
     } catch (const tamr::Unsupported& e) {

@@ -594,7 +594,7 @@ private:
 
 void run_view(const ViewOptions& o) {
     // The file first: a clear message before any window opens.
-    if (!std::filesystem::exists(o.input)) throw IoError("cannot open " + o.input + ": no such file");
+    if (!std::filesystem::exists(o.input)) throw NotFound("cannot open " + o.input + ": no such file");
     if (!is_container(o.input))
         throw InvalidArgument(o.input + " is not a .tamr container: compress it first (tamr compress " + o.input + " -o volume.tamr)");
     (void)parse_viewer_actions(o.actions);  // a mistyped script fails before the window

@@ -27,6 +27,7 @@ int create_temporary_file(const std::filesystem::path& path, std::filesystem::pa
         temporary += suffix;
         const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
         if (fd >= 0) return fd;
+        if (errno == ENOENT) throw NotFound("cannot create " + temporary.string() + ": " + std::strerror(errno));
         if (errno != EEXIST) throw IoError("cannot create " + temporary.string() + ": " + std::strerror(errno));
     }
     throw IoError("cannot create a temporary file next to " + path.string() + ": every name taken");

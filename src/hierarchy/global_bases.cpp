@@ -12,7 +12,10 @@ namespace tamr {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x53414254;  // "TBAS"
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 1;           // every block float32
+constexpr std::uint32_t kQuantizedVersion = 2;  // blocks say their encoding
+constexpr std::uint32_t kFloat32 = 0, kInt16 = 1;
+constexpr float kInt16Scale = 32767.f;
 constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
 
 template <class T>
@@ -108,15 +111,27 @@ std::size_t GlobalBases::bytes() const {
     std::size_t total = kHeaderBytes;
     for (const auto& level : levels_)
         for (const auto& mode : level)
-            for (const RowBlock& b : mode) total += kBlockHeaderBytes + 4 * b.basis.numel();
+            for (const RowBlock& b : mode) total += kBlockHeaderBytes + (quantized_ ? 2 : 4) * b.basis.numel();
     return total;
+}
+
+void GlobalBases::quantize(const Octree& octree) {
+    for (auto& level : levels_)
+        for (auto& mode : level)
+            for (RowBlock& b : mode)
+                for (std::size_t k = 0; k < b.basis.numel(); ++k) {
+                    const float v = std::clamp(b.basis.data()[k], -1.f, 1.f);
+                    b.basis.data()[k] = std::nearbyint(v * kInt16Scale) / kInt16Scale;
+                }
+    quantized_ = true;
+    make_decode_factors(octree);
 }
 
 std::vector<unsigned char> GlobalBases::serialize() const {
     std::vector<unsigned char> out;
     out.reserve(bytes());
     put(out, kMagic);
-    put(out, kVersion);
+    put(out, quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
     for (const auto& level : levels_)
@@ -125,10 +140,15 @@ std::vector<unsigned char> GlobalBases::serialize() const {
                 put(out, b.first);
                 put(out, static_cast<std::uint32_t>(b.basis.dim(0)));
                 put(out, static_cast<std::uint32_t>(b.basis.dim(1)));
-                put(out, std::uint32_t{0});
-                const std::size_t at = out.size();
-                out.resize(at + 4 * b.basis.numel());
-                std::memcpy(out.data() + at, b.basis.data(), 4 * b.basis.numel());
+                put(out, quantized_ ? kInt16 : kFloat32);
+                if (quantized_) {
+                    for (std::size_t k = 0; k < b.basis.numel(); ++k)
+                        put(out, static_cast<std::int16_t>(std::nearbyint(b.basis.data()[k] * kInt16Scale)));
+                } else {
+                    const std::size_t at = out.size();
+                    out.resize(at + 4 * b.basis.numel());
+                    std::memcpy(out.data() + at, b.basis.data(), 4 * b.basis.numel());
+                }
             }
     return out;
 }
@@ -145,7 +165,8 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
         return v;
     };
     if (get("magic") != kMagic) fail("bad magic");
-    if (const auto v = get("version"); v != kVersion) fail("unsupported version " + std::to_string(v));
+    const std::uint32_t version = get("version");
+    if (version != kVersion && version != kQuantizedVersion) fail("unsupported version " + std::to_string(version));
     const std::uint32_t levels = get("level count");
     if (levels != octree.level_count())
         fail(std::to_string(levels) + " levels, the header's octree has " + std::to_string(octree.level_count()));
@@ -160,24 +181,36 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                 const std::string where = "level " + std::to_string(level) + " mode " + std::to_string(n + 1) + " block " + std::to_string(i);
                 const auto [begin, end] = block_rows(octree, level, n, i);
                 const std::uint32_t first = get("block first row"), rows = get("block rows"), cols = get("block columns");
-                get("block padding");
+                const std::uint32_t encoding = get(version == kVersion ? "block padding" : "block encoding");
+                if (version == kVersion ? encoding != 0 : encoding != kInt16)
+                    fail(where + ": encoding " + std::to_string(encoding) + " in a version " + std::to_string(version) + " section");
                 if (first != begin || rows != end - begin)
                     fail(where + ": rows [" + std::to_string(first) + ", " + std::to_string(std::size_t(first) + rows) +
                          ") instead of [" + std::to_string(begin) + ", " + std::to_string(end) + ")");
                 if (cols < 1 || cols > std::min<std::size_t>(rows, rank))
                     fail(where + ": " + std::to_string(cols) + " columns, at most " + std::to_string(std::min<std::size_t>(rows, rank)));
                 const std::size_t count = std::size_t(rows) * cols;
-                if ((bytes.size() - at) / 4 < count) fail(where + ": truncated");
+                const std::size_t width = version == kVersion ? 4 : 2;
+                if ((bytes.size() - at) / width < count) fail(where + ": truncated");
                 RowBlock b;
                 b.first = first;
                 b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
-                std::memcpy(b.basis.data(), bytes.data() + at, 4 * count);
-                at += 4 * count;
+                if (width == 4) {
+                    std::memcpy(b.basis.data(), bytes.data() + at, 4 * count);
+                } else {
+                    for (std::size_t k = 0; k < count; ++k) {
+                        std::int16_t code;
+                        std::memcpy(&code, bytes.data() + at + 2 * k, 2);
+                        b.basis.data()[k] = float(code) / kInt16Scale;
+                    }
+                }
+                at += width * count;
                 for (std::size_t k = 0; k < count; ++k)
                     if (!std::isfinite(b.basis.data()[k])) fail(where + ": a non-finite value");
                 bases.levels_[level][n].push_back(std::move(b));
             }
     if (at != bytes.size()) fail(std::to_string(bytes.size() - at) + " bytes after the last block");
+    bases.quantized_ = version == kQuantizedVersion;
     bases.make_decode_factors(octree);
     return bases;
 }

@@ -102,6 +102,9 @@ public:
         mu_ = hooi.mean;
         watch.restart();
         bases_ = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+        // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
+        // projected onto them, so cores and LOD errors are those of the bases decoded.
+        if (options_.step.step > 0) bases_.quantize(octree_);
         sink_.set_bases(bases_.serialize());
         prepare_interpolation();
         report_.times.add("bases", watch.seconds());

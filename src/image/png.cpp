@@ -56,7 +56,7 @@ void write_png(const std::string& path, const Image& image) {
 }
 
 Image read_png(const std::string& path) {
-    if (!std::filesystem::exists(path)) throw IoError("cannot read " + path + ": no such file");
+    if (!std::filesystem::exists(path)) throw NotFound("cannot read " + path + ": no such file");
     png_image png{};
     png.version = PNG_IMAGE_VERSION;
     if (!png_image_begin_read_from_file(&png, path.c_str())) throw FormatError(path + " is not a PNG: " + png.message);

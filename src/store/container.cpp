@@ -358,7 +358,10 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     const std::string name = path.string();
     auto fail = [&](const std::string& why) -> void { throw FormatError(name + ": " + why); };
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) throw IoError("cannot open " + name + ": " + std::strerror(errno));
+    if (fd < 0) {
+        if (errno == ENOENT) throw NotFound("cannot open " + name + ": " + std::strerror(errno));
+        throw IoError("cannot open " + name + ": " + std::strerror(errno));
+    }
     struct stat st {};
     if (::fstat(fd, &st) != 0) {
         ::close(fd);

@@ -182,7 +182,7 @@ std::unique_ptr<VolumeSource> open_hdf5(const std::filesystem::path& file, const
     const std::string name = file.string() + ":" + dataset;
     std::error_code ec;
     if (!std::filesystem::is_regular_file(file, ec))
-        throw IoError("cannot open HDF5 file " + file.string() + ": no such file");
+        throw NotFound("cannot open HDF5 file " + file.string() + ": no such file");
     if (dataset.empty()) throw InvalidArgument(file.string() + ": no dataset given (name it as file.h5:/path/to/dataset)");
     QuietErrors quiet;
     if (H5Fis_hdf5(file.c_str()) <= 0) throw FormatError(file.string() + ": not an HDF5 file");

@@ -102,7 +102,7 @@ std::unique_ptr<VolumeSource> open_metaimage(const std::filesystem::path& path, 
         data_path = std::filesystem::path(data_file);
         if (data_path.is_relative()) data_path = path.parent_path() / data_path;
         if (!std::filesystem::exists(data_path))
-            throw IoError(file + ": its data file " + data_path.string() + " does not exist");
+            throw NotFound(file + ": its data file " + data_path.string() + " does not exist");
     }
     if (const std::string* h = field("HeaderSize")) {
         std::error_code size_error;

@@ -128,7 +128,7 @@ std::unique_ptr<VolumeSource> open_nifti(const std::filesystem::path& path, cons
     if (pair) {
         data_path.replace_extension(".img");
         if (!std::filesystem::exists(data_path))
-            throw IoError(file + ": its image file " + data_path.string() + " does not exist");
+            throw NotFound(file + ": its image file " + data_path.string() + " does not exist");
     }
     const double lowest = pair ? 0.0 : 348.0;
     double highest = 1099511627776.0;  // gzip: the decompressed stream's length is not known yet

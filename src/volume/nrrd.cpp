@@ -142,7 +142,7 @@ std::unique_ptr<VolumeSource> open_nrrd(const std::filesystem::path& path, const
         data_path = std::filesystem::path(*data_file);
         if (data_path.is_relative()) data_path = path.parent_path() / data_path;
         if (!std::filesystem::exists(data_path))
-            throw IoError(file + ": its data file " + data_path.string() + " does not exist");
+            throw NotFound(file + ": its data file " + data_path.string() + " does not exist");
     } else {
         if (!blank_seen) throw FormatError(file + ": NRRD header has no data file and no blank line before data");
         offset = static_cast<std::size_t>(in.tellg());

@@ -109,7 +109,7 @@ std::vector<std::filesystem::path> pattern_files(const std::string& spec) {
         throw InvalidArgument(spec + ": only the file name of a pattern may hold '*'");
     auto files = name.find('*') != std::string::npos ? glob_files(dir, name, spec)
                                                      : numbered_files(dir, parse_numbered_name(name, spec));
-    if (files.empty()) throw IoError(spec + ": no files match");
+    if (files.empty()) throw NotFound(spec + ": no files match");
     return files;
 }
 
@@ -158,7 +158,7 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
         if (const auto at = lowered.find(ext); at != std::string::npos) h5 = at + std::string(ext).size() - 1;
     if (h5 != std::string::npos && !exists) {
         const std::filesystem::path file = spec.substr(0, h5);
-        if (!std::filesystem::exists(file)) throw IoError("cannot open " + file.string() + ": no such file");
+        if (!std::filesystem::exists(file)) throw NotFound("cannot open " + file.string() + ": no such file");
         source = detail::open_hdf5(file, spec.substr(h5 + 1), options);
     } else if (detail::ends_with(lowered, ".h5") || detail::ends_with(lowered, ".hdf5")) {
         throw InvalidArgument(spec + ": name the HDF5 dataset as FILE.h5:/path/to/dataset");
@@ -168,7 +168,7 @@ std::unique_ptr<VolumeSource> open_volume(const std::string& spec, const OpenOpt
         const std::filesystem::path path(spec);
         std::error_code ec;
         const auto status = std::filesystem::status(path, ec);
-        if (ec || !std::filesystem::exists(status)) throw IoError("cannot open " + spec + ": no such file or directory");
+        if (ec || !std::filesystem::exists(status)) throw NotFound("cannot open " + spec + ": no such file or directory");
         if (std::filesystem::is_directory(status)) {
             std::vector<std::filesystem::path> files;
             for (const auto& entry : std::filesystem::directory_iterator(path))

@@ -42,7 +42,10 @@ public:
         : VolumeSource(std::move(info), path.string()), offset_(offset), big_endian_(big_endian) {
         check_dims(info_.dims, info_.dtype, name_);
         fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd_ < 0) throw IoError(os_error("cannot open", path));
+        if (fd_ < 0) {
+            if (errno == ENOENT) throw NotFound(os_error("cannot open", path));
+            throw IoError(os_error("cannot open", path));
+        }
         struct stat st {};
         if (::fstat(fd_, &st) != 0) throw IoError(os_error("cannot stat", path));
         size_ = static_cast<std::uint64_t>(st.st_size);

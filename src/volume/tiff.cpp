@@ -35,7 +35,7 @@ public:
         const bool reading = mode[0] == 'r';
         std::error_code ec;
         if (reading && !std::filesystem::is_regular_file(path, ec))
-            throw IoError("cannot open TIFF file " + path.string() + ": no such file");
+            throw NotFound("cannot open TIFF file " + path.string() + ": no such file");
         TIFFOpenOptions* options = TIFFOpenOptionsAlloc();
         TIFFOpenOptionsSetErrorHandlerExtR(options, &TiffFile::on_error, this);
         TIFFOpenOptionsSetWarningHandlerExtR(options, &TiffFile::on_warning, this);

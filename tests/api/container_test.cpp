@@ -127,7 +127,7 @@ TEST(Container, BadRegionsAndBuffersAreRefused) {
     EXPECT_THROW(c.read(r, small), InvalidArgument);
     std::vector<std::byte> bytes(8);
     EXPECT_THROW(c.read(r, DType::u16, bytes), InvalidArgument);
-    EXPECT_THROW(Container::open(dir / "missing.tamr"), IoError);
+    EXPECT_THROW(Container::open(dir / "missing.tamr"), NotFound);
     test::write_bytes(dir / "not.tamr", std::string(4096, 'x'));
     EXPECT_THROW(Container::open(dir / "not.tamr"), FormatError);
 }

@@ -13,6 +13,7 @@
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/container.hpp"
 #include "tamr/volume/synthetic.hpp"
@@ -77,6 +78,37 @@ TEST(CodedBuilder, ReportedLevelZeroErrorIsTheErrorOfTheExtraction) {
             EXPECT_GT(double(b.report.payload_bytes), previous_bytes) << what;
             previous_error = measured;
             previous_bytes = double(b.report.payload_bytes);
+        }
+    }
+}
+
+TEST(CodedBuilder, ModelTwoStoresSixteenBitBasesAndItsErrorIsTheExtractions) {
+    const Tensor<float> volume = source_volume();
+    test::TempDir dir;
+    auto source = test::raw_source(dir, volume, "v.raw");
+    for (const double step : {0.0, 0.004}) {
+        GlobalBuildOptions options;
+        options.inner = 16;
+        options.border = 2;
+        options.rank = global_bases_rank(source->dims(), 20);
+        options.lod_ranks = default_lod_ranks(options.rank);
+        options.step.step = step;
+        const auto path = dir / (step > 0 ? "coded.tamr" : "plain.tamr");
+        BuildReport report;
+        {
+            ContainerWriter writer(path, container_header(source->info(), options));
+            report = build_global(*source, writer, options);
+            writer.finish();
+        }
+        const auto reader = ContainerReader::open(path);
+        ASSERT_NE(reader->global_bases(), nullptr);
+        // Only the rate–distortion mode quantizes the bases; the thesis's mode keeps float32.
+        EXPECT_EQ(reader->global_bases()->quantized(), step > 0);
+        EXPECT_EQ(reader->bases().size(), reader->global_bases()->bytes());
+        if (step > 0) {
+            const double measured = rmse(extract_region(*reader, ExtractRequest{}), volume);
+            EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured);
+            EXPECT_LT(measured, 1.5 * step / std::sqrt(12.0));
         }
     }
 }

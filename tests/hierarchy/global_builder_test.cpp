@@ -182,6 +182,49 @@ TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
     EXPECT_THROW(GlobalBases::parse(nan, octree, 8), FormatError);
 }
 
+TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
+    const Octree octree({100, 70, 37}, 16, 3);
+    std::array<Tensor<double>, 3> f;
+    std::array<std::vector<double>, 3> e;
+    for (std::size_t n = 0; n < 3; ++n) {
+        f[n] = random_orthonormal<double>(octree.dims()[n], 8, 7 + n);
+        e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
+    }
+    const GlobalBases plain = GlobalBases::build(octree, f, e);
+    GlobalBases q = GlobalBases::build(octree, f, e);
+    q.quantize(octree);
+    EXPECT_TRUE(q.quantized());
+    EXPECT_FALSE(plain.quantized());
+    const auto bytes = q.serialize(), plain_bytes = plain.serialize();
+    EXPECT_EQ(bytes.size(), q.bytes());
+    std::size_t values = 0, blocks = 0;
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) values += plain.block(l, n, i).basis.numel(), ++blocks;
+    EXPECT_EQ(plain_bytes.size() - bytes.size(), 2 * values);  // 4 bytes a value become 2
+    const GlobalBases back = GlobalBases::parse(bytes, octree, 8);
+    EXPECT_TRUE(back.quantized());
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) {
+                // What the writer projected onto is what the reader decodes, bit for bit...
+                EXPECT_EQ(test::max_abs_difference<float>(back.block(l, n, i).basis.view(), q.block(l, n, i).basis.view()), 0.0);
+                EXPECT_EQ(test::max_abs_difference<float>(back.decode_factor(l, n, i).view(), q.decode_factor(l, n, i).view()), 0.0);
+                // ...within half a code of the float32 basis, and still orthonormal to 1e-4.
+                EXPECT_LE(test::max_abs_difference<float>(q.block(l, n, i).basis.view(), plain.block(l, n, i).basis.view()),
+                          0.5 / 32767 + 1e-7);
+                EXPECT_LT(test::orthonormality_error(Tensor<double>::from(q.block(l, n, i).basis.view())), 1e-4);
+            }
+    // A block whose encoding disagrees with the section's version is refused.
+    auto bad = bytes;
+    const std::uint32_t float32 = 0;
+    std::memcpy(bad.data() + 16 + 12, &float32, 4);
+    EXPECT_THROW(GlobalBases::parse(bad, octree, 8), FormatError);
+    auto truncated = bytes;
+    truncated.pop_back();
+    EXPECT_THROW(GlobalBases::parse(truncated, octree, 8), FormatError);
+}
+
 TEST(GlobalBuilder, ExactRankVolumeIsReconstructedToFloatPrecisionAtEveryLevel) {
     // Global multilinear rank 6 <= R = 8; float cores: level 0 is the volume, level 1 its average
     // (mipmapped bases commute with the averaging).

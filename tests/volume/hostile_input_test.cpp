@@ -89,7 +89,7 @@ TEST(HostileNames, StackPatternsAreExplicitAndParsedNotFormatted) {
             EXPECT_NE(std::string(e.what()).find("%d or %0Nd"), std::string::npos) << e.what();
         }
     }
-    EXPECT_THROW(open_volume("stack:" + (dir / "none_*.tif").string()), IoError);
+    EXPECT_THROW(open_volume("stack:" + (dir / "none_*.tif").string()), NotFound);
 }
 
 #endif

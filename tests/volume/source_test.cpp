@@ -101,7 +101,7 @@ TEST(VolumeSource, RawNeedsDimsAndTypeAndAMatchingSize) {
     } catch (const FormatError& e) {
         EXPECT_NE(std::string(e.what()).find("has 10 bytes"), std::string::npos) << e.what();
     }
-    EXPECT_THROW(open_volume((dir / "missing.raw").string(), raw_options({1, 1, 1}, DType::u8)), IoError);
+    EXPECT_THROW(open_volume((dir / "missing.raw").string(), raw_options({1, 1, 1}, DType::u8)), NotFound);
     EXPECT_THROW(open_volume((dir / "x.raw").string(), raw_options({0, 3, 1}, DType::u8)), InvalidArgument);
     // Dims whose byte count overflows 64 bits.
     const std::size_t huge = std::size_t{1} << 40;

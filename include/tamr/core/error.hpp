@@ -33,6 +33,13 @@ public:
     using Error::Error;
 };
 
+/// A file or folder that does not exist (a missing volume, container, data file, TIFF stack, or
+/// the folder of an output): an IoError a caller may tell apart (Python's FileNotFoundError).
+class NotFound : public IoError {
+public:
+    using IoError::IoError;
+};
+
 /// A numerical routine (LAPACK) reported failure, e.g. an SVD that did not converge.
 class NumericalError : public Error {
 public:

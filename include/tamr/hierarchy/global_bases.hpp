@@ -7,7 +7,7 @@
 // by an SVD (Alg. 9, line 9; Fig. 6.8): its left singular vectors, ordered by singular value,
 // span the block's columns and make every brick core the orthogonal projection of its region,
 // so a core truncates to any leading rank. Stored once in the container ("Global bases" in
-// docs/format.md), as float32.
+// docs/format.md), as float32 (16-bit codes in the rate–distortion mode).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -48,6 +48,13 @@ public:
                              const std::string& what = "bases section");
     std::vector<unsigned char> serialize() const;
 
+    /// Rounds every basis value to 16 bits (v = code / 32767: the columns are unit vectors, so
+    /// every value lies in [-1, 1]; error <= 1.5e-5) and stores them so: half the float32 bytes.
+    /// The rate–distortion mode does this before any core is projected, so the cores fit the
+    /// bases the decoder gets (docs/decisions.md, "Model-2 bases at 16 bits").
+    void quantize(const Octree& octree);
+    bool quantized() const { return quantized_; }
+
     std::size_t level_count() const { return levels_.size(); }
     std::size_t rank() const { return rank_; }
     const RowBlock& block(std::size_t level, std::size_t mode, std::size_t index) const {
@@ -68,6 +75,7 @@ public:
 private:
     void make_decode_factors(const Octree& octree);
     std::size_t rank_ = 0;
+    bool quantized_ = false;
     std::vector<std::array<std::vector<RowBlock>, 3>> levels_;
     std::vector<std::array<std::vector<Tensor<float>>, 3>> decode_;
 };
