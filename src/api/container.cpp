@@ -10,11 +10,16 @@
 
 namespace tamr {
 
+namespace {
+std::vector<std::vector<LodErrorStats>> lod_statistics(const ContainerReader& reader);
+}  // namespace
+
 Container Container::open(const std::filesystem::path& path, std::size_t cache_bytes) {
     Container c;
     c.path_ = path;
     c.reader_ = ContainerReader::open(path);
     if (cache_bytes) c.cache_ = std::make_shared<DecodedBrickCache>(cache_bytes);
+    c.lod_stats_ = lod_statistics(*c.reader_);
     return c;
 }
 
@@ -77,7 +82,7 @@ std::array<double, 3> Container::spacing(std::size_t level) const {
 
 std::vector<LodErrorStats> Container::lod_errors(std::size_t level) const {
     check_level(*reader_, level);
-    return lod_statistics(*reader_)[level];
+    return lod_stats_[level];
 }
 
 Region Container::checked(const Region& region) const {
@@ -171,10 +176,9 @@ std::string Container::info_json(bool bricks) const {
     if (!h.lod_ranks.empty()) {
         // RMSE against the original at full resolution per brick (Sec. 6.3): mean, std, max
         // over the bricks of each level, per LOD rank.
-        const auto stats = lod_statistics(reader);
         for (std::size_t l = 0; l < octree.level_count(); ++l) {
             nlohmann::json errors = nlohmann::json::array();
-            for (const LodErrorStats& s : stats[l])
+            for (const LodErrorStats& s : lod_stats_[l])
                 errors.push_back({{"rank", s.rank}, {"mean", s.mean}, {"std", s.std}, {"max", s.max}});
             levels[l]["lod_errors"] = errors;
         }

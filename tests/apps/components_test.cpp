@@ -42,7 +42,8 @@ TEST_F(Components, RenderAndViewNameTheirOptions) {
         // (the viewer itself is tested under Xvfb in view_test.cpp)
         const auto r = run_tamr(dir_.path(), "view " + (dir_ / "v.tamr").string());
         EXPECT_EQ(r.status, 2);
-        EXPECT_NE(r.err.find("TAMR_WITH_VIEWER=ON"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find("-DTAMR_WITH_VIEWER=ON"), std::string::npos) << r.err;
+        if (!TAMR_WITH_GL) EXPECT_NE(r.err.find("-DTAMR_WITH_GL=ON"), std::string::npos) << r.err;  // both options
     }
     // Listed in --help either way.
     const auto help = run_tamr(dir_.path(), "--help");

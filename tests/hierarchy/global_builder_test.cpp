@@ -143,15 +143,21 @@ TEST(GlobalHooi, MatchesInCoreHooiOnStructuredData) {
     EXPECT_THROW(global_hooi(*source, {2, 2, 6}, o), InvalidArgument);  // 6 > 2 * 2
 }
 
-TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
-    const Octree octree({100, 70, 37}, 16, 3);
+// Rank-8 bases of random orthonormal factors on a 100 x 70 x 37 octree (16 inner, border 3).
+const Octree kBasesOctree({100, 70, 37}, 16, 3);
+GlobalBases test_bases() {
     std::array<Tensor<double>, 3> f;
     std::array<std::vector<double>, 3> e;
     for (std::size_t n = 0; n < 3; ++n) {
-        f[n] = random_orthonormal<double>(octree.dims()[n], 8, 7 + n);
+        f[n] = random_orthonormal<double>(kBasesOctree.dims()[n], 8, 7 + n);
         e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
     }
-    const GlobalBases bases = GlobalBases::build(octree, f, e);
+    return GlobalBases::build(kBasesOctree, f, e);
+}
+
+TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
+    const Octree& octree = kBasesOctree;
+    const GlobalBases bases = test_bases();
     ASSERT_EQ(bases.level_count(), octree.level_count());
     for (std::size_t l = 0; l < octree.level_count(); ++l)
         for (std::size_t n = 0; n < 3; ++n)
@@ -183,24 +189,18 @@ TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
 }
 
 TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
-    const Octree octree({100, 70, 37}, 16, 3);
-    std::array<Tensor<double>, 3> f;
-    std::array<std::vector<double>, 3> e;
-    for (std::size_t n = 0; n < 3; ++n) {
-        f[n] = random_orthonormal<double>(octree.dims()[n], 8, 7 + n);
-        e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
-    }
-    const GlobalBases plain = GlobalBases::build(octree, f, e);
-    GlobalBases q = GlobalBases::build(octree, f, e);
+    const Octree& octree = kBasesOctree;
+    const GlobalBases plain = test_bases();
+    GlobalBases q = test_bases();
     q.quantize(octree);
     EXPECT_TRUE(q.quantized());
     EXPECT_FALSE(plain.quantized());
     const auto bytes = q.serialize(), plain_bytes = plain.serialize();
     EXPECT_EQ(bytes.size(), q.bytes());
-    std::size_t values = 0, blocks = 0;
+    std::size_t values = 0;
     for (std::size_t l = 0; l < octree.level_count(); ++l)
         for (std::size_t n = 0; n < 3; ++n)
-            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) values += plain.block(l, n, i).basis.numel(), ++blocks;
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) values += plain.block(l, n, i).basis.numel();
     EXPECT_EQ(plain_bytes.size() - bytes.size(), 2 * values);  // 4 bytes a value become 2
     const GlobalBases back = GlobalBases::parse(bytes, octree, 8);
     EXPECT_TRUE(back.quantized());

@@ -76,6 +76,7 @@ private:
     std::filesystem::path path_;
     std::shared_ptr<const ContainerReader> reader_;
     std::shared_ptr<DecodedBrickCache> cache_;
+    std::vector<std::vector<LodErrorStats>> lod_stats_;  ///< per level, per LOD rank (one pass at open)
 };
 
 }  // namespace tamr
