@@ -3,7 +3,7 @@
 # tamr::Unsupported naming its option (volume/unsupported_formats.cpp).
 
 tamr_add_module(core
-  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp
+  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp core/communicator.cpp
   DEPENDS Threads::Threads)
 
 tamr_add_module(tensor
@@ -64,7 +64,7 @@ tamr_add_module(hierarchy
 
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
 tamr_add_module(store
-  SOURCES store/container.cpp store/build_header.cpp store/payload_check.cpp
+  SOURCES store/container.cpp store/build_header.cpp store/payload_check.cpp store/distributed_writer.cpp
   DEPENDS tamr::hierarchy
   PRIVATE_DEPENDS ${XXHASH_LIBRARY})
 

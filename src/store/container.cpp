@@ -32,7 +32,7 @@ constexpr char kMagic[8] = {'T', 'A', 'M', 'R', 'C', 'O', 'N', '\n'};
 constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
 // Version 2 adds the core step of coded containers (offset 220); version 1 files still open.
 constexpr std::uint32_t kVersion = 2;
-constexpr std::size_t kHeaderBytes = 512;
+constexpr std::size_t kHeaderBytes = kContainerHeaderBytes;
 constexpr std::size_t kEntryBytes = 96;
 constexpr std::size_t kFooterBytes = 16;
 // No payload is shorter than the shortest header (docs/format.md, "Brick payload"): a coded
@@ -270,6 +270,23 @@ void ContainerWriter::add_constant_brick(const BrickId& brick, float value,
     e.flags = BrickEntry::kConstant;
     e.constant = value;
     e.lod_errors = lod_errors;
+}
+
+void ContainerWriter::place_payloads(std::uint64_t bytes) {
+    std::lock_guard lock(mutex_);
+    if (end_ != kHeaderBytes) throw InvalidArgument("container: payloads placed after bricks were added");
+    end_ += bytes;
+    payload_bytes_ = bytes;
+}
+
+void ContainerWriter::add_placed_brick(const BrickEntry& entry) {
+    const std::uint64_t id = octree_.node_id(entry.brick);
+    std::lock_guard lock(mutex_);
+    if (present_[id]) throw InvalidArgument("container: brick " + std::to_string(id) + " added twice");
+    if (!entry.is_constant() && (entry.offset < kHeaderBytes || entry.size > end_ || entry.offset > end_ - entry.size))
+        throw InvalidArgument("container: brick " + std::to_string(id) + " placed outside the payloads");
+    present_[id] = true;
+    entries_[id] = entry;
 }
 
 void ContainerWriter::set_bases(std::span<const unsigned char> bases) { bases_.assign(bases.begin(), bases.end()); }

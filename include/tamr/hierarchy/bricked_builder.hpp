@@ -18,6 +18,8 @@
 
 namespace tamr {
 
+class Communicator;
+
 struct BrickedBuildOptions {
     std::size_t inner = 28;   ///< inner voxels per brick axis
     std::size_t border = 2;   ///< overlap on each side: 28 + 2 + 2 = 32
@@ -34,9 +36,28 @@ struct BrickedBuildOptions {
     /// stand in for level 0 at a distance (their error against the source is mostly the
     /// averaging), so a coarser step there buys level 0 bytes (docs/decisions.md, "Coarse levels").
     double level_step_growth = 2;
-    /// Called as bricks complete with (bricks done, bricks total, source bytes read).
+    /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
+    /// distributed build, of this rank's bricks.
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+    /// A distributed build when set (issue 18, docs/cluster.md): collective, every rank of the
+    /// group calls build_bricked with the same options and its own source and sink; this rank
+    /// builds a contiguous range of rows of every level, and its sink sees only those bricks.
+    /// The bricks equal the single-process build's bit for bit, whatever the group's size.
+    Communicator* communicator = nullptr;
 };
+
+/// One row of bricks (one z position) of one level.
+struct RowId {
+    std::uint32_t level = 0;
+    std::uint32_t row = 0;
+    friend bool operator==(const RowId&, const RowId&) = default;
+};
+
+/// The order in which the single-process build completes its rows (level 0 in slabs, each
+/// coarser row as soon as its slices are in): the payload order of a model-1 container, which a
+/// distributed writer reproduces (store/distributed_writer.hpp). Within a row, bricks follow
+/// (y, x).
+std::vector<RowId> bricked_row_order(const Octree& octree);
 
 struct BuildReport {
     std::vector<std::uint64_t> bricks_per_level;

@@ -24,6 +24,9 @@ namespace tamr {
 
 enum class ModelType : std::uint8_t { bricked = 1, global = 2 };
 
+/// The fixed header at the start of every container; the payloads follow it.
+inline constexpr std::size_t kContainerHeaderBytes = 512;
+
 struct ContainerHeader {
     ModelType model = ModelType::bricked;
     DType dtype = DType::f32;  ///< sample type of the source volume
@@ -88,6 +91,14 @@ public:
     void finish();
 
     std::uint64_t payload_bytes() const { return payload_bytes_; }
+
+    /// Distributed builds (store/distributed_writer.hpp): the payloads are written into
+    /// temporary_path() by every rank at the offsets the ranks agreed on. place_payloads
+    /// reserves the payload section (before any add_brick) and add_placed_brick records one
+    /// entry inside it; finish() then works as for any build.
+    void place_payloads(std::uint64_t bytes);
+    void add_placed_brick(const BrickEntry& entry);
+    const std::filesystem::path& temporary_path() const { return temporary_; }
 
 private:
     void write_at(std::uint64_t offset, const void* data, std::size_t size);

@@ -1,0 +1,161 @@
+// Distributed model-1 builds (issue 18): N ranks of one local group (threads, the collectives
+// of core/communicator) build one container that equals the single-process one byte for byte.
+// The same code runs under MPI (tests/apps/mpi_test.sh runs it with mpirun).
+#include "tamr/store/distributed_writer.hpp"
+
+#include <gtest/gtest.h>
+
+#include "support/temp_dir.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/volume/open_volume.hpp"
+
+namespace tamr {
+namespace {
+
+// Dims that no brick edge divides; three levels at inner 28 (four rows at level 0 for z = 95).
+const char* const kVolume = "synthetic:procedural:61,45,95";
+
+BrickedBuildOptions fixed_rank() {
+    BrickedBuildOptions o;
+    o.rank = 12;
+    return o;
+}
+
+BrickedBuildOptions coded() {
+    BrickedBuildOptions o;
+    o.inner = 20;  // five rows at level 0
+    o.step.step = 0.01;
+    return o;
+}
+
+BuildReport build_single(const std::filesystem::path& out, const BrickedBuildOptions& options) {
+    auto source = open_volume(kVolume);
+    ContainerWriter writer(out, container_header(source->info(), options));
+    BuildReport r = build_bricked(*source, writer, options);
+    writer.finish();
+    return r;
+}
+
+// Every rank opens its own source, as ranks of an MPI job do.
+std::vector<BuildReport> build_distributed(int ranks, const std::filesystem::path& out, BrickedBuildOptions options) {
+    std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
+    run_local_group(ranks, [&](Communicator& comm) {
+        auto source = open_volume(kVolume);
+        const ContainerHeader header = container_header(source->info(), options);
+        DistributedContainerWriter writer(out, header, comm, bricked_row_order(header.octree()));
+        BrickedBuildOptions mine = options;
+        mine.communicator = &comm;
+        reports[std::size_t(comm.rank())] = build_bricked(*source, writer, mine);
+        writer.finish();
+    });
+    return reports;
+}
+
+class DistributedBuild : public ::testing::TestWithParam<int> {};
+
+TEST_P(DistributedBuild, EqualsTheSingleProcessContainerByteForByte) {
+    const int ranks = GetParam();
+    for (const BrickedBuildOptions& options : {fixed_rank(), coded()}) {
+        test::TempDir dir;
+        const BuildReport single = build_single(dir / "one.tamr", options);
+        const auto reports = build_distributed(ranks, dir / "many.tamr", options);
+        EXPECT_EQ(test::read_bytes(dir / "many.tamr"), test::read_bytes(dir / "one.tamr")) << ranks << " ranks";
+        for (const BuildReport& r : reports) {
+            // Every rank reports the whole build: reduced counts, the same error sum exactly.
+            EXPECT_EQ(r.payload_bytes, single.payload_bytes);
+            EXPECT_EQ(r.constant_per_level, single.constant_per_level);
+            EXPECT_EQ(r.rank_sum, single.rank_sum);
+            EXPECT_EQ(r.level0_squared_error, single.level0_squared_error);
+            EXPECT_EQ(r.range.min, single.range.min);
+            EXPECT_EQ(r.range.max, single.range.max);
+        }
+        // Only the container is left: the spools were unlinked, rank 0's temporary renamed.
+        EXPECT_EQ(test::list_dir(dir.path()).size(), 2u);
+    }
+}
+
+// More ranks than rows at level 0 (4): some ranks build nothing at some levels.
+INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6));
+
+// The order the writer reproduces is the order the single-process builder adds its payloads.
+TEST(BrickedRowOrder, IsTheOrderInWhichTheSingleProcessBuilderAddsPayloads) {
+    struct Recorder final : BrickSink {
+        std::vector<RowId> rows;
+        std::mutex mutex;
+        void record(const BrickId& b) {
+            std::lock_guard lock(mutex);
+            const RowId row{b.level, b.position[2]};
+            if (rows.empty() || !(rows.back() == row)) rows.push_back(row);
+        }
+        void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {
+            record(b);
+        }
+        void add_constant_brick(const BrickId& b, float, const std::array<float, kMaxLodRanks>&) override { record(b); }
+        void set_range(const ValueRange&) override {}
+        void set_bases(std::span<const unsigned char>) override {}
+    } recorder;
+    auto source = open_volume("synthetic:procedural:40,30,250");
+    BrickedBuildOptions o;
+    o.inner = 12;
+    o.rank = 4;
+    build_bricked(*source, recorder, o);
+    const auto expected = bricked_row_order(Octree(source->dims(), o.inner, o.border));
+    EXPECT_EQ(recorder.rows, expected);
+    EXPECT_EQ(expected.size(), 21u + 11 + 6 + 3 + 2 + 1);  // every row of the six levels once
+}
+
+// A source that fails at slice `fail_at` (a disk error on one rank).
+class FailingSource final : public VolumeSource {
+public:
+    FailingSource(std::unique_ptr<VolumeSource> inner, std::size_t fail_at)
+        : VolumeSource(inner->info(), inner->name()), inner_(std::move(inner)), fail_at_(fail_at) {}
+
+protected:
+    void do_read_slab(std::size_t z0, std::size_t depth, float* out) override {
+        if (z0 + depth > fail_at_) throw IoError("disk gone at slice " + std::to_string(fail_at_));
+        inner_->read_slab(z0, depth, std::span(out, dims()[0] * dims()[1] * depth));
+    }
+
+private:
+    std::unique_ptr<VolumeSource> inner_;
+    std::size_t fail_at_;
+};
+
+TEST(DistributedBuild, ARankThatFailsFailsTheGroupAndLeavesTheOldOutput) {
+    test::TempDir dir;
+    test::write_bytes(dir / "out.tamr", "the old container");
+    const BrickedBuildOptions options = fixed_rank();
+    try {
+        run_local_group(3, [&](Communicator& comm) {
+            std::unique_ptr<VolumeSource> source = open_volume(kVolume);
+            if (comm.rank() == 2) source = std::make_unique<FailingSource>(std::move(source), 80);
+            const ContainerHeader header = container_header(source->info(), options);
+            DistributedContainerWriter writer(dir / "out.tamr", header, comm, bricked_row_order(header.octree()));
+            BrickedBuildOptions mine = options;
+            mine.communicator = &comm;
+            build_bricked(*source, writer, mine);
+            writer.finish();
+        });
+        FAIL() << "no error";
+    } catch (const IoError& e) {
+        // The failing rank's own error, not the others' "rank 2 failed".
+        EXPECT_NE(std::string(e.what()).find("disk gone at slice 80"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(test::read_bytes(dir / "out.tamr"), "the old container");
+    EXPECT_EQ(test::list_dir(dir.path()).size(), 1u);  // no temporary left behind
+}
+
+TEST(DistributedWriter, RefusesModelTwoBases) {
+    test::TempDir dir;
+    auto source = open_volume(kVolume);
+    const ContainerHeader header = container_header(source->info(), fixed_rank());
+    SerialCommunicator comm;
+    DistributedContainerWriter writer(dir / "x.tamr", header, comm, bricked_row_order(header.octree()));
+    const std::vector<unsigned char> bases(16, 1);
+    EXPECT_THROW(writer.set_bases(bases), Unsupported);
+}
+
+}  // namespace
+}  // namespace tamr
