@@ -69,7 +69,7 @@ test-fuzz: setup
 # It still compresses, extracts, evaluates and passes its tests; the commands and formats it
 # lacks name their options (tests/apps/components_test.cpp). -O1: it is built for its tests.
 MINIMAL_OPTIONS = -DTAMR_WITH_GL=OFF -DTAMR_WITH_VIEWER=OFF -DTAMR_WITH_HDF5=OFF -DTAMR_WITH_TIFF=OFF \
-  -DTAMR_WITH_ZFP=OFF -DTAMR_WITH_PNG=OFF -DTAMR_WITH_ZLIB=OFF -DTAMR_WITH_PYTHON=OFF
+  -DTAMR_WITH_ZFP=OFF -DTAMR_WITH_PNG=OFF -DTAMR_WITH_ZLIB=OFF -DTAMR_WITH_PYTHON=OFF -DTAMR_WITH_MPI=OFF
 test-minimal: setup
 	@cmake -S . -B build/minimal -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 $(MINIMAL_OPTIONS) \
 	  -DTAMR_BUILD_BENCH=OFF $(CMAKE_FLAGS) >/dev/null

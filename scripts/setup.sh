@@ -11,6 +11,7 @@ packages=(
   libglfw3-dev libimgui-dev libglx-mesa0 xvfb xauth
   clang-14 libclang-rt-14-dev
   python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
+  openmpi-bin libopenmpi-dev
 )
 missing=()
 for p in "${packages[@]}"; do

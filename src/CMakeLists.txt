@@ -100,6 +100,18 @@ if(TAMR_WITH_GL)
     DEPENDS tamr::render)
 endif()
 
+# Distributed builds (docs/cluster.md): MPI behind core/communicator.hpp. Linked by file, as
+# HDF5: an installed tamr needs no FindMPI in its users' projects.
+if(TAMR_WITH_MPI)
+  tamr_add_module(mpi
+    SOURCES mpi/mpi_session.cpp
+    DEPENDS tamr::core
+    PRIVATE_DEPENDS ${MPI_C_LIBRARIES})
+  target_include_directories(tamr_mpi PRIVATE ${MPI_C_INCLUDE_DIRS})
+  target_compile_options(tamr_mpi PRIVATE ${MPI_C_COMPILE_OPTIONS})
+  target_compile_definitions(tamr_mpi PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
+endif()
+
 # Everything of tamr this build has in one target (tamr::tamr).
 add_library(tamr_all INTERFACE)
 add_library(tamr::tamr ALIAS tamr_all)

@@ -141,6 +141,16 @@ if(TAMR_BUILD_APPS)
   endif()
 endif()
 
+# Distributed builds under a real mpirun (docs/cluster.md).
+if(TAMR_BUILD_APPS AND TAMR_WITH_MPI)
+  if(NOT MPIEXEC_EXECUTABLE)
+    message(FATAL_ERROR "tamr: TAMR_WITH_MPI is ON but mpirun was not found: install openmpi-bin (scripts/setup.sh)")
+  endif()
+  add_test(NAME mpi.MpirunBuildsTheSingleProcessContainer
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/mpi_test.sh $<TARGET_FILE:tamr> ${MPIEXEC_EXECUTABLE})
+  set_tests_properties(mpi.MpirunBuildsTheSingleProcessContainer PROPERTIES LABELS mpi TIMEOUT 300 RUN_SERIAL TRUE)
+endif()
+
 # The installed package from outside: install this build, build tests/package against it, run.
 if(TAMR_BUILD_APPS)
   add_test(NAME package.OutsideProjectBuildsAgainstTheInstall

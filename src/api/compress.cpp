@@ -5,12 +5,14 @@
 #include <cmath>
 #include <optional>
 
+#include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/temporary_file.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
+#include "tamr/store/distributed_writer.hpp"
 #include "tamr/tensor/blas.hpp"
 
 namespace tamr {
@@ -60,8 +62,60 @@ std::optional<RateTarget> rate_target(const CompressOptions& o) {
     return given[0];
 }
 
-void finish_report(CompressReport& r, const std::filesystem::path& output) {
-    r.file_bytes = std::filesystem::file_size(output);
+// One model-1 build into `path`: by this process, or this rank's part of a distributed one.
+BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, BrickedBuildOptions options,
+                         const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
+    if (!comm) {
+        ContainerWriter writer(path, header);
+        BuildReport r = build_bricked(source, writer, options);
+        Stopwatch watch;
+        writer.finish();
+        finish_seconds = watch.seconds();
+        file_bytes = std::filesystem::file_size(path);
+        return r;
+    }
+    DistributedContainerWriter writer(path, header, *comm, bricked_row_order(header.octree()));
+    options.communicator = comm;
+    BuildReport r = build_bricked(source, writer, options);
+    Stopwatch watch;
+    file_bytes = writer.finish();
+    finish_seconds = watch.seconds();
+    return r;
+}
+
+bool is_root(const Communicator* comm) { return !comm || comm->rank() == 0; }
+
+// A new temporary file next to `output` that every rank names alike (rank 0 creates it).
+std::filesystem::path shared_temporary_file(const std::filesystem::path& output, Communicator* comm) {
+    if (!comm) return reserve_temporary_file(output);
+    std::vector<unsigned char> name;
+    if (comm->rank() == 0) {
+        const std::string s = reserve_temporary_file(output).string();
+        name.assign(s.begin(), s.end());
+    }
+    comm->broadcast(name, 0);
+    return std::string(name.begin(), name.end());
+}
+
+// The value range, each rank scanning its share of the slices.
+ValueRange shared_value_range(const SourceFactory& open, Communicator* comm) {
+    if (!comm) return open()->value_range();
+    auto source = open();
+    const std::size_t depth = source->dims()[2], ranks = std::size_t(comm->size()), me = std::size_t(comm->rank());
+    const std::size_t begin = depth * me / ranks, end = depth * (me + 1) / ranks;
+    const std::size_t chunk = source->slab_depth_for(std::size_t(64) << 20);
+    double range[2] = {INFINITY, INFINITY};  // min, -max
+    std::vector<float> slab;
+    for (std::size_t z = begin; z < end; z += chunk) {
+        const std::size_t n = std::min(chunk, end - z);
+        slab.resize(source->dims()[0] * source->dims()[1] * n);
+        source->read_slab(z, n, slab);
+        const auto [lo, hi] = std::minmax_element(slab.begin(), slab.end());
+        range[0] = std::min(range[0], double(*lo));
+        range[1] = std::min(range[1], -double(*hi));
+    }
+    comm->min(range);
+    return {range[0], -range[1]};
 }
 
 CompressReport compress_global(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
@@ -102,7 +156,7 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
     writer.finish();
     r.header.range = r.build.range;
     r.seconds = r.total_seconds = watch.seconds();
-    finish_report(r, output);
+    r.file_bytes = std::filesystem::file_size(output);
     return r;
 }
 
@@ -118,20 +172,18 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
     options.hooi_iterations = o.iterations ? o.iterations : 1;
     CompressReport r;
     r.header = container_header(source->info(), options);
-    ContainerWriter writer(output, r.header);
     const Octree octree = r.header.octree();
-    say(o, fmt::format("{} {} {} -> {}: {} levels, {} bricks of {}^3, rank {}, {}", source->name(), dims_to_string(r.header.dims),
+    say(o, fmt::format("{} {} {} -> {}: {} levels, {} bricks of {}^3, rank {}, {}{}", source->name(), dims_to_string(r.header.dims),
                        dtype_name(r.header.dtype), output.string(), octree.level_count(), octree.total_bricks(), octree.brick_size(),
-                       options.rank, options.quantization.name()));
+                       options.rank, options.quantization.name(),
+                       o.communicator ? fmt::format(", {} ranks", o.communicator->size()) : std::string()));
     options.progress = brick_progress(o, "compressing");
     Stopwatch watch;
-    r.build = build_bricked(*source, writer, options);
-    Stopwatch write_watch;
-    writer.finish();
-    r.build.times.add("finish", write_watch.seconds());
+    double finish_seconds = 0;
+    r.build = build_model1(*source, r.header, options, output, o.communicator, r.file_bytes, finish_seconds);
+    r.build.times.add("finish", finish_seconds);
     r.header.range = r.build.range;
     r.seconds = r.total_seconds = watch.seconds();
-    finish_report(r, output);
     return r;
 }
 
@@ -141,6 +193,7 @@ struct CodedBuild {
     BuildReport report;
     ContainerHeader header;
     double seconds = 0;
+    std::uint64_t file_bytes = 0;
 };
 
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
@@ -170,15 +223,23 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     }
     CodedBuild out;
     out.header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);
-    ContainerWriter writer(path, out.header);
     bricked.progress = model2.progress = brick_progress(o, label);
     Stopwatch watch;
-    out.report = global ? build_global(*source, writer, model2) : build_bricked(*source, writer, bricked);
-    writer.finish();
+    std::uint64_t file_bytes = 0;
+    if (global) {
+        ContainerWriter writer(path, out.header);
+        out.report = build_global(*source, writer, model2);
+        writer.finish();
+        file_bytes = std::filesystem::file_size(path);
+    } else {
+        double finish_seconds = 0;
+        out.report = build_model1(*source, out.header, bricked, path, o.communicator, file_bytes, finish_seconds);
+    }
     out.header.range = out.report.range;
     out.seconds = watch.seconds();
     const double voxels = double(out.report.source_voxels);
-    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(std::filesystem::file_size(path)) / voxels};
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels};
+    out.file_bytes = file_bytes;
     return out;
 }
 
@@ -196,29 +257,32 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     Stopwatch watch;
     std::vector<CodedBuild> builds;
     std::vector<std::filesystem::path> paths;
-    // Trial files go when this function leaves, whatever happens; the kept one is renamed first.
+    // Trial files go when this function leaves, whatever happens; the kept one is renamed first
+    // (by rank 0 alone in a distributed build).
     struct Cleanup {
         std::vector<std::filesystem::path>* paths;
+        bool root;
         ~Cleanup() {
+            if (!root) return;
             for (const auto& p : *paths) {
                 std::error_code ignored;
                 std::filesystem::remove(p, ignored);
             }
         }
-    } cleanup{&paths};
+    } cleanup{&paths, is_root(o.communicator)};
     CompressReport r;
     ValueRange range;
     if (!target) {
         builds.push_back(build_coded(open, o, o.step, output, "compressing"));
         range = builds[0].report.range;
     } else {
-        range = open()->value_range();
+        range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);
         while (true) {
             const double step = search.next_step();
             // Trials are this writer's own temporary files (the documented
             // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable).
-            paths.push_back(reserve_temporary_file(output));
+            paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
             const StepTrial& t = builds.back().trial;
             say(o, fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
@@ -235,8 +299,11 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         if (!r.target_met)
             say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
                                builds.size()));
-        std::filesystem::rename(paths[r.kept], output);
-        sync_parent_directory(output);
+        if (is_root(o.communicator)) {
+            std::filesystem::rename(paths[r.kept], output);
+            sync_parent_directory(output);
+        }
+        if (o.communicator) o.communicator->barrier();  // the output is there when any rank returns
     }
     const CodedBuild& b = builds[r.kept];
     for (const CodedBuild& t : builds) r.trials.push_back(t.trial);
@@ -247,7 +314,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     r.total_seconds = watch.seconds();
     r.level0_rmse = b.trial.rmse;
     r.level0_psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;
-    finish_report(r, output);
+    r.file_bytes = b.file_bytes;
     return r;
 }
 
@@ -261,6 +328,13 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
                                                                        std::to_string(ThreadPool::kMaxThreads));
         set_default_thread_count(o.threads);
         set_blas_threads(static_cast<int>(o.threads));
+    }
+    if (o.communicator && o.model == ModelType::global) {
+        if (o.communicator->size() > 1)
+            throw Unsupported("a distributed build of model 2 (--model global) is not supported yet: run it as one process");
+        CompressOptions one = o;
+        one.communicator = nullptr;
+        return compress(open, output, one);
     }
     if (o.coded()) return compress_coded(open, output, o);
     if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)

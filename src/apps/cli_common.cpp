@@ -193,4 +193,11 @@ std::size_t parse_bytes(const std::string& text, const std::string& what) {
     return static_cast<std::size_t>(v * scale);
 }
 
+namespace {
+Communicator* launch_group = nullptr;
+}
+
+Communicator* launch_communicator() { return launch_group; }
+void set_launch_communicator(Communicator* comm) { launch_group = comm; }
+
 }  // namespace tamr::cli

@@ -16,6 +16,10 @@ namespace CLI {
 class App;
 }
 
+namespace tamr {
+class Communicator;
+}
+
 namespace tamr::cli {
 
 /// "256,256,108" -> {256, 256, 108}; throws InvalidArgument naming `what` on anything else
@@ -77,5 +81,10 @@ void refuse_output_over_input(const std::string& output, const std::vector<std::
 
 /// JSON for an error figure that may be infinite (a perfect reconstruction has PSNR +inf).
 nlohmann::json json_number(double value);
+
+/// The group this process belongs to when a launcher (mpirun, srun) started it with MPI, else
+/// nullptr (main.cpp sets it; tamr compress builds with it, docs/cluster.md).
+Communicator* launch_communicator();
+void set_launch_communicator(Communicator* comm);
 
 }  // namespace tamr::cli

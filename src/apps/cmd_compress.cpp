@@ -7,12 +7,14 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <numeric>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "tamr/api/compress.hpp"
+#include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/progress.hpp"
@@ -73,6 +75,20 @@ void print_summary(const CompressReport& r) {
     std::printf("  %.2f s, %.1f MB/s of input\n", r.seconds, source_bytes / 1e6 / r.seconds);
 }
 
+// A distributed build: every rank's phase times, one line each, on rank 0.
+void print_rank_times(Communicator& comm, const BuildReport& build) {
+    const char* const phases[] = {"read", "decompose", "encode", "reconstruct", "finish", "total"};
+    std::vector<double> mine;
+    for (const char* p : phases) mine.push_back(build.times.get(p));
+    const auto all = comm.gather({reinterpret_cast<const unsigned char*>(mine.data()), mine.size() * sizeof(double)}, 0);
+    for (std::size_t r = 0; r < all.size(); ++r) {
+        std::vector<double> t(mine.size());
+        std::memcpy(t.data(), all[r].data(), std::min(all[r].size(), t.size() * sizeof(double)));
+        std::printf("  rank %zu: read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), finish %.2f s, "
+                    "total %.2f s\n", r, t[0], t[1], t[2], t[3], t[4], t[5]);
+    }
+}
+
 void run_compress(CompressArguments& a) {
     refuse_output_over_input(a.output, {a.input});
     CompressOptions& o = a.options;
@@ -87,9 +103,12 @@ void run_compress(CompressArguments& a) {
     o.lod_ranks.clear();
     if (!a.lod_ranks.empty())
         for (const std::size_t v : parse_size_list(a.lod_ranks, "--lod-ranks")) o.lod_ranks.push_back(static_cast<std::uint32_t>(v));
+    o.communicator = launch_communicator();
     ProgressDisplay display;
     o.progress = [&](const CompressProgress& p) { display(p); };
-    o.message = [](const std::string& text) {
+    const bool follower = o.communicator && o.communicator->rank() > 0;
+    o.message = [follower](const std::string& text) {
+        if (follower) return;
         if (text.rfind("warning: ", 0) == 0) std::fprintf(stderr, "tamr: %s\n", text.c_str());
         else log_info(text);
     };
@@ -128,6 +147,7 @@ void run_compress(CompressArguments& a) {
                     r.build.times.get("read"), r.build.times.get("decompose"), r.build.times.get("encode"),
                     r.build.times.get("reconstruct"), r.build.times.get("finish"));
     }
+    if (o.communicator && o.communicator->size() > 1) print_rank_times(*o.communicator, r.build);
 }
 
 }  // namespace
@@ -135,7 +155,9 @@ void run_compress(CompressArguments& a) {
 void add_compress_command(CLI::App& app) {
     auto a = std::make_shared<CompressArguments>();
     CompressOptions* o = &a->options;
-    CLI::App* cmd = app.add_subcommand("compress", "Compress a volume into a multiresolution .tamr container");
+    CLI::App* cmd = app.add_subcommand("compress",
+                                       "Compress a volume into a multiresolution .tamr container (model 1 also under "
+                                       "mpirun -np N: N processes write one container, docs/cluster.md)");
     cmd->add_option("input", a->input, "Volume file (any supported format)")->required();
     add_input_options(*cmd, a->in);
     cmd->add_option("-o,--output", a->output, "Output .tamr file")->required();
@@ -183,7 +205,7 @@ void add_compress_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
-    cmd->add_option("--threads", o->threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+    cmd->add_option("--threads", o->threads, "Worker threads (default: all cores; under mpirun, per rank)")->check(CLI::Range(1, 1024));
     cmd->add_option("--iterations", o->iterations,
                     "bricked: HOOI sweeps per brick after the HOSVD init (default 1); global: HOOI passes over the "
                     "volume from a random start (default 2)")

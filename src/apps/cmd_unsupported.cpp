@@ -11,7 +11,7 @@ namespace tamr::cli {
 namespace {
 
 // `options`: what configures the component in, e.g. "-DTAMR_WITH_GL=ON".
-void add_unsupported(CLI::App& app, const char* name, const char* what, const std::string& options) {
+[[maybe_unused]] void add_unsupported(CLI::App& app, const char* name, const char* what, const std::string& options) {
     CLI::App* cmd = app.add_subcommand(name, std::string(what) + " (not in this build: " + options + ")");
     // Whatever follows is this command's: taken, not parsed.
     cmd->fallthrough(false);

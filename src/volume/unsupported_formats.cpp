@@ -8,7 +8,7 @@ namespace tamr::detail {
 
 namespace {
 
-[[noreturn]] void unsupported(const std::filesystem::path& path, const char* what, const char* option) {
+[[noreturn, maybe_unused]] void unsupported(const std::filesystem::path& path, const char* what, const char* option) {
     throw Unsupported(path.string() + ": " + what + " needs a tamr built with -D" + option + "=ON");
 }
 

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Distributed model-1 builds under a real mpirun (issue 18, docs/cluster.md), run by ctest as
+# mpi.MpirunBuildsTheSingleProcessContainer: -np 1, 2 and 3 (oversubscribed on a 2-core
+# machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR target,
+# each compared byte for byte with the single-process build; a rank killed mid-build fails the
+# job and leaves the old output; commands that are not distributed refuse several ranks.
+#   tests/apps/mpi_test.sh TAMR MPIRUN
+set -euo pipefail
+tamr=$1
+mpirun=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+flags=(--oversubscribe)
+# OpenMPI refuses root unless told (a CI container runs as root).
+[ "$(id -u)" -eq 0 ] && flags+=(--allow-run-as-root)
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+volume=synthetic:procedural:100,90,200
+"$tamr" compress $volume -o "$work/one.tamr" -q >/dev/null
+"$tamr" compress $volume -o "$work/one-coded.tamr" --psnr 38 -q >/dev/null
+for n in 1 2 3; do
+  "$mpirun" "${flags[@]}" -np $n "$tamr" compress $volume -o "$work/n$n.tamr" --threads 1 >"$work/out$n.txt" 2>"$work/err$n.txt" ||
+    { cat "$work/err$n.txt" >&2; fail "mpirun -np $n compress"; }
+  cmp "$work/one.tamr" "$work/n$n.tamr" || fail "-np $n: the container differs from the single-process one"
+  grep -q "tamr compress: $volume -> $work/n$n.tamr" "$work/out$n.txt" || fail "-np $n: no report on stdout"
+  [ "$(grep -c '^tamr compress:' "$work/out$n.txt")" -eq 1 ] || fail "-np $n: more than one rank printed the report"
+  echo "-np $n: byte for byte the single-process container"
+done
+"$mpirun" "${flags[@]}" -np 3 "$tamr" compress $volume -o "$work/coded.tamr" --psnr 38 --threads 1 >/dev/null 2>"$work/err.txt" ||
+  { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --psnr 38"; }
+cmp "$work/one-coded.tamr" "$work/coded.tamr" || fail "--psnr 38 -np 3: the container differs from the single-process one"
+echo "--psnr 38 -np 3: byte for byte the single-process container"
+"$tamr" extract "$work/coded.tamr" -o "$work/coded.raw" -q >/dev/null || fail "the distributed container does not extract"
+# No temporary file left next to the outputs.
+ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
+
+# Not distributed: refused with a message, nothing run.
+if "$mpirun" "${flags[@]}" -np 2 "$tamr" info "$work/one.tamr" >"$work/info.txt" 2>&1; then fail "mpirun -np 2 tamr info succeeded"; fi
+grep -q "only tamr compress is distributed" "$work/info.txt" || fail "tamr info under -np 2: $(cat "$work/info.txt")"
+if "$mpirun" "${flags[@]}" -np 2 "$tamr" compress $volume -o "$work/g.tamr" --model global >"$work/g.txt" 2>&1; then
+  fail "model 2 under -np 2 succeeded"
+fi
+grep -q "model 2 (--model global) is not supported yet" "$work/g.txt" || fail "model 2 under -np 2: $(cat "$work/g.txt")"
+[ -e "$work/g.tamr" ] && fail "a refused model-2 build wrote its output"
+
+# A rank killed mid-build (kill -9): the job fails with a message, the old output stays.
+echo "the old container" >"$work/killed.tamr"
+big=synthetic:procedural:256,256,600
+"$mpirun" "${flags[@]}" -np 2 "$tamr" compress $big -o "$work/killed.tamr" --threads 1 >"$work/kill.txt" 2>&1 &
+job=$!
+victim=""
+for _ in $(seq 1 100); do
+  # The rank processes are mpirun's children; take the last one started.
+  victim=$(pgrep -n -f "tamr compress $big -o $work/killed.tamr" || true)
+  [ -n "$victim" ] && [ "$victim" != "$job" ] && [ "$(pgrep -c -f "tamr compress $big -o $work/killed.tamr")" -ge 3 ] && break
+  sleep 0.1
+done
+[ -n "$victim" ] || fail "the ranks did not start"
+sleep 1
+kill -9 "$victim"
+if wait $job; then fail "mpirun succeeded although a rank was killed"; fi
+[ "$(cat "$work/killed.tamr")" = "the old container" ] || fail "the old output was changed"
+grep -q "signal 9" "$work/kill.txt" || fail "no message about the killed rank: $(cat "$work/kill.txt")"
+sleep 1
+ls "$work" | grep -q partial && fail "the killed job left a temporary file: $(ls "$work")"
+echo "a killed rank: the job fails ($(grep -m1 'signal 9' "$work/kill.txt" | head -c 100)), the old output stays"
+echo "all mpirun checks passed"
