@@ -65,7 +65,8 @@ std::optional<RateTarget> rate_target(const CompressOptions& o) {
 // One model-1 build into `path`: by this process, or this rank's part of a distributed one.
 BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, BrickedBuildOptions options,
                          const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
-    if (!comm) {
+    const bool tiled = bricked_tile_bricks(header.octree(), options) > 0;
+    if (!comm && !tiled) {
         ContainerWriter writer(path, header);
         BuildReport r = build_bricked(source, writer, options);
         Stopwatch watch;
@@ -74,7 +75,10 @@ BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, Br
         file_bytes = std::filesystem::file_size(path);
         return r;
     }
-    DistributedContainerWriter writer(path, header, *comm, bricked_row_order(header.octree()));
+    // Tiles hand their bricks over in tile order: the distributed writer (of a group of one,
+    // without MPI) places them where the untiled build does.
+    SerialCommunicator one;
+    DistributedContainerWriter writer(path, header, comm ? *comm : one, bricked_row_order(header.octree()));
     options.communicator = comm;
     BuildReport r = build_bricked(source, writer, options);
     Stopwatch watch;
@@ -170,6 +174,7 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
     options.hooi_iterations = o.iterations ? o.iterations : 1;
+    options.memory = o.memory;
     CompressReport r;
     r.header = container_header(source->info(), options);
     const Octree octree = r.header.octree();
@@ -177,6 +182,9 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
                        dtype_name(r.header.dtype), output.string(), octree.level_count(), octree.total_bricks(), octree.brick_size(),
                        options.rank, options.quantization.name(),
                        o.communicator ? fmt::format(", {} ranks", o.communicator->size()) : std::string()));
+    if (const std::size_t tile = bricked_tile_bricks(octree, options))
+        say(o, fmt::format("tiles of {} x {} brick columns, level by level, to stay within {:.0f} MiB of windows", tile, tile,
+                           double(options.memory) / (1 << 20)));
     options.progress = brick_progress(o, "compressing");
     Stopwatch watch;
     double finish_seconds = 0;
@@ -220,6 +228,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;
         bricked.step = {step, o.factor_scale, o.deadzone};
         bricked.level_step_growth = o.level_growth;
+        bricked.memory = o.memory;
     }
     CodedBuild out;
     out.header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);

@@ -2,11 +2,14 @@
 // model 2: global mipmapped TA bases with per-brick cores). The work is the library's
 // (tamr/api/compress.hpp); this file parses options and prints what was built.
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <numeric>
@@ -32,6 +35,7 @@ struct CompressArguments {
     std::string block_order = "weighted";
     std::string init = "random";
     std::size_t border = 6;
+    std::string memory = "auto";
     CompressOptions options;
 };
 
@@ -75,6 +79,19 @@ void print_summary(const CompressReport& r) {
     std::printf("  %.2f s, %.1f MB/s of input\n", r.seconds, source_bytes / 1e6 / r.seconds);
 }
 
+// Half the physical memory, shared by the ranks this node runs (OpenMPI and Slurm say how many).
+std::size_t default_memory_budget() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    if (pages <= 0 || page <= 0) return 0;
+    std::size_t local = 1;
+    for (const char* name : {"OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE", "MPI_LOCALNRANKS"})
+        if (const char* v = std::getenv(name)) {
+            local = std::max<std::size_t>(1, std::strtoul(v, nullptr, 10));
+            break;
+        }
+    return std::size_t(pages) * std::size_t(page) / 2 / local;
+}
+
 // A distributed build: every rank's phase times, one line each, on rank 0.
 void print_rank_times(Communicator& comm, const BuildReport& build) {
     const char* const phases[] = {"read", "decompose", "encode", "reconstruct", "finish", "total"};
@@ -104,6 +121,7 @@ void run_compress(CompressArguments& a) {
     if (!a.lod_ranks.empty())
         for (const std::size_t v : parse_size_list(a.lod_ranks, "--lod-ranks")) o.lod_ranks.push_back(static_cast<std::uint32_t>(v));
     o.communicator = launch_communicator();
+    o.memory = a.memory == "auto" ? default_memory_budget() : parse_bytes(a.memory, "--memory");
     ProgressDisplay display;
     o.progress = [&](const CompressProgress& p) { display(p); };
     const bool follower = o.communicator && o.communicator->rank() > 0;
@@ -205,6 +223,10 @@ void add_compress_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
+    cmd->add_option("--memory", a->memory,
+                    "bricked: bytes of slice windows per process, e.g. 4GiB; a wider volume is built in tiles, the same "
+                    "container (auto: half the physical memory, shared by the ranks of one node)")
+        ->capture_default_str();
     cmd->add_option("--threads", o->threads, "Worker threads (default: all cores; under mpirun, per rank)")->check(CLI::Range(1, 1024));
     cmd->add_option("--iterations", o->iterations,
                     "bricked: HOOI sweeps per brick after the HOSVD init (default 1); global: HOOI passes over the "

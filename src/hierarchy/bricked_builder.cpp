@@ -1,12 +1,18 @@
 #include "tamr/hierarchy/bricked_builder.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <cassert>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <mutex>
+#include <optional>
 
 #include "row_ordered_sink.hpp"
 #include "tamr/core/communicator.hpp"
@@ -23,13 +29,15 @@ namespace tamr {
 
 namespace {
 
-// The slices of one level that are still needed, z in [first, first + count).
+// The slices of one level that are still needed, z in [first, first + count), over the
+// rectangle [x0, x0 + wx) x [y0, y0 + wy) of the level (the whole plane unless tiled).
 struct SliceWindow {
-    Dims3 dims;
+    Dims3 dims;  // the level's
+    std::size_t x0 = 0, y0 = 0, wx = 0, wy = 0;
     std::size_t first = 0;
-    std::vector<float> data;  // (count) slices of dims[0] * dims[1]
+    std::vector<float> data;  // (count) slices of wx * wy
 
-    std::size_t slice() const { return dims[0] * dims[1]; }
+    std::size_t slice() const { return wx * wy; }
     std::size_t count() const { return data.size() / std::max<std::size_t>(1, slice()); }
     std::size_t end() const { return first + count(); }
     void append(const float* slices, std::size_t n) {
@@ -42,7 +50,7 @@ struct SliceWindow {
         first += n;
     }
     // The size^3 block at `origin` (may leave the level: clamp to edge, a sample outside
-    // repeats the nearest one), x fastest, row by row.
+    // repeats the nearest one), x fastest, row by row. The clamped block lies in the window.
     void gather(const std::array<std::int64_t, 3>& origin, std::size_t size, float* out) const {
         const auto clamp = [](std::int64_t v, std::size_t n) {
             return static_cast<std::size_t>(std::clamp<std::int64_t>(v, 0, std::int64_t(n) - 1));
@@ -56,13 +64,78 @@ struct SliceWindow {
             for (std::size_t y = 0; y < size; ++y) {
                 const std::size_t cy = clamp(origin[1] + std::int64_t(y), dims[1]);
                 const std::size_t cz = clamp(origin[2] + std::int64_t(z), dims[2]);
-                const float* row = data.data() + dims[0] * (cy + dims[1] * (cz - first));
+                assert(cy >= y0 && cy < y0 + wy && cz >= first && cz < end());
+                const float* row = data.data() + wx * (cy - y0 + wy * (cz - first)) - x0;  // indexed by level x
                 float* o = out + size * (y + size * z);
-                std::fill(o, o + before, row[0]);
+                std::fill(o, o + before, row[x_begin]);
                 std::copy_n(row + x_begin, inside, o + before);
-                std::fill(o + before + inside, o + size, row[dims[0] - 1]);
+                std::fill(o + before + inside, o + size, row[x_end - 1]);
             }
     }
+};
+
+// Slices of one level in a temporary file, read and written by rectangle (tiled and
+// distributed builds: what one level hands the next). Unlinked: gone when closed or when the
+// process dies.
+class SliceFile {
+public:
+    SliceFile(std::size_t width, std::size_t height, std::size_t first, std::size_t count)
+        : width_(width), height_(height), first_(first), count_(count) {
+        std::FILE* f = std::tmpfile();
+        if (!f) throw IoError(std::string("cannot create a temporary file (TMPDIR): ") + std::strerror(errno));
+        fd_ = ::dup(::fileno(f));
+        std::fclose(f);
+        if (fd_ < 0) throw IoError(std::string("cannot keep a temporary file open: ") + std::strerror(errno));
+    }
+    ~SliceFile() {
+        if (fd_ >= 0) ::close(fd_);
+    }
+    SliceFile(const SliceFile&) = delete;
+    SliceFile& operator=(const SliceFile&) = delete;
+
+    std::size_t first() const { return first_; }
+    std::size_t end() const { return first_ + count_; }
+
+    void write_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, const float* data) {
+        for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
+            auto* p = reinterpret_cast<const unsigned char*>(data + wx * row);
+            for (std::size_t size = floats * sizeof(float); size > 0;) {
+                const ssize_t n = ::pwrite(fd_, p, size, static_cast<off_t>(offset));
+                if (n < 0 && errno == EINTR) continue;
+                if (n <= 0) throw IoError(std::string("cannot write a temporary file (TMPDIR): ") + std::strerror(errno));
+                p += n, offset += std::uint64_t(n), size -= std::size_t(n);
+            }
+        });
+    }
+    void read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
+        for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
+            auto* p = reinterpret_cast<unsigned char*>(out + wx * row);
+            for (std::size_t size = floats * sizeof(float); size > 0;) {
+                const ssize_t n = ::pread(fd_, p, size, static_cast<off_t>(offset));
+                if (n < 0 && errno == EINTR) continue;
+                if (n <= 0) throw IoError("cannot read back a temporary file of the bricked build");
+                p += n, offset += std::uint64_t(n), size -= std::size_t(n);
+            }
+        });
+    }
+
+private:
+    // f(byte offset, first row of the rectangle, floats) for each contiguous run of the file.
+    template <class F>
+    void for_runs(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, F&& f) {
+        assert(z >= first_ && z < end() && x0 + wx <= width_ && y0 + wy <= height_);
+        const std::uint64_t slice = std::uint64_t(width_) * height_ * (z - first_);
+        if (wx == width_) return f(sizeof(float) * (slice + std::uint64_t(width_) * y0), 0, wx * wy);
+        for (std::size_t y = 0; y < wy; ++y) f(sizeof(float) * (slice + std::uint64_t(width_) * (y0 + y) + x0), y, wx);
+    }
+
+    std::size_t width_, height_, first_, count_;
+    int fd_ = -1;
+};
+
+// A brick-aligned rectangle of one level: brick columns [bx0, bx1) x [by0, by1).
+struct Tile {
+    std::size_t bx0 = 0, bx1 = 0, by0 = 0, by1 = 0;
 };
 
 class Builder {
@@ -81,6 +154,8 @@ public:
         for (std::size_t l = 0; l < octree_.level_count(); ++l) {
             SliceWindow w;
             w.dims = octree_.level_dims(l);
+            w.wx = w.dims[0];
+            w.wy = w.dims[1];
             windows_.push_back(std::move(w));
             next_row_.push_back(0);
             report_.bricks_per_level.push_back(octree_.brick_count(l));
@@ -91,84 +166,68 @@ public:
         progress_total_ = octree_.total_bricks();
     }
 
+    // One process, all levels at once: level 0 in z-slabs, every row as soon as its slices are
+    // in, its averaged reconstruction straight into the next level's window (memory: a few
+    // slices of every level's whole plane).
     BuildReport run() {
         Stopwatch total;
         const Dims3 d = source_.dims();
         const std::size_t chunk = std::max<std::size_t>(1, options_.inner);
         const std::size_t slice = d[0] * d[1];
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
         SliceWindow& w = windows_[0];
         for (std::size_t z = 0; z < d[2]; z += chunk) {
             const std::size_t n = std::min(chunk, d[2] - z);
-            {
-                // Straight into the level-0 window: no staging copy of the slab.
-                ScopedPhase p(&report_.times, "read");
-                const std::size_t at = w.data.size();
-                w.data.resize(at + slice * n);
-                source_.read_slab(z, n, std::span(w.data).subspan(at));
-                const auto [mn, mx] = std::minmax_element(w.data.begin() + static_cast<std::ptrdiff_t>(at), w.data.end());
-                lo = std::min(lo, double(*mn));
-                hi = std::max(hi, double(*mx));
-            }
-            bytes_read_ += slice * n * dtype_size(source_.info().dtype);
+            read_source(w, z, n, slice);
             feed(0, nullptr, 0);
         }
         for (std::size_t l = 0; l < octree_.level_count(); ++l)
             if (next_row_[l] != octree_.grid(l)[2]) throw Error("bricked build: level " + std::to_string(l) + " was not completed");
-        report_.range = {lo, hi};
+        report_.range = {lo_, hi_};
         writer_->set_range(report_.range);
-        for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level[l] = constants_[l].load();
         finish_report(total);
         return report_;
     }
 
-    // Distributed (issue 18, docs/cluster.md): level by level, this rank builds the rows
-    // [a, b) of each level that partition() gives it. Level 0 reads its z-slab of the source
-    // (with the borders' overlap); each row's averaged reconstruction goes to a spool of the
-    // next level; before a level starts the ranks exchange the slices their neighbours' rows
-    // need, so every brick sees exactly the samples of the single-process build.
-    BuildReport run_distributed(Communicator& comm) {
+    // Level by level (issue 18, docs/cluster.md): the group's ranks split every level's rows
+    // (partition()), and each rank builds its rows in tiles of `tile` x `tile` brick columns
+    // (0: the whole plane). Level 0 reads the source box by box; a rank writes its rows'
+    // averaged reconstructions into a SliceFile of the next level, and before that level starts
+    // the ranks exchange the slices their neighbours' rows need. Every brick sees exactly the
+    // samples of run(); the sink gets the bricks in tile order (DistributedContainerWriter
+    // places them as run() does).
+    BuildReport run_levels(Communicator& comm, std::size_t tile) {
         Stopwatch total;
         const std::size_t levels = octree_.level_count();
         const int ranks = comm.size(), me = comm.rank();
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-        spools_.resize(levels);
         progress_total_ = 0;
         for (std::size_t l = 0; l < levels; ++l) {
             const auto [a, b] = partition(octree_.grid(l)[2], ranks, me);
             progress_total_ += std::uint64_t(b - a) * octree_.grid(l)[0] * octree_.grid(l)[1];
         }
+        const auto [a0, b0] = partition(octree_.grid(0)[2], ranks, me);
+        level0_errors_.assign((b0 - a0) * std::size_t(octree_.grid(0)[0]) * octree_.grid(0)[1], 0.0);
+        level0_first_row_ = a0;
+        std::unique_ptr<SliceFile> input;  // level l's slices this rank produced (l >= 1)
         for (std::size_t l = 0; l < levels; ++l) {
-            const std::size_t rows = octree_.grid(l)[2];
-            const auto [a, b] = partition(rows, ranks, me);
-            next_row_[l] = a;
-            SliceWindow& w = windows_[l];
-            const auto [need_begin, need_end] = needed_slices(l, a, b);
-            w.first = need_begin;
-            if (l == 0) {
-                const std::size_t slice = w.slice(), chunk = std::max<std::size_t>(1, options_.inner);
-                for (std::size_t z = need_begin; z < need_end; z += chunk) {
-                    const std::size_t n = std::min(chunk, need_end - z);
-                    {
-                        ScopedPhase p(&report_.times, "read");
-                        const std::size_t at = w.data.size();
-                        w.data.resize(at + slice * n);
-                        source_.read_slab(z, n, std::span(w.data).subspan(at));
-                        const auto [mn, mx] = std::minmax_element(w.data.begin() + static_cast<std::ptrdiff_t>(at), w.data.end());
-                        lo = std::min(lo, double(*mn));
-                        hi = std::max(hi, double(*mx));
-                    }
-                    bytes_read_ += slice * n * dtype_size(source_.info().dtype);
-                    feed_rows(0, b);
-                }
-            } else {
-                stream_exchanged(comm, l, a, b);
+            const auto [a, b] = partition(octree_.grid(l)[2], ranks, me);
+            // The slices the next level gets from these rows.
+            output_.reset();
+            if (l + 1 < levels) {
+                const auto [p0, p1] = produced_slices(l + 1, a, b);
+                const Dims3& pd = octree_.level_dims(l + 1);
+                output_ = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
             }
-            if (next_row_[l] != b) throw Error("distributed bricked build: level " + std::to_string(l) + " rows were not completed");
-            w.data.clear();
-            w.data.shrink_to_fit();
+            LevelInput source;
+            if (l > 0) source = exchange(comm, l, a, b, *input);
+            const auto& grid = octree_.grid(l);
+            const std::size_t step = tile ? tile : std::max<std::size_t>(grid[0], grid[1]);
+            for (std::size_t by = 0; by < grid[1]; by += step)
+                for (std::size_t bx = 0; bx < grid[0]; bx += step)
+                    build_tile(l, a, b, Tile{bx, std::min<std::size_t>(bx + step, grid[0]), by, std::min<std::size_t>(by + step, grid[1])},
+                               l == 0 ? nullptr : &source);
+            input = std::move(output_);
         }
-        double range[2] = {lo, -hi};
+        double range[2] = {lo_, -hi_};
         comm.min(range);
         report_.range = {range[0], -range[1]};
         writer_->set_range(report_.range);
@@ -180,13 +239,18 @@ public:
         for (std::size_t l = 0; l < levels; ++l) constants_[l] = counts[l];
         payload_bytes_ = counts[levels];
         rank_sum_ = counts[levels + 1];
-        // Each row's error has one owner: the sum is exact, then added in row order as one process does.
+        // Row sums in position order, as run() adds them; each row has one owner, so the sum
+        // over ranks is exact.
+        const std::size_t per_row = std::size_t(octree_.grid(0)[0]) * octree_.grid(0)[1];
+        for (std::size_t i = 0; i < level0_errors_.size(); ++i) row_errors_[a0 + i / per_row] += level0_errors_[i];
         comm.sum(row_errors_);
         finish_report(total);
         return report_;
     }
 
 private:
+    bool coded() const { return options_.step.step > 0; }
+
     void finish_report(const Stopwatch& total) {
         for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level[l] = constants_[l].load();
         report_.payload_bytes = payload_bytes_.load();
@@ -198,6 +262,22 @@ private:
         report_.times.add("encode", thread_seconds_[1]);
         report_.times.add("reconstruct", thread_seconds_[2]);
         report_.times.add("total", total.seconds());
+    }
+
+    // Slices [z, z + n) of the source's window rectangle appended to the level-0 window.
+    void read_source(SliceWindow& w, std::size_t z, std::size_t n, std::size_t slice) {
+        ScopedPhase p(&report_.times, "read");
+        const std::size_t at = w.data.size();
+        w.data.resize(at + slice * n);
+        const std::span<float> into = std::span(w.data).subspan(at);
+        if (w.wx == w.dims[0] && w.wy == w.dims[1])
+            source_.read_slab(z, n, into);
+        else
+            source_.read_box(Box{{w.x0, w.y0, z}, {w.x0 + w.wx, w.y0 + w.wy, z + n}}, into);
+        const auto [mn, mx] = std::minmax_element(into.begin(), into.end());
+        lo_ = std::min(lo_, double(*mn));
+        hi_ = std::max(hi_, double(*mx));
+        bytes_read_ += slice * n * dtype_size(source_.info().dtype);
     }
 
     // Rows [a, b) of `rows` for rank `me` of `ranks`: contiguous, in rank order, balanced.
@@ -216,13 +296,33 @@ private:
         return {std::min(depth, a * half), std::min(depth, b * half)};
     }
 
-    // Level l >= 1: the exchange of spooled slices, then its rows [a, b) as they fill.
-    void stream_exchanged(Communicator& comm, std::size_t l, std::size_t a, std::size_t b) {
+    // Level l's slices a rank's rows need: its own SliceFile's, and the others' sent to it.
+    struct LevelInput {
+        SliceFile* own = nullptr;
+        std::vector<std::pair<std::size_t, std::vector<float>>> received;  // first slice, whole slices
+        std::size_t plane = 0;
+        std::size_t width = 0;
+
+        void read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
+            if (own && z >= own->first() && z < own->end()) return own->read_rect(z, x0, y0, wx, wy, out);
+            for (const auto& [first, slices] : received)
+                if (z >= first && (z - first) * plane < slices.size()) {
+                    const float* s = slices.data() + (z - first) * plane;
+                    for (std::size_t y = 0; y < wy; ++y) std::copy_n(s + width * (y0 + y) + x0, wx, out + wx * y);
+                    return;
+                }
+            throw Error("bricked build: slice " + std::to_string(z) + " of a level reached no rank");
+        }
+    };
+
+    LevelInput exchange(Communicator& comm, std::size_t l, std::size_t a, std::size_t b, SliceFile& mine) {
         const int ranks = comm.size(), me = comm.rank();
-        SliceWindow& w = windows_[l];
-        const std::size_t slice = w.slice(), bytes = slice * sizeof(float);
+        const Dims3& d = octree_.level_dims(l);
+        LevelInput in;
+        in.own = &mine;
+        in.plane = d[0] * d[1];
+        in.width = d[0];
         const std::size_t parent_rows = octree_.grid(l - 1)[2];
-        const auto mine = produced_slices(l, partition(parent_rows, ranks, me).first, partition(parent_rows, ranks, me).second);
         const auto overlap = [](std::pair<std::size_t, std::size_t> x, std::pair<std::size_t, std::size_t> y) {
             const std::size_t begin = std::max(x.first, y.first), end = std::min(x.second, y.second);
             return std::pair{begin, std::max(begin, end)};
@@ -231,89 +331,68 @@ private:
         std::vector<std::vector<float>> outgoing(group), incoming(group);
         std::vector<std::span<const unsigned char>> send(group);
         std::vector<std::span<unsigned char>> receive(group);
-        std::vector<std::pair<std::size_t, std::size_t>> from(group);
-        Spool& spool = spools_[l];
+        std::vector<std::size_t> first(group, 0);
+        const std::pair<std::size_t, std::size_t> produced{mine.first(), mine.end()};
         for (int q = 0; q < ranks; ++q) {
+            const std::size_t k = std::size_t(q);
+            if (q == me) continue;
             const auto [qa, qb] = partition(octree_.grid(l)[2], ranks, q);
-            const auto piece = overlap(mine, needed_slices(l, qa, qb));
-            if (q != me && piece.second > piece.first) {
-                outgoing[std::size_t(q)].resize((piece.second - piece.first) * slice);
-                spool.read(piece.first - mine.first, piece.second - piece.first, slice, outgoing[std::size_t(q)].data());
-            }
-            send[std::size_t(q)] = {reinterpret_cast<const unsigned char*>(outgoing[std::size_t(q)].data()),
-                                    outgoing[std::size_t(q)].size() * sizeof(float)};
+            const auto piece = overlap(produced, needed_slices(l, qa, qb));
+            outgoing[k].resize((piece.second - piece.first) * in.plane);
+            for (std::size_t z = piece.first; z < piece.second; ++z)
+                mine.read_rect(z, 0, 0, d[0], d[1], outgoing[k].data() + (z - piece.first) * in.plane);
+            send[k] = {reinterpret_cast<const unsigned char*>(outgoing[k].data()), outgoing[k].size() * sizeof(float)};
             const auto [pa, pb] = partition(parent_rows, ranks, q);
-            from[std::size_t(q)] = overlap(produced_slices(l, pa, pb), needed_slices(l, a, b));
-            if (q != me) {
-                incoming[std::size_t(q)].resize((from[std::size_t(q)].second - from[std::size_t(q)].first) * slice);
-                receive[std::size_t(q)] = std::span(reinterpret_cast<unsigned char*>(incoming[std::size_t(q)].data()),
-                                                    incoming[std::size_t(q)].size() * sizeof(float));
-            }
+            const auto from = overlap(produced_slices(l, pa, pb), needed_slices(l, a, b));
+            first[k] = from.first;
+            incoming[k].resize((from.second - from.first) * in.plane);
+            receive[k] = {reinterpret_cast<unsigned char*>(incoming[k].data()), incoming[k].size() * sizeof(float)};
         }
         comm.exchange(send, receive);
-        // The needed slices, lowest first: each rank's produced range follows the previous one's.
-        for (int q = 0; q < ranks; ++q) {
-            const auto [begin, end] = from[std::size_t(q)];
-            for (std::size_t z = begin; z < end;) {
-                const std::size_t n = std::min<std::size_t>(end - z, std::max<std::size_t>(1, options_.inner));
+        for (std::size_t k = 0; k < group; ++k)
+            if (!incoming[k].empty()) in.received.emplace_back(first[k], std::move(incoming[k]));
+        return in;
+    }
+
+    // Rows [a, b) of level l over one tile, streamed in z from the source (level 0) or `input`.
+    void build_tile(std::size_t l, std::size_t a, std::size_t b, const Tile& tile, LevelInput* input) {
+        if (a >= b) return;
+        const std::size_t inner = options_.inner, border = options_.border;
+        SliceWindow& w = windows_[l];
+        const Dims3& d = w.dims;
+        w.data.clear();
+        w.x0 = tile.bx0 * inner > border ? tile.bx0 * inner - border : 0;
+        w.y0 = tile.by0 * inner > border ? tile.by0 * inner - border : 0;
+        w.wx = std::min(d[0], tile.bx1 * inner + border) - w.x0;
+        w.wy = std::min(d[1], tile.by1 * inner + border) - w.y0;
+        tile_ = tile;
+        const auto [z0, z1] = needed_slices(l, a, b);
+        w.first = z0;
+        next_row_[l] = a;
+        const std::size_t chunk = std::max<std::size_t>(1, inner);
+        for (std::size_t z = z0; z < z1; z += chunk) {
+            const std::size_t n = std::min(chunk, z1 - z);
+            if (!input) {
+                read_source(w, z, n, w.slice());
+            } else {
+                ScopedPhase p(&report_.times, "read");
                 const std::size_t at = w.data.size();
-                w.data.resize(at + n * slice);
-                if (q == me)
-                    spool.read(z - mine.first, n, slice, w.data.data() + at);
-                else
-                    std::memcpy(w.data.data() + at, incoming[std::size_t(q)].data() + (z - begin) * slice, n * bytes);
-                z += n;
-                feed_rows(l, b);
+                w.data.resize(at + n * w.slice());
+                for (std::size_t k = 0; k < n; ++k) input->read_rect(z + k, w.x0, w.y0, w.wx, w.wy, w.data.data() + at + k * w.slice());
+            }
+            while (next_row_[l] < b) {
+                const std::size_t row = next_row_[l];
+                if (w.end() < std::min(d[2], (row + 1) * inner + border)) break;
+                process_row(l, row);
+                ++next_row_[l];
+                w.drop_below((row + 1) * inner >= border ? (row + 1) * inner - border : 0);
             }
         }
-        spool.close();
+        if (next_row_[l] != b) throw Error("bricked build: level " + std::to_string(l) + " rows were not completed");
+        w.data.clear();
+        w.data.shrink_to_fit();
+        tile_.reset();
     }
-
-    // Processes the rows of level l up to `end` whose slices the window holds.
-    void feed_rows(std::size_t level, std::size_t end) {
-        SliceWindow& w = windows_[level];
-        const std::size_t inner = options_.inner, border = options_.border;
-        while (next_row_[level] < end) {
-            const std::size_t row = next_row_[level];
-            const std::size_t need = std::min(w.dims[2], (row + 1) * inner + border);
-            if (w.end() < need) break;
-            process_row(level, row);
-            ++next_row_[level];
-            const std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
-            w.drop_below(keep);
-        }
-    }
-
-    // The slices one rank produces for a level it builds later (distributed builds): a
-    // temporary file of its own, gone when closed (or when the process dies).
-    struct Spool {
-        std::FILE* file = nullptr;
-        ~Spool() { close(); }
-        void close() {
-            if (file) std::fclose(file);
-            file = nullptr;
-        }
-        void append(const float* data, std::size_t count) {
-            if (!file && !(file = std::tmpfile())) throw IoError(std::string("cannot create a temporary file: ") + std::strerror(errno));
-            if (std::fseek(file, 0, SEEK_END) != 0 || std::fwrite(data, sizeof(float), count, file) != count)
-                throw IoError(std::string("cannot write a temporary file: ") + std::strerror(errno));
-        }
-        void read(std::size_t first, std::size_t n, std::size_t slice, float* out) {
-            const auto offset = static_cast<long>(first * slice * sizeof(float));
-            if (!file || std::fseek(file, offset, SEEK_SET) != 0 || std::fread(out, sizeof(float), n * slice, file) != n * slice)
-                throw IoError("cannot read back a temporary file of the distributed build");
-        }
-    };
-
-    // Where a row's averaged reconstruction goes: the next level's window (one process) or spool.
-    void emit(std::size_t level, const float* slices, std::size_t n) {
-        if (spools_.empty())
-            feed(level, slices, n);
-        else
-            spools_[level].append(slices, n * windows_[level].slice());
-    }
-
-    bool coded() const { return options_.step.step > 0; }
 
     // A coded brick (rate–distortion mode): full-rank HOSVD, one core step, entropy coded.
     // Returns false when the brick is constant to within the step (its mean is then `mean`).
@@ -381,24 +460,28 @@ private:
         }
     }
 
+    // The bricks of one row over the current tile (run(): the whole plane).
     void process_row(std::size_t level, std::size_t row) {
         const SliceWindow& w = windows_[level];
         const auto& grid = octree_.grid(level);
+        const Tile tile = tile_.value_or(Tile{0, grid[0], 0, grid[1]});
         const std::size_t inner = options_.inner, size = octree_.brick_size();
         const std::size_t z0 = row * inner, depth = std::min(inner, w.dims[2] - z0);
         const bool root = level + 1 == octree_.level_count();
-        // The reconstructed inner slices of this row, for the parent level.
-        std::vector<float> reconstructed(root ? 0 : w.dims[0] * w.dims[1] * depth);
-        const std::size_t count = std::size_t(grid[0]) * grid[1];
+        // The tile's inner rectangle: its reconstruction goes to the parent level.
+        const std::size_t rx0 = tile.bx0 * inner, ry0 = tile.by0 * inner;
+        const std::size_t rwx = std::min(w.dims[0], tile.bx1 * inner) - rx0, rwy = std::min(w.dims[1], tile.by1 * inner) - ry0;
+        std::vector<float> reconstructed(root ? 0 : rwx * rwy * depth);
+        const std::size_t across = tile.bx1 - tile.bx0, count = across * (tile.by1 - tile.by0);
         // Level 0's squared errors by brick, summed in position order: the same total whatever
-        // the threads or ranks.
+        // the threads, tiles or ranks.
         std::vector<double> brick_errors(level == 0 ? count : 0);
         {
             ScopedBlasThreads single(1);
             default_thread_pool().parallel_for(count, [&](std::size_t b) {
                 BrickId id;
                 id.level = static_cast<std::uint32_t>(level);
-                id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
+                id.position = {static_cast<std::uint32_t>(tile.bx0 + b % across), static_cast<std::uint32_t>(tile.by0 + b / across),
                                static_cast<std::uint32_t>(row)};
                 const auto origin = octree_.stored_origin(id);
                 Tensor<float> brick(Shape{size, size, size}, uninitialized);
@@ -450,7 +533,7 @@ private:
                     for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
                         for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
                             for (std::size_t x = box.begin[0]; x < box.end[0]; ++x)
-                                reconstructed[x + w.dims[0] * (y + w.dims[1] * (z - z0))] =
+                                reconstructed[x - rx0 + rwx * (y - ry0 + rwy * (z - z0))] =
                                     back(x - box.begin[0] + border, y - box.begin[1] + border, z - box.begin[2] + border);
                 }
                 // Counted under the lock that reports: the counts a callback sees only grow.
@@ -460,16 +543,26 @@ private:
             });
         }
         ordered_.flush();
-        for (double e : brick_errors) row_errors_[row] += e;
+        if (level == 0 && tile_) {
+            const std::size_t per_row = std::size_t(grid[0]) * grid[1];
+            for (std::size_t b = 0; b < count; ++b)
+                level0_errors_[(row - level0_first_row_) * per_row + (tile.by0 + b / across) * grid[0] + tile.bx0 + b % across] =
+                    brick_errors[b];
+        } else {
+            for (double e : brick_errors) row_errors_[row] += e;
+        }
         if (root) return;
-        // Level + 1 from 2x2x2 averages of the reconstruction (Sec. 4.2), odd edges averaged alone.
-        const Dims3& pd = octree_.level_dims(level + 1);
-        const std::size_t parent_depth = (depth + 1) / 2;
-        std::vector<float> parent(pd[0] * pd[1] * parent_depth);
+        // Level + 1 from 2x2x2 averages of the reconstruction (Sec. 4.2), odd edges averaged
+        // alone; a tile starts at an even x and y (inner is even), so its averages are the
+        // whole plane's.
+        const std::size_t parent_depth = (depth + 1) / 2, pwx = (rwx + 1) / 2, pwy = (rwy + 1) / 2;
+        std::vector<float> parent(pwx * pwy * parent_depth);
         std::vector<const float*> slices(depth);
-        for (std::size_t z = 0; z < depth; ++z) slices[z] = reconstructed.data() + w.dims[0] * w.dims[1] * z;
-        block_average(slices, w.dims[0], w.dims[1], 2, parent);
-        emit(level + 1, parent.data(), parent_depth);
+        for (std::size_t z = 0; z < depth; ++z) slices[z] = reconstructed.data() + rwx * rwy * z;
+        block_average(slices, rwx, rwy, 2, parent);
+        if (!tile_) return feed(level + 1, parent.data(), parent_depth);
+        for (std::size_t z = 0; z < parent_depth; ++z)
+            output_->write_rect(z0 / 2 + z, rx0 / 2, ry0 / 2, pwx, pwy, parent.data() + pwx * pwy * z);
     }
 
     VolumeSource& source_;
@@ -480,8 +573,13 @@ private:
     std::atomic<std::uint64_t> payload_bytes_{0};
     std::atomic<std::uint64_t> rank_sum_{0};
     std::uint64_t progress_total_ = 0;  // the bricks this process builds
-    std::vector<double> row_errors_;  // level 0's squared error by row
-    std::vector<Spool> spools_;       // distributed builds: the next levels' slices
+    std::vector<double> row_errors_;    // level 0's squared error by row
+    // run_levels(): level 0's squared error by brick of this rank's rows, from its first row.
+    std::vector<double> level0_errors_;
+    std::size_t level0_first_row_ = 0;
+    std::optional<Tile> tile_;             // run_levels(): the tile being built
+    std::unique_ptr<SliceFile> output_;    // run_levels(): the next level's slices
+    double lo_ = std::numeric_limits<double>::infinity(), hi_ = -std::numeric_limits<double>::infinity();
     double thread_seconds_[3] = {0, 0, 0};
     std::vector<SliceWindow> windows_;
     std::vector<std::size_t> next_row_;
@@ -496,7 +594,35 @@ private:
 
 BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options) {
     Builder builder(source, sink, options);
-    return options.communicator ? builder.run_distributed(*options.communicator) : builder.run();
+    const std::size_t tile = bricked_tile_bricks(Octree(source.dims(), options.inner, options.border), options);
+    if (options.communicator) return builder.run_levels(*options.communicator, tile);
+    if (tile == 0) return builder.run();
+    SerialCommunicator one;
+    return builder.run_levels(one, tile);
+}
+
+std::size_t bricked_window_bytes(std::size_t width, std::size_t height, const BrickedBuildOptions& options) {
+    // Per sample of a tile's plane: the window (up to inner + 2 border slices kept plus inner
+    // read), the row's reconstruction (inner) and its averages (inner / 8), in floats; and the
+    // bricks in flight (a few brick-sized tensors per thread).
+    const std::size_t inner = options.inner, border = options.border;
+    const std::size_t per_sample = sizeof(float) * (3 * inner + 2 * border + inner / 8 + 1);
+    const std::size_t edge = inner + 2 * border;
+    return width * height * per_sample + default_thread_pool().size() * 8 * edge * edge * edge * sizeof(float);
+}
+
+std::size_t bricked_tile_bricks(const Octree& octree, const BrickedBuildOptions& options) {
+    if (options.memory == 0) return 0;
+    const Dims3& d = octree.dims();
+    if (bricked_window_bytes(d[0], d[1], options) <= options.memory) return 0;
+    // The largest square tile of brick columns whose window fits (its border included).
+    std::size_t tile = 1;
+    while (true) {
+        const std::size_t next = tile + 1, edge = next * options.inner + 2 * options.border;
+        if (next >= std::max(octree.grid(0)[0], octree.grid(0)[1]) || bricked_window_bytes(edge, edge, options) > options.memory) break;
+        tile = next;
+    }
+    return tile;
 }
 
 std::vector<RowId> bricked_row_order(const Octree& octree) {

@@ -79,6 +79,59 @@ TEST_P(DistributedBuild, EqualsTheSingleProcessContainerByteForByte) {
 // More ranks than rows at level 0 (4): some ranks build nothing at some levels.
 INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6));
 
+// Memory bounded in X and Y: a budget below the whole plane's windows gives square tiles of
+// brick columns; 2 x 2 tiles over a 6 x 5 grid leave partial tiles on both edges.
+const char* const kWide = "synthetic:procedural:150,130,95";
+
+BrickedBuildOptions tiled(BrickedBuildOptions o) {
+    const std::size_t edge = 2 * o.inner + 2 * o.border;
+    o.memory = bricked_window_bytes(edge, edge, o) + 1;
+    return o;
+}
+
+TEST(TiledBuild, TheBudgetChoosesTheLargestTileThatFits) {
+    auto source = open_volume(kWide);
+    const BrickedBuildOptions o = tiled(fixed_rank());
+    const Octree octree(source->dims(), o.inner, o.border);
+    EXPECT_EQ(bricked_tile_bricks(octree, o), 2u);
+    BrickedBuildOptions roomy = o;
+    roomy.memory = bricked_window_bytes(150, 130, o);
+    EXPECT_EQ(bricked_tile_bricks(octree, roomy), 0u);  // the whole plane fits: not tiled
+    roomy.memory = 0;
+    EXPECT_EQ(bricked_tile_bricks(octree, roomy), 0u);  // no bound
+    roomy.memory = 1;
+    EXPECT_EQ(bricked_tile_bricks(octree, roomy), 1u);  // never below one brick column
+}
+
+TEST(TiledBuild, EqualsTheUntiledContainerByteForByteAlsoDistributed) {
+    for (const BrickedBuildOptions& options : {fixed_rank(), coded()}) {
+        test::TempDir dir;
+        BuildReport untiled;
+        {
+            auto source = open_volume(kWide);
+            ContainerWriter writer(dir / "untiled.tamr", container_header(source->info(), options));
+            untiled = build_bricked(*source, writer, options);
+            writer.finish();
+        }
+        for (const int ranks : {1, 3}) {
+            const auto out = dir / ("tiled" + std::to_string(ranks) + ".tamr");
+            std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
+            run_local_group(ranks, [&](Communicator& comm) {
+                auto source = open_volume(kWide);
+                const ContainerHeader header = container_header(source->info(), options);
+                DistributedContainerWriter writer(out, header, comm, bricked_row_order(header.octree()));
+                BrickedBuildOptions mine = tiled(options);
+                if (ranks > 1) mine.communicator = &comm;
+                reports[std::size_t(comm.rank())] = build_bricked(*source, writer, mine);
+                writer.finish();
+            });
+            EXPECT_EQ(test::read_bytes(out), test::read_bytes(dir / "untiled.tamr")) << ranks << " ranks";
+            EXPECT_EQ(reports[0].level0_squared_error, untiled.level0_squared_error);
+            EXPECT_EQ(reports[0].payload_bytes, untiled.payload_bytes);
+        }
+    }
+}
+
 // The order the writer reproduces is the order the single-process builder adds its payloads.
 TEST(BrickedRowOrder, IsTheOrderInWhichTheSingleProcessBuilderAddsPayloads) {
     struct Recorder final : BrickSink {

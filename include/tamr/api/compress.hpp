@@ -47,6 +47,9 @@ struct CompressOptions {
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
     double factor_scale = 1, deadzone = 0.1, level_growth = 2;
     std::size_t max_trials = 8;
+    /// Model 1: bytes of slice windows per process, 0 for no bound; a volume whose planes need
+    /// more is built in tiles (BrickedBuildOptions::memory), the same container.
+    std::size_t memory = 0;
 
     bool coded() const { return !std::isnan(psnr) || !std::isnan(rmse) || !std::isnan(bits_per_voxel) || !std::isnan(step); }
 

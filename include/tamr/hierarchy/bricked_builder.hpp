@@ -44,7 +44,20 @@ struct BrickedBuildOptions {
     /// builds a contiguous range of rows of every level, and its sink sees only those bricks.
     /// The bricks equal the single-process build's bit for bit, whatever the group's size.
     Communicator* communicator = nullptr;
+    /// Bytes the slice windows may take (issue 18), 0 for no bound. A volume whose whole-plane
+    /// windows exceed it is built in square tiles of brick columns, level by level, its
+    /// levels handed on through temporary files (TMPDIR): memory O(tile area x brick size),
+    /// whatever X and Y. The bricks are the untiled build's bit for bit; the sink receives
+    /// them in tile order (a DistributedContainerWriter lays them out as the untiled build).
+    std::size_t memory = 0;
 };
+
+/// What an untiled build's windows over a width x height plane take, in bytes (estimate).
+std::size_t bricked_window_bytes(std::size_t width, std::size_t height, const BrickedBuildOptions& options);
+
+/// The tile edge in brick columns a build of `octree` with `options` uses (its memory bound):
+/// 0 when it is not tiled.
+std::size_t bricked_tile_bricks(const Octree& octree, const BrickedBuildOptions& options);
 
 /// One row of bricks (one z position) of one level.
 struct RowId {
