@@ -536,7 +536,8 @@ PYBIND11_MODULE(_tamr, m) {
         .def_readwrite("factor_scale", &tamr::CompressOptions::factor_scale)
         .def_readwrite("deadzone", &tamr::CompressOptions::deadzone)
         .def_readwrite("level_growth", &tamr::CompressOptions::level_growth)
-        .def_readwrite("max_trials", &tamr::CompressOptions::max_trials);
+        .def_readwrite("max_trials", &tamr::CompressOptions::max_trials)
+        .def_readwrite("memory", &tamr::CompressOptions::memory);
 
     py::class_<tamr::OpenOptions>(m, "OpenOptions")
         .def(py::init<>())

@@ -446,8 +446,8 @@ def _slice_box(key, shape):
 def compress(source, path, model="bricked", *, rank=None, brick=None, border=None, lod_ranks=None,
              block_order="weighted", quant=None, zstd=False, threads=None, iterations=None, seed=1,
              init="random", psnr=None, rmse=None, bpv=None, step=None, max_trials=8, factor_scale=1.0,
-             deadzone=0.1, level_growth=2.0, spacing=None, nonfinite="error", dims=None, dtype=None,
-             header_bytes=0, big_endian=False, progress=None, message=None):
+             deadzone=0.1, level_growth=2.0, memory=None, spacing=None, nonfinite="error", dims=None,
+             dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
     """Compresses a volume into the container `path`, as `tamr compress`; returns a report dict.
 
     source: a 3-D numpy array of shape (z, y, x) of uint8 int8 uint16 int16 uint32 int32
@@ -464,6 +464,8 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         (1..50), seed, init ("random" or "hosvd"); the rate–distortion mode: one of psnr (dB),
         rmse (source units), bpv (bits per voxel), step, with max_trials (1..20), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16).
+    memory: bricked: bytes the slice windows may take (>= 1), None for no bound; a volume whose
+        planes need more is built in tiles, the same container (docs/cluster.md).
     spacing: arrays only: the voxel size (sz, sy, sx), default 1.
     nonfinite: "error" (default), "zero" or "clamp": what NaN and infinite samples become.
     dims (x, y, z, as --dims), dtype, header_bytes, big_endian: for a raw file source.
@@ -523,6 +525,8 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     o.factor_scale = _real(factor_scale, "factor_scale", 0.01, 100.0)
     o.deadzone = _real(deadzone, "deadzone", 0.0, 0.49)
     o.level_growth = _real(level_growth, "level_growth", 1.0, 16.0)
+    if memory is not None:
+        o.memory = _integer(memory, "memory", 1, (1 << 63) - 1)
     _callback(progress, "progress")
     message = _callback(message, "message") or _default_message
     output = _path(path, "path")

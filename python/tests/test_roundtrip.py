@@ -125,3 +125,13 @@ def test_write_volume_then_read_volume_gives_the_array(tmp_path, dtype, extensio
         assert info["shape"] == v.shape and info["dtype"] == v.dtype
         if extension != "tif":
             assert info["spacing"] == (2.0, 1.0, 0.5)
+
+
+def test_a_memory_budget_builds_the_same_container_in_tiles(tmp_path):
+    # 150 x 130 samples a slice: a budget of one kilobyte makes tiles of one brick column.
+    source = "synthetic:procedural:150,130,60"
+    tamr.compress(source, tmp_path / "whole.tamr", rank=8)
+    tamr.compress(source, tmp_path / "tiled.tamr", rank=8, memory=1024)
+    assert (tmp_path / "tiled.tamr").read_bytes() == (tmp_path / "whole.tamr").read_bytes()
+    with pytest.raises(ValueError):
+        tamr.compress(source, tmp_path / "x.tamr", memory=0)

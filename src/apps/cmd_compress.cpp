@@ -121,7 +121,7 @@ void run_compress(CompressArguments& a) {
     if (!a.lod_ranks.empty())
         for (const std::size_t v : parse_size_list(a.lod_ranks, "--lod-ranks")) o.lod_ranks.push_back(static_cast<std::uint32_t>(v));
     o.communicator = launch_communicator();
-    o.memory = a.memory == "auto" ? default_memory_budget() : parse_bytes(a.memory, "--memory");
+    o.memory = a.memory == "auto" ? default_memory_budget() : a.memory == "none" ? 0 : parse_bytes(a.memory, "--memory");
     ProgressDisplay display;
     o.progress = [&](const CompressProgress& p) { display(p); };
     const bool follower = o.communicator && o.communicator->rank() > 0;
@@ -225,7 +225,7 @@ void add_compress_command(CLI::App& app) {
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
     cmd->add_option("--memory", a->memory,
                     "bricked: bytes of slice windows per process, e.g. 4GiB; a wider volume is built in tiles, the same "
-                    "container (auto: half the physical memory, shared by the ranks of one node)")
+                    "container (auto: half the physical memory, shared by the ranks of one node; none: no bound)")
         ->capture_default_str();
     cmd->add_option("--threads", o->threads, "Worker threads (default: all cores; under mpirun, per rank)")->check(CLI::Range(1, 1024));
     cmd->add_option("--iterations", o->iterations,
