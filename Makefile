@@ -34,11 +34,11 @@ test-sanitize: build-sanitize
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir build/sanitize --output-on-failure -j $(JOBS) -L unit
 
-# The code that threads share (thread pool, decoded-brick cache, concurrent extraction through
+# The code that threads share (thread pool, the local group's collectives, decoded-brick cache, concurrent extraction through
 # one cache, both models; the renderer's loader thread, on llvmpipe) under ThreadSanitizer.
 # OpenBLAS is not instrumented: its own threads stay off (every decode calls it single-threaded
 # anyway).
-TSAN_TESTS = ThreadPool.*:DecodedBrickCache.*:Models/DecodeBatch.ManyThreads*
+TSAN_TESTS = ThreadPool.*:LocalGroup.*:DecodedBrickCache.*:Models/DecodeBatch.ManyThreads*
 TSAN_RENDER_TESTS = SlotCache.*:VolumeRenderer.*
 test-tsan: setup
 	@cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTAMR_SANITIZE=thread -DTAMR_WITH_PYTHON=OFF \
