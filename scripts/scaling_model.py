@@ -90,7 +90,7 @@ def main():
     for n in a.ranks:
         m = model(dims, a.inner, a.border, n, a.dtype_bytes, a.brick_seconds, a.bytes_per_voxel, a.read_gbs, a.net_gbs,
                   a.write_gbs)
-        print(f"## {n} ranks: {m['total'] / 3600:.2f} h ({m['compute'] / 3600:.2f} h compute, read {m['t_read']:.0f} s, "
+        print(f"## {n} ranks: {m['total']:.0f} s = {m['total'] / 3600:.2f} h ({m['compute'] / 3600:.2f} h compute, read {m['t_read']:.0f} s, "
               f"exchange {m['t_net']:.1f} s, write {m['t_write']:.0f} s)")
         print(f"  per rank: reads {m['read'] / 1e9:.2f} GB of input, receives at most {m['exchanged'] / 1e6:.1f} MB of "
               f"slices; the job writes {m['output'] / 1e9:.1f} GB, rank 0 gathers a {m['index'] / 1e9:.2f} GB index "

@@ -2,6 +2,7 @@
 // model 2: global mipmapped TA bases with per-brick cores). The work is the library's
 // (tamr/api/compress.hpp); this file parses options and prints what was built.
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -97,12 +98,15 @@ void print_rank_times(Communicator& comm, const BuildReport& build) {
     const char* const phases[] = {"read", "decompose", "encode", "reconstruct", "finish", "total"};
     std::vector<double> mine;
     for (const char* p : phases) mine.push_back(build.times.get(p));
+    rusage usage{};
+    ::getrusage(RUSAGE_SELF, &usage);
+    mine.push_back(double(usage.ru_maxrss) / 1024);  // MiB (ru_maxrss is in KiB on Linux)
     const auto all = comm.gather({reinterpret_cast<const unsigned char*>(mine.data()), mine.size() * sizeof(double)}, 0);
     for (std::size_t r = 0; r < all.size(); ++r) {
         std::vector<double> t(mine.size());
         std::memcpy(t.data(), all[r].data(), std::min(all[r].size(), t.size() * sizeof(double)));
         std::printf("  rank %zu: read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), finish %.2f s, "
-                    "total %.2f s\n", r, t[0], t[1], t[2], t[3], t[4], t[5]);
+                    "total %.2f s, peak memory %.0f MiB\n", r, t[0], t[1], t[2], t[3], t[4], t[5], t[6]);
     }
 }
 

@@ -39,6 +39,15 @@ struct SliceWindow {
 
     std::size_t slice() const { return wx * wy; }
     std::size_t count() const { return data.size() / std::max<std::size_t>(1, slice()); }
+    // Room for the most slices a window holds (a row's inner + 2 border, plus a slab appended
+    // before the row is processed), at most `depth`: appending then never reallocates, so the
+    // window never needs twice its memory (bricked_window_bytes counts this).
+    void reserve(std::size_t depth) {
+        data.clear();
+        data.shrink_to_fit();
+        data.reserve(std::min(depth, 2 * max_inner + 2 * max_border) * slice());
+    }
+    std::size_t max_inner = 0, max_border = 0;
     std::size_t end() const { return first + count(); }
     void append(const float* slices, std::size_t n) {
         if (n) data.insert(data.end(), slices, slices + n * slice());
@@ -154,8 +163,11 @@ public:
         for (std::size_t l = 0; l < octree_.level_count(); ++l) {
             SliceWindow w;
             w.dims = octree_.level_dims(l);
+            w.max_inner = o.inner;
+            w.max_border = o.border;
             w.wx = w.dims[0];
             w.wy = w.dims[1];
+            w.reserve(w.dims[2]);
             windows_.push_back(std::move(w));
             next_row_.push_back(0);
             report_.bricks_per_level.push_back(octree_.brick_count(l));
@@ -368,6 +380,7 @@ private:
         tile_ = tile;
         const auto [z0, z1] = needed_slices(l, a, b);
         w.first = z0;
+        w.reserve(z1 - z0);
         next_row_[l] = a;
         const std::size_t chunk = std::max<std::size_t>(1, inner);
         for (std::size_t z = z0; z < z1; z += chunk) {
