@@ -175,6 +175,7 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
     options.payload.lossless = o.zstd;
     options.hooi_iterations = o.iterations ? o.iterations : 1;
     options.memory = o.memory;
+    check_bricked_options(source->dims(), options);  // before anything is said or written
     CompressReport r;
     r.header = container_header(source->info(), options);
     const Octree octree = r.header.octree();

@@ -151,15 +151,7 @@ class Builder {
 public:
     Builder(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& o)
         : source_(source), options_(o), octree_(source.dims(), o.inner, o.border), writer_(&sink) {
-        if (std::isnan(o.step.step) || o.step.step < 0)
-            throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
-        if (coded() && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) || !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
-            throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
-        if (!coded() && (o.rank < 1 || o.rank > octree_.brick_size()))
-            throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree_.brick_size()) + "] (the brick size)");
-        // A parent slice averages two slices of one row: an odd row would pair slices across rows.
-        if (octree_.level_count() > 1 && o.inner % 2)
-            throw InvalidArgument("brick inner edge " + std::to_string(o.inner) + " is odd: model 1 averages slices in pairs, give an even edge");
+        check_bricked_options(source.dims(), o);
         for (std::size_t l = 0; l < octree_.level_count(); ++l) {
             SliceWindow w;
             w.dims = octree_.level_dims(l);
@@ -604,6 +596,23 @@ private:
 };
 
 }  // namespace
+
+void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
+    const Octree octree(dims, o.inner, o.border);
+    const bool coded = o.step.step > 0;
+    if (std::isnan(o.step.step) || o.step.step < 0)
+        throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
+    if (coded && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) ||
+                  !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
+        throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
+    if (!coded && (o.rank < 1 || o.rank > octree.brick_size()))
+        throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree.brick_size()) +
+                              "] (the brick size)");
+    // A parent slice averages two slices of one row: an odd row would pair slices across rows.
+    if (octree.level_count() > 1 && o.inner % 2)
+        throw InvalidArgument("brick inner edge " + std::to_string(o.inner) +
+                              " is odd: model 1 averages slices in pairs, give an even edge");
+}
 
 BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options) {
     Builder builder(source, sink, options);

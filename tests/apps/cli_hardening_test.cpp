@@ -153,6 +153,22 @@ TEST_F(CliHardening, AQuantizationThatWouldChangeNothingIsRefused) {
     EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
+TEST_F(CliHardening, AnOddModelOneBrickAndABadMemoryBudgetAreRefused) {
+    make_container();
+    const std::string input = at("w.raw") + " --dims 16,16,16 --type u8 ";
+    // An odd inner edge (15 - 2 x 2 = 11) would pair slices across brick rows.
+    expect_usage_error("compress " + input + "--brick 15 --rank 4 -o " + at("odd.tamr"), "is odd");
+    EXPECT_FALSE(std::filesystem::exists(dir_ / "odd.tamr"));
+    expect_usage_error("compress " + input + "--memory 0 -o " + at("m.tamr"), "--memory '0'");
+    expect_usage_error("compress " + input + "--memory lots -o " + at("m.tamr"), "--memory 'lots'");
+    // No bound, and a budget of one brick column (tiles), write the container the default does.
+    for (const char* budget : {"none", "1KiB"}) {
+        const Outcome r = tamr("-q compress " + input + "--brick 16 --rank 4 --memory " + budget + " -o " + at("m.tamr"));
+        ASSERT_EQ(r.status, 0) << budget << "\n" << r.err;
+        EXPECT_EQ(test::read_bytes(dir_ / "m.tamr"), test::read_bytes(dir_ / "c.tamr")) << budget;
+    }
+}
+
 TEST_F(CliHardening, ClampUsesTheFiniteRangeAndHugeValuesAreRefused) {
     // A float volume with one +Inf, one -Inf and one NaN among values in [1, 2].
     Tensor<float> v(Shape{16, 16, 16});

@@ -3,7 +3,9 @@
 // every level is its own rank-R Tucker model (HOOI), quantized into a payload. Leaves sample the
 // source; each parent is built from its eight children, reconstructed (from their quantized
 // payloads) and averaged, so a parent costs no extra pass over the source. The source is read
-// once in z-slabs; memory depends on X*Y and the brick size, not on Z.
+// once in z-slabs; memory depends on X*Y and the brick size, not on Z — or, with a memory
+// budget, on the tile area only (tiles of brick columns, level by level); and the rows of
+// every level can be split over the ranks of an MPI job (docs/cluster.md).
 
 #include <cstddef>
 #include <filesystem>
@@ -51,6 +53,10 @@ struct BrickedBuildOptions {
     /// them in tile order (a DistributedContainerWriter lays them out as the untiled build).
     std::size_t memory = 0;
 };
+
+/// Throws InvalidArgument for options build_bricked would refuse for a volume of `dims` (a
+/// step that is neither 0 nor finite and positive, a rank above the brick, an odd inner edge).
+void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& options);
 
 /// What an untiled build's windows over a width x height plane take, in bytes (estimate).
 std::size_t bricked_window_bytes(std::size_t width, std::size_t height, const BrickedBuildOptions& options);
