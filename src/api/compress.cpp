@@ -105,6 +105,8 @@ std::filesystem::path shared_temporary_file(const std::filesystem::path& output,
 ValueRange shared_value_range(const SourceFactory& open, Communicator* comm) {
     if (!comm) return open()->value_range();
     auto source = open();
+    // As VolumeSource::value_range: a range the header states wins (every rank reads it alike).
+    if (source->info().range) return *source->info().range;
     const std::size_t depth = source->dims()[2], ranks = std::size_t(comm->size()), me = std::size_t(comm->rank());
     const std::size_t begin = depth * me / ranks, end = depth * (me + 1) / ranks;
     const std::size_t chunk = source->slab_depth_for(std::size_t(64) << 20);
