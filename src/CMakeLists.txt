@@ -59,7 +59,7 @@ endif()
 
 tamr_add_module(hierarchy
   SOURCES hierarchy/octree.cpp hierarchy/bricked_builder.cpp hierarchy/global_hooi.cpp hierarchy/global_bases.cpp
-          hierarchy/global_builder.cpp hierarchy/lod_geometry.cpp
+          hierarchy/global_builder.cpp hierarchy/lod_geometry.cpp hierarchy/level_slices.cpp
   DEPENDS tamr::codec tamr::volume)
 
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)

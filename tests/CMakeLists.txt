@@ -73,6 +73,7 @@ tamr_add_test_suite(tamr_decode_tests
 
 tamr_add_test_suite(tamr_store_tests
   SOURCES store/container_test.cpp store/hostile_container_test.cpp store/distributed_writer_test.cpp
+          store/distributed_global_test.cpp
   LIBS tamr::store tamr::decode)
 
 if(TAMR_WITH_GL)

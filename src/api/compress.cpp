@@ -62,6 +62,30 @@ std::optional<RateTarget> rate_target(const CompressOptions& o) {
     return given[0];
 }
 
+bool is_root(const Communicator* comm) { return !comm || comm->rank() == 0; }
+
+// One model-2 build into `path`: by this process, or this rank's part of a distributed one
+// (the ranks' bricks placed as the single-process build places them).
+BuildReport build_model2(VolumeSource& source, const ContainerHeader& header, GlobalBuildOptions options,
+                         const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
+    if (!comm) {
+        ContainerWriter writer(path, header);
+        BuildReport r = build_global(source, writer, options);
+        Stopwatch watch;
+        writer.finish();
+        finish_seconds = watch.seconds();
+        file_bytes = std::filesystem::file_size(path);
+        return r;
+    }
+    DistributedContainerWriter writer(path, header, *comm, global_row_order(header.octree()));
+    options.communicator = comm;
+    BuildReport r = build_global(source, writer, options);
+    Stopwatch watch;
+    file_bytes = writer.finish();
+    finish_seconds = watch.seconds();
+    return r;
+}
+
 // One model-1 build into `path`: by this process, or this rank's part of a distributed one.
 BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, BrickedBuildOptions options,
                          const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
@@ -87,7 +111,6 @@ BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, Br
     return r;
 }
 
-bool is_root(const Communicator* comm) { return !comm || comm->rank() == 0; }
 
 // A new temporary file next to `output` that every rank names alike (rank 0 creates it).
 std::filesystem::path shared_temporary_file(const std::filesystem::path& output, Communicator* comm) {
@@ -144,11 +167,11 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
     options.bases.weighted = o.weighted_blocks;
     CompressReport r;
     r.header = container_header(source->info(), options);
-    ContainerWriter writer(output, r.header);
     const Octree octree = r.header.octree();
-    say(o, fmt::format("{} {} {} -> {}: model 2, {} levels, {} bricks of {}^3 (+{} border), rank {}, {}", source->name(),
+    say(o, fmt::format("{} {} {} -> {}: model 2, {} levels, {} bricks of {}^3 (+{} border), rank {}, {}{}", source->name(),
                        dims_to_string(r.header.dims), dtype_name(r.header.dtype), output.string(), octree.level_count(),
-                       octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name()));
+                       octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name(),
+                       o.communicator ? fmt::format(", {} ranks", o.communicator->size()) : std::string()));
     const std::size_t depth = r.header.dims[2];
     const std::size_t passes = options.hooi.iterations + (options.hooi.init == Init::hosvd ? 1 : 0);
     if (o.progress) {
@@ -158,11 +181,11 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
     }
     options.progress = brick_progress(o, "compressing");
     Stopwatch watch;
-    r.build = build_global(*source, writer, options);
-    writer.finish();
+    double finish_seconds = 0;
+    r.build = build_model2(*source, r.header, options, output, o.communicator, r.file_bytes, finish_seconds);
+    r.build.times.add("finish", finish_seconds);
     r.header.range = r.build.range;
     r.seconds = r.total_seconds = watch.seconds();
-    r.file_bytes = std::filesystem::file_size(output);
     return r;
 }
 
@@ -238,15 +261,11 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     bricked.progress = model2.progress = brick_progress(o, label);
     Stopwatch watch;
     std::uint64_t file_bytes = 0;
-    if (global) {
-        ContainerWriter writer(path, out.header);
-        out.report = build_global(*source, writer, model2);
-        writer.finish();
-        file_bytes = std::filesystem::file_size(path);
-    } else {
-        double finish_seconds = 0;
+    double finish_seconds = 0;
+    if (global)
+        out.report = build_model2(*source, out.header, model2, path, o.communicator, file_bytes, finish_seconds);
+    else
         out.report = build_model1(*source, out.header, bricked, path, o.communicator, file_bytes, finish_seconds);
-    }
     out.header.range = out.report.range;
     out.seconds = watch.seconds();
     const double voxels = double(out.report.source_voxels);
@@ -340,13 +359,6 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
                                                                        std::to_string(ThreadPool::kMaxThreads));
         set_default_thread_count(o.threads);
         set_blas_threads(static_cast<int>(o.threads));
-    }
-    if (o.communicator && o.model == ModelType::global) {
-        if (o.communicator->size() > 1)
-            throw Unsupported("a distributed build of model 2 (--model global) is not supported yet: run it as one process");
-        CompressOptions one = o;
-        one.communicator = nullptr;
-        return compress(open, output, one);
     }
     if (o.coded()) return compress_coded(open, output, o);
     if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)

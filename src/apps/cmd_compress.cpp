@@ -93,9 +93,20 @@ std::size_t default_memory_budget() {
     return std::size_t(pages) * std::size_t(page) / 2 / local;
 }
 
+void print_global_phases(const BuildReport& b) {
+    std::printf("  phases: hooi %.2f s, bases %.2f s, read %.2f s, global core %.2f s; cores %.2f, encode %.2f, lod %.2f "
+                "(thread seconds)\n",
+                b.times.get("hooi"), b.times.get("bases"), b.times.get("read"), b.times.get("global core"), b.times.get("cores"),
+                b.times.get("encode"), b.times.get("lod"));
+}
+
 // A distributed build: every rank's phase times, one line each, on rank 0.
-void print_rank_times(Communicator& comm, const BuildReport& build) {
-    const char* const phases[] = {"read", "decompose", "encode", "reconstruct", "finish", "total"};
+void print_rank_times(Communicator& comm, const BuildReport& build, bool global) {
+    // Model 1: read, decompose, encode, reconstruct; model 2: its HOOI passes, read, the
+    // exchanges of slices and LOD sums, cores, encode, LOD errors.
+    const std::vector<const char*> phases =
+        global ? std::vector<const char*>{"hooi", "read", "exchange", "lod reduce", "cores", "encode", "lod", "finish", "total"}
+               : std::vector<const char*>{"read", "decompose", "encode", "reconstruct", "finish", "total"};
     std::vector<double> mine;
     for (const char* p : phases) mine.push_back(build.times.get(p));
     rusage usage{};
@@ -105,8 +116,13 @@ void print_rank_times(Communicator& comm, const BuildReport& build) {
     for (std::size_t r = 0; r < all.size(); ++r) {
         std::vector<double> t(mine.size());
         std::memcpy(t.data(), all[r].data(), std::min(all[r].size(), t.size() * sizeof(double)));
-        std::printf("  rank %zu: read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), finish %.2f s, "
-                    "total %.2f s, peak memory %.0f MiB\n", r, t[0], t[1], t[2], t[3], t[4], t[5], t[6]);
+        if (global)
+            std::printf("  rank %zu: hooi %.2f s, read %.2f s, exchange %.2f s, lod sums %.2f s; cores %.2f, encode %.2f, lod %.2f "
+                        "(thread seconds); finish %.2f s, total %.2f s, peak memory %.0f MiB\n",
+                        r, t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9]);
+        else
+            std::printf("  rank %zu: read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds), finish %.2f s, "
+                        "total %.2f s, peak memory %.0f MiB\n", r, t[0], t[1], t[2], t[3], t[4], t[5], t[6]);
     }
 }
 
@@ -148,8 +164,11 @@ void run_compress(CompressArguments& a) {
                     r.level0_psnr, r.level0_rmse, r.trials[r.kept].bits_per_voxel, double(r.build.rank_sum) / coded_bricks);
         if (r.trials.size() > 1) std::printf("  %zu trial builds, %.2f s in all\n", r.trials.size(), r.total_seconds);
         print_summary(r);
-        std::printf("  read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds)\n", r.build.times.get("read"),
-                    r.build.times.get("decompose"), r.build.times.get("encode"), r.build.times.get("reconstruct"));
+        if (o.model == ModelType::global)
+            print_global_phases(r.build);
+        else
+            std::printf("  read %.2f s, decompose %.2f, encode %.2f, reconstruct %.2f (thread seconds)\n", r.build.times.get("read"),
+                        r.build.times.get("decompose"), r.build.times.get("encode"), r.build.times.get("reconstruct"));
     } else if (o.model == ModelType::global) {
         std::printf("tamr compress: %s -> %s (model 2, global bases)\n", a.input.c_str(), a.output.c_str());
         print_levels(octree, r.build);
@@ -157,10 +176,7 @@ void run_compress(CompressArguments& a) {
         for (const double f : r.build.fits) std::printf(" %.5f", f);
         std::printf(" (the last: the final bases)\n");
         print_summary(r);
-        std::printf("  phases: hooi %.2f s, bases %.2f s, read %.2f s, global core %.2f s; cores %.2f, encode %.2f, lod %.2f "
-                    "(thread seconds)\n",
-                    r.build.times.get("hooi"), r.build.times.get("bases"), r.build.times.get("read"), r.build.times.get("global core"),
-                    r.build.times.get("cores"), r.build.times.get("encode"), r.build.times.get("lod"));
+        print_global_phases(r.build);
     } else {
         std::printf("tamr compress: %s -> %s\n", a.input.c_str(), a.output.c_str());
         print_levels(octree, r.build);
@@ -169,7 +185,7 @@ void run_compress(CompressArguments& a) {
                     r.build.times.get("read"), r.build.times.get("decompose"), r.build.times.get("encode"),
                     r.build.times.get("reconstruct"), r.build.times.get("finish"));
     }
-    if (o.communicator && o.communicator->size() > 1) print_rank_times(*o.communicator, r.build);
+    if (o.communicator && o.communicator->size() > 1) print_rank_times(*o.communicator, r.build, o.model == ModelType::global);
 }
 
 }  // namespace

@@ -18,6 +18,57 @@ void SerialCommunicator::exchange(const std::vector<std::span<const unsigned cha
     if (!send[0].empty()) std::memcpy(receive[0].data(), send[0].data(), send[0].size());
 }
 
+void sum_in_rank_order(Communicator& comm, std::span<double> values) {
+    const int ranks = comm.size(), me = comm.rank();
+    if (ranks == 1) return;
+    const auto n = values.size(), group = static_cast<std::size_t>(ranks);
+    const auto piece = [&](int q) {
+        return std::pair{n * std::size_t(q) / group, n * std::size_t(q + 1) / group};
+    };
+    const auto bytes = [](std::span<double> v) {
+        return std::span<unsigned char>(reinterpret_cast<unsigned char*>(v.data()), v.size_bytes());
+    };
+    const auto [mine0, mine1] = piece(me);
+    // Reduce-scatter: rank q gets every rank's piece q and sums them in rank order.
+    std::vector<std::vector<double>> incoming(group);
+    std::vector<std::span<const unsigned char>> send(group);
+    std::vector<std::span<unsigned char>> receive(group);
+    for (int q = 0; q < ranks; ++q) {
+        if (q == me) continue;
+        const auto [b, e] = piece(q);
+        send[std::size_t(q)] = bytes(values.subspan(b, e - b));
+        incoming[std::size_t(q)].resize(mine1 - mine0);
+        receive[std::size_t(q)] = bytes(incoming[std::size_t(q)]);
+    }
+    comm.exchange(send, receive);
+    std::vector<double> total(mine1 - mine0);
+    for (int p = 0; p < ranks; ++p) {
+        const double* from = p == me ? values.data() + mine0 : incoming[std::size_t(p)].data();
+        for (std::size_t i = 0; i < total.size(); ++i) total[i] = p == 0 ? from[i] : total[i] + from[i];
+    }
+    // All-gather: every rank sends its summed piece to all.
+    std::copy(total.begin(), total.end(), values.begin() + std::ptrdiff_t(mine0));
+    for (int q = 0; q < ranks; ++q) {
+        if (q == me) continue;
+        const auto [b, e] = piece(q);
+        send[std::size_t(q)] = bytes(values.subspan(mine0, mine1 - mine0));
+        receive[std::size_t(q)] = bytes(values.subspan(b, e - b));
+    }
+    comm.exchange(send, receive);
+}
+
+void broadcast_values(Communicator& comm, std::span<double> values, int root) {
+    if (comm.size() == 1) return;
+    std::vector<unsigned char> bytes;
+    if (comm.rank() == root) bytes.assign(reinterpret_cast<const unsigned char*>(values.data()),
+                                          reinterpret_cast<const unsigned char*>(values.data()) + values.size_bytes());
+    comm.broadcast(bytes, root);
+    if (bytes.size() != values.size_bytes())
+        throw Error("broadcast: rank " + std::to_string(root) + " sent " + std::to_string(bytes.size()) + " bytes, " +
+                    std::to_string(values.size_bytes()) + " expected");
+    std::memcpy(values.data(), bytes.data(), bytes.size());
+}
+
 namespace {
 
 // What a rank throws when another has failed: the failure itself is reported, not this.

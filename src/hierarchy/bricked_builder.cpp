@@ -1,19 +1,15 @@
 #include "tamr/hierarchy/bricked_builder.hpp"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cassert>
-#include <cerrno>
 #include <cmath>
-#include <cstdio>
-#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
 
+#include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
@@ -28,6 +24,9 @@
 namespace tamr {
 
 namespace {
+
+using detail::LevelInput;
+using detail::SliceFile;
 
 // The slices of one level that are still needed, z in [first, first + count), over the
 // rectangle [x0, x0 + wx) x [y0, y0 + wy) of the level (the whole plane unless tiled).
@@ -83,65 +82,6 @@ struct SliceWindow {
     }
 };
 
-// Slices of one level in a temporary file, read and written by rectangle (tiled and
-// distributed builds: what one level hands the next). Unlinked: gone when closed or when the
-// process dies.
-class SliceFile {
-public:
-    SliceFile(std::size_t width, std::size_t height, std::size_t first, std::size_t count)
-        : width_(width), height_(height), first_(first), count_(count) {
-        std::FILE* f = std::tmpfile();
-        if (!f) throw IoError(std::string("cannot create a temporary file (TMPDIR): ") + std::strerror(errno));
-        fd_ = ::dup(::fileno(f));
-        std::fclose(f);
-        if (fd_ < 0) throw IoError(std::string("cannot keep a temporary file open: ") + std::strerror(errno));
-    }
-    ~SliceFile() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    SliceFile(const SliceFile&) = delete;
-    SliceFile& operator=(const SliceFile&) = delete;
-
-    std::size_t first() const { return first_; }
-    std::size_t end() const { return first_ + count_; }
-
-    void write_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, const float* data) {
-        for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
-            auto* p = reinterpret_cast<const unsigned char*>(data + wx * row);
-            for (std::size_t size = floats * sizeof(float); size > 0;) {
-                const ssize_t n = ::pwrite(fd_, p, size, static_cast<off_t>(offset));
-                if (n < 0 && errno == EINTR) continue;
-                if (n <= 0) throw IoError(std::string("cannot write a temporary file (TMPDIR): ") + std::strerror(errno));
-                p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-            }
-        });
-    }
-    void read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
-        for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
-            auto* p = reinterpret_cast<unsigned char*>(out + wx * row);
-            for (std::size_t size = floats * sizeof(float); size > 0;) {
-                const ssize_t n = ::pread(fd_, p, size, static_cast<off_t>(offset));
-                if (n < 0 && errno == EINTR) continue;
-                if (n <= 0) throw IoError("cannot read back a temporary file of the bricked build");
-                p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-            }
-        });
-    }
-
-private:
-    // f(byte offset, first row of the rectangle, floats) for each contiguous run of the file.
-    template <class F>
-    void for_runs(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, F&& f) {
-        assert(z >= first_ && z < end() && x0 + wx <= width_ && y0 + wy <= height_);
-        const std::uint64_t slice = std::uint64_t(width_) * height_ * (z - first_);
-        if (wx == width_) return f(sizeof(float) * (slice + std::uint64_t(width_) * y0), 0, wx * wy);
-        for (std::size_t y = 0; y < wy; ++y) f(sizeof(float) * (slice + std::uint64_t(width_) * (y0 + y) + x0), y, wx);
-    }
-
-    std::size_t width_, height_, first_, count_;
-    int fd_ = -1;
-};
-
 // A brick-aligned rectangle of one level: brick columns [bx0, bx1) x [by0, by1).
 struct Tile {
     std::size_t bx0 = 0, bx1 = 0, by0 = 0, by1 = 0;
@@ -193,7 +133,7 @@ public:
     }
 
     // Level by level (issue 18, docs/cluster.md): the group's ranks split every level's rows
-    // (partition()), and each rank builds its rows in tiles of `tile` x `tile` brick columns
+    // (detail::level_rows), and each rank builds its rows in tiles of `tile` x `tile` brick columns
     // (0: the whole plane). Level 0 reads the source box by box; a rank writes its rows'
     // averaged reconstructions into a SliceFile of the next level, and before that level starts
     // the ranks exchange the slices their neighbours' rows need. Every brick sees exactly the
@@ -205,24 +145,24 @@ public:
         const int ranks = comm.size(), me = comm.rank();
         progress_total_ = 0;
         for (std::size_t l = 0; l < levels; ++l) {
-            const auto [a, b] = partition(octree_.grid(l)[2], ranks, me);
+            const auto [a, b] = detail::level_rows(octree_.grid(l)[2], ranks, me);
             progress_total_ += std::uint64_t(b - a) * octree_.grid(l)[0] * octree_.grid(l)[1];
         }
-        const auto [a0, b0] = partition(octree_.grid(0)[2], ranks, me);
+        const auto [a0, b0] = detail::level_rows(octree_.grid(0)[2], ranks, me);
         level0_errors_.assign((b0 - a0) * std::size_t(octree_.grid(0)[0]) * octree_.grid(0)[1], 0.0);
         level0_first_row_ = a0;
         std::unique_ptr<SliceFile> input;  // level l's slices this rank produced (l >= 1)
         for (std::size_t l = 0; l < levels; ++l) {
-            const auto [a, b] = partition(octree_.grid(l)[2], ranks, me);
+            const auto [a, b] = detail::level_rows(octree_.grid(l)[2], ranks, me);
             // The slices the next level gets from these rows.
             output_.reset();
             if (l + 1 < levels) {
-                const auto [p0, p1] = produced_slices(l + 1, a, b);
+                const auto [p0, p1] = detail::produced_slices(octree_, l + 1, a, b);
                 const Dims3& pd = octree_.level_dims(l + 1);
                 output_ = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
             }
             LevelInput source;
-            if (l > 0) source = exchange(comm, l, a, b, *input);
+            if (l > 0) source = detail::exchange_level_slices(comm, octree_, l, *input);
             const auto& grid = octree_.grid(l);
             const std::size_t step = tile ? tile : std::max<std::size_t>(grid[0], grid[1]);
             for (std::size_t by = 0; by < grid[1]; by += step)
@@ -284,80 +224,6 @@ private:
         bytes_read_ += slice * n * dtype_size(source_.info().dtype);
     }
 
-    // Rows [a, b) of `rows` for rank `me` of `ranks`: contiguous, in rank order, balanced.
-    static std::pair<std::size_t, std::size_t> partition(std::size_t rows, int ranks, int me) {
-        return {rows * std::size_t(me) / std::size_t(ranks), rows * std::size_t(me + 1) / std::size_t(ranks)};
-    }
-    // The slices of level l that rows [a, b) read, borders included.
-    std::pair<std::size_t, std::size_t> needed_slices(std::size_t l, std::size_t a, std::size_t b) const {
-        if (a >= b) return {0, 0};
-        const std::size_t inner = options_.inner, border = options_.border, depth = octree_.level_dims(l)[2];
-        return {a * inner > border ? a * inner - border : 0, std::min(depth, b * inner + border)};
-    }
-    // The slices of level l (>= 1) that rows [a, b) of level l - 1 produce.
-    std::pair<std::size_t, std::size_t> produced_slices(std::size_t l, std::size_t a, std::size_t b) const {
-        const std::size_t half = options_.inner / 2, depth = octree_.level_dims(l)[2];
-        return {std::min(depth, a * half), std::min(depth, b * half)};
-    }
-
-    // Level l's slices a rank's rows need: its own SliceFile's, and the others' sent to it.
-    struct LevelInput {
-        SliceFile* own = nullptr;
-        std::vector<std::pair<std::size_t, std::vector<float>>> received;  // first slice, whole slices
-        std::size_t plane = 0;
-        std::size_t width = 0;
-
-        void read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
-            if (own && z >= own->first() && z < own->end()) return own->read_rect(z, x0, y0, wx, wy, out);
-            for (const auto& [first, slices] : received)
-                if (z >= first && (z - first) * plane < slices.size()) {
-                    const float* s = slices.data() + (z - first) * plane;
-                    for (std::size_t y = 0; y < wy; ++y) std::copy_n(s + width * (y0 + y) + x0, wx, out + wx * y);
-                    return;
-                }
-            throw Error("bricked build: slice " + std::to_string(z) + " of a level reached no rank");
-        }
-    };
-
-    LevelInput exchange(Communicator& comm, std::size_t l, std::size_t a, std::size_t b, SliceFile& mine) {
-        const int ranks = comm.size(), me = comm.rank();
-        const Dims3& d = octree_.level_dims(l);
-        LevelInput in;
-        in.own = &mine;
-        in.plane = d[0] * d[1];
-        in.width = d[0];
-        const std::size_t parent_rows = octree_.grid(l - 1)[2];
-        const auto overlap = [](std::pair<std::size_t, std::size_t> x, std::pair<std::size_t, std::size_t> y) {
-            const std::size_t begin = std::max(x.first, y.first), end = std::min(x.second, y.second);
-            return std::pair{begin, std::max(begin, end)};
-        };
-        const auto group = static_cast<std::size_t>(ranks);
-        std::vector<std::vector<float>> outgoing(group), incoming(group);
-        std::vector<std::span<const unsigned char>> send(group);
-        std::vector<std::span<unsigned char>> receive(group);
-        std::vector<std::size_t> first(group, 0);
-        const std::pair<std::size_t, std::size_t> produced{mine.first(), mine.end()};
-        for (int q = 0; q < ranks; ++q) {
-            const std::size_t k = std::size_t(q);
-            if (q == me) continue;
-            const auto [qa, qb] = partition(octree_.grid(l)[2], ranks, q);
-            const auto piece = overlap(produced, needed_slices(l, qa, qb));
-            outgoing[k].resize((piece.second - piece.first) * in.plane);
-            for (std::size_t z = piece.first; z < piece.second; ++z)
-                mine.read_rect(z, 0, 0, d[0], d[1], outgoing[k].data() + (z - piece.first) * in.plane);
-            send[k] = {reinterpret_cast<const unsigned char*>(outgoing[k].data()), outgoing[k].size() * sizeof(float)};
-            const auto [pa, pb] = partition(parent_rows, ranks, q);
-            const auto from = overlap(produced_slices(l, pa, pb), needed_slices(l, a, b));
-            first[k] = from.first;
-            incoming[k].resize((from.second - from.first) * in.plane);
-            receive[k] = {reinterpret_cast<unsigned char*>(incoming[k].data()), incoming[k].size() * sizeof(float)};
-        }
-        comm.exchange(send, receive);
-        for (std::size_t k = 0; k < group; ++k)
-            if (!incoming[k].empty()) in.received.emplace_back(first[k], std::move(incoming[k]));
-        return in;
-    }
-
     // Rows [a, b) of level l over one tile, streamed in z from the source (level 0) or `input`.
     void build_tile(std::size_t l, std::size_t a, std::size_t b, const Tile& tile, LevelInput* input) {
         if (a >= b) return;
@@ -370,7 +236,7 @@ private:
         w.wx = std::min(d[0], tile.bx1 * inner + border) - w.x0;
         w.wy = std::min(d[1], tile.by1 * inner + border) - w.y0;
         tile_ = tile;
-        const auto [z0, z1] = needed_slices(l, a, b);
+        const auto [z0, z1] = detail::needed_slices(octree_, l, a, b);
         w.first = z0;
         w.reserve(z1 - z0);
         next_row_[l] = a;

@@ -5,9 +5,11 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 
+#include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "slice_ring.hpp"
 #include "tamr/core/error.hpp"
@@ -22,6 +24,8 @@ namespace tamr {
 
 namespace {
 
+using detail::LevelInput;
+using detail::SliceFile;
 using detail::SliceRing;
 
 
@@ -87,10 +91,14 @@ public:
             report_.bricks_per_level.push_back(octree_.brick_count(l));
         }
         next_row_.assign(octree_.level_count(), 0);
+        row_errors_.assign(octree_.grid(0)[2], 0.0);
+        progress_total_ = octree_.total_bricks();
         next_down_.assign(octree_.level_count(), 0);
         constants_ = std::vector<std::atomic<std::uint64_t>>(octree_.level_count());
     }
 
+    // One process, all levels at once: the source streamed in z once for the bases' HOOI passes
+    // and once more for the bricks, every level averaged on the fly (Alg. 11).
     BuildReport run() {
         Stopwatch total;
         const Dims3 d = source_.dims();
@@ -98,66 +106,333 @@ public:
         Stopwatch watch;
         GlobalHooiResult hooi = global_hooi(source_, ranks, options_.hooi);
         report_.times.add("hooi", watch.seconds());
-        report_.fits = hooi.fits;
-        mu_ = hooi.mean;
         watch.restart();
-        bases_ = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+        GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
         // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
         // projected onto them, so cores and LOD errors are those of the bases decoded.
-        if (options_.step.step > 0) bases_.quantize(octree_);
-        sink_.set_bases(bases_.serialize());
-        prepare_interpolation();
+        if (options_.step.step > 0) bases.quantize(octree_);
+        const std::vector<unsigned char> bytes = bases.serialize();
+        use_bases(hooi, std::move(bases), bytes);
         report_.times.add("bases", watch.seconds());
 
-        // The final bases' global core, summed over the slices of the build pass (for their fit).
-        std::array<Tensor<float>, 3> u;
-        for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(hooi.factors[n].view());
-        Tensor<double> global_core(Shape{ranks[0], ranks[1], ranks[2]});
-        Tensor<float> projected;
-
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
         SliceRing& fine = rings_[0];
-        const std::size_t step = 16;
         for (std::size_t z = 0; z < d[2];) {
-            // A chunk never crosses a brick row of level 0 (nor, so, of any level).
-            const std::size_t n = std::min({step, d[2] - z, (z / options_.inner + 1) * options_.inner - z});
-            {
-                ScopedPhase p(&report_.times, "read");
-                for (std::size_t s = 0; s < n; ++s) {
-                    float* slice = fine.append();
-                    source_.read_slab(z + s, 1, std::span(slice, fine.slice_size()));
-                    const auto [mn, mx] = std::minmax_element(slice, slice + fine.slice_size());
-                    lo = std::min(lo, double(*mn));
-                    hi = std::max(hi, double(*mx));
-                }
-            }
-            bytes_read_ += fine.slice_size() * n * dtype_size(source_.info().dtype);
-            {
-                ScopedPhase p(&report_.times, "global core");
-                for (std::size_t s = 0; s < n; ++s) {
-                    const TensorView<const float> a(fine.slice(z + s), Shape{d[0], d[1]});
-                    projected = ttm<float>(ttm<float>(a, 0, u[0].view(), Op::transpose).view(), 1, u[1].view(), Op::transpose);
-                    for (std::size_t c = 0; c < ranks[2]; ++c) {
-                        const double w = hooi.factors[2](z + s, c);
-                        double* g = global_core.data() + ranks[0] * ranks[1] * c;
-                        for (std::size_t i = 0; i < ranks[0] * ranks[1]; ++i) g[i] += w * double(projected.data()[i]);
-                    }
-                }
-            }
+            const std::size_t n = chunk_at(z, d[2]);
+            read_fine(z, n, [&](std::size_t at, float* slice) { source_.read_slab(at, 1, std::span(slice, fine.slice_size())); });
+            project_fine(z, n);
             accumulate_coarse(z, z + n);
             z += n;
             feed(0);
         }
         for (std::size_t l = 0; l < octree_.level_count(); ++l)
             if (next_row_[l] != octree_.grid(l)[2]) throw Error("global build: level " + std::to_string(l) + " was not completed");
-        report_.fits.push_back(tucker_fit(hooi.squared_norm, squared_norm<double>(global_core.view())));
-        report_.range = {lo, hi};
+        return finish(total, nullptr);
+    }
+
+    // Level by level (issue 18, docs/cluster.md): the group's ranks split every level's rows
+    // (detail::level_rows). The global HOOI reads each rank's level-0 slab; level 0 streams it
+    // again (plus the borders), summing the LOD sums of every coarser brick over the fine slices
+    // it owns and averaging its inner slices into a SliceFile of level 1; the partial LOD sums go
+    // to the ranks that build those bricks (merge_lod_sums), and every next level reads its
+    // rows' slices from the previous level's files, exchanged across range boundaries.
+    BuildReport run_levels(Communicator& comm) {
+        Stopwatch total;
+        const Dims3 d = source_.dims();
+        const int group = comm.size(), me = comm.rank();
+        const std::size_t levels = octree_.level_count(), inner = options_.inner;
+        // A parent slice averages a pair of slices: pairs must not straddle two ranks' rows.
+        if (group > 1 && levels > 1 && inner % 2)
+            throw InvalidArgument("brick inner edge " + std::to_string(inner) +
+                                  " is odd: a distributed model-2 build averages slice pairs within each rank's rows; give an even edge");
+        progress_total_ = 0;
+        for (std::size_t l = 0; l < levels; ++l) {
+            const auto [a, b] = detail::level_rows(octree_.grid(l)[2], group, me);
+            progress_total_ += std::uint64_t(b - a) * octree_.grid(l)[0] * octree_.grid(l)[1];
+        }
+        const auto [a0, b0] = detail::level_rows(octree_.grid(0)[2], group, me);
+        own_ = {std::min(d[2], a0 * inner), std::min(d[2], b0 * inner)};
+        const std::array<std::size_t, 3> ranks = mode_ranks(d, options_.rank);
+        Stopwatch watch;
+        GlobalHooiOptions hooi_options = options_.hooi;
+        hooi_options.communicator = &comm;
+        hooi_options.slices = {own_.first, own_.second};
+        GlobalHooiResult hooi = global_hooi(source_, ranks, hooi_options);
+        report_.times.add("hooi", watch.seconds());
+        watch.restart();
+        // The bases once, by rank 0 (their SVDs), the same bytes on every rank.
+        std::vector<unsigned char> bytes;
+        GlobalBases bases;
+        if (me == 0) {
+            bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+            if (options_.step.step > 0) bases.quantize(octree_);
+            bytes = bases.serialize();
+        }
+        comm.broadcast(bytes, 0);
+        if (me != 0) bases = GlobalBases::parse(bytes, octree_, global_bases_rank(d, options_.rank), "the bases rank 0 sent");
+        use_bases(hooi, std::move(bases), bytes);
+        report_.times.add("bases", watch.seconds());
+
+        std::unique_ptr<SliceFile> input;  // level l's slices this rank's rows of level l - 1 produced
+        for (std::size_t l = 0; l < levels; ++l) {
+            const auto [a, b] = detail::level_rows(octree_.grid(l)[2], group, me);
+            std::unique_ptr<SliceFile> output;
+            if (l + 1 < levels) {
+                const auto [p0, p1] = detail::produced_slices(octree_, l + 1, a, b);
+                const Dims3& pd = octree_.level_dims(l + 1);
+                output = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
+            }
+            if (l == 0) {
+                stream_level(0, a, b, output.get(), [&](std::size_t z, float* slice) {
+                    source_.read_slab(z, 1, std::span(slice, rings_[0].slice_size()));
+                });
+                ScopedPhase p(&report_.times, "lod reduce");
+                merge_lod_sums(comm);
+            } else {
+                LevelInput in;
+                {
+                    ScopedPhase p(&report_.times, "exchange");
+                    in = detail::exchange_level_slices(comm, octree_, l, *input);
+                }
+                const Dims3& ld = octree_.level_dims(l);
+                stream_level(l, a, b, output.get(), [&](std::size_t z, float* slice) { in.read_rect(z, 0, 0, ld[0], ld[1], slice); });
+            }
+            input = std::move(output);
+        }
+        return finish(total, &comm);
+    }
+
+private:
+    // At most 16 slices from z, never across a brick row of level 0 (nor, so, of any level).
+    std::size_t chunk_at(std::size_t z, std::size_t end) const {
+        return std::min({std::size_t(16), end - z, (z / options_.inner + 1) * options_.inner - z});
+    }
+
+    void use_bases(const GlobalHooiResult& hooi, GlobalBases bases, const std::vector<unsigned char>& bytes) {
+        report_.fits = hooi.fits;
+        mu_ = hooi.mean;
+        bases_ = std::move(bases);
+        sink_.set_bases(bytes);
+        prepare_interpolation();
+        for (std::size_t n = 0; n < 3; ++n) factors_[n] = Tensor<float>::from(hooi.factors[n].view());
+        factors_z_ = Tensor<double>::from(hooi.factors[2].view());
+        squared_norm_ = hooi.squared_norm;
+        global_core_ = Tensor<double>(Shape{factors_[0].dim(1), factors_[1].dim(1), factors_[2].dim(1)});
+    }
+
+    // Slices [z, z + n) of level 0 appended to ring 0 by read(z, slice), the range tracked.
+    template <class Read>
+    void read_fine(std::size_t z, std::size_t n, Read&& read) {
+        ScopedPhase p(&report_.times, "read");
+        SliceRing& fine = rings_[0];
+        for (std::size_t s = 0; s < n; ++s) {
+            float* slice = fine.append();
+            read(z + s, slice);
+            const auto [mn, mx] = std::minmax_element(slice, slice + fine.slice_size());
+            lo_ = std::min(lo_, double(*mn));
+            hi_ = std::max(hi_, double(*mx));
+        }
+        bytes_read_ += fine.slice_size() * n * dtype_size(source_.info().dtype);
+    }
+
+    // The final bases' global core, summed over the slices [z, z + n) of ring 0 (for their fit).
+    void project_fine(std::size_t z, std::size_t n) {
+        ScopedPhase p(&report_.times, "global core");
+        const Dims3 d = source_.dims();
+        const std::size_t r01 = global_core_.dim(0) * global_core_.dim(1);
+        for (std::size_t s = 0; s < n; ++s) {
+            const TensorView<const float> a(rings_[0].slice(z + s), Shape{d[0], d[1]});
+            projected_ = ttm<float>(ttm<float>(a, 0, factors_[0].view(), Op::transpose).view(), 1, factors_[1].view(), Op::transpose);
+            for (std::size_t c = 0; c < global_core_.dim(2); ++c) {
+                const double w = factors_z_(z + s, c);
+                double* g = global_core_.data() + r01 * c;
+                for (std::size_t i = 0; i < r01; ++i) g[i] += w * double(projected_.data()[i]);
+            }
+        }
+    }
+
+    // Rows [a, b) of level l from its slices (read(z, slice) fills one), the rows' inner slices
+    // averaged into `output` (the next level's; null at the root).
+    template <class Read>
+    void stream_level(std::size_t l, std::size_t a, std::size_t b, SliceFile* output, Read&& read) {
+        if (a >= b) return;
+        const std::size_t inner = options_.inner, border = options_.border;
+        SliceRing& ring = rings_[l];
+        const Dims3& d = ring.dims();
+        const auto [z0, z1] = detail::needed_slices(octree_, l, a, b);
+        const std::size_t own_end = std::min(d[2], b * inner);  // this rank's inner slices: [a inner, own_end)
+        ring.reset(z0);
+        next_row_[l] = a;
+        next_down_[l] = a * inner / 2;
+        std::vector<float> parent;
+        for (std::size_t z = z0; z < z1;) {
+            const std::size_t n = chunk_at(z, z1);
+            if (l == 0) {
+                read_fine(z, n, read);
+                // Fine slices this rank owns (a chunk never straddles the range: both ends are
+                // brick rows): the fit's core and the coarse bricks' LOD sums.
+                if (z >= own_.first && z + n <= own_.second) {
+                    project_fine(z, n);
+                    accumulate_coarse(z, z + n);
+                }
+            } else {
+                ScopedPhase p(&report_.times, "read");
+                for (std::size_t s = 0; s < n; ++s) read(z + s, ring.append());
+            }
+            z += n;
+            // The next level's slices from pairs of this rank's inner slices.
+            if (output) {
+                const Dims3& pd = octree_.level_dims(l + 1);
+                parent.resize(pd[0] * pd[1]);
+                for (;;) {
+                    const std::size_t p0 = 2 * next_down_[l];
+                    if (p0 >= own_end) break;
+                    const std::size_t p1 = std::min(p0 + 1, d[2] - 1);
+                    if (ring.end() <= p1) break;
+                    const std::array<const float*, 2> pair{ring.slice(p0), ring.slice(p1)};
+                    block_average(std::span(pair).first(p1 > p0 ? 2 : 1), d[0], d[1], 2, parent);
+                    output->write_rect(next_down_[l], 0, 0, pd[0], pd[1], parent.data());
+                    ++next_down_[l];
+                }
+            }
+            while (next_row_[l] < b) {
+                const std::size_t row = next_row_[l];
+                if (ring.end() < std::min(d[2], (row + 1) * inner + border)) break;
+                process_row(l, row);
+                ++next_row_[l];
+                std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
+                if (output) keep = std::min(keep, 2 * next_down_[l]);
+                ring.drop_below(keep);
+            }
+        }
+        if (next_row_[l] != b) throw Error("global build: rows of level " + std::to_string(l) + " were not completed");
+        ring.release();
+    }
+
+    // The partial LOD sums of coarse bricks (each rank's over the fine slices it owns) to the
+    // rank that builds the brick, which adds them in rank order (collective).
+    void merge_lod_sums(Communicator& comm) {
+        const int group = comm.size(), me = comm.rank();
+        const std::size_t levels = octree_.level_count();
+        const auto fine_of = [&](int q) {
+            const auto [a, b] = detail::level_rows(octree_.grid(0)[2], group, q);
+            const std::size_t depth = octree_.dims()[2];
+            return detail::Range{std::min(depth, a * options_.inner), std::min(depth, b * options_.inner)};
+        };
+        const auto meets = [](detail::Range x, std::array<std::size_t, 2> y) {
+            return std::max(x.first, y[0]) < std::min(x.second, y[1]);
+        };
+        // Bricks of rows of level >= 1 that rank `owner` builds and rank `from` has sums for,
+        // in (level, row, y, x) order, with their sizes in doubles.
+        const auto listing = [&](int owner, int from) {
+            std::vector<std::pair<BrickId, std::size_t>> out;
+            const detail::Range fine = fine_of(from);
+            for (std::size_t l = 1; l < levels; ++l) {
+                const auto& grid = octree_.grid(l);
+                const auto [a, b] = detail::level_rows(grid[2], group, owner);
+                for (std::size_t row = a; row < b; ++row) {
+                    if (!meets(fine, brick_fine_rows(octree_, l, 2, row))) continue;
+                    for (std::uint32_t by = 0; by < grid[1]; ++by)
+                        for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
+                            const BrickId id{static_cast<std::uint32_t>(l), {bx, by, static_cast<std::uint32_t>(row)}};
+                            std::size_t size = 3;
+                            std::size_t c = 1;
+                            for (std::size_t n = 0; n < 3; ++n) c *= interp(l, n, id.position[n]).q.dim(1);
+                            out.push_back({id, size + c});
+                        }
+                }
+            }
+            return out;
+        };
+        const auto take = [&](const BrickId& id) -> LodSums& {
+            const auto it = pending_.find(octree_.node_id(id));
+            if (it == pending_.end()) throw Error("global build: a rank has no LOD sums for a brick its slices reach");
+            return it->second;
+        };
+        const auto group_size = static_cast<std::size_t>(group);
+        std::vector<std::vector<double>> outgoing(group_size), incoming(group_size);
+        std::vector<std::vector<std::pair<BrickId, std::size_t>>> from(group_size);
+        std::vector<std::span<const unsigned char>> send(group_size);
+        std::vector<std::span<unsigned char>> receive(group_size);
+        for (int q = 0; q < group; ++q) {
+            if (q == me) continue;
+            const std::size_t k = std::size_t(q);
+            for (const auto& [id, size] : listing(q, me)) {
+                LodSums& s = take(id);
+                if (s.c.numel() + 3 != size) throw Error("global build: LOD sums of an unexpected size");
+                outgoing[k].insert(outgoing[k].end(), s.c.data(), s.c.data() + s.c.numel());
+                outgoing[k].push_back(s.squared);
+                outgoing[k].push_back(s.sum);
+                outgoing[k].push_back(double(s.count));
+                pending_.erase(octree_.node_id(id));
+            }
+            from[k] = listing(me, q);
+            std::size_t total = 0;
+            for (const auto& entry : from[k]) total += entry.second;
+            incoming[k].resize(total);
+            send[k] = {reinterpret_cast<const unsigned char*>(outgoing[k].data()), outgoing[k].size() * sizeof(double)};
+            receive[k] = {reinterpret_cast<unsigned char*>(incoming[k].data()), incoming[k].size() * sizeof(double)};
+        }
+        comm.exchange(send, receive);
+        outgoing.clear();
+        // Every brick this rank builds: its ranks' sums added in rank order.
+        std::map<std::uint64_t, LodSums> merged;
+        std::vector<std::size_t> cursor(group_size, 0);
+        for (int p = 0; p < group; ++p) {
+            const std::size_t k = std::size_t(p);
+            const auto mine = p == me ? listing(me, me) : from[k];
+            for (const auto& [id, size] : mine) {
+                LodSums& into = merged[octree_.node_id(id)];
+                if (p == me) {
+                    LodSums& s = take(id);
+                    add_lod_sums(into, s.c.data(), s.c.shape(), s.squared, s.sum, double(s.count));
+                } else {
+                    const double* v = incoming[k].data() + cursor[k];
+                    const std::size_t c = size - 3;
+                    Shape shape{interp(id.level, 0, id.position[0]).q.dim(1), interp(id.level, 1, id.position[1]).q.dim(1),
+                                interp(id.level, 2, id.position[2]).q.dim(1)};
+                    add_lod_sums(into, v, shape, v[c], v[c + 1], v[c + 2]);
+                    cursor[k] += size;
+                }
+            }
+        }
+        pending_ = std::move(merged);
+    }
+
+    static void add_lod_sums(LodSums& into, const double* c, const Shape& shape, double squared, double sum, double count) {
+        if (into.c.numel() == 0) {
+            into.c = Tensor<double>(shape, uninitialized);
+            std::copy_n(c, into.c.numel(), into.c.data());
+        } else {
+            for (std::size_t i = 0; i < into.c.numel(); ++i) into.c.data()[i] += c[i];
+        }
+        into.squared += squared;
+        into.sum += sum;
+        into.count += static_cast<std::uint64_t>(count);
+    }
+
+    // The report, reduced over the ranks of `comm` (null: one process).
+    BuildReport finish(const Stopwatch& total, Communicator* comm) {
+        const std::size_t levels = octree_.level_count();
+        double range[2] = {lo_, -hi_};
+        std::vector<std::uint64_t> counts(levels + 2);
+        for (std::size_t l = 0; l < levels; ++l) counts[l] = constants_[l].load();
+        counts[levels] = payload_bytes_.load();
+        counts[levels + 1] = rank_sum_.load();
+        if (comm) {
+            comm->min(range);
+            comm->sum(counts);
+            comm->sum(row_errors_);  // each row has one owner: exact
+            sum_in_rank_order(*comm, std::span(global_core_.data(), global_core_.numel()));
+        }
+        report_.fits.push_back(tucker_fit(squared_norm_, squared_norm<double>(global_core_.view())));
+        report_.range = {range[0], -range[1]};
         sink_.set_range(report_.range);
-        for (std::size_t l = 0; l < octree_.level_count(); ++l) report_.constant_per_level.push_back(constants_[l].load());
-        report_.payload_bytes = payload_bytes_.load();
+        for (std::size_t l = 0; l < levels; ++l) report_.constant_per_level.push_back(counts[l]);
+        report_.payload_bytes = counts[levels];
         report_.source_voxels = source_.info().voxels();
-        report_.level0_squared_error = level0_squared_error_;
-        report_.rank_sum = rank_sum_.load();
+        report_.level0_squared_error = 0;
+        for (const double e : row_errors_) report_.level0_squared_error += e;
+        report_.rank_sum = counts[levels + 1];
         report_.times.add("cores", thread_seconds_[0]);
         report_.times.add("encode", thread_seconds_[1]);
         report_.times.add("lod", thread_seconds_[2]);
@@ -165,7 +440,6 @@ public:
         return report_;
     }
 
-private:
     void prepare_interpolation() {
         interpolation_.resize(octree_.level_count());
         for (std::size_t l = 0; l < octree_.level_count(); ++l)
@@ -190,7 +464,7 @@ private:
     }
 
     // Adds the fine voxels [x range of the brick] x [ya, yb) x [za, zb) (held by ring 0) to the
-    // LOD sums of a brick of `level`.
+    // LOD sums of a brick of `level` (one thread per `into`).
     void accumulate(const BrickId& id, std::size_t ya, std::size_t yb, std::size_t za, std::size_t zb, LodSums& into) {
         const std::size_t level = id.level;
         const auto fx = brick_fine_rows(octree_, level, 0, id.position[0]);
@@ -229,7 +503,6 @@ private:
         const std::array<TensorView<const double>, 3> m{qx.q.view(), rows_of(qy.q, ya - fy[0], yb - fy[0]),
                                                         rows_of(qz.q, za - fz[0], zb - fz[0])};
         multi_ttm<double>(w.block.view(), m, Op::transpose, w.result, w.scratch);
-        std::lock_guard lock(lod_mutex_);
         if (into.c.numel() == 0) into.c = Tensor<double>(w.result.shape());
         for (std::size_t i = 0; i < w.result.numel(); ++i) into.c.data()[i] += w.result.data()[i];
         into.squared += squared;
@@ -239,10 +512,10 @@ private:
 
     // The fine slices [za, zb) into the LOD sums of the bricks of every level above 0.
     void accumulate_coarse(std::size_t za, std::size_t zb) {
+        // One task per brick, its y chunks in order: the sums are the same whatever the threads.
         struct Task {
             BrickId id;
             LodSums* sums;
-            std::size_t ya, yb;
         };
         std::vector<Task> tasks;
         for (std::size_t level = 1; level < octree_.level_count(); ++level) {
@@ -251,16 +524,15 @@ private:
             for (std::uint32_t by = 0; by < grid[1]; ++by)
                 for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
                     BrickId id{static_cast<std::uint32_t>(level), {bx, by, row}};
-                    LodSums* sums = &pending_[octree_.node_id(id)];
-                    const auto fy = brick_fine_rows(octree_, level, 1, by);
-                    for (std::size_t y = fy[0]; y < fy[1]; y += 32) tasks.push_back({id, sums, y, std::min(fy[1], y + 32)});
+                    tasks.push_back({id, &pending_[octree_.node_id(id)]});
                 }
         }
         Stopwatch watch;
         ScopedBlasThreads single(1);
         default_thread_pool().parallel_for(tasks.size(), [&](std::size_t t) {
             const Task& task = tasks[t];
-            accumulate(task.id, task.ya, task.yb, za, zb, *task.sums);
+            const auto fy = brick_fine_rows(octree_, task.id.level, 1, task.id.position[1]);
+            for (std::size_t y = fy[0]; y < fy[1]; y += 32) accumulate(task.id, y, std::min(fy[1], y + 32), za, zb, *task.sums);
         });
         thread_seconds_[2] += watch.seconds() * double(default_thread_pool().size());
     }
@@ -306,18 +578,24 @@ private:
 
     void process_row(std::size_t level, std::size_t row) {
         const auto& grid = octree_.grid(level);
-        ScopedBlasThreads single(1);
-        default_thread_pool().parallel_for(std::size_t(grid[0]) * grid[1], [&](std::size_t b) {
-            BrickId id;
-            id.level = static_cast<std::uint32_t>(level);
-            id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
-                           static_cast<std::uint32_t>(row)};
-            process_brick(id);
-        });
+        // Level 0's squared errors by brick, summed in position order: the same total whatever
+        // the threads or ranks.
+        std::vector<double> errors(level == 0 ? std::size_t(grid[0]) * grid[1] : 0);
+        {
+            ScopedBlasThreads single(1);
+            default_thread_pool().parallel_for(std::size_t(grid[0]) * grid[1], [&](std::size_t b) {
+                BrickId id;
+                id.level = static_cast<std::uint32_t>(level);
+                id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
+                               static_cast<std::uint32_t>(row)};
+                process_brick(id, level == 0 ? &errors[b] : nullptr);
+            });
+        }
         ordered_.flush();
+        for (const double e : errors) row_errors_[row] += e;
     }
 
-    void process_brick(const BrickId& id) {
+    void process_brick(const BrickId& id, double* level0_squared_error) {
         const std::size_t level = id.level;
         const SliceRing& ring = rings_[level];
         Workspace& w = workspace();
@@ -381,7 +659,7 @@ private:
             encode_seconds = watch.seconds();
             watch.restart();
         }
-        if (level == 0) level0_error(id, rows, constant ? nullptr : &core, value);
+        if (level == 0) *level0_squared_error = level0_error(id, rows, constant ? nullptr : &core, value);
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
         // slices went by.
         LodSums sums;
@@ -418,12 +696,12 @@ private:
         thread_seconds_[0] += core_seconds;
         thread_seconds_[1] += encode_seconds;
         thread_seconds_[2] += lod_seconds;
-        if (options_.progress) options_.progress(done, octree_.total_bricks(), bytes_read_);
+        if (options_.progress) options_.progress(done, progress_total_, bytes_read_);
     }
 
     // Level 0 at full rank against the source over the brick's inner voxels, rounded to the
     // source's sample type as extraction writes it (BuildReport::level0_squared_error).
-    void level0_error(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const Tensor<float>* core,
+    double level0_error(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const Tensor<float>* core,
                       float value) {
         Workspace& w = workspace();
         const Tensor<float>* back = nullptr;
@@ -448,8 +726,7 @@ private:
                     const double e = as_sample(back ? back->data()[at] : value, type) - double(w.region.data()[at]);
                     sum += e * e;
                 }
-        std::lock_guard lock(progress_mutex_);
-        level0_squared_error_ += sum;
+        return sum;
     }
 
     // RMSE per LOD rank from the sums (decisions.md, "LOD errors"): with A' = A - mu and R the
@@ -509,7 +786,15 @@ private:
     std::map<std::uint64_t, LodSums> pending_;
     std::mutex lod_mutex_, progress_mutex_;
     std::vector<std::atomic<std::uint64_t>> constants_;
-    double level0_squared_error_ = 0;
+    std::vector<double> row_errors_;  // level 0's squared error by row
+    detail::Range own_{0, 0};          // run_levels(): the fine slices this rank owns
+    std::array<Tensor<float>, 3> factors_;  // the global factors (the fit's core)
+    Tensor<double> factors_z_;              // U3 in double
+    Tensor<double> global_core_;
+    Tensor<float> projected_;
+    double squared_norm_ = 0;
+    double lo_ = std::numeric_limits<double>::infinity(), hi_ = -std::numeric_limits<double>::infinity();
+    std::uint64_t progress_total_ = 0;  // the bricks this process builds
     std::atomic<std::uint64_t> rank_sum_{0};
     std::atomic<std::uint64_t> payload_bytes_{0}, bricks_done_{0};
     std::uint64_t bytes_read_ = 0;
@@ -547,7 +832,40 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank) {
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
     GlobalBuilder builder(source, sink, options);
-    return builder.run();
+    return options.communicator ? builder.run_levels(*options.communicator) : builder.run();
+}
+
+std::vector<RowId> global_row_order(const Octree& octree) {
+    // GlobalBuilder::run's order: level 0 in chunks (chunk_at), then feed(0); feed(l) first
+    // averages every pair that is in (feeding level l + 1 when it made any), then completes the
+    // rows of level l whose slices are in.
+    const std::size_t levels = octree.level_count(), inner = octree.inner(), border = octree.border();
+    std::vector<std::size_t> end(levels, 0), next_row(levels, 0), next_down(levels, 0);
+    std::vector<RowId> order;
+    std::function<void(std::size_t)> feed = [&](std::size_t l) {
+        const std::size_t depth = octree.level_dims(l)[2];
+        if (l + 1 < levels) {
+            bool produced = false;
+            for (;;) {
+                const std::size_t z0 = 2 * next_down[l];
+                if (z0 >= depth || end[l] <= std::min(z0 + 1, depth - 1)) break;
+                ++end[l + 1];
+                ++next_down[l];
+                produced = true;
+            }
+            if (produced) feed(l + 1);
+        }
+        while (next_row[l] < octree.grid(l)[2] && end[l] >= std::min(depth, (next_row[l] + 1) * inner + border))
+            order.push_back({static_cast<std::uint32_t>(l), static_cast<std::uint32_t>(next_row[l]++)});
+    };
+    const std::size_t depth = octree.dims()[2];
+    for (std::size_t z = 0; z < depth;) {
+        const std::size_t n = std::min({std::size_t(16), depth - z, (z / inner + 1) * inner - z});
+        end[0] += n;
+        z += n;
+        feed(0);
+    }
+    return order;
 }
 
 }  // namespace tamr

@@ -36,9 +36,30 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
     const std::size_t r1 = ranks[0], r2 = ranks[1], r3 = ranks[2];
     Stopwatch total;
     GlobalHooiResult result;
-    for (std::size_t n = 0; n < 3; ++n) result.factors[n] = random_orthonormal<double>(d[n], ranks[n], options.seed + n);
+    Communicator* comm = options.communicator;
+    const bool root = !comm || comm->rank() == 0;
+    // The slices this process reads.
+    const std::size_t z_begin = comm ? options.slices[0] : 0, z_end = comm ? options.slices[1] : d[2];
+    if (z_begin > z_end || z_end > d[2]) throw InvalidArgument("global HOOI: slice range outside the volume");
+    const std::size_t mine = z_end - z_begin;
+    // Factors (and energies) computed by rank 0, the same bits on every rank.
+    const auto share_factors = [&](std::size_t n, bool with_energies) {
+        if (!comm) return;
+        broadcast_values(*comm, std::span(result.factors[n].data(), result.factors[n].numel()), 0);
+        if (with_energies) {
+            result.energies[n].resize(result.factors[n].dim(1));
+            broadcast_values(*comm, result.energies[n], 0);
+        }
+    };
+    const auto sum_over_ranks = [&](std::span<double> v) {
+        if (comm) sum_in_rank_order(*comm, v);
+    };
+    for (std::size_t n = 0; n < 3; ++n) {
+        result.factors[n] = random_orthonormal<double>(d[n], ranks[n], options.seed + n);
+        share_factors(n, false);
+    }
 
-    std::vector<float> data(d[0] * d[1] * std::min(slab, d[2]));
+    std::vector<float> data(d[0] * d[1] * std::min(slab, std::max<std::size_t>(1, mine)));
     bool have_statistics = false;
     double squared = 0, sum = 0;
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -62,15 +83,18 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
     const auto finish_statistics = [&] {
         if (have_statistics) return;
         have_statistics = true;
-        result.squared_norm = squared;
-        result.mean = sum / double(d[0] * d[1] * d[2]);
-        result.range = {lo, hi};
+        double sums[2] = {squared, sum}, range[2] = {lo, -hi};
+        sum_over_ranks(sums);
+        if (comm) comm->min(range);
+        result.squared_norm = sums[0];
+        result.mean = sums[1] / double(d[0] * d[1] * d[2]);
+        result.range = {range[0], -range[1]};
     };
     const std::size_t passes = options.iterations + (options.init == Init::hosvd ? 1 : 0);
     if (options.init == Init::hosvd) {
         Tensor<double> g1(Shape{d[0], d[0]}), g2(Shape{d[1], d[1]});
-        for (std::size_t z = 0; z < d[2]; z += slab) {
-            const std::size_t c = std::min(slab, d[2] - z);
+        for (std::size_t z = z_begin; z < z_end; z += slab) {
+            const std::size_t c = std::min(slab, z_end - z);
             {
                 ScopedPhase p(&result.times, "read");
                 source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
@@ -81,12 +105,18 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
             const Tensor<double> s1 = gram<float>(a, 0), s2 = gram<float>(a, 1);
             for (std::size_t i = 0; i < g1.numel(); ++i) g1.data()[i] += s1.data()[i];
             for (std::size_t i = 0; i < g2.numel(); ++i) g2.data()[i] += s2.data()[i];
-            if (options.progress) options.progress(1, passes, z + c, d[2]);
+            if (options.progress) options.progress(1, passes, z + c - z_begin, mine);
         }
         finish_statistics();
+        sum_over_ranks(std::span(g1.data(), g1.numel()));
+        sum_over_ranks(std::span(g2.data(), g2.numel()));
         ScopedPhase p(&result.times, "eigen");
-        result.factors[0] = symmetric_eigen_top<double>(g1.view(), r1).vectors;
-        result.factors[1] = symmetric_eigen_top<double>(g2.view(), r2).vectors;
+        if (root) {
+            result.factors[0] = symmetric_eigen_top<double>(g1.view(), r1).vectors;
+            result.factors[1] = symmetric_eigen_top<double>(g2.view(), r2).vectors;
+        }
+        share_factors(0, false);
+        share_factors(1, false);
     }
     const std::size_t first_pass = passes - options.iterations;
     Tensor<float> xy_r2, r1_y, part;
@@ -94,8 +124,8 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
         std::array<Tensor<float>, 3> u;
         for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(result.factors[n].view());
         Tensor<double> z1(Shape{d[0], r2, r3}), z2(Shape{r1, d[1], r3}), z3(Shape{r1, r2, d[2]});
-        for (std::size_t z = 0; z < d[2]; z += slab) {
-            const std::size_t c = std::min(slab, d[2] - z);
+        for (std::size_t z = z_begin; z < z_end; z += slab) {
+            const std::size_t c = std::min(slab, z_end - z);
             {
                 ScopedPhase p(&result.times, "read");
                 source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
@@ -113,19 +143,29 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
             add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2.data());
             part = ttm<float>(r1_y.view(), 1, u[1].view(), Op::transpose);
             for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] = part.data()[i];
-            if (options.progress) options.progress(first_pass + pass + 1, passes, z + c, d[2]);
+            if (options.progress) options.progress(first_pass + pass + 1, passes, z + c - z_begin, mine);
         }
         finish_statistics();
+        {
+            ScopedPhase p(&result.times, "reduce");
+            // Z3's rows have one rank each: its sum is exact; Z1 and Z2 in rank order.
+            sum_over_ranks(std::span(z1.data(), z1.numel()));
+            sum_over_ranks(std::span(z2.data(), z2.numel()));
+            sum_over_ranks(std::span(z3.data(), z3.numel()));
+        }
         // The fit of the bases that entered this pass: the core is Z3 x3 U3^T.
         const Tensor<double> core = ttm<double>(z3.view(), 2, result.factors[2].view(), Op::transpose);
         result.fits.push_back(tucker_fit(result.squared_norm, squared_norm<double>(core.view())));
         ScopedPhase p(&result.times, "eigen");
         const Tensor<double>* zs[3] = {&z1, &z2, &z3};
         for (std::size_t n = 0; n < 3; ++n) {
-            const Tensor<double> g = gram<double>(zs[n]->view(), n);
-            EigenPairs<double> pairs = symmetric_eigen_top<double>(g.view(), ranks[n]);
-            result.factors[n] = std::move(pairs.vectors);
-            result.energies[n] = std::move(pairs.values);
+            if (root) {
+                const Tensor<double> g = gram<double>(zs[n]->view(), n);
+                EigenPairs<double> pairs = symmetric_eigen_top<double>(g.view(), ranks[n]);
+                result.factors[n] = std::move(pairs.vectors);
+                result.energies[n] = std::move(pairs.values);
+            }
+            share_factors(n, true);
         }
     }
     result.times.add("total", total.seconds());

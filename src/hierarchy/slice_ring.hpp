@@ -16,6 +16,18 @@ public:
     std::size_t first() const { return first_; }
     std::size_t end() const { return first_ + slices_.size(); }
     std::size_t slice_size() const { return dims_[0] * dims_[1]; }
+    /// Empty, its next slice `first` (buffers kept for reuse).
+    void reset(std::size_t first) {
+        drop_below(end());
+        first_ = first;
+    }
+    /// Empty, its buffers freed.
+    void release() {
+        slices_.clear();
+        free_.clear();
+        free_.shrink_to_fit();
+        first_ = 0;
+    }
     /// A new last slice to fill (z = end() before the call).
     float* append() {
         std::vector<float> s;

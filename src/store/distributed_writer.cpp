@@ -110,8 +110,8 @@ void DistributedContainerWriter::add_constant_brick(const BrickId& brick, float 
     entries_.push_back(e);
 }
 
-void DistributedContainerWriter::set_bases(std::span<const unsigned char>) {
-    throw Unsupported("a distributed build of model 2 (--model global) is not supported yet: run it as one process");
+void DistributedContainerWriter::set_bases(std::span<const unsigned char> bases) {
+    if (writer_) writer_->set_bases(bases);  // rank 0 writes them; every rank has the same bytes
 }
 
 std::uint64_t DistributedContainerWriter::finish() {

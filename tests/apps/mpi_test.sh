@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Distributed model-1 builds under a real mpirun (issue 18, docs/cluster.md), run by ctest as
-# mpi.MpirunBuildsTheSingleProcessContainer: -np 1, 2 and 3 (oversubscribed on a 2-core
-# machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR target,
-# each compared byte for byte with the single-process build; a rank killed mid-build fails the
-# job and leaves the old output; commands that are not distributed refuse several ranks.
+# Distributed builds under a real mpirun (issue 18, docs/cluster.md), run by ctest as
+# mpi.MpirunBuildsTheSingleProcessContainer: model 1 at -np 1, 2 and 3 (oversubscribed on a
+# 2-core machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR
+# target, each compared byte for byte with the single-process build; model 2 at -np 1 (byte
+# for byte), 2 (reproducible, voxels within the stated bound) and 3 (coded); a rank killed
+# mid-build fails the job and leaves the old output; commands that are not distributed refuse
+# several ranks.
 #   tests/apps/mpi_test.sh TAMR MPIRUN
 set -euo pipefail
 tamr=$1
@@ -37,11 +39,35 @@ ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
 # Not distributed: refused with a message, nothing run.
 if "$mpirun" "${flags[@]}" -np 2 "$tamr" info "$work/one.tamr" >"$work/info.txt" 2>&1; then fail "mpirun -np 2 tamr info succeeded"; fi
 grep -q "only tamr compress is distributed" "$work/info.txt" || fail "tamr info under -np 2: $(cat "$work/info.txt")"
-if "$mpirun" "${flags[@]}" -np 2 "$tamr" compress $volume -o "$work/g.tamr" --model global >"$work/g.txt" 2>&1; then
-  fail "model 2 under -np 2 succeeded"
-fi
-grep -q "model 2 (--model global) is not supported yet" "$work/g.txt" || fail "model 2 under -np 2: $(cat "$work/g.txt")"
-[ -e "$work/g.tamr" ] && fail "a refused model-2 build wrote its output"
+
+# Model 2: -np 1 is the single-process container byte for byte; -np 2 gives the same bytes on
+# every run, and voxels within round-off of one process (the bound of docs/decisions.md,
+# "Distributed model 2"); -np 3 in the coded mode builds and extracts.
+"$tamr" compress $volume -o "$work/g-one.tamr" --model global -q >/dev/null
+"$mpirun" "${flags[@]}" -np 1 "$tamr" compress $volume -o "$work/g1.tamr" --model global --threads 1 >/dev/null 2>"$work/err.txt" ||
+  { cat "$work/err.txt" >&2; fail "mpirun -np 1 compress --model global"; }
+cmp "$work/g-one.tamr" "$work/g1.tamr" || fail "model 2 -np 1: the container differs from the single-process one"
+for run in a b; do
+  "$mpirun" "${flags[@]}" -np 2 "$tamr" compress $volume -o "$work/g2$run.tamr" --model global --threads 1 >"$work/g.txt" 2>&1 ||
+    { cat "$work/g.txt" >&2; fail "mpirun -np 2 compress --model global"; }
+done
+cmp "$work/g2a.tamr" "$work/g2b.tamr" || fail "model 2 -np 2: two runs wrote different bytes"
+grep -q "rank 1: hooi" "$work/g.txt" || fail "model 2 -np 2: no per-rank phases: $(cat "$work/g.txt")"
+"$tamr" extract "$work/g-one.tamr" -o "$work/g-one.raw" -q >/dev/null
+"$tamr" extract "$work/g2a.tamr" -o "$work/g2.raw" -q >/dev/null
+/usr/bin/python3 - "$work/g-one.raw" "$work/g2.raw" <<'PY' || fail "model 2 -np 2: voxels beyond the bound"
+import sys, numpy as np
+a, b = (np.fromfile(p, dtype=np.float32).astype(np.float64) for p in sys.argv[1:3])
+span = a.max() - a.min()
+worst, rms = np.abs(a - b).max() / span, np.sqrt(np.mean((a - b) ** 2)) / span
+print(f"model 2 -np 2: voxels within {worst:.3g} of the range of one process ({rms:.3g} RMS)")
+sys.exit(0 if a.shape == b.shape and worst < 5e-3 and rms < 1e-4 else 1)
+PY
+"$mpirun" "${flags[@]}" -np 3 "$tamr" compress $volume -o "$work/g3.tamr" --model global --psnr 40 --threads 1 >/dev/null 2>"$work/err.txt" ||
+  { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --model global --psnr 40"; }
+"$tamr" extract "$work/g3.tamr" -o "$work/g3.raw" -q >/dev/null || fail "the distributed model-2 container does not extract"
+echo "model 2: -np 1 byte for byte, -np 2 reproducible, -np 3 --psnr 40 built"
+ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
 
 # A rank killed mid-build (kill -9): the job fails with a message, the old output stays.
 echo "the old container" >"$work/killed.tamr"

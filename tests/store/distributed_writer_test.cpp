@@ -200,15 +200,5 @@ TEST(DistributedBuild, ARankThatFailsFailsTheGroupAndLeavesTheOldOutput) {
     EXPECT_EQ(test::list_dir(dir.path()).size(), 1u);  // no temporary left behind
 }
 
-TEST(DistributedWriter, RefusesModelTwoBases) {
-    test::TempDir dir;
-    auto source = open_volume(kVolume);
-    const ContainerHeader header = container_header(source->info(), fixed_rank());
-    SerialCommunicator comm;
-    DistributedContainerWriter writer(dir / "x.tamr", header, comm, bricked_row_order(header.octree()));
-    const std::vector<unsigned char> bases(16, 1);
-    EXPECT_THROW(writer.set_bases(bases), Unsupported);
-}
-
 }  // namespace
 }  // namespace tamr

@@ -38,6 +38,15 @@ public:
                           const std::vector<std::span<unsigned char>>& receive) = 0;
 };
 
+/// Element-wise sum over the ranks in rank order, ((v_0 + v_1) + v_2) + ..., the same bits on
+/// every rank whatever the timing or the MPI library's reduction tree (a reduce-scatter and an
+/// all-gather over exchange(): each rank sums 1/N of the elements). What model 2's global HOOI
+/// sums with (issue 18: "in a fixed order").
+void sum_in_rank_order(Communicator& comm, std::span<double> values);
+
+/// Root's doubles on every rank (through broadcast()).
+void broadcast_values(Communicator& comm, std::span<double> values, int root);
+
 /// The group of one process: collectives are copies.
 class SerialCommunicator final : public Communicator {
 public:

@@ -52,8 +52,19 @@ struct GlobalBuildOptions {
     double level_step_growth = 2;
     /// Ranks whose LOD error every brick records, ascending, each in [1, rank], at most 8.
     std::vector<std::uint32_t> lod_ranks = kDefaultLodRanks;
-    /// Called as bricks complete with (bricks done, bricks total, source bytes read).
+    /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
+    /// distributed build, of this rank's bricks.
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
+    /// A distributed build when set (issue 18, docs/cluster.md; collective: every rank calls
+    /// build_global with the same options, its own source and sink). Each rank reads only the
+    /// z-slab of its level-0 rows (plus the borders), the global HOOI sums its products in rank
+    /// order and rank 0 computes the bases; the levels are then built one after the other, each
+    /// rank a contiguous range of every level's rows, the slices a level hands the next in
+    /// temporary files (TMPDIR) and exchanged across range boundaries; the LOD sums of coarse
+    /// bricks are summed, in rank order, by the rank that builds the brick. The same group size
+    /// gives the same bytes; other sizes differ by the summation order only (docs/decisions.md,
+    /// "Distributed model 2"). A group of one equals the single-process build byte for byte.
+    Communicator* communicator = nullptr;
 };
 
 /// The rank the global bases of a `dims` volume have when R = `rank` is asked for: the largest
@@ -64,6 +75,12 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank);
 /// the global HOOI fit per pass and, last, the fit of the final bases. Throws InvalidArgument on
 /// bad options; whatever the source or sink throw.
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options = {});
+
+/// The order in which the single-process build completes its rows (level 0 in chunks of at
+/// most 16 slices, every coarser slice averaged as soon as its pair is in, a row as soon as its
+/// slices with their borders are): the payload order of a model-2 container, which a
+/// distributed writer reproduces. Within a row, bricks follow (y, x).
+std::vector<RowId> global_row_order(const Octree& octree);
 
 /// The LOD-error geometry of one brick along one mode: rows `fine` of the full-resolution
 /// volume (the brick's inner region there) and the interpolation from its block rows, Q = Up P

@@ -14,6 +14,7 @@
 #include <functional>
 #include <vector>
 
+#include "tamr/core/communicator.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/tensor/tensor.hpp"
 #include "tamr/tucker/hooi.hpp"
@@ -32,7 +33,16 @@ struct GlobalHooiOptions {
     Init init = Init::random;
     /// z-slices read at once (memory: X * Y * slab floats).
     std::size_t slab = 32;
-    /// Called after every slab with (pass, passes, slices done in this pass, slices).
+    /// A distributed build (issue 18): each rank of the group streams only the z-slices
+    /// [slices[0], slices[1]) (the ranks' ranges partition the volume); the products, Gram
+    /// matrices and statistics are summed in rank order (sum_in_rank_order), the new bases
+    /// computed by rank 0 alone and broadcast, so every rank ends with the same bits and the
+    /// result depends on the ranks' count only through the summation order. Null: one process
+    /// reading every slice.
+    Communicator* communicator = nullptr;
+    std::array<std::size_t, 2> slices{0, 0};
+    /// Called after every slab with (pass, passes, slices done in this pass, slices; this
+    /// rank's in a distributed build).
     std::function<void(std::size_t, std::size_t, std::size_t, std::size_t)> progress;
 };
 

@@ -22,7 +22,8 @@ namespace tamr {
 
 class DistributedContainerWriter final : public BrickSink {
 public:
-    /// Collective. `row_order`: the payload order of rows (bricked_row_order for model 1). A
+    /// Collective. `row_order`: the payload order of rows (bricked_row_order for model 1,
+    /// global_row_order for model 2). A
     /// row's bricks must all come from one rank. Throws IoError, InvalidArgument (on every rank:
     /// rank 0's failure to create the file is broadcast).
     DistributedContainerWriter(std::filesystem::path path, ContainerHeader header, Communicator& comm,
@@ -37,7 +38,7 @@ public:
     void add_constant_brick(const BrickId& brick, float value, const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
     /// The whole source's range (the builder reduces it over the ranks first).
     void set_range(const ValueRange& range) override { range_ = range; }
-    /// Model 2 is not distributed (yet): throws Unsupported.
+    /// Model 2's bases, the same bytes on every rank (rank 0 writes them).
     void set_bases(std::span<const unsigned char> bases) override;
 
     /// Collective: writes and renames the container. Returns its size in bytes on every rank.

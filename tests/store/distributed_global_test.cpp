@@ -1,0 +1,192 @@
+// Distributed model-2 builds (issue 18): N ranks of one local group (threads, the collectives
+// of core/communicator) build one container. A group of one equals the single-process build
+// byte for byte; a given N gives the same bytes every time; other N differ only by the order
+// in which the global HOOI and the LOD sums add their terms (docs/decisions.md, "Distributed
+// model 2"), which the voxels bound here. tests/apps/mpi_test.sh runs the same under mpirun.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "support/temp_dir.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/store/distributed_writer.hpp"
+#include "tamr/volume/open_volume.hpp"
+
+namespace tamr {
+namespace {
+
+// Dims that no brick edge divides; four levels at inner 16 (six rows at level 0).
+const char* const kVolume = "synthetic:procedural:61,45,95";
+
+GlobalBuildOptions fixed_rank() {
+    GlobalBuildOptions o;
+    o.inner = 16;
+    o.border = 3;
+    o.rank = 8;
+    o.lod_ranks = {4, 8};
+    return o;
+}
+
+GlobalBuildOptions coded() {
+    GlobalBuildOptions o = fixed_rank();
+    o.border = 2;
+    o.rank = 20;
+    o.lod_ranks = {8, 20};
+    o.step.step = 0.004;
+    return o;
+}
+
+BuildReport build_single(const std::filesystem::path& out, const GlobalBuildOptions& options) {
+    auto source = open_volume(kVolume);
+    ContainerWriter writer(out, container_header(source->info(), options));
+    BuildReport r = build_global(*source, writer, options);
+    writer.finish();
+    return r;
+}
+
+// Every rank opens its own source, as ranks of an MPI job do.
+std::vector<BuildReport> build_distributed(int ranks, const std::filesystem::path& out, const GlobalBuildOptions& options) {
+    std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
+    run_local_group(ranks, [&](Communicator& comm) {
+        auto source = open_volume(kVolume);
+        const ContainerHeader header = container_header(source->info(), options);
+        DistributedContainerWriter writer(out, header, comm, global_row_order(header.octree()));
+        GlobalBuildOptions mine = options;
+        mine.communicator = &comm;
+        reports[std::size_t(comm.rank())] = build_global(*source, writer, mine);
+        writer.finish();
+    });
+    return reports;
+}
+
+// The largest and the RMS difference between two containers' voxels over every level,
+// relative to the volume's range.
+std::pair<double, double> voxel_differences(const std::filesystem::path& a, const std::filesystem::path& b) {
+    const auto ra = ContainerReader::open(a), rb = ContainerReader::open(b);
+    const double range = ra->header().range.max - ra->header().range.min;
+    double worst = 0, squares = 0, count = 0;
+    for (std::size_t level = 0; level < ra->header().octree().level_count(); ++level) {
+        ExtractRequest request;
+        request.level = level;
+        const Tensor<float> va = extract_region(*ra, request), vb = extract_region(*rb, request);
+        EXPECT_EQ(va.shape(), vb.shape());
+        for (std::size_t i = 0; i < va.numel(); ++i) {
+            const double e = std::abs(double(va.data()[i]) - vb.data()[i]) / range;
+            worst = std::max(worst, e);
+            squares += e * e;
+        }
+        count += double(va.numel());
+    }
+    return {worst, std::sqrt(squares / count)};
+}
+
+TEST(DistributedGlobalBuild, AGroupOfOneEqualsTheSingleProcessContainerByteForByte) {
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+        test::TempDir dir;
+        const BuildReport single = build_single(dir / "one.tamr", options);
+        const auto reports = build_distributed(1, dir / "group.tamr", options);
+        EXPECT_EQ(test::read_bytes(dir / "group.tamr"), test::read_bytes(dir / "one.tamr"));
+        EXPECT_EQ(reports[0].level0_squared_error, single.level0_squared_error);
+        EXPECT_EQ(reports[0].fits, single.fits);
+        EXPECT_EQ(test::list_dir(dir.path()).size(), 2u);
+    }
+}
+
+class DistributedGlobal : public ::testing::TestWithParam<int> {};
+
+// The bound across N (docs/decisions.md, "Distributed model 2"): the sums differ in their last
+// bits, which moves a few core coefficients across a quantization boundary (one 8-bit log code,
+// or one step of the coded mode): measured at most 1.1e-3 of the range in a voxel, 5e-5 RMS.
+TEST_P(DistributedGlobal, IsReproducibleForItsSizeAndWithinRoundOffOfOneProcess) {
+    const int ranks = GetParam();
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+        test::TempDir dir;
+        const BuildReport single = build_single(dir / "one.tamr", options);
+        const auto first = build_distributed(ranks, dir / "a.tamr", options);
+        build_distributed(ranks, dir / "b.tamr", options);
+        EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << ranks << " ranks, twice";
+        const auto [worst, rms] = voxel_differences(dir / "one.tamr", dir / "a.tamr");
+        std::printf("%d ranks, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", ranks,
+                    options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
+        EXPECT_LT(worst, 5e-3) << ranks << " ranks";
+        EXPECT_LT(rms, 1e-4) << ranks << " ranks";
+        for (const BuildReport& r : first) {
+            // Every rank reports the whole build.
+            EXPECT_EQ(r.range.min, single.range.min);
+            EXPECT_EQ(r.range.max, single.range.max);
+            EXPECT_EQ(r.bricks_per_level, single.bricks_per_level);
+            EXPECT_NEAR(r.level0_squared_error, single.level0_squared_error, 1e-3 * single.level0_squared_error);
+            ASSERT_EQ(r.fits.size(), single.fits.size());
+            for (std::size_t i = 0; i < r.fits.size(); ++i) EXPECT_NEAR(r.fits[i], single.fits[i], 1e-7);
+            EXPECT_EQ(r.payload_bytes, first[0].payload_bytes);
+        }
+        EXPECT_EQ(test::list_dir(dir.path()).size(), 3u);
+    }
+}
+
+// More ranks than level-0 rows (6) at 7: some ranks build nothing at some levels.
+INSTANTIATE_TEST_SUITE_P(Ranks, DistributedGlobal, ::testing::Values(2, 3, 7));
+
+TEST(DistributedGlobalBuild, TheLodErrorsAreThoseOfOneProcess) {
+    test::TempDir dir;
+    build_single(dir / "one.tamr", fixed_rank());
+    build_distributed(3, dir / "three.tamr", fixed_rank());
+    const auto one = ContainerReader::open(dir / "one.tamr"), three = ContainerReader::open(dir / "three.tamr");
+    ASSERT_EQ(one->brick_count(), three->brick_count());
+    std::size_t coarse = 0;
+    for (std::uint64_t i = 0; i < one->brick_count(); ++i) {
+        const BrickEntry& a = one->entry(i);
+        const BrickEntry& b = three->entry(i);
+        ASSERT_EQ(a.brick, b.brick);
+        coarse += a.brick.level > 0;
+        for (std::size_t k = 0; k < 2; ++k) EXPECT_NEAR(a.lod_errors[k], b.lod_errors[k], 1e-4 * (1 + a.lod_errors[k]));
+    }
+    EXPECT_GT(coarse, 0u);
+}
+
+TEST(DistributedGlobalBuild, AnOddInnerEdgeIsRefusedWithSeveralRanks) {
+    test::TempDir dir;
+    GlobalBuildOptions o = fixed_rank();
+    o.inner = 15;
+    try {
+        build_distributed(2, dir / "x.tamr", o);
+        FAIL() << "no error";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("odd"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.tamr"));
+}
+
+// The order the writer reproduces is the order the single-process builder adds its payloads.
+TEST(GlobalRowOrder, IsTheOrderInWhichTheSingleProcessBuilderAddsPayloads) {
+    struct Recorder final : BrickSink {
+        std::vector<RowId> rows;
+        std::mutex mutex;
+        void record(const BrickId& b) {
+            std::lock_guard lock(mutex);
+            const RowId row{b.level, b.position[2]};
+            if (rows.empty() || !(rows.back() == row)) rows.push_back(row);
+        }
+        void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {
+            record(b);
+        }
+        void add_constant_brick(const BrickId& b, float, const std::array<float, kMaxLodRanks>&) override { record(b); }
+        void set_range(const ValueRange&) override {}
+        void set_bases(std::span<const unsigned char>) override {}
+    } recorder;
+    auto source = open_volume("synthetic:procedural:40,30,250");
+    GlobalBuildOptions o = fixed_rank();
+    o.inner = 12;
+    build_global(*source, recorder, o);
+    const auto expected = global_row_order(Octree(source->dims(), o.inner, o.border));
+    EXPECT_EQ(recorder.rows, expected);
+    EXPECT_EQ(expected.size(), 21u + 11 + 6 + 3 + 2 + 1);  // every row of the six levels once
+}
+
+}  // namespace
+}  // namespace tamr
