@@ -107,10 +107,7 @@ public:
         GlobalHooiResult hooi = global_hooi(source_, ranks, options_.hooi);
         report_.times.add("hooi", watch.seconds());
         watch.restart();
-        GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
-        // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
-        // projected onto them, so cores and LOD errors are those of the bases decoded.
-        if (options_.step.step > 0) bases.quantize(octree_);
+        GlobalBases bases = build_bases(hooi);
         const std::vector<unsigned char> bytes = bases.serialize();
         use_bases(hooi, std::move(bases), bytes);
         report_.times.add("bases", watch.seconds());
@@ -163,8 +160,7 @@ public:
         std::vector<unsigned char> bytes;
         GlobalBases bases;
         if (me == 0) {
-            bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
-            if (options_.step.step > 0) bases.quantize(octree_);
+            bases = build_bases(hooi);
             bytes = bases.serialize();
         }
         comm.broadcast(bytes, 0);
@@ -205,6 +201,16 @@ private:
     // At most 16 slices from z, never across a brick row of level 0 (nor, so, of any level).
     std::size_t chunk_at(std::size_t z, std::size_t end) const {
         return std::min({std::size_t(16), end - z, (z / options_.inner + 1) * options_.inner - z});
+    }
+
+    GlobalBases build_bases(const GlobalHooiResult& hooi) const {
+        // One BLAS thread: the block SVDs must not depend on the thread count (issue 18).
+        ScopedBlasThreads single(1);
+        GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+        // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
+        // projected onto them, so cores and LOD errors are those of the bases decoded.
+        if (options_.step.step > 0) bases.quantize(octree_);
+        return bases;
     }
 
     void use_bases(const GlobalHooiResult& hooi, GlobalBases bases, const std::vector<unsigned char>& bytes) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "tamr/core/error.hpp"
+#include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/lapack.hpp"
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tensor/ttm.hpp"
@@ -100,6 +101,7 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
                 source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
             }
             ScopedPhase p(&result.times, "gram");
+            ScopedBlasThreads single(1);  // as below: bits independent of the thread count
             statistics(d[0] * d[1] * c);
             const TensorView<const float> a(data.data(), Shape{d[0], d[1], c});
             const Tensor<double> s1 = gram<float>(a, 0), s2 = gram<float>(a, 1);
@@ -111,6 +113,7 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
         sum_over_ranks(std::span(g1.data(), g1.numel()));
         sum_over_ranks(std::span(g2.data(), g2.numel()));
         ScopedPhase p(&result.times, "eigen");
+        ScopedBlasThreads single(1);  // as below: bits independent of the thread count
         if (root) {
             result.factors[0] = symmetric_eigen_top<double>(g1.view(), r1).vectors;
             result.factors[1] = symmetric_eigen_top<double>(g2.view(), r2).vectors;
@@ -157,6 +160,9 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
         const Tensor<double> core = ttm<double>(z3.view(), 2, result.factors[2].view(), Op::transpose);
         result.fits.push_back(tucker_fit(result.squared_norm, squared_norm<double>(core.view())));
         ScopedPhase p(&result.times, "eigen");
+        // One BLAS thread: threaded reductions (LAPACK's, OpenBLAS's gemv) change the last bits
+        // with the thread count, and the bases must not depend on it (issue 18).
+        ScopedBlasThreads single(1);
         const Tensor<double>* zs[3] = {&z1, &z2, &z3};
         for (std::size_t n = 0; n < 3; ++n) {
             if (root) {

@@ -518,6 +518,19 @@ TEST(Reproducible, TheSameInputAndOptionsGiveTheSameBytesWhateverTheThreadCount)
             else EXPECT_TRUE(bytes == first) << options << ": --threads " << threads << " wrote other bytes than --threads 1";
         }
     }
+    // Model 2 on a volume whose HOOI matrices are large enough for OpenBLAS to thread its
+    // reductions (the eigenvectors differed in their last bits at 2 threads before they ran on one).
+    const auto big = test::run_tamr(dir.path(), "-q synth procedural --size 256,256,256 -o " + (dir / "big.nrrd").string());
+    ASSERT_EQ(big.status, 0) << big.err;
+    std::string first;
+    for (const int threads : {1, 2}) {
+        const auto out = dir / ("big" + std::to_string(threads) + ".tamr");
+        const auto r = test::run_tamr(dir.path(), "-q compress " + (dir / "big.nrrd").string() + " -o " + out.string() +
+                                                      " --model global --threads " + std::to_string(threads));
+        ASSERT_EQ(r.status, 0) << r.err;
+        if (first.empty()) first = test::read_bytes(out);
+        else EXPECT_TRUE(test::read_bytes(out) == first) << "model 2, 256^3: --threads 2 wrote other bytes than --threads 1";
+    }
 }
 
 }  // namespace

@@ -12,6 +12,13 @@
 namespace tamr {
 namespace {
 
+// Rank r's value of element i in SumInRankOrderAddsInRankOrderOnEveryRank: summed in rank
+// order the small terms survive, in reverse order they are lost.
+double order_sensitive(int r, std::size_t i) {
+    const double base[4] = {1e16, -1e16, 1.0, 1e-16};
+    return base[r] * double(1 + i % 7);
+}
+
 TEST(LocalGroup, ReductionsBroadcastAndGatherGiveEveryRankTheSameAnswer) {
     constexpr int kRanks = 4;
     std::atomic<int> checked{0};
@@ -68,6 +75,47 @@ TEST(LocalGroup, ExchangeDeliversEachPairsBytes) {
         comm.exchange(send, receive);
         for (int p = 0; p < kRanks; ++p)
             EXPECT_EQ(in[std::size_t(p)], std::vector<unsigned char>(std::size_t(p + r), static_cast<unsigned char>(10 * p + r)));
+    });
+}
+
+// Values whose sum depends on the order of the additions: rank order must give ((v0 + v1) + v2)
+// + v3 on every rank, bit for bit, for lengths that do not split evenly (and shorter than N).
+TEST(LocalGroup, SumInRankOrderAddsInRankOrderOnEveryRank) {
+    constexpr int kRanks = 4;
+    for (const std::size_t length : {std::size_t(0), std::size_t(3), std::size_t(10), std::size_t(1001)}) {
+        const auto value = order_sensitive;
+        std::vector<double> expected(length);
+        for (std::size_t i = 0; i < length; ++i) {
+            double total = value(0, i);
+            for (int r = 1; r < kRanks; ++r) total += value(r, i);
+            expected[i] = total;
+        }
+        run_local_group(kRanks, [&](Communicator& comm) {
+            std::vector<double> mine(length);
+            for (std::size_t i = 0; i < length; ++i) mine[i] = value(comm.rank(), i);
+            sum_in_rank_order(comm, mine);
+            for (std::size_t i = 0; i < length; ++i) ASSERT_EQ(mine[i], expected[i]) << "element " << i << " of " << length;
+        });
+    }
+    // Another order gives other bits for these values: the test can tell orders apart.
+    for (std::size_t i = 0; i < 7; ++i) {
+        const double reversed = ((order_sensitive(3, i) + order_sensitive(2, i)) + order_sensitive(1, i)) + order_sensitive(0, i);
+        const double ordered = ((order_sensitive(0, i) + order_sensitive(1, i)) + order_sensitive(2, i)) + order_sensitive(3, i);
+        EXPECT_NE(reversed, ordered) << i;
+    }
+}
+
+TEST(LocalGroup, BroadcastValuesCopiesTheRootsDoubles) {
+    run_local_group(3, [&](Communicator& comm) {
+        std::vector<double> v(5, double(comm.rank()));
+        broadcast_values(comm, v, 1);
+        EXPECT_EQ(v, std::vector<double>(5, 1.0));
+        // A root that sends another count than a rank expects: that rank throws.
+        std::vector<double> other(comm.rank() == 1 ? 3 : 2);
+        if (comm.rank() == 1)
+            broadcast_values(comm, other, 1);
+        else
+            EXPECT_THROW(broadcast_values(comm, other, 1), Error);
     });
 }
 
