@@ -152,6 +152,13 @@ if(TAMR_BUILD_APPS AND TAMR_WITH_MPI)
   set_tests_properties(mpi.MpirunBuildsTheSingleProcessContainer PROPERTIES LABELS mpi TIMEOUT 300 RUN_SERIAL TRUE)
 endif()
 
+# A tiled build within an address-space limit (ulimit -v): not under the sanitizers.
+if(TAMR_BUILD_APPS AND NOT TAMR_SANITIZE)
+  add_test(NAME memory.TiledBuildWithinAnAddressSpaceLimit
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/memory_bound_test.sh $<TARGET_FILE:tamr>)
+  set_tests_properties(memory.TiledBuildWithinAnAddressSpaceLimit PROPERTIES LABELS memory TIMEOUT 300)
+endif()
+
 # The installed package from outside: install this build, build tests/package against it, run.
 if(TAMR_BUILD_APPS)
   add_test(NAME package.OutsideProjectBuildsAgainstTheInstall

@@ -131,18 +131,8 @@ ValueRange shared_value_range(const SourceFactory& open, Communicator* comm) {
     // As VolumeSource::value_range: a range the header states wins (every rank reads it alike).
     if (source->info().range) return *source->info().range;
     const std::size_t depth = source->dims()[2], ranks = std::size_t(comm->size()), me = std::size_t(comm->rank());
-    const std::size_t begin = depth * me / ranks, end = depth * (me + 1) / ranks;
-    const std::size_t chunk = source->slab_depth_for(std::size_t(64) << 20);
-    double range[2] = {INFINITY, INFINITY};  // min, -max
-    std::vector<float> slab;
-    for (std::size_t z = begin; z < end; z += chunk) {
-        const std::size_t n = std::min(chunk, end - z);
-        slab.resize(source->dims()[0] * source->dims()[1] * n);
-        source->read_slab(z, n, slab);
-        const auto [lo, hi] = std::minmax_element(slab.begin(), slab.end());
-        range[0] = std::min(range[0], double(*lo));
-        range[1] = std::min(range[1], -double(*hi));
-    }
+    const ValueRange mine = source->scan_range(depth * me / ranks, depth * (me + 1) / ranks);
+    double range[2] = {mine.min, -mine.max};
     comm->min(range);
     return {range[0], -range[1]};
 }

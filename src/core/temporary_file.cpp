@@ -39,6 +39,26 @@ std::filesystem::path reserve_temporary_file(const std::filesystem::path& path) 
     return temporary;
 }
 
+void write_fully_at(int fd, const void* data, std::size_t size, std::uint64_t offset, const std::string& what) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    while (size > 0) {
+        const ssize_t n = ::pwrite(fd, p, size, static_cast<off_t>(offset));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) throw IoError("cannot write " + what + ": " + (n == 0 ? std::string("no progress") : std::strerror(errno)));
+        p += n, offset += std::uint64_t(n), size -= std::size_t(n);
+    }
+}
+
+void read_fully_at(int fd, void* data, std::size_t size, std::uint64_t offset, const std::string& what) {
+    auto* p = static_cast<unsigned char*>(data);
+    while (size > 0) {
+        const ssize_t n = ::pread(fd, p, size, static_cast<off_t>(offset));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) throw IoError("cannot read " + what + ": " + (n == 0 ? std::string("short file") : std::strerror(errno)));
+        p += n, offset += std::uint64_t(n), size -= std::size_t(n);
+    }
+}
+
 void sync_parent_directory(const std::filesystem::path& file) {
     const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
     const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);

@@ -99,7 +99,6 @@ public:
             w.max_border = o.border;
             w.wx = w.dims[0];
             w.wy = w.dims[1];
-            w.reserve(w.dims[2]);
             windows_.push_back(std::move(w));
             next_row_.push_back(0);
             report_.bricks_per_level.push_back(octree_.brick_count(l));
@@ -118,6 +117,9 @@ public:
         const Dims3 d = source_.dims();
         const std::size_t chunk = std::max<std::size_t>(1, options_.inner);
         const std::size_t slice = d[0] * d[1];
+        // The whole-plane windows of every level, reserved here, not for a tiled build: their
+        // room for a wide plane is what tiling avoids (a 16384^2 plane: 64 GB of level 0 alone).
+        for (SliceWindow& level : windows_) level.reserve(level.dims[2]);
         SliceWindow& w = windows_[0];
         for (std::size_t z = 0; z < d[2]; z += chunk) {
             const std::size_t n = std::min(chunk, d[2] - z);

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "tamr/core/error.hpp"
+#include "tamr/core/temporary_file.hpp"
 
 namespace tamr::detail {
 
@@ -49,76 +50,77 @@ void SliceFile::for_runs(std::size_t z, std::size_t x0, std::size_t y0, std::siz
 
 void SliceFile::write_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, const float* data) {
     for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
-        auto* p = reinterpret_cast<const unsigned char*>(data + wx * row);
-        for (std::size_t size = floats * sizeof(float); size > 0;) {
-            const ssize_t n = ::pwrite(fd_, p, size, static_cast<off_t>(offset));
-            if (n < 0 && errno == EINTR) continue;
-            if (n <= 0) throw IoError(std::string("cannot write a temporary file (TMPDIR): ") + std::strerror(errno));
-            p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-        }
+        write_fully_at(fd_, data + wx * row, floats * sizeof(float), offset, "a temporary file (TMPDIR)");
     });
 }
 
 void SliceFile::read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
     for_runs(z, x0, y0, wx, wy, [&](std::uint64_t offset, std::size_t row, std::size_t floats) {
-        auto* p = reinterpret_cast<unsigned char*>(out + wx * row);
-        for (std::size_t size = floats * sizeof(float); size > 0;) {
-            const ssize_t n = ::pread(fd_, p, size, static_cast<off_t>(offset));
-            if (n < 0 && errno == EINTR) continue;
-            if (n <= 0) throw IoError("cannot read back a temporary file of a level-by-level build");
-            p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-        }
+        read_fully_at(fd_, out + wx * row, floats * sizeof(float), offset, "back a temporary file (TMPDIR)");
     });
 }
 
 void LevelInput::read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out) {
     if (own && z >= own->first() && z < own->end()) return own->read_rect(z, x0, y0, wx, wy, out);
-    for (const auto& [first, slices] : received)
-        if (z >= first && (z - first) * plane < slices.size()) {
-            const float* s = slices.data() + (z - first) * plane;
-            for (std::size_t y = 0; y < wy; ++y) std::copy_n(s + width * (y0 + y) + x0, wx, out + wx * y);
-            return;
-        }
+    for (const Range& r : received_ranges)
+        if (z >= r.first && z < r.second) return received->read_rect(z, x0, y0, wx, wy, out);
     throw Error("level-by-level build: slice " + std::to_string(z) + " of a level reached no rank");
 }
 
 LevelInput exchange_level_slices(Communicator& comm, const Octree& octree, std::size_t l, SliceFile& mine) {
     const int ranks = comm.size(), me = comm.rank();
     const Dims3& d = octree.level_dims(l);
-    const auto [a, b] = level_rows(octree.grid(l)[2], ranks, me);
-    LevelInput in;
-    in.own = &mine;
-    in.plane = d[0] * d[1];
-    in.width = d[0];
-    const std::size_t parent_rows = octree.grid(l - 1)[2];
+    const std::size_t plane = d[0] * d[1];
+    const std::size_t rows = octree.grid(l)[2], parent_rows = octree.grid(l - 1)[2];
     const auto overlap = [](Range x, Range y) {
         const std::size_t begin = std::max(x.first, y.first), end = std::min(x.second, y.second);
         return Range{begin, std::max(begin, end)};
     };
+    // What rank p sends rank q: the slices p's rows of level l - 1 produced that q's rows read.
+    const auto piece = [&](int p, int q) {
+        if (p == q) return Range{0, 0};
+        const auto [pa, pb] = level_rows(parent_rows, ranks, p);
+        const auto [qa, qb] = level_rows(rows, ranks, q);
+        return overlap(produced_slices(octree, l, pa, pb), needed_slices(octree, l, qa, qb));
+    };
+    // Rounds of one slice per pair; every rank computes the same count.
+    std::size_t rounds = 0;
+    for (int p = 0; p < ranks; ++p)
+        for (int q = 0; q < ranks; ++q) rounds = std::max(rounds, piece(p, q).second - piece(p, q).first);
+    LevelInput in;
+    in.own = &mine;
+    const auto [a, b] = level_rows(rows, ranks, me);
+    const Range needed = needed_slices(octree, l, a, b);
+    for (int p = 0; p < ranks; ++p)
+        if (const Range r = piece(p, me); r.second > r.first) in.received_ranges.push_back(r);
+    if (!in.received_ranges.empty()) in.received = std::make_unique<SliceFile>(d[0], d[1], needed.first, needed.second - needed.first);
     const auto group = static_cast<std::size_t>(ranks);
     std::vector<std::vector<float>> outgoing(group), incoming(group);
     std::vector<std::span<const unsigned char>> send(group);
     std::vector<std::span<unsigned char>> receive(group);
-    std::vector<std::size_t> first(group, 0);
-    const Range produced{mine.first(), mine.end()};
-    for (int q = 0; q < ranks; ++q) {
-        const std::size_t k = std::size_t(q);
-        if (q == me) continue;
-        const auto [qa, qb] = level_rows(octree.grid(l)[2], ranks, q);
-        const auto piece = overlap(produced, needed_slices(octree, l, qa, qb));
-        outgoing[k].resize((piece.second - piece.first) * in.plane);
-        for (std::size_t z = piece.first; z < piece.second; ++z)
-            mine.read_rect(z, 0, 0, d[0], d[1], outgoing[k].data() + (z - piece.first) * in.plane);
-        send[k] = {reinterpret_cast<const unsigned char*>(outgoing[k].data()), outgoing[k].size() * sizeof(float)};
-        const auto [pa, pb] = level_rows(parent_rows, ranks, q);
-        const auto from = overlap(produced_slices(octree, l, pa, pb), needed_slices(octree, l, a, b));
-        first[k] = from.first;
-        incoming[k].resize((from.second - from.first) * in.plane);
-        receive[k] = {reinterpret_cast<unsigned char*>(incoming[k].data()), incoming[k].size() * sizeof(float)};
+    for (std::size_t k = 0; k < rounds; ++k) {
+        for (int q = 0; q < ranks; ++q) {
+            const std::size_t i = std::size_t(q);
+            const Range out = piece(me, q), from = piece(q, me);
+            send[i] = {};
+            receive[i] = {};
+            if (out.first + k < out.second) {
+                outgoing[i].resize(plane);
+                mine.read_rect(out.first + k, 0, 0, d[0], d[1], outgoing[i].data());
+                send[i] = {reinterpret_cast<const unsigned char*>(outgoing[i].data()), plane * sizeof(float)};
+            }
+            if (from.first + k < from.second) {
+                incoming[i].resize(plane);
+                receive[i] = {reinterpret_cast<unsigned char*>(incoming[i].data()), plane * sizeof(float)};
+            }
+        }
+        comm.exchange(send, receive);
+        for (int p = 0; p < ranks; ++p) {
+            const Range from = piece(p, me);
+            if (from.first + k < from.second)
+                in.received->write_rect(from.first + k, 0, 0, d[0], d[1], incoming[std::size_t(p)].data());
+        }
     }
-    comm.exchange(send, receive);
-    for (std::size_t k = 0; k < group; ++k)
-        if (!incoming[k].empty()) in.received.emplace_back(first[k], std::move(incoming[k]));
     return in;
 }
 

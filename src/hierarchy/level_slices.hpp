@@ -6,6 +6,7 @@
 // their neighbours' rows read across the range boundaries (exchange_level_slices), so no rank
 // re-reads anything and no slice is produced twice.
 #include <cstddef>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -49,19 +50,20 @@ private:
     int fd_ = -1;
 };
 
-/// Level l's slices a rank's rows need: its own SliceFile's, and the others' sent to it.
+/// Level l's slices a rank's rows need: its own SliceFile's, and the others' sent to it (kept
+/// in a SliceFile of their own: memory does not grow with what neighbours send).
 struct LevelInput {
     SliceFile* own = nullptr;
-    std::vector<std::pair<std::size_t, std::vector<float>>> received;  // first slice, whole slices
-    std::size_t plane = 0;
-    std::size_t width = 0;
+    std::unique_ptr<SliceFile> received;
+    std::vector<Range> received_ranges;
 
     /// The rectangle [x0, x0 + wx) x [y0, y0 + wy) of slice z; throws Error when no rank has it.
     void read_rect(std::size_t z, std::size_t x0, std::size_t y0, std::size_t wx, std::size_t wy, float* out);
 };
 
 /// Collective, before level l (>= 1) starts: every rank sends the slices of `mine` (what its
-/// rows of level l - 1 produced) that other ranks' rows of level l need, and gets those it needs.
+/// rows of level l - 1 produced) that other ranks' rows of level l need, and gets those it needs,
+/// one slice per pair of ranks at a time (memory: a slice per neighbour).
 LevelInput exchange_level_slices(Communicator& comm, const Octree& octree, std::size_t l, SliceFile& mine);
 
 }  // namespace tamr::detail

@@ -225,15 +225,7 @@ ContainerWriter::~ContainerWriter() {
 }
 
 void ContainerWriter::write_at(std::uint64_t offset, const void* data, std::size_t size) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    while (size > 0) {
-        const ssize_t n = ::pwrite(fd_, p, size, static_cast<off_t>(offset));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) throw IoError("cannot write " + temporary_.string() + ": " + std::strerror(errno));
-        p += n;
-        offset += static_cast<std::uint64_t>(n);
-        size -= static_cast<std::size_t>(n);
-    }
+    write_fully_at(fd_, data, size, offset, temporary_.string());
 }
 
 void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,

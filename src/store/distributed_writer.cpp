@@ -39,24 +39,6 @@ std::vector<unsigned char> on_root(Communicator& comm, int root, const std::func
     return status;
 }
 
-void write_all(int fd, const unsigned char* p, std::size_t size, std::uint64_t offset, const std::filesystem::path& name) {
-    while (size > 0) {
-        const ssize_t n = ::pwrite(fd, p, size, static_cast<off_t>(offset));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) throw IoError("cannot write " + name.string() + ": " + std::strerror(errno));
-        p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-    }
-}
-
-void read_all(int fd, unsigned char* p, std::size_t size, std::uint64_t offset, const std::string& name) {
-    while (size > 0) {
-        const ssize_t n = ::pread(fd, p, size, static_cast<off_t>(offset));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) throw IoError("cannot read " + name + ": " + (n == 0 ? std::string("short file") : std::strerror(errno)));
-        p += n, offset += std::uint64_t(n), size -= std::size_t(n);
-    }
-}
-
 }  // namespace
 
 DistributedContainerWriter::DistributedContainerWriter(std::filesystem::path path, ContainerHeader header, Communicator& comm,
@@ -96,7 +78,7 @@ void DistributedContainerWriter::add_brick(const BrickId& brick, std::span<const
         spooled_ += payload.size();
         entries_.push_back(e);
     }
-    write_all(spool_, payload.data(), payload.size(), e.offset, "a temporary file next to " + path_.string());
+    write_fully_at(spool_, payload.data(), payload.size(), e.offset, "a temporary file next to " + path_.string());
 }
 
 void DistributedContainerWriter::add_constant_brick(const BrickId& brick, float value,
@@ -155,8 +137,8 @@ std::uint64_t DistributedContainerWriter::finish() {
             const std::uint64_t place = std::uint64_t(kContainerHeaderBytes) + cursor[row_of(e)];
             cursor[row_of(e)] += e.size;
             buffer.resize(e.size);
-            read_all(spool_, buffer.data(), buffer.size(), e.offset, "this rank's payloads");
-            write_all(out, buffer.data(), buffer.size(), place, temporary_);
+            read_fully_at(spool_, buffer.data(), buffer.size(), e.offset, "this rank's payloads");
+            write_fully_at(out, buffer.data(), buffer.size(), place, temporary_.string());
             e.offset = place;
         }
         if (::fsync(out) != 0) throw IoError("cannot flush " + temporary_.string() + ": " + std::strerror(errno));

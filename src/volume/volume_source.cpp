@@ -75,20 +75,27 @@ Tensor<float> VolumeSource::read_all() {
 ValueRange VolumeSource::value_range(const std::function<void(std::size_t, std::size_t)>& progress) {
     if (info_.range) return *info_.range;
     if (scanned_range_) return *scanned_range_;
+    const ValueRange r = scan_range(0, info_.dims[2], progress);
+    scanned_range_ = info_.voxels() ? r : ValueRange{};
+    return *scanned_range_;
+}
+
+ValueRange VolumeSource::scan_range(std::size_t z0, std::size_t z1, const std::function<void(std::size_t, std::size_t)>& progress) {
+    if (z0 > z1 || z1 > info_.dims[2]) throw InvalidArgument(name_ + ": slices [" + std::to_string(z0) + ", " + std::to_string(z1) + ") outside the volume");
     const std::size_t depth = slab_depth_for(std::size_t{64} << 20);
-    std::vector<float> slab(info_.slice_voxels() * depth);
+    std::vector<float> slab(info_.slice_voxels() * std::min(depth, std::max<std::size_t>(1, z1 - z0)));
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (std::size_t z = 0; z < info_.dims[2]; z += depth) {
-        const std::size_t d = std::min(depth, info_.dims[2] - z);
-        read_slab(z, d, slab);
+    for (std::size_t z = z0; z < z1; z += depth) {
+        const std::size_t d = std::min(depth, z1 - z);
         const std::size_t count = info_.slice_voxels() * d;
+        read_slab(z, d, std::span(slab).first(count));
+        if (count == 0) continue;
         const auto [mn, mx] = std::minmax_element(slab.begin(), slab.begin() + static_cast<std::ptrdiff_t>(count));
         lo = std::min(lo, static_cast<double>(*mn));
         hi = std::max(hi, static_cast<double>(*mx));
-        if (progress) progress(z + d, info_.dims[2]);
+        if (progress) progress(z + d - z0, z1 - z0);
     }
-    scanned_range_ = info_.voxels() ? ValueRange{lo, hi} : ValueRange{};
-    return *scanned_range_;
+    return {lo, hi};
 }
 
 ValueRange VolumeSource::finite_range() {

@@ -47,6 +47,15 @@ TEST(VolumeSource, SlabsAndBoxesAtOddOffsetsMatchTheVolume) {
     const ValueRange r = source->value_range();
     EXPECT_EQ(r.min, 0);
     EXPECT_EQ(r.max, 12 + 1000 + 80000);
+    // Parts of the z range (a distributed build's shares) combine to the whole range.
+    const ValueRange low = source->scan_range(0, 4), high = source->scan_range(4, 9);
+    EXPECT_EQ(low.min, 0);
+    EXPECT_EQ(low.max, 12 + 1000 + 30000);
+    EXPECT_EQ(high.min, 40000);
+    EXPECT_EQ(high.max, r.max);
+    const ValueRange none = source->scan_range(3, 3);
+    EXPECT_GT(none.min, none.max);  // neutral for a min/max over parts
+    EXPECT_THROW(source->scan_range(2, 10), InvalidArgument);
     EXPECT_THROW(source->read_slab(8, 2, slab), InvalidArgument);
     EXPECT_THROW(source->read_box(Box{{0, 0, 0}, {14, 1, 1}}, b), InvalidArgument);
 }

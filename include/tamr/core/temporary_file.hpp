@@ -4,7 +4,10 @@
 // never share a temporary file, and none truncates a file it did not create (docs/format.md,
 // "Writing"). A writer killed by SIGKILL leaves its temporary file behind under that pattern.
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
+#include <string>
 
 namespace tamr {
 
@@ -19,5 +22,13 @@ std::filesystem::path reserve_temporary_file(const std::filesystem::path& path);
 /// fsyncs the directory that holds `file`: a rename is durable only once the directory entry is
 /// on disk. File systems that cannot sync a directory (EINVAL) are accepted. Throws IoError.
 void sync_parent_directory(const std::filesystem::path& file);
+
+/// Writes all `size` bytes at `offset` of descriptor `fd` (pwrite, again after EINTR or a short
+/// write). Throws IoError("cannot write <what>: <reason>").
+void write_fully_at(int fd, const void* data, std::size_t size, std::uint64_t offset, const std::string& what);
+
+/// Reads all `size` bytes at `offset` of `fd` (pread, again after EINTR or a short read); a file
+/// that ends first is an error. Throws IoError("cannot read <what>: <reason>").
+void read_fully_at(int fd, void* data, std::size_t size, std::uint64_t offset, const std::string& what);
 
 }  // namespace tamr

@@ -52,6 +52,11 @@ public:
     /// (slices done, slices total).
     ValueRange value_range(const std::function<void(std::size_t, std::size_t)>& progress = {});
 
+    /// The min and max of slices [z0, z1) by one streaming pass (not cached, the header not
+    /// consulted): {+inf, -inf} for no slices, ready for a min/max over parts (a distributed
+    /// build's ranks scan their shares). `progress` gets (slices done, slices in the range).
+    ValueRange scan_range(std::size_t z0, std::size_t z1, const std::function<void(std::size_t, std::size_t)>& progress = {});
+
     /// Slab depth whose float buffer stays within `bytes` (at least 1).
     std::size_t slab_depth_for(std::size_t bytes) const;
 

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# A tiled model-1 build stays within its budget in address space too (issue 18): a 4096^2 plane
+# under `ulimit -v` 600 MB, --memory 64MiB. The untiled windows of that plane would reserve
+# ~620 MB of room up front (a 16384^2 plane: 64 GB), which the tiled build must not do — it did,
+# and ran out of memory at once. Run by ctest as memory.TiledBuildWithinAnAddressSpaceLimit
+# (not under the sanitizers, whose shadow memory needs more address space than the limit).
+#   tests/apps/memory_bound_test.sh TAMR
+set -euo pipefail
+tamr=$1
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+( ulimit -v 600000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide.tamr" --memory 64MiB -q --threads 2 >/dev/null ) ||
+  { echo "FAIL: the tiled build of a 4096^2 plane did not run within 600 MB of address space" >&2; exit 1; }
+"$tamr" info "$work/wide.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the container does not open" >&2; exit 1; }
+echo "a tiled 4096^2 build ran within 600 MB of address space"
