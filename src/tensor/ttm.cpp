@@ -10,8 +10,7 @@ namespace tamr {
 
 namespace {
 
-// Per-slice GEMMs smaller than this run on the thread pool with one BLAS thread each;
-// bigger ones run one after another on all BLAS threads.
+// Per-slice GEMMs smaller than this are one task each; bigger ones are cut into row blocks.
 constexpr double kSliceParallelFlops = 64.0 * 1024 * 1024;
 // First and last mode products are cut into blocks of at least this many columns (rows).
 constexpr std::size_t kMinBlock = 512;
@@ -87,19 +86,29 @@ void ttm(TensorView<const T> a, std::size_t mode, TensorView<const T> m, Op op, 
         }
         return;
     }
-    // Middle modes: slice t of A is L x I; out_t (L x J) = A_t * op(m)^T.
+    // Middle modes: slice t of A is L x I; out_t (L x J) = A_t * op(m)^T, always on
+    // single-threaded BLAS (as the first and last modes: multithreaded BLAS cuts the output
+    // where its thread count says, and its kernels round differently at the cuts). A slice
+    // under 64 MFLOP is one task; a bigger one is cut into min(L / 512, 32) blocks of rows fixed
+    // by the shape. Tasks run on the pool where it has more than one thread.
     const Op op_rhs = op == Op::none ? Op::transpose : Op::none;
-    auto slice = [&](std::size_t t) {
-        TensorView<const T> a_t(a.data() + t * lead * in_dim, Shape{lead, in_dim});
-        TensorView<T> out_t(out.data() + t * lead * out_dim, Shape{lead, out_dim});
+    const double slice_flops = 2.0 * static_cast<double>(lead * in_dim * out_dim);
+    const std::size_t row_blocks =
+        slice_flops < kSliceParallelFlops ? 1 : std::max<std::size_t>(1, std::min(lead / kMinBlock, kBlocks));
+    auto task = [&](std::size_t k) {
+        const std::size_t t = k / row_blocks, b = k % row_blocks;
+        const std::size_t begin = lead * b / row_blocks, end = lead * (b + 1) / row_blocks;
+        const std::size_t strides[] = {1, lead};
+        TensorView<const T> a_t(a.data() + t * lead * in_dim + begin, Shape{end - begin, in_dim}, strides);
+        TensorView<T> out_t(out.data() + t * lead * out_dim + begin, Shape{end - begin, out_dim}, strides);
         gemm<T>(Op::none, op_rhs, T(1), a_t, m, T(0), out_t);
     };
-    const double slice_flops = 2.0 * static_cast<double>(lead * in_dim * out_dim);
-    if (may_fan_out && trail >= 2 * pool.size() && slice_flops < kSliceParallelFlops) {
-        ScopedBlasThreads single(1);
-        pool.parallel_for(trail, slice);
+    const std::size_t tasks = trail * row_blocks;
+    ScopedBlasThreads single(1);
+    if (may_fan_out && tasks >= 2) {
+        pool.parallel_for(tasks, task);
     } else {
-        for (std::size_t t = 0; t < trail; ++t) slice(t);
+        for (std::size_t k = 0; k < tasks; ++k) task(k);
     }
 }
 

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "support/planted.hpp"
+#include "tamr/core/thread_pool.hpp"
+#include "tamr/tensor/blas.hpp"
 
 namespace tamr {
 namespace {
@@ -55,6 +59,28 @@ TYPED_TEST(TtmTest, EveryModeOfOrderThreeAndFourEqualsTheNaiveLoop) {
                     << "shape " << shape.to_string() << " mode " << mode;
             }
     }
+}
+
+// A middle mode whose slices exceed 64 MFLOP (1100 x 1024 times 32 columns) is cut into row
+// blocks fixed by the shape: right, and the same bits whatever the pool's thread count (it
+// used to run on multithreaded BLAS, whose cuts moved with the threads; issue 18).
+TEST(Ttm, BigMiddleModeSlicesGiveTheSameBitsWhateverTheThreads) {
+    const Tensor<float> a = test::random_tensor<float>(Shape{1100, 1024, 2}, 5);
+    const Tensor<float> m = test::random_tensor<float>(Shape{1024, 32}, 6);
+    const std::size_t threads = default_thread_pool().size();
+    const int blas = blas_threads();
+    set_default_thread_count(1);  // as --threads 1 does: the pool and BLAS
+    set_blas_threads(1);
+    const Tensor<float> one = ttm<float>(a.view(), 1, m.view(), Op::transpose);
+    set_default_thread_count(3);
+    set_blas_threads(3);
+    const Tensor<float> three = ttm<float>(a.view(), 1, m.view(), Op::transpose);
+    set_default_thread_count(threads);
+    set_blas_threads(blas);
+    ASSERT_EQ(one.shape(), (Shape{1100, 32, 2}));
+    EXPECT_TRUE(std::equal(one.data(), one.data() + one.numel(), three.data()));
+    const Tensor<float> slow = naive_ttm(a, 1, m, Op::transpose);
+    EXPECT_LT(test::max_abs_difference<float>(one.view(), slow.view()), 1e-3);
 }
 
 TYPED_TEST(TtmTest, MismatchedMatrixOrResultIsRejected) {
