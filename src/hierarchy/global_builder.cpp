@@ -838,7 +838,10 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank) {
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
     GlobalBuilder builder(source, sink, options);
-    return options.communicator ? builder.run_levels(*options.communicator) : builder.run();
+    // A group of one streams, as one process: the same bytes (DistributedGlobalBuild.*), and
+    // the coarse bricks' LOD sums are dropped as their rows complete instead of held until
+    // level 0 ends.
+    return options.communicator && options.communicator->size() > 1 ? builder.run_levels(*options.communicator) : builder.run();
 }
 
 std::vector<RowId> global_row_order(const Octree& octree) {

@@ -63,7 +63,9 @@ struct GlobalBuildOptions {
     /// temporary files (TMPDIR) and exchanged across range boundaries; the LOD sums of coarse
     /// bricks are summed, in rank order, by the rank that builds the brick. The same group size
     /// gives the same bytes; other sizes differ by the summation order only (docs/decisions.md,
-    /// "Distributed model 2"). A group of one equals the single-process build byte for byte.
+    /// "Distributed model 2"). A group of one is built as by one process (streamed), byte for
+    /// byte. Memory per rank: about (inner + 2 border + 16) slices of each level's whole plane,
+    /// and the LOD sums of every coarse brick its slab reaches, held until level 0 ends.
     Communicator* communicator = nullptr;
 };
 
