@@ -14,8 +14,8 @@ moving the exchanged and written bytes at the given bandwidths.
 
 Model 2 (src/hierarchy/global_builder.cpp, run_levels) charges each HOOI pass and the build pass
 the measured nanoseconds per voxel of the busiest rank's slab (ranks own level-0 rows), rank 0
-the eigenproblems of every pass (Gram of Z_n's unfolding, I_n^2 R^2 multiply-adds, and a
-symmetric tridiagonal reduction, 4/3 I_n^3 flops, at --gflops), and counts the bytes moved: the
+the eigenproblems of every pass (leading_mode_pairs: the Gram of the smaller side of Z_n's
+unfolding and its tridiagonal reduction, at --gflops), and counts the bytes moved: the
 ordered sums of Z1, Z2, Z3 (a reduce-scatter and an all-gather, 2 (N-1)/N of their size per
 rank), the bases' broadcast, and the LOD sums a rank sends for coarse bricks it does not build.
 
@@ -97,7 +97,15 @@ def model_global(dims, inner, border, rank, passes, ranks, dtype_bytes, hooi_ns,
     busiest_slices = max(e - b for b, e in fine)
     # Compute: the busiest slab, every pass; rank 0's eigenproblems, every pass.
     t_hooi = passes * busiest_slices * plane * hooi_ns * 1e-9
-    eigen_flops = sum(2 * dims[n] ** 2 * r[(n + 1) % 3] * r[(n + 2) % 3] + 4 / 3 * dims[n] ** 3 for n in range(3))
+    # leading_mode_pairs: the smaller side's Gram (I_n x I_n, or P x P with P the other ranks'
+    # product when I_n > P, then U = Z V S^-1 and Gram-Schmidt) and its tridiagonal reduction.
+    eigen_flops = 0
+    for n in range(3):
+        i, q = dims[n], r[(n + 1) % 3] * r[(n + 2) % 3]
+        if i <= q:
+            eigen_flops += 2 * i * i * q + 4 / 3 * i ** 3
+        else:
+            eigen_flops += 2 * i * q * q + 4 / 3 * q ** 3 + 2 * i * q * r[n] + 2 * i * r[n] ** 2
     t_eigen = passes * eigen_flops / (gflops * 1e9)
     t_build = busiest_slices * plane * build_ns * 1e-9
     # Communication per rank: the HOOI's ordered sums, the bases, the LOD sums sent.

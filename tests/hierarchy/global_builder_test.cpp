@@ -15,6 +15,7 @@
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tensor/ttm.hpp"
+#include "tamr/tensor/unfolding.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/volume/synthetic.hpp"
 
@@ -72,6 +73,32 @@ TEST(MipmapRows, AveragesPairsAndKeepsAnOddLastRow) {
     EXPECT_DOUBLE_EQ(m(0, 0), 0.5);
     EXPECT_DOUBLE_EQ(m(1, 1), 10 + 6.5);
     EXPECT_DOUBLE_EQ(m(2, 0), 16.0);
+}
+
+// HOOI's update from the small side (I_n > P) equals the eigenpairs of the I_n x I_n Gram:
+// the same values, the same vectors up to sign; a rank-deficient unfolding falls back to it.
+TEST(GlobalHooi, LeadingModePairsFromTheSmallSideEqualTheGramsEigenpairs) {
+    for (const auto& [shape, mode] : {std::pair{Shape{50, 4, 5}, std::size_t(0)}, std::pair{Shape{4, 60, 3}, std::size_t(1)},
+                                      std::pair{Shape{3, 4, 70}, std::size_t(2)}}) {
+        const Tensor<double> z = test::random_tensor<double>(shape, 7 + mode);
+        const std::size_t count = 6;
+        const EigenPairs<double> fast = leading_mode_pairs(z, mode, count);
+        const Tensor<double> g = gram<double>(z.view(), mode);
+        const EigenPairs<double> slow = symmetric_eigen_top<double>(g.view(), count);
+        EXPECT_LT(test::orthonormality_error(fast.vectors), 1e-12) << "mode " << mode;
+        for (std::size_t j = 0; j < count; ++j) {
+            EXPECT_NEAR(fast.values[j], slow.values[j], 1e-10 * slow.values[0]) << "mode " << mode << " pair " << j;
+            double dot = 0;
+            for (std::size_t r = 0; r < shape[mode]; ++r) dot += fast.vectors(r, j) * slow.vectors(r, j);
+            EXPECT_NEAR(std::abs(dot), 1.0, 1e-8) << "mode " << mode << " pair " << j;
+        }
+    }
+    // Every column alike: one nonzero singular value, the others zero.
+    Tensor<double> flat(Shape{40, 2, 2});
+    for (std::size_t i = 0; i < flat.numel(); ++i) flat.data()[i] = double(i % 40) + 1;
+    const EigenPairs<double> pairs = leading_mode_pairs(flat, 0, 3);
+    EXPECT_LT(test::orthonormality_error(pairs.vectors), 1e-10);
+    EXPECT_NEAR(pairs.values[1], 0.0, 1e-8 * pairs.values[0]);
 }
 
 TEST(GlobalHooi, RecoversAnExactMultilinearRankVolumeFromAnySlabSize) {
