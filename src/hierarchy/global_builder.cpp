@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <map>
 #include <memory>
@@ -516,30 +517,50 @@ private:
         into.count += nx * ny * nz;
     }
 
-    // The fine slices [za, zb) into the LOD sums of the bricks of every level above 0.
+    // The fine slices [za, zb) into the LOD sums of the bricks of every level above 0. A brick's
+    // y range goes in chunks of 32 rows, in order; where a level's row has few bricks (the
+    // coarsest: one brick over the whole plane) each brick's chunks are cut into up to 8 stripes
+    // that run in parallel into their own sums, then added to the brick's in stripe order. The
+    // stripes follow from the octree alone: the sums do not depend on the threads or ranks.
     void accumulate_coarse(std::size_t za, std::size_t zb) {
-        // One task per brick, its y chunks in order: the sums are the same whatever the threads.
         struct Task {
             BrickId id;
             LodSums* sums;
+            std::size_t ya, yb;
         };
         std::vector<Task> tasks;
+        std::deque<LodSums> stripes;                             // the partial sums of stripes 1, 2, ...
+        std::vector<std::pair<LodSums*, LodSums*>> merges;      // (brick, stripe), in order
         for (std::size_t level = 1; level < octree_.level_count(); ++level) {
             const auto& grid = octree_.grid(level);
+            const std::size_t bricks = std::size_t(grid[0]) * grid[1];
+            const std::size_t cuts = std::clamp<std::size_t>(16 / bricks, 1, 8);
             const auto row = static_cast<std::uint32_t>(za / (octree_.inner() << level));
             for (std::uint32_t by = 0; by < grid[1]; ++by)
                 for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
                     BrickId id{static_cast<std::uint32_t>(level), {bx, by, row}};
-                    tasks.push_back({id, &pending_[octree_.node_id(id)]});
+                    LodSums* sums = &pending_[octree_.node_id(id)];
+                    const auto fy = brick_fine_rows(octree_, level, 1, by);
+                    const std::size_t chunks = (fy[1] - fy[0] + 31) / 32, parts = std::min(cuts, chunks);
+                    for (std::size_t k = 0; k < parts; ++k) {
+                        LodSums* into = sums;
+                        if (k > 0) {
+                            into = &stripes.emplace_back();
+                            merges.push_back({sums, into});
+                        }
+                        const std::size_t c0 = chunks * k / parts, c1 = chunks * (k + 1) / parts;
+                        tasks.push_back({id, into, fy[0] + 32 * c0, std::min(fy[1], fy[0] + 32 * c1)});
+                    }
                 }
         }
         Stopwatch watch;
         ScopedBlasThreads single(1);
         default_thread_pool().parallel_for(tasks.size(), [&](std::size_t t) {
             const Task& task = tasks[t];
-            const auto fy = brick_fine_rows(octree_, task.id.level, 1, task.id.position[1]);
-            for (std::size_t y = fy[0]; y < fy[1]; y += 32) accumulate(task.id, y, std::min(fy[1], y + 32), za, zb, *task.sums);
+            for (std::size_t y = task.ya; y < task.yb; y += 32) accumulate(task.id, y, std::min(task.yb, y + 32), za, zb, *task.sums);
         });
+        for (const auto& [brick, stripe] : merges)
+            add_lod_sums(*brick, stripe->c.data(), stripe->c.shape(), stripe->squared, stripe->sum, double(stripe->count));
         thread_seconds_[2] += watch.seconds() * double(default_thread_pool().size());
     }
 

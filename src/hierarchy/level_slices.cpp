@@ -1,11 +1,12 @@
 #include "level_slices.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cassert>
 #include <cerrno>
-#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <span>
 #include <string>
@@ -28,11 +29,13 @@ Range produced_slices(const Octree& octree, std::size_t l, std::size_t a, std::s
 
 SliceFile::SliceFile(std::size_t width, std::size_t height, std::size_t first, std::size_t count)
     : width_(width), height_(height), first_(first), count_(count) {
-    std::FILE* f = std::tmpfile();
-    if (!f) throw IoError(std::string("cannot create a temporary file (TMPDIR): ") + std::strerror(errno));
-    fd_ = ::dup(::fileno(f));
-    std::fclose(f);
-    if (fd_ < 0) throw IoError(std::string("cannot keep a temporary file open: ") + std::strerror(errno));
+    // In $TMPDIR (std::tmpfile would take /tmp whatever TMPDIR says), unlinked at once.
+    const char* dir = std::getenv("TMPDIR");
+    const std::string folder = dir && *dir ? dir : "/tmp";
+    std::string name = folder + "/tamr-slices-XXXXXX";
+    fd_ = ::mkostemp(name.data(), O_CLOEXEC);
+    if (fd_ < 0) throw IoError("cannot create a temporary file in " + folder + " (TMPDIR): " + std::strerror(errno));
+    ::unlink(name.c_str());
 }
 
 SliceFile::~SliceFile() {

@@ -9,6 +9,9 @@ set -euo pipefail
 tamr=$1
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+# Thread stacks and malloc arenas count against the limit: OpenBLAS would start one thread per
+# core before --threads applies, glibc an arena per thread.
+export OPENBLAS_NUM_THREADS=2 MALLOC_ARENA_MAX=2
 ( ulimit -v 600000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide.tamr" --memory 64MiB -q --threads 2 >/dev/null ) ||
   { echo "FAIL: the tiled build of a 4096^2 plane did not run within 600 MB of address space" >&2; exit 1; }
 "$tamr" info "$work/wide.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the container does not open" >&2; exit 1; }

@@ -42,7 +42,7 @@ grep -q "only tamr compress is distributed" "$work/info.txt" || fail "tamr info 
 
 # Model 2: -np 1 is the single-process container byte for byte; -np 2 gives the same bytes on
 # every run, and voxels within round-off of one process (the bound of docs/decisions.md,
-# "Distributed model 2"); -np 3 in the coded mode builds and extracts.
+# "Distributed model 2"); -np 3 in the coded mode twice the same bytes, and it extracts.
 "$tamr" compress $volume -o "$work/g-one.tamr" --model global -q >/dev/null
 "$mpirun" "${flags[@]}" -np 1 "$tamr" compress $volume -o "$work/g1.tamr" --model global --threads 1 >/dev/null 2>"$work/err.txt" ||
   { cat "$work/err.txt" >&2; fail "mpirun -np 1 compress --model global"; }
@@ -63,10 +63,14 @@ worst, rms = np.abs(a - b).max() / span, np.sqrt(np.mean((a - b) ** 2)) / span
 print(f"model 2 -np 2: voxels within {worst:.3g} of the range of one process ({rms:.3g} RMS)")
 sys.exit(0 if a.shape == b.shape and worst < 5e-3 and rms < 1e-4 else 1)
 PY
-"$mpirun" "${flags[@]}" -np 3 "$tamr" compress $volume -o "$work/g3.tamr" --model global --psnr 40 --threads 1 >/dev/null 2>"$work/err.txt" ||
-  { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --model global --psnr 40"; }
+for run in a b; do
+  "$mpirun" "${flags[@]}" -np 3 "$tamr" compress $volume -o "$work/g3$run.tamr" --model global --psnr 40 --threads 1 >/dev/null 2>"$work/err.txt" ||
+    { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --model global --psnr 40"; }
+done
+cmp "$work/g3a.tamr" "$work/g3b.tamr" || fail "model 2 -np 3 --psnr 40: two runs wrote different bytes"
+mv "$work/g3a.tamr" "$work/g3.tamr"
 "$tamr" extract "$work/g3.tamr" -o "$work/g3.raw" -q >/dev/null || fail "the distributed model-2 container does not extract"
-echo "model 2: -np 1 byte for byte, -np 2 reproducible, -np 3 --psnr 40 built"
+echo "model 2: -np 1 byte for byte, -np 2 and -np 3 --psnr 40 reproducible"
 ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
 
 # A rank killed mid-build (kill -9): the job fails with a message, the old output stays.

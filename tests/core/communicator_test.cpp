@@ -12,10 +12,11 @@
 namespace tamr {
 namespace {
 
-// Rank r's value of element i in SumInRankOrderAddsInRankOrderOnEveryRank: summed in rank
-// order the small terms survive, in reverse order they are lost.
+// Rank r's value of element i in SumInRankOrderAddsInRankOrderOnEveryRank: in rank order the
+// last 1 survives, in reverse order or as a tree ((v0 + v1) + (v2 + v3), as an MPI reduction may
+// add) both ones are lost.
 double order_sensitive(int r, std::size_t i) {
-    const double base[4] = {1e16, -1e16, 1.0, 1e-16};
+    const double base[4] = {1e16, 1.0, -1e16, 1.0};
     return base[r] * double(1 + i % 7);
 }
 
@@ -101,7 +102,9 @@ TEST(LocalGroup, SumInRankOrderAddsInRankOrderOnEveryRank) {
     for (std::size_t i = 0; i < 7; ++i) {
         const double reversed = ((order_sensitive(3, i) + order_sensitive(2, i)) + order_sensitive(1, i)) + order_sensitive(0, i);
         const double ordered = ((order_sensitive(0, i) + order_sensitive(1, i)) + order_sensitive(2, i)) + order_sensitive(3, i);
+        const double tree = (order_sensitive(0, i) + order_sensitive(1, i)) + (order_sensitive(2, i) + order_sensitive(3, i));
         EXPECT_NE(reversed, ordered) << i;
+        EXPECT_NE(tree, ordered) << i;
     }
 }
 
