@@ -56,8 +56,9 @@ struct CompressOptions {
     std::function<void(const CompressProgress&)> progress;  ///< may be empty
     std::function<void(const std::string&)> message;        ///< trial results, warnings; may be empty
     /// A distributed build (docs/cluster.md) when set: every rank of the group calls compress
-    /// with the same arguments, and together they write one container, byte for byte the one a
-    /// single process writes. Model 1 only (model 2 throws Unsupported with more than one rank).
+    /// with the same arguments, and together they write one container: for model 1 byte for
+    /// byte the one a single process writes; for model 2 the same bytes for a given group size,
+    /// within round-off of one process for another (docs/decisions.md, "Distributed model 2").
     /// Progress then counts this rank's bricks; give callbacks on one rank.
     Communicator* communicator = nullptr;
 };
