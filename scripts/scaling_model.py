@@ -14,8 +14,8 @@ moving the exchanged and written bytes at the given bandwidths.
 
 Model 2 (src/hierarchy/global_builder.cpp, run_levels) charges each HOOI pass and the build pass
 the measured nanoseconds per voxel of the busiest rank's slab (ranks own level-0 rows), rank 0
-the eigenproblems of every pass (leading_mode_pairs: the Gram of the smaller side of Z_n's
-unfolding and its tridiagonal reduction, at --gflops), and counts the bytes moved: the
+the eigenproblems of every pass (leading_mode_pairs: the I_n x I_n Gram's, or the unfolding's
+SVD when I_n exceeds the other ranks' product, at --gflops), and counts the bytes moved: the
 ordered sums of Z1, Z2, Z3 (a reduce-scatter and an all-gather, 2 (N-1)/N of their size per
 rank), the bases' broadcast, and the LOD sums a rank sends for coarse bricks it does not build.
 
@@ -97,15 +97,12 @@ def model_global(dims, inner, border, rank, passes, ranks, dtype_bytes, hooi_ns,
     busiest_slices = max(e - b for b, e in fine)
     # Compute: the busiest slab, every pass; rank 0's eigenproblems, every pass.
     t_hooi = passes * busiest_slices * plane * hooi_ns * 1e-9
-    # leading_mode_pairs: the smaller side's Gram (I_n x I_n, or P x P with P the other ranks'
-    # product when I_n > P, then U = Z V S^-1 and Gram-Schmidt) and its tridiagonal reduction.
+    # leading_mode_pairs: the I_n x I_n Gram and its tridiagonal reduction, or, when I_n exceeds
+    # P (the other ranks' product), the I_n x P unfolding's SVD (about 4 I_n P^2 + 8 P^3 flops).
     eigen_flops = 0
     for n in range(3):
         i, q = dims[n], r[(n + 1) % 3] * r[(n + 2) % 3]
-        if i <= q:
-            eigen_flops += 2 * i * i * q + 4 / 3 * i ** 3
-        else:
-            eigen_flops += 2 * i * q * q + 4 / 3 * q ** 3 + 2 * i * q * r[n] + 2 * i * r[n] ** 2
+        eigen_flops += 2 * i * i * q + 4 / 3 * i ** 3 if i <= q else 4 * i * q * q + 8 * q ** 3
     t_eigen = passes * eigen_flops / (gflops * 1e9)
     t_build = busiest_slices * plane * build_ns * 1e-9
     # Communication per rank: the HOOI's ordered sums, the bases, the LOD sums sent.

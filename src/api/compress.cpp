@@ -64,53 +64,50 @@ std::optional<RateTarget> rate_target(const CompressOptions& o) {
 
 bool is_root(const Communicator* comm) { return !comm || comm->rank() == 0; }
 
-// One model-2 build into `path`: by this process, or this rank's part of a distributed one
-// (the ranks' bricks placed as the single-process build places them).
-BuildReport build_model2(VolumeSource& source, const ContainerHeader& header, GlobalBuildOptions options,
-                         const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
-    if (!comm) {
+// One build into `path` by build(sink): straight into a ContainerWriter, or, when `placed` (a
+// distributed or tiled build, whose bricks arrive in another order), through a
+// DistributedContainerWriter (of a group of one without MPI) that lays the payloads out in the
+// single-process order row_order().
+template <class RowOrder, class Build>
+BuildReport build_container(const ContainerHeader& header, const std::filesystem::path& path, Communicator* comm, bool placed,
+                            RowOrder&& row_order, Build&& build, std::uint64_t& file_bytes, double& finish_seconds) {
+    if (!placed) {
         ContainerWriter writer(path, header);
-        BuildReport r = build_global(source, writer, options);
+        BuildReport r = build(writer);
         Stopwatch watch;
         writer.finish();
         finish_seconds = watch.seconds();
         file_bytes = std::filesystem::file_size(path);
         return r;
     }
-    DistributedContainerWriter writer(path, header, *comm, global_row_order(header.octree()));
-    options.communicator = comm;
-    BuildReport r = build_global(source, writer, options);
+    SerialCommunicator one;
+    DistributedContainerWriter writer(path, header, comm ? *comm : one, row_order());
+    BuildReport r = build(writer);
     Stopwatch watch;
     file_bytes = writer.finish();
     finish_seconds = watch.seconds();
     return r;
 }
 
-// One model-1 build into `path`: by this process, or this rank's part of a distributed one.
+// One model-2 build into `path`: by this process, or this rank's part of a distributed one.
+BuildReport build_model2(VolumeSource& source, const ContainerHeader& header, GlobalBuildOptions options,
+                         const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
+    options.communicator = comm;
+    return build_container(
+        header, path, comm, comm != nullptr, [&] { return global_row_order(header.octree()); },
+        [&](BrickSink& sink) { return build_global(source, sink, options); }, file_bytes, finish_seconds);
+}
+
+// One model-1 build into `path`: by this process (tiled or not), or this rank's part of a
+// distributed one.
 BuildReport build_model1(VolumeSource& source, const ContainerHeader& header, BrickedBuildOptions options,
                          const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
     const bool tiled = bricked_tile_bricks(header.octree(), options) > 0;
-    if (!comm && !tiled) {
-        ContainerWriter writer(path, header);
-        BuildReport r = build_bricked(source, writer, options);
-        Stopwatch watch;
-        writer.finish();
-        finish_seconds = watch.seconds();
-        file_bytes = std::filesystem::file_size(path);
-        return r;
-    }
-    // Tiles hand their bricks over in tile order: the distributed writer (of a group of one,
-    // without MPI) places them where the untiled build does.
-    SerialCommunicator one;
-    DistributedContainerWriter writer(path, header, comm ? *comm : one, bricked_row_order(header.octree()));
     options.communicator = comm;
-    BuildReport r = build_bricked(source, writer, options);
-    Stopwatch watch;
-    file_bytes = writer.finish();
-    finish_seconds = watch.seconds();
-    return r;
+    return build_container(
+        header, path, comm, comm || tiled, [&] { return bricked_row_order(header.octree()); },
+        [&](BrickSink& sink) { return build_bricked(source, sink, options); }, file_bytes, finish_seconds);
 }
-
 
 // A new temporary file next to `output` that every rank names alike (rank 0 creates it).
 std::filesystem::path shared_temporary_file(const std::filesystem::path& output, Communicator* comm) {

@@ -4,7 +4,6 @@
 #include <atomic>
 #include <cmath>
 #include <deque>
-#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -113,10 +112,9 @@ public:
         use_bases(hooi, std::move(bases), bytes);
         report_.times.add("bases", watch.seconds());
 
-        SliceRing& fine = rings_[0];
         for (std::size_t z = 0; z < d[2];) {
             const std::size_t n = chunk_at(z, d[2]);
-            read_fine(z, n, [&](std::size_t at, float* slice) { source_.read_slab(at, 1, std::span(slice, fine.slice_size())); });
+            read_fine(z, n);
             project_fine(z, n);
             accumulate_coarse(z, z + n);
             z += n;
@@ -179,9 +177,7 @@ public:
                 output = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
             }
             if (l == 0) {
-                stream_level(0, a, b, output.get(), [&](std::size_t z, float* slice) {
-                    source_.read_slab(z, 1, std::span(slice, rings_[0].slice_size()));
-                });
+                stream_level(0, a, b, output.get(), nullptr);
                 ScopedPhase p(&report_.times, "lod reduce");
                 merge_lod_sums(comm);
             } else {
@@ -190,8 +186,7 @@ public:
                     ScopedPhase p(&report_.times, "exchange");
                     in = detail::exchange_level_slices(comm, octree_, l, *input);
                 }
-                const Dims3& ld = octree_.level_dims(l);
-                stream_level(l, a, b, output.get(), [&](std::size_t z, float* slice) { in.read_rect(z, 0, 0, ld[0], ld[1], slice); });
+                stream_level(l, a, b, output.get(), &in);
             }
             input = std::move(output);
         }
@@ -223,21 +218,15 @@ private:
         for (std::size_t n = 0; n < 3; ++n) factors_[n] = Tensor<float>::from(hooi.factors[n].view());
         factors_z_ = Tensor<double>::from(hooi.factors[2].view());
         squared_norm_ = hooi.squared_norm;
+        range_ = hooi.range;
         global_core_ = Tensor<double>(Shape{factors_[0].dim(1), factors_[1].dim(1), factors_[2].dim(1)});
     }
 
-    // Slices [z, z + n) of level 0 appended to ring 0 by read(z, slice), the range tracked.
-    template <class Read>
-    void read_fine(std::size_t z, std::size_t n, Read&& read) {
+    // Slices [z, z + n) of the source appended to ring 0.
+    void read_fine(std::size_t z, std::size_t n) {
         ScopedPhase p(&report_.times, "read");
         SliceRing& fine = rings_[0];
-        for (std::size_t s = 0; s < n; ++s) {
-            float* slice = fine.append();
-            read(z + s, slice);
-            const auto [mn, mx] = std::minmax_element(slice, slice + fine.slice_size());
-            lo_ = std::min(lo_, double(*mn));
-            hi_ = std::max(hi_, double(*mx));
-        }
+        for (std::size_t s = 0; s < n; ++s) source_.read_slab(z + s, 1, std::span(fine.append(), fine.slice_size()));
         bytes_read_ += fine.slice_size() * n * dtype_size(source_.info().dtype);
     }
 
@@ -257,24 +246,22 @@ private:
         }
     }
 
-    // Rows [a, b) of level l from its slices (read(z, slice) fills one), the rows' inner slices
-    // averaged into `output` (the next level's; null at the root).
-    template <class Read>
-    void stream_level(std::size_t l, std::size_t a, std::size_t b, SliceFile* output, Read&& read) {
+    // Rows [a, b) of level l from its slices (the source's at level 0, else `input`'s), the
+    // rows' inner slices averaged into `output` (the next level's; null at the root).
+    void stream_level(std::size_t l, std::size_t a, std::size_t b, SliceFile* output, LevelInput* input) {
         if (a >= b) return;
-        const std::size_t inner = options_.inner, border = options_.border;
         SliceRing& ring = rings_[l];
         const Dims3& d = ring.dims();
         const auto [z0, z1] = detail::needed_slices(octree_, l, a, b);
-        const std::size_t own_end = std::min(d[2], b * inner);  // this rank's inner slices: [a inner, own_end)
+        const std::size_t own_end = std::min(d[2], b * options_.inner);  // this rank's inner slices: [a inner, own_end)
         ring.reset(z0);
         next_row_[l] = a;
-        next_down_[l] = a * inner / 2;
-        std::vector<float> parent;
+        next_down_[l] = a * options_.inner / 2;
+        std::vector<float> parent(output ? octree_.level_dims(l + 1)[0] * octree_.level_dims(l + 1)[1] : 0);
         for (std::size_t z = z0; z < z1;) {
             const std::size_t n = chunk_at(z, z1);
             if (l == 0) {
-                read_fine(z, n, read);
+                read_fine(z, n);
                 // Fine slices this rank owns (a chunk never straddles the range: both ends are
                 // brick rows): the fit's core and the coarse bricks' LOD sums.
                 if (z >= own_.first && z + n <= own_.second) {
@@ -283,33 +270,15 @@ private:
                 }
             } else {
                 ScopedPhase p(&report_.times, "read");
-                for (std::size_t s = 0; s < n; ++s) read(z + s, ring.append());
+                for (std::size_t s = 0; s < n; ++s) input->read_rect(z + s, 0, 0, d[0], d[1], ring.append());
             }
             z += n;
             // The next level's slices from pairs of this rank's inner slices.
-            if (output) {
-                const Dims3& pd = octree_.level_dims(l + 1);
-                parent.resize(pd[0] * pd[1]);
-                for (;;) {
-                    const std::size_t p0 = 2 * next_down_[l];
-                    if (p0 >= own_end) break;
-                    const std::size_t p1 = std::min(p0 + 1, d[2] - 1);
-                    if (ring.end() <= p1) break;
-                    const std::array<const float*, 2> pair{ring.slice(p0), ring.slice(p1)};
-                    block_average(std::span(pair).first(p1 > p0 ? 2 : 1), d[0], d[1], 2, parent);
-                    output->write_rect(next_down_[l], 0, 0, pd[0], pd[1], parent.data());
-                    ++next_down_[l];
-                }
-            }
-            while (next_row_[l] < b) {
-                const std::size_t row = next_row_[l];
-                if (ring.end() < std::min(d[2], (row + 1) * inner + border)) break;
-                process_row(l, row);
-                ++next_row_[l];
-                std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
-                if (output) keep = std::min(keep, 2 * next_down_[l]);
-                ring.drop_below(keep);
-            }
+            if (output)
+                average_pairs(l, own_end, [&] { return parent.data(); }, [&](std::size_t k) {
+                    output->write_rect(k, 0, 0, octree_.level_dims(l + 1)[0], octree_.level_dims(l + 1)[1], parent.data());
+                });
+            complete_rows(l, b, output != nullptr);
         }
         if (next_row_[l] != b) throw Error("global build: rows of level " + std::to_string(l) + " were not completed");
         ring.release();
@@ -341,10 +310,7 @@ private:
                     for (std::uint32_t by = 0; by < grid[1]; ++by)
                         for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
                             const BrickId id{static_cast<std::uint32_t>(l), {bx, by, static_cast<std::uint32_t>(row)}};
-                            std::size_t size = 3;
-                            std::size_t c = 1;
-                            for (std::size_t n = 0; n < 3; ++n) c *= interp(l, n, id.position[n]).q.dim(1);
-                            out.push_back({id, size + c});
+                            out.push_back({id, lod_shape(id).numel() + 3});
                         }
                 }
             }
@@ -384,10 +350,10 @@ private:
         // Every brick this rank builds: its ranks' sums added in rank order.
         std::map<std::uint64_t, LodSums> merged;
         std::vector<std::size_t> cursor(group_size, 0);
+        from[std::size_t(me)] = listing(me, me);
         for (int p = 0; p < group; ++p) {
             const std::size_t k = std::size_t(p);
-            const auto mine = p == me ? listing(me, me) : from[k];
-            for (const auto& [id, size] : mine) {
+            for (const auto& [id, size] : from[k]) {
                 LodSums& into = merged[octree_.node_id(id)];
                 if (p == me) {
                     LodSums& s = take(id);
@@ -395,14 +361,18 @@ private:
                 } else {
                     const double* v = incoming[k].data() + cursor[k];
                     const std::size_t c = size - 3;
-                    Shape shape{interp(id.level, 0, id.position[0]).q.dim(1), interp(id.level, 1, id.position[1]).q.dim(1),
-                                interp(id.level, 2, id.position[2]).q.dim(1)};
-                    add_lod_sums(into, v, shape, v[c], v[c + 1], v[c + 2]);
+                    add_lod_sums(into, v, lod_shape(id), v[c], v[c + 1], v[c + 2]);
                     cursor[k] += size;
                 }
             }
         }
         pending_ = std::move(merged);
+    }
+
+    // The shape of a brick's LOD sum tensor C (docs/decisions.md, "LOD errors"): its blocks' columns.
+    Shape lod_shape(const BrickId& id) const {
+        return Shape{interp(id.level, 0, id.position[0]).q.dim(1), interp(id.level, 1, id.position[1]).q.dim(1),
+                     interp(id.level, 2, id.position[2]).q.dim(1)};
     }
 
     static void add_lod_sums(LodSums& into, const double* c, const Shape& shape, double squared, double sum, double count) {
@@ -420,19 +390,17 @@ private:
     // The report, reduced over the ranks of `comm` (null: one process).
     BuildReport finish(const Stopwatch& total, Communicator* comm) {
         const std::size_t levels = octree_.level_count();
-        double range[2] = {lo_, -hi_};
         std::vector<std::uint64_t> counts(levels + 2);
         for (std::size_t l = 0; l < levels; ++l) counts[l] = constants_[l].load();
         counts[levels] = payload_bytes_.load();
         counts[levels + 1] = rank_sum_.load();
         if (comm) {
-            comm->min(range);
             comm->sum(counts);
             comm->sum(row_errors_);  // each row has one owner: exact
             sum_in_rank_order(*comm, std::span(global_core_.data(), global_core_.numel()));
         }
         report_.fits.push_back(tucker_fit(squared_norm_, squared_norm<double>(global_core_.view())));
-        report_.range = {range[0], -range[1]};
+        report_.range = range_;  // the HOOI's (over every rank's slab in a distributed build)
         sink_.set_range(report_.range);
         for (std::size_t l = 0; l < levels; ++l) report_.constant_per_level.push_back(counts[l]);
         report_.payload_bytes = counts[levels];
@@ -565,42 +533,49 @@ private:
     }
 
     void feed(std::size_t level) {
-        downsample(level);
+        if (level + 1 < octree_.level_count()) {
+            SliceRing& next = rings_[level + 1];
+            if (average_pairs(level, rings_[level].dims()[2], [&] { return next.append(); }, [](std::size_t) {})) feed(level + 1);
+        }
+        complete_rows(level, octree_.grid(level)[2], level + 1 < octree_.level_count());
+    }
+
+    // Level + 1 slices from 2x2x2 averages of this level's slices below `end` (Sec. 5.2; odd
+    // edges averaged alone), as soon as both slices of a pair are in: each into target(), then
+    // done(its index). Returns whether it made any.
+    template <class Target, class Done>
+    bool average_pairs(std::size_t level, std::size_t end, Target&& target, Done&& done) {
+        const SliceRing& ring = rings_[level];
+        const Dims3& d = ring.dims();
+        const Dims3& p = octree_.level_dims(level + 1);
+        bool produced = false;
+        for (;;) {
+            const std::size_t z0 = 2 * next_down_[level];
+            if (z0 >= end) break;
+            const std::size_t z1 = std::min(z0 + 1, d[2] - 1);
+            if (ring.end() <= z1) break;
+            const std::array<const float*, 2> pair{ring.slice(z0), ring.slice(z1)};
+            block_average(std::span(pair).first(z1 > z0 ? 2 : 1), d[0], d[1], 2, std::span(target(), p[0] * p[1]));
+            done(next_down_[level]++);
+            produced = true;
+        }
+        return produced;
+    }
+
+    // The rows of `level` below `end` whose slices (borders included) are in, in order; then the
+    // slices no later row needs, nor (with `averaged`) a pair not yet averaged, are dropped.
+    void complete_rows(std::size_t level, std::size_t end, bool averaged) {
         SliceRing& ring = rings_[level];
-        const std::size_t inner = options_.inner, border = options_.border;
-        const std::size_t depth = ring.dims()[2];
-        while (next_row_[level] < octree_.grid(level)[2]) {
+        const std::size_t inner = options_.inner, border = options_.border, depth = ring.dims()[2];
+        while (next_row_[level] < end) {
             const std::size_t row = next_row_[level];
             if (ring.end() < std::min(depth, (row + 1) * inner + border)) break;
             process_row(level, row);
             ++next_row_[level];
             std::size_t keep = (row + 1) * inner >= border ? (row + 1) * inner - border : 0;
-            if (level + 1 < octree_.level_count()) keep = std::min(keep, 2 * next_down_[level]);
+            if (averaged) keep = std::min(keep, 2 * next_down_[level]);
             ring.drop_below(keep);
         }
-    }
-
-    // Level + 1 slices from 2x2x2 averages of this level (Sec. 5.2; odd edges averaged alone),
-    // as soon as both slices of a pair are here.
-    void downsample(std::size_t level) {
-        if (level + 1 >= octree_.level_count()) return;
-        const SliceRing& ring = rings_[level];
-        SliceRing& next = rings_[level + 1];
-        const Dims3& d = ring.dims();
-        const Dims3& p = next.dims();
-        bool produced = false;
-        for (;;) {
-            const std::size_t z0 = 2 * next_down_[level];
-            if (z0 >= d[2]) break;
-            const std::size_t z1 = std::min(z0 + 1, d[2] - 1);
-            if (ring.end() <= z1) break;
-            float* out = next.append();
-            const std::array<const float*, 2> pair{ring.slice(z0), ring.slice(z1)};
-            block_average(std::span(pair).first(z1 > z0 ? 2 : 1), d[0], d[1], 2, std::span(out, p[0] * p[1]));
-            ++next_down_[level];
-            produced = true;
-        }
-        if (produced) feed(level + 1);
     }
 
     void process_row(std::size_t level, std::size_t row) {
@@ -820,7 +795,7 @@ private:
     Tensor<double> global_core_;
     Tensor<float> projected_;
     double squared_norm_ = 0;
-    double lo_ = std::numeric_limits<double>::infinity(), hi_ = -std::numeric_limits<double>::infinity();
+    ValueRange range_;
     std::uint64_t progress_total_ = 0;  // the bricks this process builds
     std::atomic<std::uint64_t> rank_sum_{0};
     std::atomic<std::uint64_t> payload_bytes_{0}, bricks_done_{0};

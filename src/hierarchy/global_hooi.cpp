@@ -26,38 +26,17 @@ void add_into(const Tensor<float>& from, double* to) {
 
 EigenPairs<double> leading_mode_pairs(const Tensor<double>& z, std::size_t mode, std::size_t count) {
     const std::size_t rows = z.dim(mode), cols = z.numel() / std::max<std::size_t>(1, rows);
-    const auto by_gram = [&] {
+    if (rows <= cols) {
         const Tensor<double> g = gram<double>(z.view(), mode);
         return symmetric_eigen_top<double>(g.view(), count);
-    };
-    if (rows <= cols) return by_gram();
-    const Tensor<double> a = unfold<double>(z.view(), mode);  // rows x cols
-    Tensor<double> k(Shape{cols, cols});
-    syrk<double>(Op::transpose, 1.0, a.view(), 0.0, k.view());  // the upper triangle
-    for (std::size_t j = 0; j < cols; ++j)
-        for (std::size_t i = j + 1; i < cols; ++i) k(i, j) = k(j, i);
-    EigenPairs<double> small = symmetric_eigen_top<double>(k.view(), count);
-    // U = A V S^-1 loses accuracy where s_j is tiny against s_1: there the Gram path it is.
-    if (!(small.values[0] > 0) || small.values[count - 1] <= small.values[0] * 1e-20) return by_gram();
-    EigenPairs<double> out;
-    out.values = small.values;
-    out.vectors = Tensor<double>(Shape{rows, count});
-    gemm<double>(Op::none, Op::none, 1.0, a.view(), small.vectors.view(), 0.0, out.vectors.view());
-    // Modified Gram–Schmidt in order (leading first): unit columns, orthogonal to round-off.
-    for (std::size_t j = 0; j < count; ++j) {
-        double* u = out.vectors.data() + rows * j;
-        for (std::size_t i = 0; i < j; ++i) {
-            const double* w = out.vectors.data() + rows * i;
-            double dot = 0;
-            for (std::size_t r = 0; r < rows; ++r) dot += w[r] * u[r];
-            for (std::size_t r = 0; r < rows; ++r) u[r] -= dot * w[r];
-        }
-        double norm = 0;
-        for (std::size_t r = 0; r < rows; ++r) norm += u[r] * u[r];
-        norm = std::sqrt(norm);
-        if (!(norm > 0)) return by_gram();
-        for (std::size_t r = 0; r < rows; ++r) u[r] /= norm;
     }
+    // The Gram's eigenvectors are the unfolding's left singular vectors, its eigenvalues their
+    // squares: a rows x cols SVD, O(rows cols^2), instead of a rows x rows eigenproblem.
+    const Tensor<double> a = unfold<double>(z.view(), mode);
+    SingularVectors<double> svd = svd_left<double>(a.view(), count);
+    EigenPairs<double> out;
+    out.vectors = std::move(svd.left);
+    for (const double s : svd.values) out.values.push_back(s * s);
     return out;
 }
 

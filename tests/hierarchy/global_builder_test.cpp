@@ -76,7 +76,7 @@ TEST(MipmapRows, AveragesPairsAndKeepsAnOddLastRow) {
 }
 
 // HOOI's update from the small side (I_n > P) equals the eigenpairs of the I_n x I_n Gram:
-// the same values, the same vectors up to sign; a rank-deficient unfolding falls back to it.
+// the same values, the same vectors up to sign; also for a rank-deficient unfolding.
 TEST(GlobalHooi, LeadingModePairsFromTheSmallSideEqualTheGramsEigenpairs) {
     for (const auto& [shape, mode] : {std::pair{Shape{50, 4, 5}, std::size_t(0)}, std::pair{Shape{4, 60, 3}, std::size_t(1)},
                                       std::pair{Shape{3, 4, 70}, std::size_t(2)}}) {

@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <mutex>
 
+#include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
@@ -164,21 +164,7 @@ TEST(DistributedGlobalBuild, AnOddInnerEdgeIsRefusedWithSeveralRanks) {
 
 // The order the writer reproduces is the order the single-process builder adds its payloads.
 TEST(GlobalRowOrder, IsTheOrderInWhichTheSingleProcessBuilderAddsPayloads) {
-    struct Recorder final : BrickSink {
-        std::vector<RowId> rows;
-        std::mutex mutex;
-        void record(const BrickId& b) {
-            std::lock_guard lock(mutex);
-            const RowId row{b.level, b.position[2]};
-            if (rows.empty() || !(rows.back() == row)) rows.push_back(row);
-        }
-        void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {
-            record(b);
-        }
-        void add_constant_brick(const BrickId& b, float, const std::array<float, kMaxLodRanks>&) override { record(b); }
-        void set_range(const ValueRange&) override {}
-        void set_bases(std::span<const unsigned char>) override {}
-    } recorder;
+    test::RowRecorder recorder;
     auto source = open_volume("synthetic:procedural:40,30,250");
     GlobalBuildOptions o = fixed_rank();
     o.inner = 12;

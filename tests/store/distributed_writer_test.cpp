@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
@@ -134,21 +135,7 @@ TEST(TiledBuild, EqualsTheUntiledContainerByteForByteAlsoDistributed) {
 
 // The order the writer reproduces is the order the single-process builder adds its payloads.
 TEST(BrickedRowOrder, IsTheOrderInWhichTheSingleProcessBuilderAddsPayloads) {
-    struct Recorder final : BrickSink {
-        std::vector<RowId> rows;
-        std::mutex mutex;
-        void record(const BrickId& b) {
-            std::lock_guard lock(mutex);
-            const RowId row{b.level, b.position[2]};
-            if (rows.empty() || !(rows.back() == row)) rows.push_back(row);
-        }
-        void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&) override {
-            record(b);
-        }
-        void add_constant_brick(const BrickId& b, float, const std::array<float, kMaxLodRanks>&) override { record(b); }
-        void set_range(const ValueRange&) override {}
-        void set_bases(std::span<const unsigned char>) override {}
-    } recorder;
+    test::RowRecorder recorder;
     auto source = open_volume("synthetic:procedural:40,30,250");
     BrickedBuildOptions o;
     o.inner = 12;

@@ -60,12 +60,10 @@ struct GlobalHooiResult {
 };
 
 /// The `count` leading eigenpairs of Z_(n) Z_(n)^T, the Gram of `z`'s mode-`mode` unfolding
-/// (I_n x P, P the product of the other dims): HOOI's update of U_n. When I_n exceeds P they come
-/// from the P x P matrix Z_(n)^T Z_(n) instead — its eigenvectors V give U = Z_(n) V S^-1 with
-/// the same eigenvalues S^2, then re-orthonormalized — P^3 work instead of I_n^3 (the 16384
-/// slices of a deep scan at rank 32: a 1024^2 eigenproblem, not a 16384^2 one). Falls back to
-/// the I_n x I_n Gram when the unfolding is too close to rank deficient for that. 1 <= count
-/// <= min(I_n, P).
+/// (I_n x P, P the product of the other dims): HOOI's update of U_n. When I_n exceeds P they are
+/// the unfolding's leading left singular vectors and squared singular values (svd_left: an
+/// I_n x P SVD instead of an I_n x I_n eigenproblem; the 16384 slices of a deep scan at rank 32
+/// give P = 1024). 1 <= count <= min(I_n, P).
 EigenPairs<double> leading_mode_pairs(const Tensor<double>& z, std::size_t mode, std::size_t count);
 
 /// Throws InvalidArgument unless 1 <= ranks[n] <= dims[n] and ranks[n] <= the product of the
