@@ -93,8 +93,9 @@ BuildReport build_container(const ContainerHeader& header, const std::filesystem
 BuildReport build_model2(VolumeSource& source, const ContainerHeader& header, GlobalBuildOptions options,
                          const std::filesystem::path& path, Communicator* comm, std::uint64_t& file_bytes, double& finish_seconds) {
     options.communicator = comm;
+    const bool tiled = !comm && global_tile_bricks(header.octree(), options) > 0;
     return build_container(
-        header, path, comm, comm != nullptr, [&] { return global_row_order(header.octree()); },
+        header, path, comm, comm || tiled, [&] { return global_row_order(header.octree()); },
         [&](BrickSink& sink) { return build_global(source, sink, options); }, file_bytes, finish_seconds);
 }
 
@@ -134,6 +135,20 @@ ValueRange shared_value_range(const SourceFactory& open, Communicator* comm) {
     return {range[0], -range[1]};
 }
 
+// Whether a model-2 build is tiled, and what a distributed one (not tiled) cannot keep to.
+void say_global_tiles(const CompressOptions& o, const Octree& octree, const GlobalBuildOptions& options) {
+    const std::size_t tile = global_tile_bricks(octree, options);
+    if (!tile) return;
+    if (o.communicator)
+        say(o, fmt::format("warning: a distributed model-2 build is not tiled: each rank's windows take about {:.0f} MiB, "
+                           "above --memory {:.0f} MiB (one process tiles; docs/cluster.md)",
+                           double(global_window_bytes(octree.dims(), octree.dims()[0], octree.dims()[1], options)) / (1 << 20),
+                           double(options.memory) / (1 << 20)));
+    else
+        say(o, fmt::format("tiles of {} x {} brick columns, to stay within {:.0f} MiB of windows", tile, tile,
+                           double(options.memory) / (1 << 20)));
+}
+
 CompressReport compress_global(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
     auto source = open_checked(open);
     GlobalBuildOptions options;
@@ -152,6 +167,7 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
     options.hooi.seed = o.seed;
     options.hooi.init = o.hosvd_init ? Init::hosvd : Init::random;
     options.bases.weighted = o.weighted_blocks;
+    options.memory = o.memory;
     CompressReport r;
     r.header = container_header(source->info(), options);
     const Octree octree = r.header.octree();
@@ -159,6 +175,7 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
                        dims_to_string(r.header.dims), dtype_name(r.header.dtype), output.string(), octree.level_count(),
                        octree.total_bricks(), options.inner, options.border, options.rank, options.quantization.name(),
                        o.communicator ? fmt::format(", {} ranks", o.communicator->size()) : std::string()));
+    say_global_tiles(o, octree, options);
     const std::size_t depth = r.header.dims[2];
     const std::size_t passes = options.hooi.iterations + (options.hooi.init == Init::hosvd ? 1 : 0);
     if (o.progress) {
@@ -236,6 +253,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.bases.weighted = o.weighted_blocks;
         model2.step = {step, o.factor_scale, o.deadzone};
         model2.level_step_growth = o.level_growth;
+        model2.memory = o.memory;
     } else {
         bricked.border = 2;
         bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;

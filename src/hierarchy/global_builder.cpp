@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <map>
@@ -94,6 +95,14 @@ public:
         row_errors_.assign(octree_.grid(0)[2], 0.0);
         progress_total_ = octree_.total_bricks();
         next_down_.assign(octree_.level_count(), 0);
+        unit_levels_ = octree_.level_count();
+        for (std::size_t l = 0; l < octree_.level_count(); ++l) {
+            const auto& g = octree_.grid(l);
+            columns_.push_back({detail::Range{0, g[0]}, detail::Range{0, g[1]}});
+            rows_end_.push_back(g[2]);
+            slices_end_.push_back(octree_.level_dims(l)[2]);
+        }
+        own_plane_ = {detail::Range{0, source.dims()[0]}, detail::Range{0, source.dims()[1]}};
         constants_ = std::vector<std::atomic<std::uint64_t>>(octree_.level_count());
     }
 
@@ -193,7 +202,120 @@ public:
         return finish(total, &comm);
     }
 
+    // One process, memory bounded in X and Y too (issue 18, docs/decisions.md, "Tiled model-2
+    // builds"): the global HOOI reads the plane in tiles of `tile` level-0 brick columns; the
+    // bricks of levels below K = 1 + (the power of two in `tile`) are built in units of tile x
+    // tile columns by `tile` rows, each a run() over its box of the volume with the borders
+    // and averages its levels need, so their LOD sums are complete inside the unit; the units'
+    // level-K slices go to a SliceFile, and levels K and up are built from it by streaming, band
+    // of units by band, their LOD sums summed over the units.
+    BuildReport run_tiled(std::size_t tile) {
+        Stopwatch total;
+        const Dims3 d = source_.dims();
+        if (options_.inner % 2) throw InvalidArgument("brick inner edge " + std::to_string(options_.inner) +
+                                                      " is odd: a tiled model-2 build needs an even one (or more --memory)");
+        const std::size_t levels = octree_.level_count();
+        unit_levels_ = std::min<std::size_t>(levels - 1, 1 + std::countr_zero(tile));
+        const std::size_t k = unit_levels_;
+        Stopwatch watch;
+        GlobalHooiOptions hooi_options = options_.hooi;
+        if (hooi_options.tile == 0) hooi_options.tile = tile * options_.inner;  // unless the options say
+        GlobalHooiResult hooi = global_hooi(source_, mode_ranks(d, options_.rank), hooi_options);
+        report_.times.add("hooi", watch.seconds());
+        watch.restart();
+        GlobalBases bases = build_bases(hooi);
+        const std::vector<unsigned char> bytes = bases.serialize();
+        use_bases(hooi, std::move(bases), bytes);
+        report_.times.add("bases", watch.seconds());
+
+        const Dims3& top_dims = octree_.level_dims(k);
+        top_ = std::make_unique<SliceFile>(top_dims[0], top_dims[1], 0, top_dims[2]);
+        const auto& grid = octree_.grid(0);
+        std::size_t top_end = 0;  // level-K slices handed to the top levels
+        for (std::size_t bz = 0; bz < grid[2]; bz += tile) {
+            for (std::size_t by = 0; by < grid[1]; by += tile)
+                for (std::size_t bx = 0; bx < grid[0]; bx += tile)
+                    build_unit({detail::Range{bx, std::min<std::size_t>(bx + tile, grid[0])}, detail::Range{by, std::min<std::size_t>(by + tile, grid[1])},
+                                detail::Range{bz, std::min<std::size_t>(bz + tile, grid[2])}});
+            // The band's level-K slices, through the levels above.
+            const std::size_t band_end = bz + tile >= grid[2] ? top_dims[2] : ((bz + tile) * options_.inner) >> k;
+            SliceRing& ring = rings_[k];
+            while (top_end < band_end) {
+                const std::size_t n = std::min<std::size_t>(16, band_end - top_end);
+                {
+                    ScopedPhase p(&report_.times, "read");
+                    for (std::size_t s = 0; s < n; ++s) top_->read_rect(top_end + s, 0, 0, top_dims[0], top_dims[1], ring.append());
+                }
+                top_end += n;
+                feed(k);
+            }
+        }
+        top_.reset();
+        for (std::size_t l = 0; l < levels; ++l)
+            if (next_row_[l] != octree_.grid(l)[2]) throw Error("global build: level " + std::to_string(l) + " was not completed");
+        return finish(total, nullptr);
+    }
+
 private:
+    // The levels below K of one unit (run_tiled): level-0 bricks `bricks` (per axis, each
+    // start a multiple of 2^(K-1)).
+    void build_unit(const std::array<detail::Range, 3>& bricks) {
+        const std::size_t k = unit_levels_, inner = options_.inner;
+        const Dims3& d = octree_.dims();
+        // Per level, the bricks (rows in z) of the unit; the unit's own voxels at level 0 and K.
+        std::array<detail::Range, 3> own, own_k;
+        for (std::size_t n = 0; n < 3; ++n) {
+            own[n] = {bricks[n].first * inner, std::min(d[n], bricks[n].second * inner)};
+            own_k[n] = {own[n].first >> k, own[n].second == d[n] ? octree_.level_dims(k)[n] : own[n].second >> k};
+        }
+        std::vector<std::array<detail::Range, 3>> mine(k), window(k + 1);
+        for (std::size_t l = 0; l < k; ++l)
+            for (std::size_t n = 0; n < 3; ++n) {
+                const std::size_t end = octree_.grid(l)[n];
+                mine[l][n] = {bricks[n].first >> l, bricks[n].second == octree_.grid(0)[n] ? end : bricks[n].second >> l};
+            }
+        // Windows, coarsest first: the voxels a level's bricks read (borders included) and what
+        // the next level averages from it, widened to multiples of 2^(K - l) so that every
+        // level's window halves into the next one's.
+        window[k] = own_k;
+        for (std::size_t l = k; l-- > 0;)
+            for (std::size_t n = 0; n < 3; ++n) {
+                const std::size_t size = octree_.level_dims(l)[n], align = std::size_t(1) << (k - l);
+                const auto first = GlobalBases::block_rows(octree_, l, n, mine[l][n].first);
+                const auto last = GlobalBases::block_rows(octree_, l, n, mine[l][n].second - 1);
+                const std::size_t a = std::min(first[0], 2 * window[l + 1][n].first);
+                const std::size_t b = std::max(last[1], std::min(size, 2 * window[l + 1][n].second));
+                window[l][n] = {a / align * align, std::min(size, (b + align - 1) / align * align)};
+            }
+        for (std::size_t l = 1; l < k; ++l)
+            for (std::size_t n = 0; n < 3; ++n) window[l][n] = {window[l - 1][n].first / 2, (window[l - 1][n].second + 1) / 2};
+        for (std::size_t l = 0; l < k; ++l) {
+            rings_[l].set_window(window[l][0].first, window[l][1].first, window[l][0].second - window[l][0].first,
+                                 window[l][1].second - window[l][1].first);
+            rings_[l].reset(window[l][2].first);
+            columns_[l] = {mine[l][0], mine[l][1]};
+            next_row_[l] = mine[l][2].first;
+            rows_end_[l] = mine[l][2].second;
+            next_down_[l] = window[l][2].first / 2;
+            slices_end_[l] = window[l][2].second;
+        }
+        own_plane_ = {own[0], own[1]};
+        own_top_ = own_k;
+        for (std::size_t z = window[0][2].first; z < window[0][2].second;) {
+            const std::size_t n = chunk_at(z, window[0][2].second);
+            read_fine(z, n);
+            // A chunk ends at a brick row: it is inside the unit's own slices or outside.
+            if (z >= own[2].first && z + n <= own[2].second) {
+                project_fine(z, n);
+                accumulate_coarse(z, z + n);
+            }
+            z += n;
+            feed(0);
+        }
+        for (std::size_t l = 0; l < k; ++l)
+            if (next_row_[l] != rows_end_[l]) throw Error("global build: a unit's rows of level " + std::to_string(l) + " were not completed");
+    }
+
     // At most 16 slices from z, never across a brick row of level 0 (nor, so, of any level).
     std::size_t chunk_at(std::size_t z, std::size_t end) const {
         return std::min({std::size_t(16), end - z, (z / options_.inner + 1) * options_.inner - z});
@@ -226,18 +348,37 @@ private:
     void read_fine(std::size_t z, std::size_t n) {
         ScopedPhase p(&report_.times, "read");
         SliceRing& fine = rings_[0];
-        for (std::size_t s = 0; s < n; ++s) source_.read_slab(z + s, 1, std::span(fine.append(), fine.slice_size()));
+        const Dims3& w = fine.dims();
+        const bool whole = w[0] == source_.dims()[0] && w[1] == source_.dims()[1];
+        for (std::size_t s = 0; s < n; ++s) {
+            const std::span<float> out(fine.append(), fine.slice_size());
+            if (whole)
+                source_.read_slab(z + s, 1, out);
+            else
+                source_.read_box(Box{{fine.x0(), fine.y0(), z + s}, {fine.x0() + w[0], fine.y0() + w[1], z + s + 1}}, out);
+        }
         bytes_read_ += fine.slice_size() * n * dtype_size(source_.info().dtype);
     }
 
     // The final bases' global core, summed over the slices [z, z + n) of ring 0 (for their fit).
     void project_fine(std::size_t z, std::size_t n) {
         ScopedPhase p(&report_.times, "global core");
-        const Dims3 d = source_.dims();
+        const auto& [x, y] = own_plane_;
+        const SliceRing& fine = rings_[0];
         const std::size_t r01 = global_core_.dim(0) * global_core_.dim(1);
+        const std::size_t wx = x.second - x.first, wy = y.second - y.first;
+        const bool whole = wx == fine.dims()[0] && wy == fine.dims()[1];
         for (std::size_t s = 0; s < n; ++s) {
-            const TensorView<const float> a(rings_[0].slice(z + s), Shape{d[0], d[1]});
-            projected_ = ttm<float>(ttm<float>(a, 0, factors_[0].view(), Op::transpose).view(), 1, factors_[1].view(), Op::transpose);
+            // The plane's part this process (or unit) owns, over its rows of U1 and U2.
+            const float* own = fine.voxel(x.first, y.first, z + s);
+            if (!whole) {
+                owned_.resize(Shape{wx, wy});
+                for (std::size_t j = 0; j < wy; ++j) std::copy_n(fine.voxel(x.first, y.first + j, z + s), wx, owned_.data() + wx * j);
+                own = owned_.data();
+            }
+            const TensorView<const float> a(own, Shape{wx, wy});
+            projected_ = ttm<float>(ttm<float>(a, 0, rows_of(factors_[0], x.first, x.second), Op::transpose).view(), 1,
+                                    rows_of(factors_[1], y.first, y.second), Op::transpose);
             for (std::size_t c = 0; c < global_core_.dim(2); ++c) {
                 const double w = factors_z_(z + s, c);
                 double* g = global_core_.data() + r01 * c;
@@ -438,9 +579,10 @@ private:
         return interpolation_[level][mode][index];
     }
 
-    // Adds the fine voxels [x range of the brick] x [ya, yb) x [za, zb) (held by ring 0) to the
-    // LOD sums of a brick of `level` (one thread per `into`).
-    void accumulate(const BrickId& id, std::size_t ya, std::size_t yb, std::size_t za, std::size_t zb, LodSums& into) {
+    // Adds the fine voxels x x y x [za, zb) of the brick's (held by ring 0) to the LOD sums of a
+    // brick of `level` (one thread per `into`).
+    void accumulate(const BrickId& id, detail::Range x, detail::Range y_range, std::size_t za, std::size_t zb, LodSums& into) {
+        const std::size_t ya = y_range.first, yb = y_range.second;
         const std::size_t level = id.level;
         const auto fx = brick_fine_rows(octree_, level, 0, id.position[0]);
         const auto fy = brick_fine_rows(octree_, level, 1, id.position[1]);
@@ -449,14 +591,14 @@ private:
         const Interpolation& qy = interp(level, 1, id.position[1]);
         const Interpolation& qz = interp(level, 2, id.position[2]);
         Workspace& w = workspace();
-        const std::size_t nx = fx[1] - fx[0], ny = yb - ya, nz = zb - za;
+        const std::size_t nx = x.second - x.first, ny = yb - ya, nz = zb - za;
         w.block.resize(Shape{nx, ny, nz});
         // Eight independent partial sums: the loop vectorizes (one chain would be latency bound).
         double squared8[8] = {}, sum8[8] = {};
         const SliceRing& fine = rings_[0];
         for (std::size_t z = 0; z < nz; ++z)
             for (std::size_t y = 0; y < ny; ++y) {
-                const float* row = fine.slice(za + z) + fine.dims()[0] * (ya + y) + fx[0];
+                const float* row = fine.voxel(x.first, ya + y, za + z);
                 double* out = w.block.data() + nx * (y + ny * z);
                 std::size_t x = 0;
                 for (; x + 8 <= nx; x += 8)
@@ -475,7 +617,7 @@ private:
             }
         double squared = 0, sum = 0;
         for (std::size_t l = 0; l < 8; ++l) squared += squared8[l], sum += sum8[l];
-        const std::array<TensorView<const double>, 3> m{qx.q.view(), rows_of(qy.q, ya - fy[0], yb - fy[0]),
+        const std::array<TensorView<const double>, 3> m{rows_of(qx.q, x.first - fx[0], x.second - fx[0]), rows_of(qy.q, ya - fy[0], yb - fy[0]),
                                                         rows_of(qz.q, za - fz[0], zb - fz[0])};
         multi_ttm<double>(w.block.view(), m, Op::transpose, w.result, w.scratch);
         if (into.c.numel() == 0) into.c = Tensor<double>(w.result.shape());
@@ -485,30 +627,38 @@ private:
         into.count += nx * ny * nz;
     }
 
-    // The fine slices [za, zb) into the LOD sums of the bricks of every level above 0. A brick's
-    // y range goes in chunks of 32 rows, in order; where a level's row has few bricks (the
-    // coarsest: one brick over the whole plane) each brick's chunks are cut into up to 8 stripes
-    // that run in parallel into their own sums, then added to the brick's in stripe order. The
-    // stripes follow from the octree alone: the sums do not depend on the threads or ranks.
+    // The fine slices [za, zb) of own_plane_ into the LOD sums of the bricks of every level
+    // above 0. A brick's y range goes in chunks of 32 rows, in order; where a level's row has
+    // few bricks (the coarsest: one brick over the whole plane) each brick's chunks are cut into
+    // up to 8 stripes that run in parallel into their own sums, then added to the brick's in
+    // stripe order. The stripes follow from the octree alone: the sums do not depend on the
+    // threads or ranks.
     void accumulate_coarse(std::size_t za, std::size_t zb) {
         struct Task {
             BrickId id;
             LodSums* sums;
+            detail::Range x;
             std::size_t ya, yb;
         };
+        const auto& [own_x, own_y] = own_plane_;
         std::vector<Task> tasks;
         std::deque<LodSums> stripes;                             // the partial sums of stripes 1, 2, ...
         std::vector<std::pair<LodSums*, LodSums*>> merges;      // (brick, stripe), in order
         for (std::size_t level = 1; level < octree_.level_count(); ++level) {
-            const auto& grid = octree_.grid(level);
-            const std::size_t bricks = std::size_t(grid[0]) * grid[1];
+            // The level's bricks that meet own_plane_, and the part of their inner region inside it.
+            const std::size_t footprint = octree_.inner() << level;
+            const std::size_t bx0 = own_x.first / footprint, bx1 = (own_x.second + footprint - 1) / footprint;
+            const std::size_t by0 = own_y.first / footprint, by1 = (own_y.second + footprint - 1) / footprint;
+            const std::size_t bricks = (bx1 - bx0) * (by1 - by0);
             const std::size_t cuts = std::clamp<std::size_t>(16 / bricks, 1, 8);
-            const auto row = static_cast<std::uint32_t>(za / (octree_.inner() << level));
-            for (std::uint32_t by = 0; by < grid[1]; ++by)
-                for (std::uint32_t bx = 0; bx < grid[0]; ++bx) {
+            const auto row = static_cast<std::uint32_t>(za / footprint);
+            for (auto by = static_cast<std::uint32_t>(by0); by < by1; ++by)
+                for (auto bx = static_cast<std::uint32_t>(bx0); bx < bx1; ++bx) {
                     BrickId id{static_cast<std::uint32_t>(level), {bx, by, row}};
                     LodSums* sums = &pending_[octree_.node_id(id)];
-                    const auto fy = brick_fine_rows(octree_, level, 1, by);
+                    const auto fx = brick_fine_rows(octree_, level, 0, bx), fy0 = brick_fine_rows(octree_, level, 1, by);
+                    const detail::Range x{std::max(fx[0], own_x.first), std::min(fx[1], own_x.second)};
+                    const std::array<std::size_t, 2> fy{std::max(fy0[0], own_y.first), std::min(fy0[1], own_y.second)};
                     const std::size_t chunks = (fy[1] - fy[0] + 31) / 32, parts = std::min(cuts, chunks);
                     for (std::size_t k = 0; k < parts; ++k) {
                         LodSums* into = sums;
@@ -517,7 +667,7 @@ private:
                             merges.push_back({sums, into});
                         }
                         const std::size_t c0 = chunks * k / parts, c1 = chunks * (k + 1) / parts;
-                        tasks.push_back({id, into, fy[0] + 32 * c0, std::min(fy[1], fy[0] + 32 * c1)});
+                        tasks.push_back({id, into, x, fy[0] + 32 * c0, std::min(fy[1], fy[0] + 32 * c1)});
                     }
                 }
         }
@@ -525,7 +675,7 @@ private:
         ScopedBlasThreads single(1);
         default_thread_pool().parallel_for(tasks.size(), [&](std::size_t t) {
             const Task& task = tasks[t];
-            for (std::size_t y = task.ya; y < task.yb; y += 32) accumulate(task.id, y, std::min(task.yb, y + 32), za, zb, *task.sums);
+            for (std::size_t y = task.ya; y < task.yb; y += 32) accumulate(task.id, task.x, {y, std::min(task.yb, y + 32)}, za, zb, *task.sums);
         });
         for (const auto& [brick, stripe] : merges)
             add_lod_sums(*brick, stripe->c.data(), stripe->c.shape(), stripe->squared, stripe->sum, double(stripe->count));
@@ -533,11 +683,25 @@ private:
     }
 
     void feed(std::size_t level) {
-        if (level + 1 < octree_.level_count()) {
+        const bool parent = level + 1 < octree_.level_count();
+        if (parent && level + 1 == unit_levels_) {
+            // A unit's last level: the parent slices' own part to the top levels' file.
+            const SliceRing& ring = rings_[level];
+            const std::size_t px = ring.x0() / 2, py = ring.y0() / 2, pw = (ring.dims()[0] + 1) / 2;
+            const auto& [ox, oy, oz] = own_top_;
+            std::vector<float> rect((ox.second - ox.first) * (oy.second - oy.first));
+            average_pairs(level, slices_end_[level], [&] { return parent_.data(); }, [&](std::size_t z) {
+                if (z < oz.first || z >= oz.second) return;
+                for (std::size_t y = oy.first; y < oy.second; ++y)
+                    std::copy_n(parent_.data() + (ox.first - px) + pw * (y - py), ox.second - ox.first,
+                                rect.data() + (ox.second - ox.first) * (y - oy.first));
+                top_->write_rect(z, ox.first, oy.first, ox.second - ox.first, oy.second - oy.first, rect.data());
+            });
+        } else if (parent) {
             SliceRing& next = rings_[level + 1];
-            if (average_pairs(level, rings_[level].dims()[2], [&] { return next.append(); }, [](std::size_t) {})) feed(level + 1);
+            if (average_pairs(level, slices_end_[level], [&] { return next.append(); }, [](std::size_t) {})) feed(level + 1);
         }
-        complete_rows(level, octree_.grid(level)[2], level + 1 < octree_.level_count());
+        complete_rows(level, rows_end_[level], parent);
     }
 
     // Level + 1 slices from 2x2x2 averages of this level's slices below `end` (Sec. 5.2; odd
@@ -547,7 +711,8 @@ private:
     bool average_pairs(std::size_t level, std::size_t end, Target&& target, Done&& done) {
         const SliceRing& ring = rings_[level];
         const Dims3& d = ring.dims();
-        const Dims3& p = octree_.level_dims(level + 1);
+        const std::size_t parent_size = ((d[0] + 1) / 2) * ((d[1] + 1) / 2);  // the window's, halved
+        if (parent_.size() < parent_size) parent_.resize(parent_size);
         bool produced = false;
         for (;;) {
             const std::size_t z0 = 2 * next_down_[level];
@@ -555,7 +720,7 @@ private:
             const std::size_t z1 = std::min(z0 + 1, d[2] - 1);
             if (ring.end() <= z1) break;
             const std::array<const float*, 2> pair{ring.slice(z0), ring.slice(z1)};
-            block_average(std::span(pair).first(z1 > z0 ? 2 : 1), d[0], d[1], 2, std::span(target(), p[0] * p[1]));
+            block_average(std::span(pair).first(z1 > z0 ? 2 : 1), d[0], d[1], 2, std::span(target(), parent_size));
             done(next_down_[level]++);
             produced = true;
         }
@@ -578,17 +743,19 @@ private:
         }
     }
 
+    // The row's bricks in columns_[level] (the whole plane, or a unit's).
     void process_row(std::size_t level, std::size_t row) {
-        const auto& grid = octree_.grid(level);
+        const auto& [cx, cy] = columns_[level];
+        const std::size_t across = cx.second - cx.first, count = across * (cy.second - cy.first);
         // Level 0's squared errors by brick, summed in position order: the same total whatever
         // the threads or ranks.
-        std::vector<double> errors(level == 0 ? std::size_t(grid[0]) * grid[1] : 0);
+        std::vector<double> errors(level == 0 ? count : 0);
         {
             ScopedBlasThreads single(1);
-            default_thread_pool().parallel_for(std::size_t(grid[0]) * grid[1], [&](std::size_t b) {
+            default_thread_pool().parallel_for(count, [&](std::size_t b) {
                 BrickId id;
                 id.level = static_cast<std::uint32_t>(level);
-                id.position = {static_cast<std::uint32_t>(b % grid[0]), static_cast<std::uint32_t>(b / grid[0]),
+                id.position = {static_cast<std::uint32_t>(cx.first + b % across), static_cast<std::uint32_t>(cy.first + b / across),
                                static_cast<std::uint32_t>(row)};
                 process_brick(id, level == 0 ? &errors[b] : nullptr);
             });
@@ -609,8 +776,7 @@ private:
         w.region.resize(Shape{jx, jy, jz});
         for (std::size_t z = 0; z < jz; ++z)
             for (std::size_t y = 0; y < jy; ++y)
-                std::copy_n(ring.slice(rows[2][0] + z) + ring.dims()[0] * (rows[1][0] + y) + rows[0][0], jx,
-                            w.region.data() + jx * (y + jy * z));
+                std::copy_n(ring.voxel(rows[0][0], rows[1][0] + y, rows[2][0] + z), jx, w.region.data() + jx * (y + jy * z));
         const auto [mn, mx] = std::minmax_element(w.region.data(), w.region.data() + w.region.numel());
         bool constant = *mn == *mx;
         float value = *mn;
@@ -668,7 +834,8 @@ private:
         if (level == 0) {
             const auto fy = brick_fine_rows(octree_, 0, 1, id.position[1]);
             const auto fz = brick_fine_rows(octree_, 0, 2, id.position[2]);
-            accumulate(id, fy[0], fy[1], fz[0], fz[1], sums);
+            const auto fx = brick_fine_rows(octree_, 0, 0, id.position[0]);
+            accumulate(id, {fx[0], fx[1]}, {fy[0], fy[1]}, fz[0], fz[1], sums);
         } else {
             std::lock_guard lock(lod_mutex_);
             const auto it = pending_.find(octree_.node_id(id));
@@ -785,6 +952,15 @@ private:
     double mu_ = 0;
     std::vector<SliceRing> rings_;
     std::vector<std::size_t> next_row_, next_down_;
+    // What feed() builds per level: the bricks' columns (x, y), the rows below rows_end_, the
+    // slices averaged below slices_end_; the whole level but in a unit of run_tiled().
+    std::vector<std::array<detail::Range, 2>> columns_;
+    std::vector<std::size_t> rows_end_, slices_end_;
+    std::size_t unit_levels_ = 0;              // levels built in units (run_tiled) or all
+    std::array<detail::Range, 2> own_plane_;   // the fine x, y the fit's core and LOD sums count
+    std::array<detail::Range, 3> own_top_;     // a unit's own slices of level K
+    std::unique_ptr<SliceFile> top_;           // run_tiled(): level K, written by the units
+    std::vector<float> parent_;                // a slice being averaged
     std::map<std::uint64_t, LodSums> pending_;
     std::mutex lod_mutex_, progress_mutex_;
     std::vector<std::atomic<std::uint64_t>> constants_;
@@ -793,7 +969,7 @@ private:
     std::array<Tensor<float>, 3> factors_;  // the global factors (the fit's core)
     Tensor<double> factors_z_;              // U3 in double
     Tensor<double> global_core_;
-    Tensor<float> projected_;
+    Tensor<float> projected_, owned_;
     double squared_norm_ = 0;
     ValueRange range_;
     std::uint64_t progress_total_ = 0;  // the bricks this process builds
@@ -837,7 +1013,51 @@ BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuil
     // A group of one streams, as one process: the same bytes (DistributedGlobalBuild.*), and
     // the coarse bricks' LOD sums are dropped as their rows complete instead of held until
     // level 0 ends.
-    return options.communicator && options.communicator->size() > 1 ? builder.run_levels(*options.communicator) : builder.run();
+    if (options.communicator && options.communicator->size() > 1) return builder.run_levels(*options.communicator);
+    const std::size_t tile = global_tile_bricks(Octree(source.dims(), options.inner, options.border), options);
+    return tile ? builder.run_tiled(tile) : builder.run();
+}
+
+std::size_t global_window_bytes(const Dims3& dims, std::size_t width, std::size_t height, const GlobalBuildOptions& options) {
+    // Per sample of the plane: every level's slices kept (a row's with its borders, and a
+    // chunk read; 4/3 for the coarser levels) in floats, and two rows of LOD sums per coarser
+    // level (C^3 doubles a brick of (inner 2^l)^2 columns); the bricks in flight (a few
+    // brick-sized tensors per thread). The global HOOI's Z1 and Z2 and slab before that.
+    const std::size_t inner = options.inner, edge = inner + 2 * options.border;
+    const double c = double(std::min(options.rank, edge));
+    const double slices = double(std::min(dims[2], inner + 2 * options.border + 17));
+    const double per_sample = sizeof(float) * slices * 4 / 3 + 2 * sizeof(double) * c * c * c / (3.0 * double(inner * inner));
+    const double bricks = double(default_thread_pool().size() * 8 * edge * edge * edge * sizeof(double));
+    const double build = double(width) * double(height) * per_sample + bricks;
+    const double hooi = sizeof(double) * c * c * double(dims[0] + dims[1]) +
+                        sizeof(float) * double(width) * double(height) * double(std::min(dims[2], options.hooi.slab));
+    return static_cast<std::size_t>(std::max(build, hooi));
+}
+
+std::size_t global_tiled_bytes(const Octree& octree, const GlobalBuildOptions& options, std::size_t tile) {
+    // A unit's windows: its columns and the borders of its coarsest level, 2^(K-1) border
+    // voxels, aligned to 2^K (GlobalBuilder::build_unit); and the levels from K up, whole.
+    const Dims3& d = octree.dims();
+    const std::size_t k = std::min<std::size_t>(octree.level_count() - 1, 1 + std::countr_zero(tile));
+    const std::size_t halo = 2 * ((options.border << (k - 1)) + (std::size_t(1) << k));
+    const std::size_t wx = std::min(d[0], tile * options.inner + halo), wy = std::min(d[1], tile * options.inner + halo);
+    const Dims3& top = octree.level_dims(k);
+    return global_window_bytes(d, wx, wy, options) + global_window_bytes(top, top[0], top[1], options);
+}
+
+std::size_t global_tile_bricks(const Octree& octree, const GlobalBuildOptions& options) {
+    if (options.memory == 0) return 0;
+    const Dims3& d = octree.dims();
+    if (global_window_bytes(d, d[0], d[1], options) <= options.memory) return 0;
+    // The largest tile that fits; where none does, the one that needs least.
+    const std::size_t across = std::max(octree.grid(0)[0], octree.grid(0)[1]);
+    std::size_t best = 0, least = 1;
+    for (std::size_t tile = 1; tile < across; ++tile) {
+        const std::size_t bytes = global_tiled_bytes(octree, options, tile);
+        if (bytes <= options.memory) best = tile;
+        if (bytes < global_tiled_bytes(octree, options, least)) least = tile;
+    }
+    return best ? best : least;
 }
 
 std::vector<RowId> global_row_order(const Octree& octree) {

@@ -22,6 +22,23 @@ void add_into(const Tensor<float>& from, double* to) {
     for (std::size_t i = 0, n = from.numel(); i < n; ++i) to[i] += double(f[i]);
 }
 
+// to(offset + i, offset1 + j, k) += from(i, j, k): a tile's part of a 3-way sum.
+void add_into(const Tensor<float>& from, Tensor<double>& to, std::size_t offset0, std::size_t offset1) {
+    const std::size_t n0 = from.dim(0), n1 = from.dim(1), n2 = from.dim(2);
+    for (std::size_t k = 0; k < n2; ++k)
+        for (std::size_t j = 0; j < n1; ++j) {
+            const float* f = from.data() + n0 * (j + n1 * k);
+            double* t = &to(offset0, offset1 + j, k);
+            for (std::size_t i = 0; i < n0; ++i) t[i] += double(f[i]);
+        }
+}
+
+// Rows [begin, begin + count) of a column-major matrix.
+TensorView<const float> rows_of(const Tensor<float>& m, std::size_t begin, std::size_t count) {
+    const std::array<std::size_t, 2> strides{1, m.dim(0)};
+    return TensorView<const float>(m.data() + begin, Shape{count, m.dim(1)}, strides);
+}
+
 }  // namespace
 
 EigenPairs<double> leading_mode_pairs(const Tensor<double>& z, std::size_t mode, std::size_t count) {
@@ -49,6 +66,16 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
                                   " outside [1, min(" + std::to_string(d[n]) + ", " + std::to_string(others) + ")]");
     }
     if (options.iterations < 1) throw InvalidArgument("global HOOI: at least one iteration");
+    const bool tiled = options.tile > 0 && (options.tile < d[0] || options.tile < d[1]);
+    if (tiled && options.init == Init::hosvd)
+        throw InvalidArgument("the HOSVD start needs the whole " + std::to_string(d[0]) + " x " + std::to_string(d[1]) +
+                              " plane at once (its Gram matrices pair voxels of different tiles): start from random bases, "
+                              "or give a --memory budget the plane fits");
+    // The plane's tiles, in (y, x) order: {x0, y0, wx, wy}.
+    std::vector<std::array<std::size_t, 4>> tiles;
+    const std::size_t edge = tiled ? options.tile : std::max(d[0], d[1]);
+    for (std::size_t y = 0; y < d[1]; y += edge)
+        for (std::size_t x = 0; x < d[0]; x += edge) tiles.push_back({x, y, std::min(edge, d[0] - x), std::min(edge, d[1] - y)});
     const std::size_t slab = std::max<std::size_t>(1, options.slab);
     const std::size_t r1 = ranks[0], r2 = ranks[1], r3 = ranks[2];
     Stopwatch total;
@@ -76,7 +103,7 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
         share_factors(n, false);
     }
 
-    std::vector<float> data(d[0] * d[1] * std::min(slab, std::max<std::size_t>(1, mine)));
+    std::vector<float> data(std::min(edge, d[0]) * std::min(edge, d[1]) * std::min(slab, std::max<std::size_t>(1, mine)));
     bool have_statistics = false;
     double squared = 0, sum = 0;
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -143,26 +170,41 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
         std::array<Tensor<float>, 3> u;
         for (std::size_t n = 0; n < 3; ++n) u[n] = Tensor<float>::from(result.factors[n].view());
         Tensor<double> z1(Shape{d[0], r2, r3}), z2(Shape{r1, d[1], r3}), z3(Shape{r1, r2, d[2]});
-        for (std::size_t z = z_begin; z < z_end; z += slab) {
-            const std::size_t c = std::min(slab, z_end - z);
-            {
-                ScopedPhase p(&result.times, "read");
-                source.read_slab(z, c, std::span(data).first(d[0] * d[1] * c));
+        for (std::size_t t = 0; t < tiles.size(); ++t) {
+            const auto [x0, y0, wx, wy] = tiles[t];
+            for (std::size_t z = z_begin; z < z_end; z += slab) {
+                const std::size_t c = std::min(slab, z_end - z);
+                {
+                    ScopedPhase p(&result.times, "read");
+                    const std::span<float> out = std::span(data).first(wx * wy * c);
+                    if (tiled)
+                        source.read_box(Box{{x0, y0, z}, {x0 + wx, y0 + wy, z + c}}, out);
+                    else
+                        source.read_slab(z, c, out);
+                }
+                ScopedPhase p(&result.times, "project");
+                const TensorView<const float> a(data.data(), Shape{wx, wy, c});
+                statistics(wx * wy * c);
+                // The slab's z rows of U3 (c x R3, leading dimension I3).
+                const std::array<std::size_t, 2> strides{1, d[2]};
+                const TensorView<const float> u3(u[2].data() + z, Shape{c, r3}, strides);
+                // Z1 += (A x2 U2^T) x3 U3s^T, Z2 += (A x1 U1^T) x3 U3s^T, Z3(:, :, slab) += (A x1 U1^T) x2 U2^T,
+                // over the tile's rows of U1 and U2.
+                xy_r2 = ttm<float>(a, 1, rows_of(u[1], y0, wy), Op::transpose);
+                r1_y = ttm<float>(a, 0, rows_of(u[0], x0, wx), Op::transpose);
+                part = ttm<float>(r1_y.view(), 1, rows_of(u[1], y0, wy), Op::transpose);
+                if (!tiled) {
+                    add_into(ttm<float>(xy_r2.view(), 2, u3, Op::transpose), z1.data());
+                    add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2.data());
+                    for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] = part.data()[i];
+                } else {
+                    add_into(ttm<float>(xy_r2.view(), 2, u3, Op::transpose), z1, x0, 0);
+                    add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2, 0, y0);
+                    for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] += part.data()[i];
+                }
+                if (options.progress)
+                    options.progress(first_pass + pass + 1, passes, (z + c - z_begin + t * mine) / tiles.size(), mine);
             }
-            ScopedPhase p(&result.times, "project");
-            const TensorView<const float> a(data.data(), Shape{d[0], d[1], c});
-            statistics(d[0] * d[1] * c);
-            // The slab's z rows of U3 (c x R3, leading dimension I3).
-            const std::array<std::size_t, 2> strides{1, d[2]};
-            const TensorView<const float> u3(u[2].data() + z, Shape{c, r3}, strides);
-            // Z1 += (A x2 U2^T) x3 U3s^T, Z2 += (A x1 U1^T) x3 U3s^T, Z3(:, :, slab) = (A x1 U1^T) x2 U2^T.
-            xy_r2 = ttm<float>(a, 1, u[1].view(), Op::transpose);
-            add_into(ttm<float>(xy_r2.view(), 2, u3, Op::transpose), z1.data());
-            r1_y = ttm<float>(a, 0, u[0].view(), Op::transpose);
-            add_into(ttm<float>(r1_y.view(), 2, u3, Op::transpose), z2.data());
-            part = ttm<float>(r1_y.view(), 1, u[1].view(), Op::transpose);
-            for (std::size_t i = 0; i < part.numel(); ++i) z3.data()[r1 * r2 * z + i] = part.data()[i];
-            if (options.progress) options.progress(first_pass + pass + 1, passes, z + c - z_begin, mine);
         }
         finish_statistics();
         {

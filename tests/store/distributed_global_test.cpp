@@ -1,4 +1,4 @@
-// Distributed model-2 builds (issue 18): N ranks of one local group (threads, the collectives
+// Distributed and tiled model-2 builds (issue 18). Distributed: N ranks of one local group (threads, the collectives
 // of core/communicator) build one container. A group of one equals the single-process build
 // byte for byte; a given N gives the same bytes every time; other N differ only by the order
 // in which the global HOOI and the LOD sums add their terms (docs/decisions.md, "Distributed
@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "support/row_recorder.hpp"
@@ -160,6 +161,139 @@ TEST(DistributedGlobalBuild, AnOddInnerEdgeIsRefusedWithSeveralRanks) {
         EXPECT_NE(std::string(e.what()).find("odd"), std::string::npos) << e.what();
     }
     EXPECT_FALSE(std::filesystem::exists(dir / "x.tamr"));
+}
+
+// Tiled model-2 builds (one process, --memory; docs/decisions.md, "Tiled model-2 builds"):
+// dims no tile edge divides, five levels at inner 16 (grid 13 x 10 x 5).
+const char* const kWide = "synthetic:procedural:200,150,70";
+
+// A budget whose tile is `tile` brick columns.
+GlobalBuildOptions tiled(GlobalBuildOptions o, const Octree& octree, std::size_t tile) {
+    o.memory = global_tiled_bytes(octree, o, tile);
+    EXPECT_EQ(global_tile_bricks(octree, o), tile) << "the budget of tiles of " << tile;
+    return o;
+}
+
+BuildReport build_to(const char* volume, const std::filesystem::path& out, const GlobalBuildOptions& options) {
+    auto source = open_volume(volume);
+    const ContainerHeader header = container_header(source->info(), options);
+    SerialCommunicator one;
+    DistributedContainerWriter writer(out, header, one, global_row_order(header.octree()));
+    BuildReport r = build_global(*source, writer, options);
+    writer.finish();
+    return r;
+}
+
+TEST(TiledGlobalBuild, TheBudgetChoosesTheLargestTileThatFits) {
+    auto source = open_volume(kWide);
+    GlobalBuildOptions o = fixed_rank();
+    const Octree octree(source->dims(), o.inner, o.border);
+    o.memory = global_window_bytes(source->dims(), 200, 150, o);
+    EXPECT_EQ(global_tile_bricks(octree, o), 0u);  // the whole plane fits: not tiled
+    o.memory = 0;
+    EXPECT_EQ(global_tile_bricks(octree, o), 0u);  // no bound
+    for (std::size_t budget = 1 << 16; budget < global_window_bytes(source->dims(), 200, 150, o); budget += budget / 4) {
+        o.memory = budget;
+        const std::size_t tile = global_tile_bricks(octree, o);
+        ASSERT_GE(tile, 1u);
+        ASSERT_LT(tile, 13u);
+        const std::size_t bytes = global_tiled_bytes(octree, o, tile);
+        for (std::size_t other = 1; other < 13; ++other) {
+            const std::size_t b = global_tiled_bytes(octree, o, other);
+            if (bytes <= budget) {
+                if (other > tile) EXPECT_GT(b, budget) << "tiles of " << other << " fit " << budget << " bytes too";
+            } else {
+                EXPECT_GE(b, bytes) << "none fits " << budget << " bytes, and tiles of " << other << " need less";
+            }
+        }
+    }
+}
+
+// Tiles of 2, 4 and 6 columns (what budgets choose here): 2, 3 and 2 levels built in units,
+// the rest from the level-K slices. The HOOI sums tile by tile, so the bases differ from the untiled ones in their
+// last bits, which moves a few core coefficients across a quantization boundary: the same bound
+// as across ranks. The same tile gives the same bytes every time.
+TEST(TiledGlobalBuild, IsReproducibleAndWithinRoundOffOfTheUntiledBuild) {
+    auto source = open_volume(kWide);
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+        const Octree octree(source->dims(), options.inner, options.border);
+        test::TempDir dir;
+        const BuildReport untiled = build_to(kWide, dir / "untiled.tamr", options);
+        for (const std::size_t tile : {2, 4, 6}) {
+            const GlobalBuildOptions mine = tiled(options, octree, tile);
+            const BuildReport r = build_to(kWide, dir / "a.tamr", mine);
+            build_to(kWide, dir / "b.tamr", mine);
+            EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << "tile " << tile << ", twice";
+            const auto [worst, rms] = voxel_differences(dir / "untiled.tamr", dir / "a.tamr");
+            std::printf("tile %zu, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", tile,
+                        options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
+            EXPECT_LT(worst, 5e-3) << "tile " << tile;
+            EXPECT_LT(rms, 1e-4) << "tile " << tile;
+            EXPECT_EQ(r.range.min, untiled.range.min);
+            EXPECT_EQ(r.range.max, untiled.range.max);
+            EXPECT_EQ(r.bricks_per_level, untiled.bricks_per_level);
+            EXPECT_NEAR(r.level0_squared_error, untiled.level0_squared_error, 1e-3 * untiled.level0_squared_error);
+            ASSERT_EQ(r.fits.size(), untiled.fits.size());
+            for (std::size_t i = 0; i < r.fits.size(); ++i) EXPECT_NEAR(r.fits[i], untiled.fits[i], 1e-7);
+            // The LOD errors are the untiled build's (their sums cross units at the coarse
+            // levels), but where a core coefficient crossed a quantization boundary: that moves
+            // its brick's error at full rank (the quantization noise) by up to 0.4%.
+            const auto a = ContainerReader::open(dir / "untiled.tamr"), b = ContainerReader::open(dir / "a.tamr");
+            ASSERT_EQ(a->brick_count(), b->brick_count());
+            double worst_lod = 0;
+            for (std::uint64_t i = 0; i < a->brick_count(); ++i) {
+                ASSERT_EQ(a->entry(i).brick, b->entry(i).brick);
+                for (std::size_t k = 0; k < 2; ++k) {
+                    const double ea = a->entry(i).lod_errors[k], eb = b->entry(i).lod_errors[k];
+                    worst_lod = std::max(worst_lod, std::abs(ea - eb) / (1e-5 + ea));
+                }
+            }
+            std::printf("  LOD errors differ by at most %.3g (relative)\n", worst_lod);
+            EXPECT_LT(worst_lod, 1e-2) << "tile " << tile;
+        }
+        EXPECT_EQ(test::list_dir(dir.path()).size(), 3u);  // no temporary file left
+    }
+}
+
+// The units and the top levels alone: with the HOOI untiled (the same bases), every voxel of
+// every level is the untiled build's, and so are the LOD errors up to the summation order of
+// the coarse levels' sums over units.
+TEST(TiledGlobalBuild, GivenTheSameBasesEqualsTheUntiledBuildVoxelForVoxel) {
+    auto source = open_volume(kWide);
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+        const Octree octree(source->dims(), options.inner, options.border);
+        test::TempDir dir;
+        const BuildReport untiled = build_to(kWide, dir / "untiled.tamr", options);
+        for (const std::size_t tile : {2, 4}) {
+            GlobalBuildOptions mine = tiled(options, octree, tile);
+            mine.hooi.tile = 1 << 20;
+            const BuildReport r = build_to(kWide, dir / "a.tamr", mine);
+            EXPECT_EQ(voxel_differences(dir / "untiled.tamr", dir / "a.tamr").first, 0.0) << "tile " << tile;
+            EXPECT_EQ(r.payload_bytes, untiled.payload_bytes);
+            // The HOOI's fits are equal; the final bases' (their core summed unit by unit) close.
+            ASSERT_EQ(r.fits.size(), untiled.fits.size());
+            for (std::size_t i = 0; i + 1 < r.fits.size(); ++i) EXPECT_EQ(r.fits[i], untiled.fits[i]);
+            EXPECT_NEAR(r.fits.back(), untiled.fits.back(), 1e-7);  // float projections, other blocks
+            const auto a = ContainerReader::open(dir / "untiled.tamr"), b = ContainerReader::open(dir / "a.tamr");
+            for (std::uint64_t i = 0; i < a->brick_count(); ++i)
+                for (std::size_t k = 0; k < 2; ++k)
+                    EXPECT_NEAR(a->entry(i).lod_errors[k], b->entry(i).lod_errors[k], 1e-7) << "tile " << tile << ", brick " << i;
+        }
+    }
+}
+
+TEST(TiledGlobalBuild, TheHosvdStartIsRefusedWhenThePlaneIsTiled) {
+    auto source = open_volume(kWide);
+    GlobalBuildOptions o = fixed_rank();
+    o.hooi.init = Init::hosvd;
+    o = tiled(o, Octree(source->dims(), o.inner, o.border), 2);
+    test::RowRecorder recorder;
+    try {
+        build_global(*source, recorder, o);
+        FAIL() << "no error";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("whole"), std::string::npos) << e.what();
+    }
 }
 
 // The order the writer reproduces is the order the single-process builder adds its payloads.

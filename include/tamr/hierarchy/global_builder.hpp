@@ -67,7 +67,30 @@ struct GlobalBuildOptions {
     /// byte. Memory per rank: about (inner + 2 border + 16) slices of each level's whole plane,
     /// and the LOD sums of every coarse brick its slab reaches, held until level 0 ends.
     Communicator* communicator = nullptr;
+    /// Bytes the slice windows and LOD sums may take (issue 18), 0 for no bound. A volume whose
+    /// whole-plane windows exceed it is built in tiles (one process only): the global HOOI
+    /// reads the plane in tiles of brick columns, and the bricks of the finer levels are built
+    /// in boxes of tile x tile columns by tile rows, the coarse levels from a temporary file of
+    /// their slices (TMPDIR); memory O(tile area x brick size) whatever X and Y. The result
+    /// equals the untiled build's within the summation order of the HOOI's sums
+    /// (docs/decisions.md, "Tiled model-2 builds"); the sink receives bricks in tile order (a
+    /// DistributedContainerWriter lays them out as the untiled build).
+    std::size_t memory = 0;
 };
+
+/// What an untiled model-2 build's windows and LOD sums over a width x height plane of a
+/// `dims` volume take, in bytes (estimate; the global HOOI's needs if they are more).
+std::size_t global_window_bytes(const Dims3& dims, std::size_t width, std::size_t height, const GlobalBuildOptions& options);
+
+/// What a build in tiles of `tile` level-0 brick columns takes (estimate): a unit's windows
+/// (its coarsest level's borders included) and the whole planes of the levels built above.
+std::size_t global_tiled_bytes(const Octree& octree, const GlobalBuildOptions& options, std::size_t tile);
+
+/// The tile edge in level-0 brick columns a model-2 build of `octree` with `options` uses: 0
+/// when it is not tiled, else the largest whose global_tiled_bytes fit the budget (or, if none
+/// does, the one that needs least). The levels below K = 1 + (the power of two in the tile,
+/// log2) are built in tiles, the others whole.
+std::size_t global_tile_bricks(const Octree& octree, const GlobalBuildOptions& options);
 
 /// The rank the global bases of a `dims` volume have when R = `rank` is asked for: the largest
 /// per-mode rank, each at most its dim and the product of the other two (the header records it).

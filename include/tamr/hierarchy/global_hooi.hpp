@@ -32,8 +32,14 @@ struct GlobalHooiOptions {
     /// give their HOSVD bases; mode 3 starts random even then (its Z x Z Gram pairs slices of
     /// different slabs, which one streaming pass cannot form).
     Init init = Init::random;
-    /// z-slices read at once (memory: X * Y * slab floats).
+    /// z-slices read at once (memory: X * Y * slab floats, or tile^2 * slab when tiled).
     std::size_t slab = 32;
+    /// Memory bounded in X and Y too (issue 18): the plane is read in square tiles of this
+    /// edge in voxels, each tile through every slice before the next (a source without random
+    /// access is read once per tile), the products summed into Z1, Z2, Z3 tile by tile. 0: the
+    /// whole plane at once. The sums' order, so the bases' last bits, depend on the tile. Not
+    /// with Init::hosvd (its X x X and Y x Y Grams pair voxels of different tiles).
+    std::size_t tile = 0;
     /// A distributed build (issue 18): each rank of the group streams only the z-slices
     /// [slices[0], slices[1]) (the ranks' ranges partition the volume); the products, Gram
     /// matrices and statistics are summed in rank order (sum_in_rank_order), the new bases
