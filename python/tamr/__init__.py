@@ -464,8 +464,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         (1..50), seed, init ("random" or "hosvd"); the rate–distortion mode: one of psnr (dB),
         rmse (source units), bpv (bits per voxel), step, with max_trials (1..20), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16).
-    memory: bricked: bytes the slice windows may take (>= 1), None for no bound; a volume whose
-        planes need more is built in tiles, the same container (docs/cluster.md).
+    memory: bytes the slice windows may take (>= 1), None for no bound; a volume whose planes
+        need more is built in tiles: the same container for model 1, within round-off of it
+        for model 2 (docs/cluster.md).
     spacing: arrays only: the voxel size (sz, sy, sx), default 1.
     nonfinite: "error" (default), "zero" or "clamp": what NaN and infinite samples become.
     dims (x, y, z, as --dims), dtype, header_bytes, big_endian: for a raw file source.

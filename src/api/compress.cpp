@@ -135,18 +135,11 @@ ValueRange shared_value_range(const SourceFactory& open, Communicator* comm) {
     return {range[0], -range[1]};
 }
 
-// Whether a model-2 build is tiled, and what a distributed one (not tiled) cannot keep to.
+// Whether a model-2 build is tiled.
 void say_global_tiles(const CompressOptions& o, const Octree& octree, const GlobalBuildOptions& options) {
-    const std::size_t tile = global_tile_bricks(octree, options);
-    if (!tile) return;
-    if (o.communicator)
-        say(o, fmt::format("warning: a distributed model-2 build is not tiled: each rank's windows take about {:.0f} MiB, "
-                           "above --memory {:.0f} MiB (one process tiles; docs/cluster.md)",
-                           double(global_window_bytes(octree.dims(), octree.dims()[0], octree.dims()[1], options)) / (1 << 20),
-                           double(options.memory) / (1 << 20)));
-    else
-        say(o, fmt::format("tiles of {} x {} brick columns, to stay within {:.0f} MiB of windows", tile, tile,
-                           double(options.memory) / (1 << 20)));
+    if (const std::size_t tile = global_tile_bricks(octree, options))
+        say(o, fmt::format("tiles of {} x {} brick columns, to stay within {:.0f} MiB of windows (estimated {:.0f} MiB)", tile, tile,
+                           double(options.memory) / (1 << 20), double(global_tiled_bytes(octree, options, tile)) / (1 << 20)));
 }
 
 CompressReport compress_global(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {

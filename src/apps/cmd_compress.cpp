@@ -244,8 +244,9 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
     cmd->add_option("--memory", a->memory,
-                    "bricked: bytes of slice windows per process, e.g. 4GiB; a wider volume is built in tiles, the same "
-                    "container (auto: half the physical memory, shared by the ranks of one node; none: no bound)")
+                    "Bytes of slice windows per process, e.g. 4GiB; a wider volume is built in tiles (model 1: the same "
+                    "container; model 2: within round-off of it) (auto: half the physical memory, shared by the ranks of "
+                    "one node; none: no bound)")
         ->capture_default_str();
     cmd->add_option("--threads", o->threads, "Worker threads (default: all cores; under mpirun, per rank)")->check(CLI::Range(1, 1024));
     cmd->add_option("--iterations", o->iterations,

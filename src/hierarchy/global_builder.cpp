@@ -140,7 +140,11 @@ public:
     // it owns and averaging its inner slices into a SliceFile of level 1; the partial LOD sums go
     // to the ranks that build those bricks (merge_lod_sums), and every next level reads its
     // rows' slices from the previous level's files, exchanged across range boundaries.
-    BuildReport run_levels(Communicator& comm) {
+    //
+    // With `tile` (memory bounded in X and Y, as run_tiled): a rank's rows are its range of
+    // level K - 1's (K as in run_tiled), which it builds in units of tile x tile columns by
+    // tile rows, the HOOI reading its slab in tiles; levels K and up then go as above.
+    BuildReport run_levels(Communicator& comm, std::size_t tile = 0) {
         Stopwatch total;
         const Dims3 d = source_.dims();
         const int group = comm.size(), me = comm.rank();
@@ -149,18 +153,21 @@ public:
         if (group > 1 && levels > 1 && inner % 2)
             throw InvalidArgument("brick inner edge " + std::to_string(inner) +
                                   " is odd: a distributed model-2 build averages slice pairs within each rank's rows; give an even edge");
+        if (tile) unit_levels_ = std::min<std::size_t>(levels - 1, 1 + std::countr_zero(tile));
+        const std::size_t first_level = tile ? unit_levels_ : 0;  // the first level built by rows
         progress_total_ = 0;
         for (std::size_t l = 0; l < levels; ++l) {
-            const auto [a, b] = detail::level_rows(octree_.grid(l)[2], group, me);
+            const auto [a, b] = rows_of_rank(l, group, me);
             progress_total_ += std::uint64_t(b - a) * octree_.grid(l)[0] * octree_.grid(l)[1];
         }
-        const auto [a0, b0] = detail::level_rows(octree_.grid(0)[2], group, me);
+        const auto [a0, b0] = rows_of_rank(0, group, me);
         own_ = {std::min(d[2], a0 * inner), std::min(d[2], b0 * inner)};
         const std::array<std::size_t, 3> ranks = mode_ranks(d, options_.rank);
         Stopwatch watch;
         GlobalHooiOptions hooi_options = options_.hooi;
         hooi_options.communicator = &comm;
         hooi_options.slices = {own_.first, own_.second};
+        if (tile && hooi_options.tile == 0) hooi_options.tile = tile * inner;
         GlobalHooiResult hooi = global_hooi(source_, ranks, hooi_options);
         report_.times.add("hooi", watch.seconds());
         watch.restart();
@@ -177,7 +184,27 @@ public:
         report_.times.add("bases", watch.seconds());
 
         std::unique_ptr<SliceFile> input;  // level l's slices this rank's rows of level l - 1 produced
-        for (std::size_t l = 0; l < levels; ++l) {
+        if (tile) {
+            // The levels below K in units over this rank's rows; their level-K slices to `input`.
+            const std::size_t k = first_level;
+            const auto [ak, bk] = detail::level_rows(octree_.grid(k - 1)[2], group, me);
+            const auto [p0, p1] = detail::produced_slices(octree_, k, ak, bk);
+            const Dims3& pd = octree_.level_dims(k);
+            top_ = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
+            const auto& grid = octree_.grid(0);
+            for (std::size_t bz = a0; bz < b0; bz += tile)
+                for (std::size_t by = 0; by < grid[1]; by += tile)
+                    for (std::size_t bx = 0; bx < grid[0]; bx += tile)
+                        build_unit({detail::Range{bx, std::min<std::size_t>(bx + tile, grid[0])},
+                                    detail::Range{by, std::min<std::size_t>(by + tile, grid[1])},
+                                    detail::Range{bz, std::min(bz + tile, b0)}});
+            {
+                ScopedPhase p(&report_.times, "lod reduce");
+                merge_lod_sums(comm, k);
+            }
+            input = std::move(top_);
+        }
+        for (std::size_t l = first_level; l < levels; ++l) {
             const auto [a, b] = detail::level_rows(octree_.grid(l)[2], group, me);
             std::unique_ptr<SliceFile> output;
             if (l + 1 < levels) {
@@ -188,8 +215,9 @@ public:
             if (l == 0) {
                 stream_level(0, a, b, output.get(), nullptr);
                 ScopedPhase p(&report_.times, "lod reduce");
-                merge_lod_sums(comm);
+                merge_lod_sums(comm, 1);
             } else {
+                own_plane_ = {detail::Range{0, d[0]}, detail::Range{0, d[1]}};
                 LevelInput in;
                 {
                     ScopedPhase p(&report_.times, "exchange");
@@ -425,13 +453,23 @@ private:
         ring.release();
     }
 
-    // The partial LOD sums of coarse bricks (each rank's over the fine slices it owns) to the
-    // rank that builds the brick, which adds them in rank order (collective).
-    void merge_lod_sums(Communicator& comm) {
+    // Rows of level l that rank `me` of `group` builds: level_rows, but in a tiled build the
+    // levels below K follow its rows of level K - 1 (so that its units nest).
+    detail::Range rows_of_rank(std::size_t l, int group, int me) const {
+        const std::size_t k = unit_levels_;
+        if (k == octree_.level_count() || l >= k) return detail::level_rows(octree_.grid(l)[2], group, me);
+        const auto [a, b] = detail::level_rows(octree_.grid(k - 1)[2], group, me);
+        const std::size_t shift = k - 1 - l, rows = octree_.grid(l)[2];
+        return {std::min<std::size_t>(rows, a << shift), b == octree_.grid(k - 1)[2] ? rows : std::min<std::size_t>(rows, b << shift)};
+    }
+
+    // The partial LOD sums of bricks of levels `first` and up (each rank's over the fine slices
+    // it owns) to the rank that builds the brick, which adds them in rank order (collective).
+    void merge_lod_sums(Communicator& comm, std::size_t first) {
         const int group = comm.size(), me = comm.rank();
         const std::size_t levels = octree_.level_count();
         const auto fine_of = [&](int q) {
-            const auto [a, b] = detail::level_rows(octree_.grid(0)[2], group, q);
+            const auto [a, b] = rows_of_rank(0, group, q);
             const std::size_t depth = octree_.dims()[2];
             return detail::Range{std::min(depth, a * options_.inner), std::min(depth, b * options_.inner)};
         };
@@ -443,7 +481,7 @@ private:
         const auto listing = [&](int owner, int from) {
             std::vector<std::pair<BrickId, std::size_t>> out;
             const detail::Range fine = fine_of(from);
-            for (std::size_t l = 1; l < levels; ++l) {
+            for (std::size_t l = first; l < levels; ++l) {
                 const auto& grid = octree_.grid(l);
                 const auto [a, b] = detail::level_rows(grid[2], group, owner);
                 for (std::size_t row = a; row < b; ++row) {
@@ -1013,8 +1051,8 @@ BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuil
     // A group of one streams, as one process: the same bytes (DistributedGlobalBuild.*), and
     // the coarse bricks' LOD sums are dropped as their rows complete instead of held until
     // level 0 ends.
-    if (options.communicator && options.communicator->size() > 1) return builder.run_levels(*options.communicator);
     const std::size_t tile = global_tile_bricks(Octree(source.dims(), options.inner, options.border), options);
+    if (options.communicator && options.communicator->size() > 1) return builder.run_levels(*options.communicator, tile);
     return tile ? builder.run_tiled(tile) : builder.run();
 }
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A tiled model-1 build stays within its budget in address space too (issue 18): a 4096^2 plane
+# Tiled builds (model 1, then model 2) stay within their budget in address space too (issue 18): a 4096^2 plane
 # under `ulimit -v` 600 MB, --memory 64MiB. The untiled windows of that plane would reserve
 # ~620 MB of room up front (a 16384^2 plane: 64 GB), which the tiled build must not do — it did,
 # and ran out of memory at once. Run by ctest as memory.TiledBuildWithinAnAddressSpaceLimit
@@ -16,3 +16,10 @@ export OPENBLAS_NUM_THREADS=2 MALLOC_ARENA_MAX=2
   { echo "FAIL: the tiled build of a 4096^2 plane did not run within 600 MB of address space" >&2; exit 1; }
 "$tamr" info "$work/wide.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the container does not open" >&2; exit 1; }
 echo "a tiled 4096^2 build ran within 600 MB of address space"
+# Model 2 likewise, within 1000 MB: its untiled build of this plane peaks at 733 MB resident (and
+# under this limit never completes: OpenBLAS retries its buffers),
+# and every thread that calls BLAS maps 128 MB of OpenBLAS buffer (the tiled build: 615 MB in all).
+( ulimit -v 1000000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide2.tamr" --model global --memory 128MiB -q --threads 2 >/dev/null ) ||
+  { echo "FAIL: the tiled model-2 build of a 4096^2 plane did not run within 1000 MB of address space" >&2; exit 1; }
+"$tamr" info "$work/wide2.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the model-2 container does not open" >&2; exit 1; }
+echo "a tiled model-2 4096^2 build ran within 1000 MB of address space"

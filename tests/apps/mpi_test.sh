@@ -3,7 +3,7 @@
 # mpi.MpirunBuildsTheSingleProcessContainer: model 1 at -np 1, 2 and 3 (oversubscribed on a
 # 2-core machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR
 # target, each compared byte for byte with the single-process build; model 2 at -np 1 (byte
-# for byte), 2 (reproducible, voxels within the stated bound) and 3 (coded); a rank killed
+# for byte), 2 (reproducible, voxels within the stated bound; also in tiles) and 3 (coded); a rank killed
 # mid-build fails the job and leaves the old output; commands that are not distributed refuse
 # several ranks.
 #   tests/apps/mpi_test.sh TAMR MPIRUN
@@ -53,16 +53,20 @@ for run in a b; do
 done
 cmp "$work/g2a.tamr" "$work/g2b.tamr" || fail "model 2 -np 2: two runs wrote different bytes"
 grep -q "rank 1: hooi" "$work/g.txt" || fail "model 2 -np 2: no per-rank phases: $(cat "$work/g.txt")"
-"$tamr" extract "$work/g-one.tamr" -o "$work/g-one.raw" -q >/dev/null
-"$tamr" extract "$work/g2a.tamr" -o "$work/g2.raw" -q >/dev/null
-/usr/bin/python3 - "$work/g-one.raw" "$work/g2.raw" <<'PY' || fail "model 2 -np 2: voxels beyond the bound"
+# Voxels of two containers' level 0 within the bound of docs/decisions.md (label: what is compared).
+within_bound() {
+  "$tamr" extract "$1" -o "$work/a.raw" -q >/dev/null
+  "$tamr" extract "$2" -o "$work/b.raw" -q >/dev/null
+  /usr/bin/python3 - "$work/a.raw" "$work/b.raw" "$3" <<'PY' || fail "$3: voxels beyond the bound"
 import sys, numpy as np
 a, b = (np.fromfile(p, dtype=np.float32).astype(np.float64) for p in sys.argv[1:3])
 span = a.max() - a.min()
 worst, rms = np.abs(a - b).max() / span, np.sqrt(np.mean((a - b) ** 2)) / span
-print(f"model 2 -np 2: voxels within {worst:.3g} of the range of one process ({rms:.3g} RMS)")
+print(f"{sys.argv[3]}: voxels within {worst:.3g} of the range of one process ({rms:.3g} RMS)")
 sys.exit(0 if a.shape == b.shape and worst < 5e-3 and rms < 1e-4 else 1)
 PY
+}
+within_bound "$work/g-one.tamr" "$work/g2a.tamr" "model 2 -np 2"
 for run in a b; do
   "$mpirun" "${flags[@]}" -np 3 "$tamr" compress $volume -o "$work/g3$run.tamr" --model global --psnr 40 --threads 1 >/dev/null 2>"$work/err.txt" ||
     { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --model global --psnr 40"; }
@@ -71,6 +75,12 @@ cmp "$work/g3a.tamr" "$work/g3b.tamr" || fail "model 2 -np 3 --psnr 40: two runs
 mv "$work/g3a.tamr" "$work/g3.tamr"
 "$tamr" extract "$work/g3.tamr" -o "$work/g3.raw" -q >/dev/null || fail "the distributed model-2 container does not extract"
 echo "model 2: -np 1 byte for byte, -np 2 and -np 3 --psnr 40 reproducible"
+# Model 2 in tiles (--memory below the plane's windows): -np 2 within the bound of one untiled process.
+"$tamr" compress $volume -o "$work/t-one.tamr" --model global --brick 16 --rank 12 -q >/dev/null
+"$mpirun" "${flags[@]}" -np 2 "$tamr" compress $volume -o "$work/t2.tamr" --model global --brick 16 --rank 12 --memory 3MiB \
+  --threads 1 >"$work/t.txt" 2>&1 || { cat "$work/t.txt" >&2; fail "mpirun -np 2 compress --model global --memory 3MiB"; }
+grep -q "tiles of" "$work/t.txt" || fail "model 2 -np 2 --memory 3MiB was not tiled: $(cat "$work/t.txt")"
+within_bound "$work/t-one.tamr" "$work/t2.tamr" "model 2 -np 2 in tiles"
 ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
 
 # A rank killed mid-build (kill -9): the job fails with a message, the old output stays.

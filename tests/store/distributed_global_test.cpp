@@ -51,10 +51,11 @@ BuildReport build_single(const std::filesystem::path& out, const GlobalBuildOpti
 }
 
 // Every rank opens its own source, as ranks of an MPI job do.
-std::vector<BuildReport> build_distributed(int ranks, const std::filesystem::path& out, const GlobalBuildOptions& options) {
+std::vector<BuildReport> build_distributed(int ranks, const std::filesystem::path& out, const GlobalBuildOptions& options,
+                                           const char* volume = kVolume) {
     std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
     run_local_group(ranks, [&](Communicator& comm) {
-        auto source = open_volume(kVolume);
+        auto source = open_volume(volume);
         const ContainerHeader header = container_header(source->info(), options);
         DistributedContainerWriter writer(out, header, comm, global_row_order(header.octree()));
         GlobalBuildOptions mine = options;
@@ -279,6 +280,34 @@ TEST(TiledGlobalBuild, GivenTheSameBasesEqualsTheUntiledBuildVoxelForVoxel) {
                 for (std::size_t k = 0; k < 2; ++k)
                     EXPECT_NEAR(a->entry(i).lod_errors[k], b->entry(i).lod_errors[k], 1e-7) << "tile " << tile << ", brick " << i;
         }
+    }
+}
+
+// Distributed and tiled: each rank builds its rows of level K - 1 in units (2 ranks: 1 row of
+// level 1 each at tile 2; 3 ranks: one of them none), then levels K and up by rows.
+TEST(TiledGlobalBuild, DistributedIsReproducibleAndWithinRoundOffOfOneProcess) {
+    auto source = open_volume(kWide);
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+        const Octree octree(source->dims(), options.inner, options.border);
+        test::TempDir dir;
+        const BuildReport untiled = build_to(kWide, dir / "untiled.tamr", options);
+        for (const int ranks : {2, 3}) {
+            const GlobalBuildOptions mine = tiled(options, octree, 2);
+            const auto first = build_distributed(ranks, dir / "a.tamr", mine, kWide);
+            build_distributed(ranks, dir / "b.tamr", mine, kWide);
+            EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << ranks << " ranks, twice";
+            const auto [worst, rms] = voxel_differences(dir / "untiled.tamr", dir / "a.tamr");
+            std::printf("%d ranks in tiles, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", ranks,
+                        options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
+            EXPECT_LT(worst, 5e-3) << ranks << " ranks";
+            EXPECT_LT(rms, 1e-4) << ranks << " ranks";
+            for (const BuildReport& r : first) {
+                EXPECT_EQ(r.bricks_per_level, untiled.bricks_per_level);
+                EXPECT_NEAR(r.level0_squared_error, untiled.level0_squared_error, 1e-3 * untiled.level0_squared_error);
+                EXPECT_EQ(r.payload_bytes, first[0].payload_bytes);
+            }
+        }
+        EXPECT_EQ(test::list_dir(dir.path()).size(), 3u);
     }
 }
 

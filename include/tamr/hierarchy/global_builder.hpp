@@ -65,7 +65,8 @@ struct GlobalBuildOptions {
     /// gives the same bytes; other sizes differ by the summation order only (docs/decisions.md,
     /// "Distributed model 2"). A group of one is built as by one process (streamed), byte for
     /// byte. Memory per rank: about (inner + 2 border + 16) slices of each level's whole plane,
-    /// and the LOD sums of every coarse brick its slab reaches, held until level 0 ends.
+    /// and the LOD sums of every coarse brick its slab reaches, held until level 0 ends; or, with
+    /// `memory` below that, tiled (see there).
     Communicator* communicator = nullptr;
     /// Bytes the slice windows and LOD sums may take (issue 18), 0 for no bound. A volume whose
     /// whole-plane windows exceed it is built in tiles (one process only): the global HOOI
