@@ -64,6 +64,14 @@ std::optional<RateTarget> rate_target(const CompressOptions& o) {
 
 bool is_root(const Communicator* comm) { return !comm || comm->rank() == 0; }
 
+// What of a --memory budget the builders' windows may take: the rest holds the writer's index of
+// every brick (rank 0's in a distributed build), sizeof(BrickEntry) = 96 bytes a brick.
+std::size_t window_budget(std::size_t memory, const Dims3& dims, std::size_t inner, std::size_t border) {
+    if (memory == 0 || inner == 0) return memory;  // a bad edge: the options' check says so
+    const std::size_t index = sizeof(BrickEntry) * Octree(dims, inner, border).total_bricks();
+    return memory > index ? memory - index : 1;
+}
+
 // One build into `path` by build(sink): straight into a ContainerWriter, or, when `placed` (a
 // distributed or tiled build, whose bricks arrive in another order), through a
 // DistributedContainerWriter (of a group of one without MPI) that lays the payloads out in the
@@ -160,7 +168,7 @@ CompressReport compress_global(const SourceFactory& open, const std::filesystem:
     options.hooi.seed = o.seed;
     options.hooi.init = o.hosvd_init ? Init::hosvd : Init::random;
     options.bases.weighted = o.weighted_blocks;
-    options.memory = o.memory;
+    options.memory = window_budget(o.memory, source->dims(), options.inner, options.border);
     CompressReport r;
     r.header = container_header(source->info(), options);
     const Octree octree = r.header.octree();
@@ -196,7 +204,7 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
     if (!o.quant.empty()) options.quantization = parse_quantization_scheme(o.quant);
     options.payload.lossless = o.zstd;
     options.hooi_iterations = o.iterations ? o.iterations : 1;
-    options.memory = o.memory;
+    options.memory = window_budget(o.memory, source->dims(), options.inner, options.border);
     check_bricked_options(source->dims(), options);  // before anything is said or written
     CompressReport r;
     r.header = container_header(source->info(), options);
@@ -246,13 +254,13 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.bases.weighted = o.weighted_blocks;
         model2.step = {step, o.factor_scale, o.deadzone};
         model2.level_step_growth = o.level_growth;
-        model2.memory = o.memory;
+        model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
         bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;
         bricked.step = {step, o.factor_scale, o.deadzone};
         bricked.level_step_growth = o.level_growth;
-        bricked.memory = o.memory;
+        bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);
     }
     CodedBuild out;
     out.header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);

@@ -224,6 +224,7 @@ struct StudyOptions {
     std::string output;
     std::string ta_ranks, bricked_ranks = "6,10,16", global_ranks = "16,24,32", zfp_rates = "0.25,0.5,1,2,4,8";
     std::string coded_steps = "0.0015,0.003,0.006,0.012,0.024,0.048,0.096", zfp_tolerances = "1e-3,3e-3,1e-2,3e-2,0.1,0.3";
+    std::string global_coded_steps = coded_steps;
     std::string wavelets = "haar,d4,cdf97";
     std::string ranks, range;
     std::size_t slice = std::size_t(-1);
@@ -267,6 +268,8 @@ void run_rd(const StudyOptions& o) {
     r.global_ranks = optional_sizes(o.global_ranks, "--global-ranks");
     r.zfp_rates = o.zfp_rates == "none" ? std::vector<double>{} : parse_rates(o.zfp_rates, "--zfp-rates");
     r.coded_steps = o.coded_steps == "none" ? std::vector<double>{} : parse_rates(o.coded_steps, "--coded-steps");
+    r.global_coded_steps =
+        o.global_coded_steps == "none" ? std::vector<double>{} : parse_rates(o.global_coded_steps, "--global-coded-steps");
     r.zfp_tolerances = o.zfp_tolerances == "none" ? std::vector<double>{} : parse_rates(o.zfp_tolerances, "--zfp-tolerances");
     r.wavelets = o.wavelets == "none" ? std::vector<Wavelet>{} : parse_wavelets(o.wavelets);
     const TemporaryDirectory scratch("tamr_rd_");
@@ -377,6 +380,10 @@ void add_eval_command(CLI::App& app) {
     r->add_option("--zfp-rates", rd->zfp_rates, "ZFP fixed rates in bits per value, or none")->capture_default_str();
     r->add_option("--coded-steps", rd->coded_steps,
                   "Model 1 rate–distortion mode (64^3 bricks): core steps as fractions of the value range, or none")
+        ->capture_default_str();
+    r->add_option("--global-coded-steps", rd->global_coded_steps,
+                  "Model 2 rate–distortion mode (64 inner, border 2, full-rank bases): core steps as fractions of the value "
+                  "range, or none")
         ->capture_default_str();
     r->add_option("--zfp-tolerances", rd->zfp_tolerances,
                   "ZFP fixed accuracy: error tolerances as fractions of the value range, or none")

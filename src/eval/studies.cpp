@@ -111,7 +111,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         points.push_back(point("ta", std::to_string(r), 32.0 * double(nnc) / double(voxels), nnc,
                                compare(volume.view(), reconstruct(m).view())));
     }
-    if (!o.bricked_ranks.empty() || !o.global_ranks.empty() || !o.coded_steps.empty()) {
+    if (!o.bricked_ranks.empty() || !o.global_ranks.empty() || !o.coded_steps.empty() || !o.global_coded_steps.empty()) {
         if (o.scratch.empty()) throw InvalidArgument("rd: a scratch directory for the containers");
         std::filesystem::create_directories(o.scratch);
     }
@@ -149,6 +149,17 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         b.rank = r;
         b.lod_ranks = {static_cast<std::uint32_t>(r)};
         stored("tamr-global", r, b, build_global);
+    }
+    // As `tamr compress --model global --step`: bases spanning every row block at full rank.
+    for (std::size_t i = 0; i < o.global_coded_steps.size() && span > 0; ++i) {
+        GlobalBuildOptions b;
+        b.border = 2;
+        b.rank = global_bases_rank(source.dims(), b.inner + 2 * b.border);
+        b.lod_ranks = {static_cast<std::uint32_t>(b.rank)};
+        b.step.step = o.global_coded_steps[i] * span;
+        b.step.deadzone = 0.1;
+        stored("tamr-global-coded", i, b, build_global);
+        points.back().param = fmt::format("{}", o.global_coded_steps[i]);
     }
     for (const Wavelet w : o.wavelets) {
         say(wavelet_name(w));

@@ -70,6 +70,12 @@ std::array<std::size_t, 3> mode_ranks(const Dims3& d, std::size_t rank) {
     return ranks;
 }
 
+// K of a build in tiles of `tile` level-0 columns: levels below it nest in the tiles (2^(K-1)
+// divides the tile), the coarsest is built whole.
+std::size_t unit_levels(const Octree& octree, std::size_t tile) {
+    return std::min<std::size_t>(octree.level_count() - 1, 1 + std::countr_zero(tile));
+}
+
 class GlobalBuilder {
 public:
     GlobalBuilder(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& o)
@@ -111,15 +117,7 @@ public:
     BuildReport run() {
         Stopwatch total;
         const Dims3 d = source_.dims();
-        const std::array<std::size_t, 3> ranks = mode_ranks(d, options_.rank);
-        Stopwatch watch;
-        GlobalHooiResult hooi = global_hooi(source_, ranks, options_.hooi);
-        report_.times.add("hooi", watch.seconds());
-        watch.restart();
-        GlobalBases bases = build_bases(hooi);
-        const std::vector<unsigned char> bytes = bases.serialize();
-        use_bases(hooi, std::move(bases), bytes);
-        report_.times.add("bases", watch.seconds());
+        hooi_and_bases(options_.hooi);
 
         for (std::size_t z = 0; z < d[2];) {
             const std::size_t n = chunk_at(z, d[2]);
@@ -153,7 +151,7 @@ public:
         if (group > 1 && levels > 1 && inner % 2)
             throw InvalidArgument("brick inner edge " + std::to_string(inner) +
                                   " is odd: a distributed model-2 build averages slice pairs within each rank's rows; give an even edge");
-        if (tile) unit_levels_ = std::min<std::size_t>(levels - 1, 1 + std::countr_zero(tile));
+        if (tile) unit_levels_ = unit_levels(octree_, tile);
         const std::size_t first_level = tile ? unit_levels_ : 0;  // the first level built by rows
         progress_total_ = 0;
         for (std::size_t l = 0; l < levels; ++l) {
@@ -191,13 +189,7 @@ public:
             const auto [p0, p1] = detail::produced_slices(octree_, k, ak, bk);
             const Dims3& pd = octree_.level_dims(k);
             top_ = std::make_unique<SliceFile>(pd[0], pd[1], p0, p1 - p0);
-            const auto& grid = octree_.grid(0);
-            for (std::size_t bz = a0; bz < b0; bz += tile)
-                for (std::size_t by = 0; by < grid[1]; by += tile)
-                    for (std::size_t bx = 0; bx < grid[0]; bx += tile)
-                        build_unit({detail::Range{bx, std::min<std::size_t>(bx + tile, grid[0])},
-                                    detail::Range{by, std::min<std::size_t>(by + tile, grid[1])},
-                                    detail::Range{bz, std::min(bz + tile, b0)}});
+            for (std::size_t bz = a0; bz < b0; bz += tile) build_band(bz, std::min(bz + tile, b0), tile);
             {
                 ScopedPhase p(&report_.times, "lod reduce");
                 merge_lod_sums(comm, k);
@@ -243,28 +235,17 @@ public:
         if (options_.inner % 2) throw InvalidArgument("brick inner edge " + std::to_string(options_.inner) +
                                                       " is odd: a tiled model-2 build needs an even one (or more --memory)");
         const std::size_t levels = octree_.level_count();
-        unit_levels_ = std::min<std::size_t>(levels - 1, 1 + std::countr_zero(tile));
-        const std::size_t k = unit_levels_;
-        Stopwatch watch;
+        const std::size_t k = unit_levels_ = unit_levels(octree_, tile);
         GlobalHooiOptions hooi_options = options_.hooi;
         if (hooi_options.tile == 0) hooi_options.tile = tile * options_.inner;  // unless the options say
-        GlobalHooiResult hooi = global_hooi(source_, mode_ranks(d, options_.rank), hooi_options);
-        report_.times.add("hooi", watch.seconds());
-        watch.restart();
-        GlobalBases bases = build_bases(hooi);
-        const std::vector<unsigned char> bytes = bases.serialize();
-        use_bases(hooi, std::move(bases), bytes);
-        report_.times.add("bases", watch.seconds());
+        hooi_and_bases(hooi_options);
 
         const Dims3& top_dims = octree_.level_dims(k);
         top_ = std::make_unique<SliceFile>(top_dims[0], top_dims[1], 0, top_dims[2]);
         const auto& grid = octree_.grid(0);
         std::size_t top_end = 0;  // level-K slices handed to the top levels
         for (std::size_t bz = 0; bz < grid[2]; bz += tile) {
-            for (std::size_t by = 0; by < grid[1]; by += tile)
-                for (std::size_t bx = 0; bx < grid[0]; bx += tile)
-                    build_unit({detail::Range{bx, std::min<std::size_t>(bx + tile, grid[0])}, detail::Range{by, std::min<std::size_t>(by + tile, grid[1])},
-                                detail::Range{bz, std::min<std::size_t>(bz + tile, grid[2])}});
+            build_band(bz, std::min<std::size_t>(bz + tile, grid[2]), tile);
             // The band's level-K slices, through the levels above.
             const std::size_t band_end = bz + tile >= grid[2] ? top_dims[2] : ((bz + tile) * options_.inner) >> k;
             SliceRing& ring = rings_[k];
@@ -285,6 +266,27 @@ public:
     }
 
 private:
+    // The global HOOI of one process and the bases from it.
+    void hooi_and_bases(const GlobalHooiOptions& hooi_options) {
+        Stopwatch watch;
+        GlobalHooiResult hooi = global_hooi(source_, mode_ranks(source_.dims(), options_.rank), hooi_options);
+        report_.times.add("hooi", watch.seconds());
+        watch.restart();
+        GlobalBases bases = build_bases(hooi);
+        const std::vector<unsigned char> bytes = bases.serialize();
+        use_bases(hooi, std::move(bases), bytes);
+        report_.times.add("bases", watch.seconds());
+    }
+
+    // The units of level-0 rows [z0, z1): every tile of the plane, in (y, x) order.
+    void build_band(std::size_t z0, std::size_t z1, std::size_t tile) {
+        const auto& grid = octree_.grid(0);
+        for (std::size_t by = 0; by < grid[1]; by += tile)
+            for (std::size_t bx = 0; bx < grid[0]; bx += tile)
+                build_unit({detail::Range{bx, std::min<std::size_t>(bx + tile, grid[0])},
+                            detail::Range{by, std::min<std::size_t>(by + tile, grid[1])}, detail::Range{z0, z1}});
+    }
+
     // The levels below K of one unit (run_tiled): level-0 bricks `bricks` (per axis, each
     // start a multiple of 2^(K-1)).
     void build_unit(const std::array<detail::Range, 3>& bricks) {
@@ -1076,7 +1078,7 @@ std::size_t global_tiled_bytes(const Octree& octree, const GlobalBuildOptions& o
     // A unit's windows: its columns and the borders of its coarsest level, 2^(K-1) border
     // voxels, aligned to 2^K (GlobalBuilder::build_unit); and the levels from K up, whole.
     const Dims3& d = octree.dims();
-    const std::size_t k = std::min<std::size_t>(octree.level_count() - 1, 1 + std::countr_zero(tile));
+    const std::size_t k = unit_levels(octree, tile);
     const std::size_t halo = 2 * ((options.border << (k - 1)) + (std::size_t(1) << k));
     const std::size_t wx = std::min(d[0], tile * options.inner + halo), wy = std::min(d[1], tile * options.inner + halo);
     const Dims3& top = octree.level_dims(k);
@@ -1089,6 +1091,7 @@ std::size_t global_tile_bricks(const Octree& octree, const GlobalBuildOptions& o
     if (global_window_bytes(d, d[0], d[1], options) <= options.memory) return 0;
     // The largest tile that fits; where none does, the one that needs least.
     const std::size_t across = std::max(octree.grid(0)[0], octree.grid(0)[1]);
+    if (across < 2) return 0;  // one brick column: nothing to tile
     std::size_t best = 0, least = 1;
     for (std::size_t tile = 1; tile < across; ++tile) {
         const std::size_t bytes = global_tiled_bytes(octree, options, tile);

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <string>
 
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
@@ -87,6 +88,17 @@ std::pair<double, double> voxel_differences(const std::filesystem::path& a, cons
     return {worst, std::sqrt(squares / count)};
 }
 
+// The bound across N (and tiles) of docs/decisions.md, "Distributed model 2": `built`'s voxels
+// against `reference`'s, printed with `label`.
+void expect_within_round_off(const std::filesystem::path& reference, const std::filesystem::path& built, const std::string& label,
+                             const GlobalBuildOptions& options) {
+    const auto [worst, rms] = voxel_differences(reference, built);
+    std::printf("%s, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", label.c_str(),
+                options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
+    EXPECT_LT(worst, 5e-3) << label;
+    EXPECT_LT(rms, 1e-4) << label;
+}
+
 TEST(DistributedGlobalBuild, AGroupOfOneEqualsTheSingleProcessContainerByteForByte) {
     for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
         test::TempDir dir;
@@ -112,11 +124,7 @@ TEST_P(DistributedGlobal, IsReproducibleForItsSizeAndWithinRoundOffOfOneProcess)
         const auto first = build_distributed(ranks, dir / "a.tamr", options);
         build_distributed(ranks, dir / "b.tamr", options);
         EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << ranks << " ranks, twice";
-        const auto [worst, rms] = voxel_differences(dir / "one.tamr", dir / "a.tamr");
-        std::printf("%d ranks, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", ranks,
-                    options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
-        EXPECT_LT(worst, 5e-3) << ranks << " ranks";
-        EXPECT_LT(rms, 1e-4) << ranks << " ranks";
+        expect_within_round_off(dir / "one.tamr", dir / "a.tamr", std::to_string(ranks) + " ranks", options);
         for (const BuildReport& r : first) {
             // Every rank reports the whole build.
             EXPECT_EQ(r.range.min, single.range.min);
@@ -225,11 +233,7 @@ TEST(TiledGlobalBuild, IsReproducibleAndWithinRoundOffOfTheUntiledBuild) {
             const BuildReport r = build_to(kWide, dir / "a.tamr", mine);
             build_to(kWide, dir / "b.tamr", mine);
             EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << "tile " << tile << ", twice";
-            const auto [worst, rms] = voxel_differences(dir / "untiled.tamr", dir / "a.tamr");
-            std::printf("tile %zu, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", tile,
-                        options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
-            EXPECT_LT(worst, 5e-3) << "tile " << tile;
-            EXPECT_LT(rms, 1e-4) << "tile " << tile;
+            expect_within_round_off(dir / "untiled.tamr", dir / "a.tamr", "tile " + std::to_string(tile), options);
             EXPECT_EQ(r.range.min, untiled.range.min);
             EXPECT_EQ(r.range.max, untiled.range.max);
             EXPECT_EQ(r.bricks_per_level, untiled.bricks_per_level);
@@ -296,11 +300,7 @@ TEST(TiledGlobalBuild, DistributedIsReproducibleAndWithinRoundOffOfOneProcess) {
             const auto first = build_distributed(ranks, dir / "a.tamr", mine, kWide);
             build_distributed(ranks, dir / "b.tamr", mine, kWide);
             EXPECT_EQ(test::read_bytes(dir / "a.tamr"), test::read_bytes(dir / "b.tamr")) << ranks << " ranks, twice";
-            const auto [worst, rms] = voxel_differences(dir / "untiled.tamr", dir / "a.tamr");
-            std::printf("%d ranks in tiles, %s: voxels differ by at most %.3g of the range, %.3g RMS\n", ranks,
-                        options.step.step > 0 ? "coded" : "fixed rank", worst, rms);
-            EXPECT_LT(worst, 5e-3) << ranks << " ranks";
-            EXPECT_LT(rms, 1e-4) << ranks << " ranks";
+            expect_within_round_off(dir / "untiled.tamr", dir / "a.tamr", std::to_string(ranks) + " ranks in tiles", options);
             for (const BuildReport& r : first) {
                 EXPECT_EQ(r.bricks_per_level, untiled.bricks_per_level);
                 EXPECT_NEAR(r.level0_squared_error, untiled.level0_squared_error, 1e-3 * untiled.level0_squared_error);

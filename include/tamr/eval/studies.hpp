@@ -35,6 +35,8 @@ struct RdOptions {
     std::vector<double> zfp_rates{0.25, 0.5, 1, 2, 4, 8};
     /// Model 1 in its rate–distortion mode (64^3 bricks): core steps as fractions of the value range.
     std::vector<double> coded_steps{0.0015, 0.003, 0.006, 0.012, 0.024, 0.048, 0.096};
+    /// Model 2 in its rate–distortion mode (64 inner, border 2, bases at full rank), the same way.
+    std::vector<double> global_coded_steps{0.0015, 0.003, 0.006, 0.012, 0.024, 0.048, 0.096};
     /// ZFP's error-bounded (fixed-accuracy) mode: tolerances as fractions of the value range.
     std::vector<double> zfp_tolerances{1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3};
     std::filesystem::path scratch;  ///< where the containers are built (required when ranks are given)
