@@ -231,7 +231,6 @@ public:
     // of units by band, their LOD sums summed over the units.
     BuildReport run_tiled(std::size_t tile) {
         Stopwatch total;
-        const Dims3 d = source_.dims();
         if (options_.inner % 2) throw InvalidArgument("brick inner edge " + std::to_string(options_.inner) +
                                                       " is odd: a tiled model-2 build needs an even one (or more --memory)");
         const std::size_t levels = octree_.level_count();
