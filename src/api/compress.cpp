@@ -150,6 +150,13 @@ void say_global_tiles(const CompressOptions& o, const Octree& octree, const Glob
                            double(options.memory) / (1 << 20), double(global_tiled_bytes(octree, options, tile)) / (1 << 20)));
 }
 
+// Whether a model-1 build is tiled.
+void say_bricked_tiles(const CompressOptions& o, const Octree& octree, const BrickedBuildOptions& options) {
+    if (const std::size_t tile = bricked_tile_bricks(octree, options))
+        say(o, fmt::format("tiles of {} x {} brick columns, level by level, to stay within {:.0f} MiB of windows", tile, tile,
+                           double(options.memory) / (1 << 20)));
+}
+
 CompressReport compress_global(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
     auto source = open_checked(open);
     GlobalBuildOptions options;
@@ -213,9 +220,7 @@ CompressReport compress_bricked(const SourceFactory& open, const std::filesystem
                        dtype_name(r.header.dtype), output.string(), octree.level_count(), octree.total_bricks(), octree.brick_size(),
                        options.rank, options.quantization.name(),
                        o.communicator ? fmt::format(", {} ranks", o.communicator->size()) : std::string()));
-    if (const std::size_t tile = bricked_tile_bricks(octree, options))
-        say(o, fmt::format("tiles of {} x {} brick columns, level by level, to stay within {:.0f} MiB of windows", tile, tile,
-                           double(options.memory) / (1 << 20)));
+    say_bricked_tiles(o, octree, options);
     options.progress = brick_progress(o, "compressing");
     Stopwatch watch;
     double finish_seconds = 0;
@@ -235,8 +240,9 @@ struct CodedBuild {
     std::uint64_t file_bytes = 0;
 };
 
+// `first`: the first build of a search, which says whether it is tiled.
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
-                       const std::string& label) {
+                       const std::string& label, bool first) {
     auto source = open_checked(open);
     const bool global = o.model == ModelType::global;
     BrickedBuildOptions bricked;
@@ -264,6 +270,8 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     }
     CodedBuild out;
     out.header = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);
+    if (first && global) say_global_tiles(o, out.header.octree(), model2);
+    if (first && !global) say_bricked_tiles(o, out.header.octree(), bricked);
     bricked.progress = model2.progress = brick_progress(o, label);
     Stopwatch watch;
     std::uint64_t file_bytes = 0;
@@ -310,7 +318,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     CompressReport r;
     ValueRange range;
     if (!target) {
-        builds.push_back(build_coded(open, o, o.step, output, "compressing"));
+        builds.push_back(build_coded(open, o, o.step, output, "compressing", true));
         range = builds[0].report.range;
     } else {
         range = shared_value_range(open, o.communicator);
@@ -320,7 +328,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             // Trials are this writer's own temporary files (the documented
             // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable).
             paths.push_back(shared_temporary_file(output, o.communicator));
-            builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
+            builds.push_back(
+                build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step), builds.empty()));
             const StepTrial& t = builds.back().trial;
             say(o, fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
                                search.psnr(t), t.rmse, t.bits_per_voxel));
