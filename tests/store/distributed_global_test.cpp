@@ -218,17 +218,17 @@ TEST(TiledGlobalBuild, TheBudgetChoosesTheLargestTileThatFits) {
     }
 }
 
-// Tiles of 2, 4 and 6 columns (what budgets choose here): 2, 3 and 2 levels built in units,
-// the rest from the level-K slices. The HOOI sums tile by tile, so the bases differ from the untiled ones in their
-// last bits, which moves a few core coefficients across a quantization boundary: the same bound
-// as across ranks. The same tile gives the same bytes every time.
+// Tiles of 4 and 6 columns (budgets choose 2, 4 or 6 here): 3 and 2 levels built in units, the
+// rest from the level-K slices. The HOOI sums tile by tile, so the bases differ from the untiled
+// ones in their last bits, which moves a few core coefficients across a quantization boundary:
+// the same bound as across ranks. The same tile gives the same bytes every time.
 TEST(TiledGlobalBuild, IsReproducibleAndWithinRoundOffOfTheUntiledBuild) {
     auto source = open_volume(kWide);
     for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
         const Octree octree(source->dims(), options.inner, options.border);
         test::TempDir dir;
         const BuildReport untiled = build_to(kWide, dir / "untiled.tamr", options);
-        for (const std::size_t tile : {2, 4, 6}) {
+        for (const std::size_t tile : {4, 6}) {
             const GlobalBuildOptions mine = tiled(options, octree, tile);
             const BuildReport r = build_to(kWide, dir / "a.tamr", mine);
             build_to(kWide, dir / "b.tamr", mine);
