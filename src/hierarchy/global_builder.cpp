@@ -729,6 +729,7 @@ private:
             const std::size_t px = ring.x0() / 2, py = ring.y0() / 2, pw = (ring.dims()[0] + 1) / 2;
             const auto& [ox, oy, oz] = own_top_;
             std::vector<float> rect((ox.second - ox.first) * (oy.second - oy.first));
+            parent_.resize(pw * ((ring.dims()[1] + 1) / 2));
             average_pairs(level, slices_end_[level], [&] { return parent_.data(); }, [&](std::size_t z) {
                 if (z < oz.first || z >= oz.second) return;
                 for (std::size_t y = oy.first; y < oy.second; ++y)
@@ -751,7 +752,6 @@ private:
         const SliceRing& ring = rings_[level];
         const Dims3& d = ring.dims();
         const std::size_t parent_size = ((d[0] + 1) / 2) * ((d[1] + 1) / 2);  // the window's, halved
-        if (parent_.size() < parent_size) parent_.resize(parent_size);
         bool produced = false;
         for (;;) {
             const std::size_t z0 = 2 * next_down_[level];
@@ -1057,31 +1057,47 @@ BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuil
     return tile ? builder.run_tiled(tile) : builder.run();
 }
 
-std::size_t global_window_bytes(const Dims3& dims, std::size_t width, std::size_t height, const GlobalBuildOptions& options) {
+namespace {
+
+// global_window_bytes with `below` more slices kept at level 0 (a unit's z halo, held until its
+// first row completes; 1/2^l of it at level l).
+double window_bytes(const Dims3& dims, std::size_t width, std::size_t height, const GlobalBuildOptions& options, std::size_t below) {
     // Per sample of the plane: every level's slices kept (a row's with its borders, and a
     // chunk read; 4/3 for the coarser levels) in floats, and two rows of LOD sums per coarser
     // level (C^3 doubles a brick of (inner 2^l)^2 columns); the bricks in flight (a few
     // brick-sized tensors per thread). The global HOOI's Z1 and Z2 and slab before that.
     const std::size_t inner = options.inner, edge = inner + 2 * options.border;
     const double c = double(std::min(options.rank, edge));
-    const double slices = double(std::min(dims[2], inner + 2 * options.border + 17));
+    const double slices = double(std::min(dims[2], inner + 2 * options.border + 17 + below));
     const double per_sample = sizeof(float) * slices * 4 / 3 + 2 * sizeof(double) * c * c * c / (3.0 * double(inner * inner));
     const double bricks = double(default_thread_pool().size() * 8 * edge * edge * edge * sizeof(double));
     const double build = double(width) * double(height) * per_sample + bricks;
     const double hooi = sizeof(double) * c * c * double(dims[0] + dims[1]) +
                         sizeof(float) * double(width) * double(height) * double(std::min(dims[2], options.hooi.slab));
-    return static_cast<std::size_t>(std::max(build, hooi));
+    return std::max(build, hooi);
+}
+
+}  // namespace
+
+std::size_t global_window_bytes(const Dims3& dims, std::size_t width, std::size_t height, const GlobalBuildOptions& options) {
+    return static_cast<std::size_t>(window_bytes(dims, width, height, options, 0));
 }
 
 std::size_t global_tiled_bytes(const Octree& octree, const GlobalBuildOptions& options, std::size_t tile) {
     // A unit's windows: its columns and the borders of its coarsest level, 2^(K-1) border
-    // voxels, aligned to 2^K (GlobalBuilder::build_unit); and the levels from K up, whole.
+    // voxels, aligned to 2^K (GlobalBuilder::build_unit), in x, y and z; the levels from K up,
+    // whole, with the LOD sums of every level-K row a band of units reaches (tile / 2^K rows,
+    // and the one whose borders wait for the next band).
     const Dims3& d = octree.dims();
     const std::size_t k = unit_levels(octree, tile);
-    const std::size_t halo = 2 * ((options.border << (k - 1)) + (std::size_t(1) << k));
-    const std::size_t wx = std::min(d[0], tile * options.inner + halo), wy = std::min(d[1], tile * options.inner + halo);
+    const std::size_t halo = (options.border << (k - 1)) + (std::size_t(1) << k);
+    const std::size_t wx = std::min(d[0], tile * options.inner + 2 * halo), wy = std::min(d[1], tile * options.inner + 2 * halo);
     const Dims3& top = octree.level_dims(k);
-    return global_window_bytes(d, wx, wy, options) + global_window_bytes(top, top[0], top[1], options);
+    const auto& grid = octree.grid(k);
+    const double c = double(std::min(options.rank, options.inner + 2 * options.border));
+    const double rows = double(std::min<std::size_t>(grid[2], (tile >> k) + 2));
+    const double top_lod = rows * double(grid[0]) * double(grid[1]) * sizeof(double) * c * c * c;
+    return static_cast<std::size_t>(window_bytes(d, wx, wy, options, halo) + window_bytes(top, top[0], top[1], options, 0) + top_lod);
 }
 
 std::size_t global_tile_bricks(const Octree& octree, const GlobalBuildOptions& options) {

@@ -19,7 +19,8 @@ echo "a tiled 4096^2 build ran within 600 MB of address space"
 # Model 2 likewise, within 1000 MB: its untiled build of this plane peaks at 733 MB resident (and
 # under this limit never completes: OpenBLAS retries its buffers),
 # and every thread that calls BLAS maps 128 MB of OpenBLAS buffer (the tiled build: 615 MB in all).
-( ulimit -v 1000000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide2.tamr" --model global --memory 128MiB -q --threads 2 >/dev/null ) ||
-  { echo "FAIL: the tiled model-2 build of a 4096^2 plane did not run within 1000 MB of address space" >&2; exit 1; }
+( ulimit -v 1000000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide2.tamr" --model global --memory 128MiB --threads 2 >"$work/wide2.txt" 2>&1 ) ||
+  { cat "$work/wide2.txt" >&2; echo "FAIL: the tiled model-2 build of a 4096^2 plane did not run within 1000 MB of address space" >&2; exit 1; }
+grep -q "tiles of" "$work/wide2.txt" || { echo "FAIL: the model-2 build with --memory 128MiB was not tiled" >&2; exit 1; }
 "$tamr" info "$work/wide2.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the model-2 container does not open" >&2; exit 1; }
 echo "a tiled model-2 4096^2 build ran within 1000 MB of address space"

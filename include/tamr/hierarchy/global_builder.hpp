@@ -69,7 +69,8 @@ struct GlobalBuildOptions {
     /// `memory` below that, tiled (see there).
     Communicator* communicator = nullptr;
     /// Bytes the slice windows and LOD sums may take (issue 18), 0 for no bound. A volume whose
-    /// whole-plane windows exceed it is built in tiles (one process only): the global HOOI
+    /// whole-plane windows exceed it is built in tiles (also by each rank of a distributed
+    /// build: its rows of the finer levels): the global HOOI
     /// reads the plane in tiles of brick columns, and the bricks of the finer levels are built
     /// in boxes of tile x tile columns by tile rows, the coarse levels from a temporary file of
     /// their slices (TMPDIR); memory O(tile area x brick size) whatever X and Y. The result
