@@ -727,7 +727,8 @@ private:
             // A unit's last level: the parent slices' own part to the top levels' file.
             const SliceRing& ring = rings_[level];
             const std::size_t px = ring.x0() / 2, py = ring.y0() / 2, pw = (ring.dims()[0] + 1) / 2;
-            const auto& [ox, oy, oz] = own_top_;
+            // Not structured bindings: lambdas capture them only from C++20 compilers on (clang 16).
+            const detail::Range &ox = own_top_[0], &oy = own_top_[1], &oz = own_top_[2];
             std::vector<float> rect((ox.second - ox.first) * (oy.second - oy.first));
             parent_.resize(pw * ((ring.dims()[1] + 1) / 2));
             average_pairs(level, slices_end_[level], [&] { return parent_.data(); }, [&](std::size_t z) {
@@ -784,7 +785,7 @@ private:
 
     // The row's bricks in columns_[level] (the whole plane, or a unit's).
     void process_row(std::size_t level, std::size_t row) {
-        const auto& [cx, cy] = columns_[level];
+        const detail::Range &cx = columns_[level][0], &cy = columns_[level][1];  // captured below: no bindings
         const std::size_t across = cx.second - cx.first, count = across * (cy.second - cy.first);
         // Level 0's squared errors by brick, summed in position order: the same total whatever
         // the threads or ranks.
