@@ -241,7 +241,7 @@ TEST(TiledGlobalBuild, IsReproducibleAndWithinRoundOffOfTheUntiledBuild) {
             for (std::size_t i = 0; i < r.fits.size(); ++i) EXPECT_NEAR(r.fits[i], untiled.fits[i], 1e-7);
             // The LOD errors are the untiled build's (their sums cross units at the coarse
             // levels), but where a core coefficient crossed a quantization boundary: that moves
-            // its brick's error at full rank (the quantization noise) by up to 0.4%.
+            // its brick's error at full rank (the quantization noise): measured up to 0.8%.
             const auto a = ContainerReader::open(dir / "untiled.tamr"), b = ContainerReader::open(dir / "a.tamr");
             ASSERT_EQ(a->brick_count(), b->brick_count());
             double worst_lod = 0;
