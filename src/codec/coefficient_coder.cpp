@@ -26,20 +26,25 @@ namespace {
 // docs/decisions.md, "Entropy coding".
 constexpr unsigned kBands = 10, kNeighbourClasses = 7, kResidualClasses = 7;
 
-unsigned band(std::size_t distance) {
+// The band of i + j + k: bands end after 0, 1, 2, 4, 7, 11, 17, 26, 40 (looked up: the decoder
+// asks once per coefficient).
+constexpr std::array<std::uint8_t, 42> kBandOf = [] {
     constexpr std::size_t limits[kBands - 1] = {0, 1, 2, 4, 7, 11, 17, 26, 40};
-    unsigned b = 0;
-    while (b < kBands - 1 && distance > limits[b]) ++b;
-    return b;
-}
+    std::array<std::uint8_t, 42> t{};
+    for (std::size_t d = 0; d < t.size(); ++d) {
+        unsigned b = 0;
+        while (b < kBands - 1 && d > limits[b]) ++b;
+        t[d] = static_cast<std::uint8_t>(b);
+    }
+    return t;
+}();
 
-unsigned magnitude_class(std::uint64_t m) {
-    if (m <= 2) return static_cast<unsigned>(m);
-    if (m <= 4) return 3;
-    if (m <= 8) return 4;
-    if (m <= 16) return 5;
-    return 6;
-}
+unsigned band(std::size_t distance) { return kBandOf[distance < 41 ? distance : 41]; }
+
+// Magnitude classes 0, 1, 2, 3..4, 5..8, 9..16, above.
+constexpr std::array<std::uint8_t, 17> kClassOf = {0, 1, 2, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5};
+
+unsigned magnitude_class(std::uint64_t m) { return m <= 16 ? kClassOf[m] : 6; }
 
 struct Models {
     std::array<IntegerModel, kBands * kNeighbourClasses> core;

@@ -56,6 +56,37 @@ TEST(RangeCoder, AdaptiveBitsRoundTripExactly) {
         }
 }
 
+// decode_direct_bit is decode_direct(1) without the division: on any bytes, valid or not, both
+// must return the same bits and leave the decoder in the same state (overrun included). The
+// second stream starts in a state no encoder writes (code = range), where the value would be 2.
+TEST(RangeCoder, DirectBitEqualsOneDirectBitOnAnyBytes) {
+    std::vector<std::vector<unsigned char>> streams{{0, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF}};
+    std::mt19937_64 engine(5);
+    for (int s = 0; s < 50; ++s) {
+        std::vector<unsigned char> bytes(1 + engine() % 64);
+        for (auto& b : bytes) b = static_cast<unsigned char>(engine());
+        bytes[0] = 0;
+        streams.push_back(std::move(bytes));
+    }
+    bool saw_value_two = false;
+    for (const auto& bytes : streams) {
+        RangeDecoder by_division(bytes), by_compare(bytes);
+        std::vector<BitModel> a(2), b(2);
+        for (int i = 0; i < 600; ++i) {
+            const bool was_overrun = by_division.overran();
+            if (i % 3 == 2) {  // adaptive decisions in between move the range off powers of two
+                ASSERT_EQ(by_division.decode(a[i % 2]), by_compare.decode(b[i % 2]));
+            } else {
+                ASSERT_EQ(by_division.decode_direct(1), by_compare.decode_direct_bit()) << "bit " << i;
+            }
+            ASSERT_EQ(by_division.overran(), by_compare.overran()) << "bit " << i;
+            ASSERT_EQ(by_division.finished_exactly(), by_compare.finished_exactly()) << "bit " << i;
+            if (i == 0 && !was_overrun && by_division.overran() && bytes.size() > 5) saw_value_two = true;
+        }
+    }
+    EXPECT_TRUE(saw_value_two) << "the stream that decodes a 2 did not";
+}
+
 TEST(RangeCoder, AnEmptyStreamIsAFewBytesAndDecodesExactly) {
     RangeEncoder enc;
     const auto bytes = enc.finish();

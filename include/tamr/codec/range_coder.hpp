@@ -68,6 +68,16 @@ public:
         normalize();
         return value;
     }
+    /// decode_direct(1) without its division (a sign costs one compare): the same arithmetic,
+    /// since value = code / (range >> 1) is 0 or 1 unless the stream is corrupt.
+    unsigned decode_direct_bit() {
+        range_ >>= 1;
+        const unsigned bit = code_ >= range_ ? 1u : 0u;
+        if (code_ - (bit ? range_ : 0u) >= range_) overrun_ = true;  // value 2: corrupt, as decode_direct clamps it
+        code_ -= bit ? range_ : 0u;
+        normalize();
+        return bit;
+    }
     /// True when the decoder consumed exactly the encoder's bytes: neither fewer (garbage after
     /// the stream) nor more (a truncated stream).
     bool finished_exactly() const { return at_ == bytes_.size() && !overrun_; }
@@ -131,7 +141,7 @@ inline std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, c
             magnitude = (magnitude << chunk) | decoder.decode_direct(chunk);
         }
     }
-    const bool negative = decoder.decode_direct(1) != 0;
+    const bool negative = decoder.decode_direct_bit() != 0;
     const auto m = static_cast<std::int64_t>(magnitude);
     return static_cast<std::int32_t>(negative ? -m : m);
 }
