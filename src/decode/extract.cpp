@@ -127,8 +127,15 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
     });
 }
 
-void extract(const ContainerReader& reader, const ExtractRequest& request,
-             const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab, DecodedBrickCache* cache) {
+namespace {
+
+// The box of one request, its slabs of bricks along z and where each slab's voxels go: `target`
+// gives the first voxel of the slab starting at box z index z (size[0] x size[1] x depth,
+// x fastest), `done` is told when a slab is complete. Every voxel of the box lies in exactly one
+// brick's inner box, so nothing is zero-filled first.
+template <class Target, class Done>
+void extract_slabs(const ContainerReader& reader, const ExtractRequest& request, DecodedBrickCache* cache, Target&& target,
+                   Done&& done) {
     const Octree& octree = reader.octree();
     if (request.level >= octree.level_count())
         throw InvalidArgument("level " + std::to_string(request.level) + " outside [0, " + std::to_string(octree.level_count() - 1) + "]");
@@ -141,14 +148,12 @@ void extract(const ContainerReader& reader, const ExtractRequest& request,
         if (box.begin[n] >= box.end[n] || box.end[n] > dims[n])
             throw InvalidArgument("box is empty or leaves level " + std::to_string(request.level) + " of dims " + dims_to_string(dims));
     const Dims3 size = box.size();
-    const std::size_t inner = octree.inner(), border = octree.border();
-    const auto& grid = octree.grid(request.level);
+    const std::size_t inner = octree.inner(), border = octree.border(), edge = octree.brick_size();
     const std::size_t bx0 = box.begin[0] / inner, bx1 = (box.end[0] - 1) / inner;
     const std::size_t by0 = box.begin[1] / inner, by1 = (box.end[1] - 1) / inner;
-    std::vector<float> rows;
     for (std::size_t bz = box.begin[2] / inner; bz <= (box.end[2] - 1) / inner; ++bz) {
         const std::size_t z0 = std::max(box.begin[2], bz * inner), z1 = std::min(box.end[2], (bz + 1) * inner);
-        rows.assign(size[0] * size[1] * (z1 - z0), 0.f);
+        float* const slab = target(z0 - box.begin[2], z1 - z0);
         const std::size_t nx = bx1 - bx0 + 1, ny = by1 - by0 + 1;
         ScopedBlasThreads single(1);
         default_thread_pool().parallel_for(nx * ny, [&](std::size_t i) {
@@ -156,24 +161,51 @@ void extract(const ContainerReader& reader, const ExtractRequest& request,
             id.level = static_cast<std::uint32_t>(request.level);
             id.position = {static_cast<std::uint32_t>(bx0 + i % nx), static_cast<std::uint32_t>(by0 + i / nx),
                            static_cast<std::uint32_t>(bz)};
-            (void)grid;
             const std::uint64_t node = octree.node_id(id);
-            const auto decode = [&] { return decode_brick(reader, node, request.rank); };
-            const DecodedBrickCache::Brick cached =
-                cache ? cache->get({node, static_cast<std::uint32_t>(request.rank)}, decode) : nullptr;
-            const Tensor<float> local = cache ? Tensor<float>() : decode();
-            const Tensor<float>& brick = cache ? *cached : local;
+            const float* brick = nullptr;
+            DecodedBrickCache::Brick cached;
+            // Without a cache a brick decodes into this thread's buffer: no allocation and no
+            // first-touch page faults per brick.
+            thread_local std::vector<float> scratch;
+            if (cache) {
+                cached = cache->get({node, static_cast<std::uint32_t>(request.rank)},
+                                    [&] { return decode_brick(reader, node, request.rank); });
+                brick = cached->data();
+            } else {
+                scratch.resize(edge * edge * edge);
+                decode_brick_into(reader, node, request.rank, scratch.data());
+                brick = scratch.data();
+            }
             const Box in = octree.inner_box(id);
             const std::size_t x0 = std::max(box.begin[0], in.begin[0]), x1 = std::min(box.end[0], in.end[0]);
             const std::size_t y0 = std::max(box.begin[1], in.begin[1]), y1 = std::min(box.end[1], in.end[1]);
             for (std::size_t z = z0; z < z1; ++z)
-                for (std::size_t y = y0; y < y1; ++y)
-                    std::memcpy(rows.data() + (x0 - box.begin[0]) + size[0] * ((y - box.begin[1]) + size[1] * (z - z0)),
-                                &brick(x0 - in.begin[0] + border, y - in.begin[1] + border, z - in.begin[2] + border),
-                                (x1 - x0) * sizeof(float));
+                for (std::size_t y = y0; y < y1; ++y) {
+                    const std::size_t bx = x0 - in.begin[0] + border, by = y - in.begin[1] + border, bzz = z - in.begin[2] + border;
+                    std::memcpy(slab + (x0 - box.begin[0]) + size[0] * ((y - box.begin[1]) + size[1] * (z - z0)),
+                                brick + bx + edge * (by + edge * bzz), (x1 - x0) * sizeof(float));
+                }
         });
-        slab(z0 - box.begin[2], z1 - z0, rows);
+        done(z0 - box.begin[2], z1 - z0, slab);
     }
+}
+
+}  // namespace
+
+void extract(const ContainerReader& reader, const ExtractRequest& request,
+             const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab, DecodedBrickCache* cache) {
+    std::vector<float> rows;  // one slab at a time, handed over when complete
+    std::size_t plane = 0;
+    extract_slabs(
+        reader, request, cache,
+        [&](std::size_t, std::size_t depth) {
+            const Dims3 dims = reader.octree().level_dims(request.level);
+            const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
+            plane = box.size()[0] * box.size()[1];
+            rows.resize(plane * depth);
+            return rows.data();
+        },
+        [&](std::size_t z, std::size_t depth, const float* data) { slab(z, depth, std::span<const float>(data, plane * depth)); });
 }
 
 Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest& request, DecodedBrickCache* cache) {
@@ -181,9 +213,9 @@ Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest
     const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
     const Dims3 size = box.size();
     Tensor<float> out(Shape{size[0], size[1], size[2]}, uninitialized);
-    extract(reader, request, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
-        std::copy_n(data.data(), size[0] * size[1] * depth, out.data() + size[0] * size[1] * z);
-    }, cache);
+    // Slabs land in the output directly.
+    extract_slabs(reader, request, cache, [&](std::size_t z, std::size_t) { return out.data() + size[0] * size[1] * z; },
+                  [](std::size_t, std::size_t, const float*) {});
     return out;
 }
 

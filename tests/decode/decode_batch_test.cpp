@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <map>
 #include <thread>
 
 #include "support/planted.hpp"
@@ -125,6 +127,46 @@ TEST_P(DecodeBatch, ManyThreadsExtractingThroughOneSmallCacheAgreeWithOneThread)
     const DecodedBrickCache::Counters c = cache.counters();
     EXPECT_GT(c.evictions, 0u);
     EXPECT_LE(c.bytes, cache.budget());
+}
+
+// Extraction writes each output voxel from the inner part of the one brick that holds it (its
+// output is not zero-filled first, so a voxel left out would show as garbage), and the streamed
+// slabs of extract() are the same voxels.
+TEST_P(DecodeBatch, ExtractionPlacesEveryVoxelFromItsBrickAndStreamsTheSameSlabs) {
+    test::TempDir dir;
+    const auto r = build(dir, "c.tamr", GetParam().global, GetParam().border);
+    const Octree& octree = r->octree();
+    const Box box{{3, 5, 2}, {41, 37, 31}};
+    const Tensor<float> got = extract_region(*r, ExtractRequest{0, 0, box});
+    const double range = r->header().range.max - r->header().range.min;
+    std::map<std::uint64_t, Tensor<float>> references;
+    double worst = 0;
+    for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+        for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+            for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
+                BrickId id;
+                id.level = 0;
+                id.position = {std::uint32_t(x / octree.inner()), std::uint32_t(y / octree.inner()), std::uint32_t(z / octree.inner())};
+                const std::uint64_t node = octree.node_id(id);
+                auto it = references.find(node);
+                if (it == references.end()) it = references.emplace(node, reference(*r, node, 0)).first;
+                const Box in = octree.inner_box(id);
+                const std::size_t b = octree.border();
+                const double want = it->second(x - in.begin[0] + b, y - in.begin[1] + b, z - in.begin[2] + b);
+                worst = std::max(worst, std::abs(double(got(x - box.begin[0], y - box.begin[1], z - box.begin[2])) - want));
+            }
+    EXPECT_LT(worst, 1e-4 * range);
+    EXPECT_GT(references.size(), 8u) << "the box should cross several bricks in every direction";
+    std::vector<float> streamed(got.numel(), -1.f);
+    const std::size_t plane = box.size()[0] * box.size()[1];
+    std::size_t slabs = 0;
+    extract(*r, ExtractRequest{0, 0, box}, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
+        ASSERT_EQ(data.size(), plane * depth);
+        std::copy(data.begin(), data.end(), streamed.begin() + plane * z);
+        ++slabs;
+    });
+    EXPECT_GT(slabs, 1u);
+    EXPECT_TRUE(std::equal(streamed.begin(), streamed.end(), got.data()));
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, DecodeBatch,
