@@ -1,5 +1,6 @@
-// tamr bench decode: brick reconstruction speed on this machine, against the GEMM rate of the
-// same shapes measured in the same run.
+// tamr bench decode: whole-level and brick reconstruction speed on this machine, the latter
+// against the GEMM rate of the same shapes measured in the same run; tamr bench level: the
+// whole-level figure for a user's container.
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -56,6 +57,53 @@ std::pair<std::uint64_t, double> run_for(double seconds, const std::function<voi
         }
     });
     return {count.load(), watch.seconds()};
+}
+
+// Whole-level decode as a user meets it: level 0 of a container into one full volume
+// (extract_region: entropy decoding, reconstruction, the inner parts placed) at `rank` (0: all),
+// only the volume's own voxels counted; ZFP decompresses the same volume at no lower PSNR (its
+// fixed-accuracy mode, the tolerance bisected), both on every thread.
+struct LevelFigures {
+    double tamr_rate = 0, tamr_bits = 0, tamr_psnr = 0;
+    double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
+};
+
+LevelFigures measure_level(const ContainerReader& reader, const Tensor<float>& original, std::size_t rank, double seconds, bool zfp) {
+    LevelFigures f;
+    const double voxels = double(original.numel());
+    const ExtractRequest request{0, rank, {}};
+    Tensor<float> level0 = extract_region(reader, request);
+    f.tamr_psnr = compare(original.view(), level0.view()).psnr_db();
+    std::size_t runs = 0;
+    Stopwatch watch;
+    while (watch.seconds() < seconds || runs == 0) {
+        level0 = extract_region(reader, request);
+        ++runs;
+    }
+    f.tamr_rate = voxels * double(runs) / watch.seconds();
+    f.tamr_bits = 8.0 * double(reader.file_size()) / voxels;
+    if (zfp) {
+        const ZfpVolume z = zfp_at_psnr(original.view(), f.tamr_psnr);
+        Tensor<float> back(original.shape(), uninitialized);
+        zfp_decompress(z, back.data());
+        f.zfp_psnr = compare(original.view(), back.view()).psnr_db();
+        f.zfp_bits = z.bits_per_voxel();
+        std::size_t zruns = 0;
+        Stopwatch zwatch;
+        while (zwatch.seconds() < seconds || zruns == 0) {
+            zfp_decompress(z, back.data());
+            ++zruns;
+        }
+        f.zfp_rate = voxels * double(zruns) / zwatch.seconds();
+    }
+    return f;
+}
+
+nlohmann::json level_json(const LevelFigures& f, bool zfp) {
+    nlohmann::json j;
+    j["tamr"] = {{"bits_per_voxel", f.tamr_bits}, {"psnr_db", f.tamr_psnr}, {"voxels_per_second", f.tamr_rate}};
+    if (zfp) j["zfp_accuracy"] = {{"bits_per_voxel", f.zfp_bits}, {"psnr_db", f.zfp_psnr}, {"voxels_per_second", f.zfp_rate}};
+    return j;
 }
 
 void run_bench_decode(const BenchOptions& o) {
@@ -177,8 +225,11 @@ void run_bench_decode(const BenchOptions& o) {
         zfp_bits = z.bits_per_voxel();
         zfp_psnr = compare(volume.view(), back.view()).psnr_db();
     }
+    // The figure a user meets first: the whole level 0 of this container into one volume.
+    const LevelFigures level = measure_level(*reader, volume, k, o.seconds / 2, o.zfp);
     if (o.json) {
         nlohmann::json j;
+        j["level"] = level_json(level, o.zfp);
         j["backend"] = o.backend;
         j["brick"] = s;
         j["rank"] = o.rank;
@@ -201,6 +252,11 @@ void run_bench_decode(const BenchOptions& o) {
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
+    std::printf("decode level 0 (%zu^3) into one volume at K = %zu, %zu threads: %.1f Mvoxel/s of the volume's voxels, "
+                "%.3f bits/voxel, %.2f dB\n", edge, k, threads, level.tamr_rate / 1e6, level.tamr_bits, level.tamr_psnr);
+    if (o.zfp)
+        std::printf("  zfp fixed accuracy at no lower PSNR: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
+                    level.zfp_rate / 1e6, level.zfp_bits, level.zfp_psnr, level.tamr_rate / level.zfp_rate);
     std::printf("decode %zu^3 model-%d bricks at K = %zu to %s (stored rank %zu, %s), %zu threads:\n", s, global ? 2 : 1, k,
                 o.output.c_str(), o.rank, reader->header().quantization.name().c_str(), threads);
     std::printf("  %.1f Mvoxel/s (%.0f bricks/s), %.1f FLOP/voxel, %.1f GFLOP/s useful\n", voxels_per_second / 1e6,
@@ -220,60 +276,30 @@ struct LevelBenchOptions {
     bool json = false;
 };
 
-// Whole-level decode as a user meets it: level 0 of a real container into one full volume
-// (extract_region: entropy decoding, reconstruction, the inner parts placed), only the volume's
-// own voxels counted; ZFP decompresses the same volume at the same PSNR (its fixed-accuracy
-// mode, the tolerance bisected), both on every thread.
+// tamr bench level: measure_level on a user's container and the volume it was built from.
 void run_bench_level(const LevelBenchOptions& o) {
     const auto reader = ContainerReader::open(o.container);
     auto source = open_input(o.original, o.in);
     if (source->dims() != reader->header().dims) throw InvalidArgument("bench level: the original's dims differ from the container's");
     const Tensor<float> original = source->read_all();
-    const double voxels = double(original.numel());
-    Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
-    const ErrorAccumulator tamr_error = compare(original.view(), level0.view());
-    std::size_t runs = 0;
-    Stopwatch watch;
-    while (watch.seconds() < o.seconds || runs == 0) {
-        level0 = extract_region(*reader, ExtractRequest{});
-        ++runs;
-    }
-    const double tamr_rate = voxels * double(runs) / watch.seconds();
-    const double tamr_bits = 8.0 * double(reader->file_size()) / voxels;
-    double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
-    if (o.zfp) {
-        const ZfpVolume z = zfp_at_psnr(original.view(), tamr_error.psnr_db());
-        Tensor<float> back(original.shape(), uninitialized);
-        zfp_decompress(z, back.data());
-        zfp_psnr = compare(original.view(), back.view()).psnr_db();
-        zfp_bits = z.bits_per_voxel();
-        std::size_t zruns = 0;
-        Stopwatch zwatch;
-        while (zwatch.seconds() < o.seconds || zruns == 0) {
-            zfp_decompress(z, back.data());
-            ++zruns;
-        }
-        zfp_rate = voxels * double(zruns) / zwatch.seconds();
-    }
+    const LevelFigures f = measure_level(*reader, original, 0, o.seconds, o.zfp);
     const std::size_t threads = default_thread_pool().size();
     if (o.json) {
-        nlohmann::json j;
+        nlohmann::json j = level_json(f, o.zfp);
         j["container"] = o.container;
         j["quantization"] = reader->header().quantization.name();
         j["threads"] = threads;
         j["voxels"] = original.numel();
-        j["tamr"] = {{"bits_per_voxel", tamr_bits}, {"psnr_db", tamr_error.psnr_db()}, {"voxels_per_second", tamr_rate}};
-        if (o.zfp) j["zfp_accuracy"] = {{"bits_per_voxel", zfp_bits}, {"psnr_db", zfp_psnr}, {"voxels_per_second", zfp_rate}};
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
     std::printf("decode level 0 of %s (%s, %s) into one volume, %zu threads:\n", o.container.c_str(),
                 dims_to_string(reader->header().dims).c_str(), reader->header().quantization.name().c_str(), threads);
-    std::printf("  tamr: %.1f Mvoxel/s of the volume's voxels, %.3f bits/voxel, %.2f dB\n", tamr_rate / 1e6, tamr_bits,
-                tamr_error.psnr_db());
+    std::printf("  tamr: %.1f Mvoxel/s of the volume's voxels, %.3f bits/voxel, %.2f dB\n", f.tamr_rate / 1e6, f.tamr_bits,
+                f.tamr_psnr);
     if (o.zfp)
-        std::printf("  zfp fixed accuracy at the same PSNR: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
-                    zfp_rate / 1e6, zfp_bits, zfp_psnr, tamr_rate / zfp_rate);
+        std::printf("  zfp fixed accuracy at no lower PSNR: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
+                    f.zfp_rate / 1e6, f.zfp_bits, f.zfp_psnr, f.tamr_rate / f.zfp_rate);
 }
 
 }  // namespace

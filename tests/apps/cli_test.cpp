@@ -346,6 +346,13 @@ TEST_F(CliTest, BenchDecodeReportsRatesAgainstTheGemmBound) {
     EXPECT_NEAR(j["zfp_bits_per_voxel"].get<double>(), j["bits_per_voxel"].get<double>(), 0.05 * j["bits_per_voxel"].get<double>());
     EXPECT_GT(j["zfp_voxels_per_second"].get<double>(), 0);
     EXPECT_GT(j["psnr_db"].get<double>(), 10);
+    // The whole-level figure: the same extraction (its PSNR is the volume's above), and ZFP's
+    // accuracy mode at no lower PSNR.
+    const auto& level = j["level"];
+    EXPECT_GT(level["tamr"]["voxels_per_second"].get<double>(), 0);
+    EXPECT_NEAR(level["tamr"]["psnr_db"].get<double>(), j["psnr_db"].get<double>(), 1e-9);
+    EXPECT_GE(level["zfp_accuracy"]["psnr_db"].get<double>(), level["tamr"]["psnr_db"].get<double>() - 1e-9);
+    EXPECT_GT(level["zfp_accuracy"]["voxels_per_second"].get<double>(), 0);
     expect_clear_error("bench decode --k 9 --rank 8 --brick 16", "--k");
     expect_clear_error("bench decode --backend cuda", "cuda");
     expect_clear_error("bench decode --model octree", "--model octree");
@@ -361,7 +368,9 @@ TEST_F(CliTest, BenchDecodeRunsModelTwoWithSixteenBitOutput) {
     EXPECT_EQ(j["model"], "global");
     EXPECT_EQ(j["output"], "u16");
     EXPECT_GT(j["voxels_per_second"].get<double>(), 0);
+    EXPECT_GT(j["level"]["tamr"]["voxels_per_second"].get<double>(), 0);
     EXPECT_FALSE(j.contains("zfp_voxels_per_second"));
+    EXPECT_FALSE(j["level"].contains("zfp_accuracy"));
 }
 
 }  // namespace
