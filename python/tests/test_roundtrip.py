@@ -32,9 +32,11 @@ def test_round_trip_meets_the_target_in_both_memory_orders(tmp_path, dtype):
         measured = psnr(out, v)
         assert PSNR <= measured <= PSNR + 1
         assert measured == pytest.approx(report["level0_psnr"], abs=0.01)
-        # Measured largest errors: one step of an 8-bit type, else up to 1.67e-3 of the span.
+        # Measured largest errors: one step of an 8-bit type, else up to 3.6e-3 of the span, on
+        # the volume's faces: a face sample counts once in its brick's decomposition, not once
+        # per clamped copy (docs/decisions.md, "Edge bricks"; 1.67e-3 before).
         span = float(v.max()) - float(v.min())
-        assert np.abs(out.astype(np.float64) - v).max() <= max(2e-3 * span, 1.0)
+        assert np.abs(out.astype(np.float64) - v).max() <= max(4e-3 * span, 1.0)
         reads[order] = out
     assert np.array_equal(reads["C"], reads["F"])
 

@@ -271,24 +271,58 @@ private:
     // Returns false when the brick is constant to within the step (its mean is then `mean`).
     bool encode_coded_brick(const BrickId& id, const Tensor<float>& brick, Tensor<float>* back, double& seconds_decompose,
                             double& seconds_encode, double& seconds_reconstruct, float& mean) {
+        // Only the brick's samples inside the level are decomposed. Those outside (a brick at
+        // the volume's edge; the clamp of gather) repeat the nearest inside sample, so the
+        // factors' rows there repeat the nearest inside row and the decoded brick clamps the
+        // same way. Decomposing the clamped block instead would weigh the repeated edge slices
+        // once per copy and spend bits on them. docs/decisions.md, "Edge bricks".
+        const std::size_t size = octree_.brick_size();
+        const auto origin = octree_.stored_origin(id);
+        const Dims3& dims = octree_.level_dims(id.level);
+        std::array<std::size_t, 3> lo{}, hi{};
+        for (std::size_t a = 0; a < 3; ++a) {
+            lo[a] = std::size_t(std::clamp<std::int64_t>(-origin[a], 0, std::int64_t(size) - 1));
+            hi[a] = std::size_t(std::clamp<std::int64_t>(std::int64_t(dims[a]) - origin[a], std::int64_t(lo[a]) + 1, std::int64_t(size)));
+        }
+        const bool whole = lo == std::array<std::size_t, 3>{} && hi == std::array<std::size_t, 3>{size, size, size};
+        Tensor<float> inside;
+        if (!whole) {
+            inside = Tensor<float>(Shape{hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}, uninitialized);
+            for (std::size_t z = lo[2]; z < hi[2]; ++z)
+                for (std::size_t y = lo[1]; y < hi[1]; ++y)
+                    for (std::size_t x = lo[0]; x < hi[0]; ++x) inside(x - lo[0], y - lo[1], z - lo[2]) = brick(x, y, z);
+        }
+        const Tensor<float>& block = whole ? brick : inside;
         double sum = 0, squares = 0;
-        for (float v : brick.values()) sum += v;
-        const double n = double(brick.numel());
+        for (float v : block.values()) sum += v;
+        const double n = double(block.numel());
         mean = float(sum / n);
-        for (float v : brick.values()) squares += (double(v) - mean) * (double(v) - mean);
+        for (float v : block.values()) squares += (double(v) - mean) * (double(v) - mean);
         StepQuantization quantization = options_.step;
         quantization.step *= std::pow(options_.level_step_growth, double(id.level));
         const double step = quantization.step;
         if (squares / n <= step * step / 12) return false;
         Stopwatch watch;
         // HOEIGS at full rank: the factors only rotate the brick, the step decides what is kept.
-        const std::size_t size = octree_.brick_size();
-        const std::vector<std::size_t> full(3, size);
-        const TuckerModel<float> model = hosvd<float>(brick.view(), full, ModeSolver::eig);
+        std::vector<std::size_t> full(3);
+        for (std::size_t a = 0; a < 3; ++a) full[a] = hi[a] - lo[a];
+        const TuckerModel<float> model = hosvd<float>(block.view(), full, ModeSolver::eig);
         seconds_decompose += watch.seconds();
         watch.restart();
-        const QuantizedTucker q = quantize_with_step(model, quantization);
+        // Quantized (and its ranks chosen) on the inside rows; then the codes of the rows outside
+        // repeat the nearest inside row's.
+        QuantizedTucker q = quantize_with_step(model, quantization);
         if (q.ranks[0] == 0) return false;
+        if (!whole)
+            for (std::size_t a = 0; a < 3; ++a) {
+                const std::size_t rows = hi[a] - lo[a];
+                std::vector<std::int32_t> extended(size * q.ranks[a]);
+                for (std::size_t c = 0; c < q.ranks[a]; ++c)
+                    for (std::size_t row = 0; row < size; ++row)
+                        extended[row + size * c] = q.factors[a][std::clamp(row, lo[a], hi[a] - 1) - lo[a] + rows * c];
+                q.factors[a] = std::move(extended);
+                q.dims[a] = static_cast<std::uint32_t>(size);
+            }
         const auto edge = static_cast<std::uint32_t>(size);
         const auto payload = encode_coded(q, float(step), {edge, edge, edge});
         const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());

@@ -189,6 +189,53 @@ TEST(CodedBuilder, ConstantAndNearlyConstantRegionsBecomeConstantBricks) {
     EXPECT_LT(rmse(back, v), step / std::sqrt(12.0) * 1.5);
 }
 
+// A brick at the volume's edge holds, outside the volume, copies of the nearest inside sample
+// (clamp to edge). Only its inside samples are decomposed: the core's norm is theirs (the
+// factors are orthonormal over the inside rows), not the clamped block's, which counts every
+// repeated edge slice once per copy; and the decoded brick repeats its edge outside, as gather
+// does. docs/decisions.md, "Edge bricks".
+TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
+    test::TempDir dir;
+    const Tensor<float> volume = source_volume();
+    const CodedBuild b = build(dir, volume, 12, 1e-4, "edge.tamr");
+    const Octree& octree = b.reader->octree();
+    const std::size_t size = octree.brick_size();
+    std::size_t checked = 0;
+    for (std::uint64_t node = 0; node < octree.brick_count(0); ++node) {
+        if (b.reader->entry(node).is_constant()) continue;
+        const BrickId id = octree.brick(node);
+        const auto origin = octree.stored_origin(id);
+        const auto inside = [&](std::size_t a, std::size_t i) { return origin[a] + std::int64_t(i) >= 0 && origin[a] + std::int64_t(i) < std::int64_t(volume.dim(a)); };
+        const auto clamped = [&](std::size_t a, std::size_t i) {
+            return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(volume.dim(a)) - 1));
+        };
+        double inside_squares = 0, clamped_squares = 0;
+        for (std::size_t z = 0; z < size; ++z)
+            for (std::size_t y = 0; y < size; ++y)
+                for (std::size_t x = 0; x < size; ++x) {
+                    const double v = volume(clamped(0, x), clamped(1, y), clamped(2, z));
+                    clamped_squares += v * v;
+                    if (inside(0, x) && inside(1, y) && inside(2, z)) inside_squares += v * v;
+                }
+        if (clamped_squares < 1.2 * inside_squares) continue;  // not much of it outside
+        const TuckerModel<float> model = BrickPayload::parse(b.reader->payload(node)).model();
+        double core_squares = 0;
+        for (const float c : model.core.values()) core_squares += double(c) * c;
+        EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(inside_squares), 1e-3 * std::sqrt(inside_squares)) << "brick " << node;
+        const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
+        double worst = 0;
+        for (std::size_t z = 0; z < size; ++z)
+            for (std::size_t y = 0; y < size; ++y)
+                for (std::size_t x = 0; x < size; ++x) {
+                    const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
+                    worst = std::max(worst, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
+                }
+        EXPECT_LT(worst, 1e-5) << "brick " << node;
+        ++checked;
+    }
+    EXPECT_GT(checked, 3u) << "the volume should have edge bricks mostly outside it";
+}
+
 TEST(CodedBuilder, BadStepsAreRejected) {
     test::TempDir dir;
     auto source = test::raw_source(dir, source_volume());
