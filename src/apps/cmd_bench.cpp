@@ -210,7 +210,8 @@ void run_bench_decode(const BenchOptions& o) {
     const Tensor<float> volume = source->read_all();
     const double voxels = double(volume.numel());
     const double tamr_bits = 8.0 * double(reader->file_size()) / voxels;
-    const ErrorAccumulator tamr_error = compare(volume.view(), extract_region(*reader, ExtractRequest{0, k, {}}).view());
+    // The figure a user meets first: the whole level 0 of this container into one volume.
+    const LevelFigures level = measure_level(*reader, volume, k, o.seconds / 2, o.zfp);
     double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
     if (o.zfp) {
         const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::rate, tamr_bits});
@@ -225,8 +226,6 @@ void run_bench_decode(const BenchOptions& o) {
         zfp_bits = z.bits_per_voxel();
         zfp_psnr = compare(volume.view(), back.view()).psnr_db();
     }
-    // The figure a user meets first: the whole level 0 of this container into one volume.
-    const LevelFigures level = measure_level(*reader, volume, k, o.seconds / 2, o.zfp);
     if (o.json) {
         nlohmann::json j;
         j["level"] = level_json(level, o.zfp);
@@ -243,7 +242,7 @@ void run_bench_decode(const BenchOptions& o) {
         j["model"] = o.model;
         j["output"] = o.output;
         j["bits_per_voxel"] = tamr_bits;
-        j["psnr_db"] = tamr_error.psnr_db();
+        j["psnr_db"] = level.tamr_psnr;
         if (o.zfp) {
             j["zfp_voxels_per_second"] = zfp_rate;
             j["zfp_bits_per_voxel"] = zfp_bits;
@@ -262,7 +261,7 @@ void run_bench_decode(const BenchOptions& o) {
     std::printf("  %.1f Mvoxel/s (%.0f bricks/s), %.1f FLOP/voxel, %.1f GFLOP/s useful\n", voxels_per_second / 1e6,
                 double(bricks) / seconds, flops_per_voxel, voxels_per_second * flops_per_voxel / 1e9);
     std::printf("  GEMMs of the same shapes: %.1f GFLOP/s -> efficiency %.2f\n", gemm_rate / 1e9, efficiency);
-    std::printf("  the volume (%zu^3): tamr %.3f bits/voxel, %.2f dB at K = %zu\n", edge, tamr_bits, tamr_error.psnr_db(), k);
+    std::printf("  the volume (%zu^3): tamr %.3f bits/voxel, %.2f dB at K = %zu\n", edge, tamr_bits, level.tamr_psnr, k);
     if (o.zfp)
         std::printf("  zfp at the same rate: %.3f bits/voxel, %.2f dB, decompressed at %.1f Mvoxel/s (%.1fx slower)\n", zfp_bits,
                     zfp_psnr, zfp_rate / 1e6, voxels_per_second / zfp_rate);

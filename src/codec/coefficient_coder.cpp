@@ -46,6 +46,22 @@ constexpr std::array<std::uint8_t, 17> kClassOf = {0, 1, 2, 3, 3, 4, 4, 4, 4, 5,
 
 unsigned magnitude_class(std::uint64_t m) { return m <= 16 ? kClassOf[m] : 6; }
 
+// The tables are part of the format (docs/format.md): checked against the rules they replace.
+constexpr bool tables_follow_their_rules() {
+    constexpr std::size_t limits[kBands - 1] = {0, 1, 2, 4, 7, 11, 17, 26, 40};
+    for (std::size_t d = 0; d < 200; ++d) {
+        unsigned b = 0;
+        while (b < kBands - 1 && d > limits[b]) ++b;
+        if (kBandOf[d < 41 ? d : 41] != b) return false;
+    }
+    for (std::uint64_t m = 0; m <= 16; ++m) {
+        const unsigned c = m <= 2 ? unsigned(m) : m <= 4 ? 3 : m <= 8 ? 4 : 5;
+        if (kClassOf[m] != c) return false;
+    }
+    return true;
+}
+static_assert(tables_follow_their_rules());
+
 struct Models {
     std::array<IntegerModel, kBands * kNeighbourClasses> core;
     std::array<IntegerModel, 2 * kResidualClasses> factor;  // raw or row-delta, by the previous residual

@@ -133,9 +133,8 @@ namespace {
 // gives the first voxel of the slab starting at box z index z (size[0] x size[1] x depth,
 // x fastest), `done` is told when a slab is complete. Every voxel of the box lies in exactly one
 // brick's inner box, so nothing is zero-filled first.
-template <class Target, class Done>
-void extract_slabs(const ContainerReader& reader, const ExtractRequest& request, DecodedBrickCache* cache, Target&& target,
-                   Done&& done) {
+// The request's box (the whole level when it is empty), checked before anything is allocated.
+Box checked_box(const ContainerReader& reader, const ExtractRequest& request) {
     const Octree& octree = reader.octree();
     if (request.level >= octree.level_count())
         throw InvalidArgument("level " + std::to_string(request.level) + " outside [0, " + std::to_string(octree.level_count() - 1) + "]");
@@ -147,6 +146,23 @@ void extract_slabs(const ContainerReader& reader, const ExtractRequest& request,
     for (std::size_t n = 0; n < 3; ++n)
         if (box.begin[n] >= box.end[n] || box.end[n] > dims[n])
             throw InvalidArgument("box is empty or leaves level " + std::to_string(request.level) + " of dims " + dims_to_string(dims));
+    return box;
+}
+
+// Decodes a brick into this thread's buffer (one per thread, whatever calls it): no allocation
+// and no first-touch page faults per brick.
+const float* decode_into_scratch(const ContainerReader& reader, std::uint64_t node, std::size_t rank) {
+    thread_local std::vector<float> scratch;
+    const std::size_t edge = reader.octree().brick_size();
+    scratch.resize(edge * edge * edge);
+    decode_brick_into(reader, node, rank, scratch.data());
+    return scratch.data();
+}
+
+template <class Target, class Done>
+void extract_slabs(const ContainerReader& reader, const ExtractRequest& request, const Box& box, DecodedBrickCache* cache,
+                   Target&& target, Done&& done) {
+    const Octree& octree = reader.octree();
     const Dims3 size = box.size();
     const std::size_t inner = octree.inner(), border = octree.border(), edge = octree.brick_size();
     const std::size_t bx0 = box.begin[0] / inner, bx1 = (box.end[0] - 1) / inner;
@@ -162,20 +178,11 @@ void extract_slabs(const ContainerReader& reader, const ExtractRequest& request,
             id.position = {static_cast<std::uint32_t>(bx0 + i % nx), static_cast<std::uint32_t>(by0 + i / nx),
                            static_cast<std::uint32_t>(bz)};
             const std::uint64_t node = octree.node_id(id);
-            const float* brick = nullptr;
             DecodedBrickCache::Brick cached;
-            // Without a cache a brick decodes into this thread's buffer: no allocation and no
-            // first-touch page faults per brick.
-            thread_local std::vector<float> scratch;
-            if (cache) {
+            if (cache)
                 cached = cache->get({node, static_cast<std::uint32_t>(request.rank)},
                                     [&] { return decode_brick(reader, node, request.rank); });
-                brick = cached->data();
-            } else {
-                scratch.resize(edge * edge * edge);
-                decode_brick_into(reader, node, request.rank, scratch.data());
-                brick = scratch.data();
-            }
+            const float* brick = cache ? cached->data() : decode_into_scratch(reader, node, request.rank);
             const Box in = octree.inner_box(id);
             const std::size_t x0 = std::max(box.begin[0], in.begin[0]), x1 = std::min(box.end[0], in.end[0]);
             const std::size_t y0 = std::max(box.begin[1], in.begin[1]), y1 = std::min(box.end[1], in.end[1]);
@@ -194,14 +201,12 @@ void extract_slabs(const ContainerReader& reader, const ExtractRequest& request,
 
 void extract(const ContainerReader& reader, const ExtractRequest& request,
              const std::function<void(std::size_t, std::size_t, std::span<const float>)>& slab, DecodedBrickCache* cache) {
+    const Box box = checked_box(reader, request);
+    const std::size_t plane = box.size()[0] * box.size()[1];
     std::vector<float> rows;  // one slab at a time, handed over when complete
-    std::size_t plane = 0;
     extract_slabs(
-        reader, request, cache,
+        reader, request, box, cache,
         [&](std::size_t, std::size_t depth) {
-            const Dims3 dims = reader.octree().level_dims(request.level);
-            const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
-            plane = box.size()[0] * box.size()[1];
             rows.resize(plane * depth);
             return rows.data();
         },
@@ -209,12 +214,11 @@ void extract(const ContainerReader& reader, const ExtractRequest& request,
 }
 
 Tensor<float> extract_region(const ContainerReader& reader, const ExtractRequest& request, DecodedBrickCache* cache) {
-    const Dims3& dims = reader.octree().level_dims(std::min(request.level, reader.octree().level_count() - 1));
-    const Box box = request.box.end == Dims3{0, 0, 0} ? Box{{0, 0, 0}, dims} : request.box;
+    const Box box = checked_box(reader, request);
     const Dims3 size = box.size();
     Tensor<float> out(Shape{size[0], size[1], size[2]}, uninitialized);
     // Slabs land in the output directly.
-    extract_slabs(reader, request, cache, [&](std::size_t z, std::size_t) { return out.data() + size[0] * size[1] * z; },
+    extract_slabs(reader, request, box, cache, [&](std::size_t z, std::size_t) { return out.data() + size[0] * size[1] * z; },
                   [](std::size_t, std::size_t, const float*) {});
     return out;
 }

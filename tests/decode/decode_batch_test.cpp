@@ -136,8 +136,13 @@ TEST_P(DecodeBatch, ExtractionPlacesEveryVoxelFromItsBrickAndStreamsTheSameSlabs
     test::TempDir dir;
     const auto r = build(dir, "c.tamr", GetParam().global, GetParam().border);
     const Octree& octree = r->octree();
-    const Box box{{3, 5, 2}, {41, 37, 31}};
-    const Tensor<float> got = extract_region(*r, ExtractRequest{0, 0, box});
+    // Inside the level, and up to its far end (the clipped last bricks), at levels 0 and 1.
+    const Dims3 one = octree.level_dims(1);
+    for (const auto& [level, box] : {std::pair{std::size_t{0}, Box{{3, 5, 2}, {41, 37, 31}}},
+                                     std::pair{std::size_t{0}, Box{{7, 0, 4}, {45, 38, 33}}},
+                                     std::pair{std::size_t{1}, Box{{1, 2, 0}, one}}}) {
+    SCOPED_TRACE("level " + std::to_string(level) + " box to " + dims_to_string(box.end));
+    const Tensor<float> got = extract_region(*r, ExtractRequest{level, 0, box});
     const double range = r->header().range.max - r->header().range.min;
     std::map<std::uint64_t, Tensor<float>> references;
     double worst = 0;
@@ -145,7 +150,7 @@ TEST_P(DecodeBatch, ExtractionPlacesEveryVoxelFromItsBrickAndStreamsTheSameSlabs
         for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
             for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
                 BrickId id;
-                id.level = 0;
+                id.level = static_cast<std::uint32_t>(level);
                 id.position = {std::uint32_t(x / octree.inner()), std::uint32_t(y / octree.inner()), std::uint32_t(z / octree.inner())};
                 const std::uint64_t node = octree.node_id(id);
                 auto it = references.find(node);
@@ -156,17 +161,20 @@ TEST_P(DecodeBatch, ExtractionPlacesEveryVoxelFromItsBrickAndStreamsTheSameSlabs
                 worst = std::max(worst, std::abs(double(got(x - box.begin[0], y - box.begin[1], z - box.begin[2])) - want));
             }
     EXPECT_LT(worst, 1e-4 * range);
-    EXPECT_GT(references.size(), 8u) << "the box should cross several bricks in every direction";
+    EXPECT_GT(references.size(), level == 0 ? 8u : 1u) << "the box should cross several bricks";
     std::vector<float> streamed(got.numel(), -1.f);
     const std::size_t plane = box.size()[0] * box.size()[1];
     std::size_t slabs = 0;
-    extract(*r, ExtractRequest{0, 0, box}, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
+    extract(*r, ExtractRequest{level, 0, box}, [&](std::size_t z, std::size_t depth, std::span<const float> data) {
         ASSERT_EQ(data.size(), plane * depth);
         std::copy(data.begin(), data.end(), streamed.begin() + plane * z);
         ++slabs;
     });
-    EXPECT_GT(slabs, 1u);
+    EXPECT_GE(slabs, level == 0 ? 2u : 1u);
     EXPECT_TRUE(std::equal(streamed.begin(), streamed.end(), got.data()));
+    }
+    // A box the wrong way round is refused before anything is allocated for it.
+    EXPECT_THROW(extract_region(*r, ExtractRequest{0, 0, Box{{9, 0, 0}, {3, 5, 5}}}), InvalidArgument);
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, DecodeBatch,

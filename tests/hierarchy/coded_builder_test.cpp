@@ -200,15 +200,30 @@ TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
     const CodedBuild b = build(dir, volume, 12, 1e-4, "edge.tamr");
     const Octree& octree = b.reader->octree();
     const std::size_t size = octree.brick_size();
-    std::size_t checked = 0;
-    for (std::uint64_t node = 0; node < octree.brick_count(0); ++node) {
+    std::size_t checked = 0, coarse = 0;
+    for (std::uint64_t node = 0; node < b.reader->brick_count(); ++node) {
         if (b.reader->entry(node).is_constant()) continue;
         const BrickId id = octree.brick(node);
         const auto origin = octree.stored_origin(id);
-        const auto inside = [&](std::size_t a, std::size_t i) { return origin[a] + std::int64_t(i) >= 0 && origin[a] + std::int64_t(i) < std::int64_t(volume.dim(a)); };
+        const Dims3& dims = octree.level_dims(id.level);
+        const auto inside = [&](std::size_t a, std::size_t i) { return origin[a] + std::int64_t(i) >= 0 && origin[a] + std::int64_t(i) < std::int64_t(dims[a]); };
         const auto clamped = [&](std::size_t a, std::size_t i) {
-            return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(volume.dim(a)) - 1));
+            return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(dims[a]) - 1));
         };
+        if (id.level > 0) {
+            // Coarser levels: their samples are averages, but their outside repeats the edge too.
+            const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
+            double worst = 0;
+            for (std::size_t z = 0; z < size; ++z)
+                for (std::size_t y = 0; y < size; ++y)
+                    for (std::size_t x = 0; x < size; ++x) {
+                        const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
+                        worst = std::max(worst, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
+                    }
+            EXPECT_LT(worst, 1e-5) << "brick " << node << " at level " << id.level;
+            ++coarse;
+            continue;
+        }
         double inside_squares = 0, clamped_squares = 0;
         for (std::size_t z = 0; z < size; ++z)
             for (std::size_t y = 0; y < size; ++y)
@@ -234,6 +249,7 @@ TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
         ++checked;
     }
     EXPECT_GT(checked, 3u) << "the volume should have edge bricks mostly outside it";
+    EXPECT_GT(coarse, 0u) << "no coded brick above level 0";
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {
