@@ -210,17 +210,20 @@ TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
         const auto clamped = [&](std::size_t a, std::size_t i) {
             return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(dims[a]) - 1));
         };
-        if (id.level > 0) {
-            // Coarser levels: their samples are averages, but their outside repeats the edge too.
+        // The decoded brick's largest difference between a sample and the inside sample nearest it.
+        const auto outside_mismatch = [&] {
             const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
+            const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
             double worst = 0;
             for (std::size_t z = 0; z < size; ++z)
                 for (std::size_t y = 0; y < size; ++y)
-                    for (std::size_t x = 0; x < size; ++x) {
-                        const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
+                    for (std::size_t x = 0; x < size; ++x)
                         worst = std::max(worst, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
-                    }
-            EXPECT_LT(worst, 1e-5) << "brick " << node << " at level " << id.level;
+            return worst;
+        };
+        if (id.level > 0) {
+            // Coarser levels: their samples are averages, but their outside repeats the edge too.
+            EXPECT_LT(outside_mismatch(), 1e-5) << "brick " << node << " at level " << id.level;
             ++coarse;
             continue;
         }
@@ -237,15 +240,7 @@ TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
         double core_squares = 0;
         for (const float c : model.core.values()) core_squares += double(c) * c;
         EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(inside_squares), 1e-3 * std::sqrt(inside_squares)) << "brick " << node;
-        const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
-        double worst = 0;
-        for (std::size_t z = 0; z < size; ++z)
-            for (std::size_t y = 0; y < size; ++y)
-                for (std::size_t x = 0; x < size; ++x) {
-                    const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
-                    worst = std::max(worst, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
-                }
-        EXPECT_LT(worst, 1e-5) << "brick " << node;
+        EXPECT_LT(outside_mismatch(), 1e-5) << "brick " << node;
         ++checked;
     }
     EXPECT_GT(checked, 3u) << "the volume should have edge bricks mostly outside it";
