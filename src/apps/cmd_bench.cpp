@@ -209,9 +209,9 @@ void run_bench_decode(const BenchOptions& o) {
     // The same volume through ZFP at tamr's rate, decompressed whole on the same threads.
     const Tensor<float> volume = source->read_all();
     const double voxels = double(volume.numel());
-    const double tamr_bits = 8.0 * double(reader->file_size()) / voxels;
     // The figure a user meets first: the whole level 0 of this container into one volume.
     const LevelFigures level = measure_level(*reader, volume, k, o.seconds / 2, o.zfp);
+    const double tamr_bits = level.tamr_bits;
     double zfp_rate = 0, zfp_bits = 0, zfp_psnr = 0;
     if (o.zfp) {
         const ZfpVolume z = zfp_compress(volume.view(), {ZfpSettings::Mode::rate, tamr_bits});

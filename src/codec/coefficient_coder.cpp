@@ -26,41 +26,32 @@ namespace {
 // docs/decisions.md, "Entropy coding".
 constexpr unsigned kBands = 10, kNeighbourClasses = 7, kResidualClasses = 7;
 
-// The band of i + j + k: bands end after 0, 1, 2, 4, 7, 11, 17, 26, 40 (looked up: the decoder
-// asks once per coefficient).
-constexpr std::array<std::uint8_t, 42> kBandOf = [] {
+// The band of i + j + k: bands end after 0, 1, 2, 4, 7, 11, 17, 26, 40; and the magnitude
+// classes 0, 1, 2, 3..4, 5..8, 9..16, above. Both are part of the format (docs/format.md): the
+// rules below define them, the decoder looks them up (it asks once per coefficient).
+constexpr unsigned band_rule(std::size_t distance) {
     constexpr std::size_t limits[kBands - 1] = {0, 1, 2, 4, 7, 11, 17, 26, 40};
-    std::array<std::uint8_t, 42> t{};
-    for (std::size_t d = 0; d < t.size(); ++d) {
-        unsigned b = 0;
-        while (b < kBands - 1 && d > limits[b]) ++b;
-        t[d] = static_cast<std::uint8_t>(b);
-    }
+    unsigned b = 0;
+    while (b < kBands - 1 && distance > limits[b]) ++b;
+    return b;
+}
+
+constexpr unsigned class_rule(std::uint64_t m) { return m <= 2 ? unsigned(m) : m <= 4 ? 3 : m <= 8 ? 4 : m <= 16 ? 5 : 6; }
+
+template <std::size_t N, class Rule>
+constexpr std::array<std::uint8_t, N> table_of(Rule rule) {
+    std::array<std::uint8_t, N> t{};
+    for (std::size_t i = 0; i < N; ++i) t[i] = static_cast<std::uint8_t>(rule(i));
     return t;
-}();
+}
+
+constexpr auto kBandOf = table_of<42>(band_rule);    // distances past 40 share band 9
+constexpr auto kClassOf = table_of<18>(class_rule);  // magnitudes past 16 share class 6
+static_assert(band_rule(1u << 20) == kBandOf[41] && class_rule(1u << 20) == kClassOf[17]);
 
 unsigned band(std::size_t distance) { return kBandOf[distance < 41 ? distance : 41]; }
 
-// Magnitude classes 0, 1, 2, 3..4, 5..8, 9..16, above.
-constexpr std::array<std::uint8_t, 17> kClassOf = {0, 1, 2, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5};
-
-unsigned magnitude_class(std::uint64_t m) { return m <= 16 ? kClassOf[m] : 6; }
-
-// The tables are part of the format (docs/format.md): checked against the rules they replace.
-constexpr bool tables_follow_their_rules() {
-    constexpr std::size_t limits[kBands - 1] = {0, 1, 2, 4, 7, 11, 17, 26, 40};
-    for (std::size_t d = 0; d < 200; ++d) {
-        unsigned b = 0;
-        while (b < kBands - 1 && d > limits[b]) ++b;
-        if (kBandOf[d < 41 ? d : 41] != b) return false;
-    }
-    for (std::uint64_t m = 0; m <= 16; ++m) {
-        const unsigned c = m <= 2 ? unsigned(m) : m <= 4 ? 3 : m <= 8 ? 4 : 5;
-        if (kClassOf[m] != c) return false;
-    }
-    return true;
-}
-static_assert(tables_follow_their_rules());
+unsigned magnitude_class(std::uint64_t m) { return kClassOf[m < 17 ? m : 17]; }
 
 struct Models {
     std::array<IntegerModel, kBands * kNeighbourClasses> core;

@@ -129,10 +129,6 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
 
 namespace {
 
-// The box of one request, its slabs of bricks along z and where each slab's voxels go: `target`
-// gives the first voxel of the slab starting at box z index z (size[0] x size[1] x depth,
-// x fastest), `done` is told when a slab is complete. Every voxel of the box lies in exactly one
-// brick's inner box, so nothing is zero-filled first.
 // The request's box (the whole level when it is empty), checked before anything is allocated.
 Box checked_box(const ContainerReader& reader, const ExtractRequest& request) {
     const Octree& octree = reader.octree();
@@ -159,6 +155,10 @@ const float* decode_into_scratch(const ContainerReader& reader, std::uint64_t no
     return scratch.data();
 }
 
+// The box's slabs of bricks along z and where each slab's voxels go: `target` gives the first
+// voxel of the slab starting at box z index z (size[0] x size[1] x depth, x fastest), `done` is
+// told when a slab is complete. Every voxel of the box lies in exactly one brick's inner box, so
+// nothing is zero-filled first.
 template <class Target, class Done>
 void extract_slabs(const ContainerReader& reader, const ExtractRequest& request, const Box& box, DecodedBrickCache* cache,
                    Target&& target, Done&& done) {
