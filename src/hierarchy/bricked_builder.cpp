@@ -16,6 +16,9 @@
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/hierarchy/octree.hpp"
 #include "tamr/tensor/blas.hpp"
+#include "tamr/tensor/lapack.hpp"
+#include "tamr/tensor/ttm.hpp"
+#include "tamr/tensor/unfolding.hpp"
 #include "tamr/tucker/hooi.hpp"
 #include "tamr/tucker/hosvd.hpp"
 #include "tamr/tucker/reconstruct.hpp"
@@ -27,6 +30,45 @@ namespace {
 
 using detail::LevelInput;
 using detail::SliceFile;
+
+using Range3 = std::array<std::size_t, 3>;
+
+// The rows `rows` of mode a's factor, outside the decomposed block [dlo, dlo + dims of the
+// decoded model), fitted by least squares to the brick's samples of those rows over the block's
+// rows of the other modes: row ρ minimizes ‖S_ρ − W ×_a u‖ with W = core ×_b U_b ×_c U_c (the
+// decoded model without mode a's factor), so u = (W_(a) W_(a)ᵀ)⁺ W_(a) vec(S_ρ). Values rank by
+// rank per row. Unlike the inner rows they can exceed 1: an orthonormal column extrapolated.
+// docs/decisions.md, "Coded borders".
+std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tensor<float>& brick, std::size_t a, const Range3& dlo,
+                                   const std::vector<std::size_t>& rows) {
+    if (rows.empty()) return {};
+    std::vector<TensorView<const float>> matrices(3);
+    for (std::size_t b = 0; b < 3; ++b)
+        if (b != a) matrices[b] = decoded.factors[b].view();
+    const Tensor<float> w = multi_ttm<float>(decoded.core.view(), matrices, Op::none);
+    const std::size_t rank = w.dim(a);
+    const Tensor<double> inverse = pseudo_inverse<double>(gram<float>(w.view(), a).view());
+    std::vector<float> out(rank * rows.size());
+    std::vector<double> rhs(rank);
+    for (std::size_t f = 0; f < rows.size(); ++f) {
+        std::fill(rhs.begin(), rhs.end(), 0.0);
+        Range3 at{};
+        const float* v = w.data();
+        for (at[2] = 0; at[2] < w.dim(2); ++at[2])
+            for (at[1] = 0; at[1] < w.dim(1); ++at[1])
+                for (at[0] = 0; at[0] < w.dim(0); ++at[0], ++v) {
+                    Range3 c{dlo[0] + at[0], dlo[1] + at[1], dlo[2] + at[2]};
+                    c[a] = rows[f];
+                    rhs[at[a]] += double(*v) * double(brick(c[0], c[1], c[2]));
+                }
+        for (std::size_t r = 0; r < rank; ++r) {
+            double u = 0;
+            for (std::size_t s = 0; s < rank; ++s) u += inverse(r, s) * rhs[s];
+            out[r + rank * f] = float(u);
+        }
+    }
+    return out;
+}
 
 // The slices of one level that are still needed, z in [first, first + count), over the
 // rectangle [x0, x0 + wx) x [y0, y0 + wy) of the level (the whole plane unless tiled).
@@ -271,28 +313,33 @@ private:
     // Returns false when the brick is constant to within the step (its mean is then `mean`).
     bool encode_coded_brick(const BrickId& id, const Tensor<float>& brick, Tensor<float>* back, double& seconds_decompose,
                             double& seconds_encode, double& seconds_reconstruct, float& mean) {
-        // Only the brick's samples inside the level are decomposed. Those outside (a brick at
-        // the volume's edge; the clamp of gather) repeat the nearest inside sample, so the
-        // factors' rows there repeat the nearest inside row and the decoded brick clamps the
-        // same way. Decomposing the clamped block instead would weigh the repeated edge slices
-        // once per copy and spend bits on them. docs/decisions.md, "Edge bricks".
-        const std::size_t size = octree_.brick_size();
+        // Only the brick's inner samples inside the level are decomposed (docs/decisions.md,
+        // "Coded borders"): extraction reads inner voxels only, and the border (the apron of
+        // rendering) repeats the neighbours' inner samples, so decomposing it spent (64/60)³ =
+        // 1.21 times the coefficients on the same voxels. The factors' rows of the border are
+        // then fitted to the border's samples by least squares (`fit_border_rows`); rows outside
+        // the volume (the clamp of gather) repeat the nearest inside row, so the decoded brick
+        // clamps as gather does. The format and every decoder are unchanged: a payload still
+        // holds `size` rows per factor.
+        const std::size_t size = octree_.brick_size(), border = options_.border;
         const auto origin = octree_.stored_origin(id);
         const Dims3& dims = octree_.level_dims(id.level);
-        std::array<std::size_t, 3> lo{}, hi{};
+        // [lo, hi): the rows inside the level; [dlo, dhi): those also inside the inner box.
+        Range3 lo{}, hi{}, dlo{}, dhi{};
         for (std::size_t a = 0; a < 3; ++a) {
             lo[a] = std::size_t(std::clamp<std::int64_t>(-origin[a], 0, std::int64_t(size) - 1));
             hi[a] = std::size_t(std::clamp<std::int64_t>(std::int64_t(dims[a]) - origin[a], std::int64_t(lo[a]) + 1, std::int64_t(size)));
+            dlo[a] = std::max(lo[a], border);
+            dhi[a] = std::min(hi[a], size - border);
+            // A brick the level's end leaves thin (fewer than 4 borders of inner rows, as the
+            // cranium's z = 108 = 60 + 48 does not, a 61-slice volume's last row does) has
+            // too few rows to extrapolate from: its inside rows are all decomposed.
+            if (dhi[a] - dlo[a] < 4 * border) dlo[a] = lo[a], dhi[a] = hi[a];
         }
-        const bool whole = lo == std::array<std::size_t, 3>{} && hi == std::array<std::size_t, 3>{size, size, size};
-        Tensor<float> inside;
-        if (!whole) {
-            inside = Tensor<float>(Shape{hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}, uninitialized);
-            for (std::size_t z = lo[2]; z < hi[2]; ++z)
-                for (std::size_t y = lo[1]; y < hi[1]; ++y)
-                    for (std::size_t x = lo[0]; x < hi[0]; ++x) inside(x - lo[0], y - lo[1], z - lo[2]) = brick(x, y, z);
-        }
-        const Tensor<float>& block = whole ? brick : inside;
+        Tensor<float> block(Shape{dhi[0] - dlo[0], dhi[1] - dlo[1], dhi[2] - dlo[2]}, uninitialized);
+        for (std::size_t z = dlo[2]; z < dhi[2]; ++z)
+            for (std::size_t y = dlo[1]; y < dhi[1]; ++y)
+                for (std::size_t x = dlo[0]; x < dhi[0]; ++x) block(x - dlo[0], y - dlo[1], z - dlo[2]) = brick(x, y, z);
         double sum = 0, squares = 0;
         for (float v : block.values()) sum += v;
         const double n = double(block.numel());
@@ -303,26 +350,36 @@ private:
         const double step = quantization.step;
         if (squares / n <= step * step / 12) return false;
         Stopwatch watch;
-        // HOEIGS at full rank: the factors only rotate the brick, the step decides what is kept.
+        // HOEIGS at full rank: the factors only rotate the block, the step decides what is kept.
         std::vector<std::size_t> full(3);
-        for (std::size_t a = 0; a < 3; ++a) full[a] = hi[a] - lo[a];
+        for (std::size_t a = 0; a < 3; ++a) full[a] = dhi[a] - dlo[a];
         const TuckerModel<float> model = hosvd<float>(block.view(), full, ModeSolver::eig);
         seconds_decompose += watch.seconds();
         watch.restart();
-        // Quantized (and its ranks chosen) on the inside rows; then the codes of the rows outside
-        // repeat the nearest inside row's.
+        // Quantized (and its ranks chosen) on the inner rows; then the border rows are fitted
+        // to what the decoder will see and quantized at their column's step.
         QuantizedTucker q = quantize_with_step(model, quantization);
         if (q.ranks[0] == 0) return false;
-        if (!whole)
-            for (std::size_t a = 0; a < 3; ++a) {
-                const std::size_t rows = hi[a] - lo[a];
-                std::vector<std::int32_t> extended(size * q.ranks[a]);
-                for (std::size_t c = 0; c < q.ranks[a]; ++c)
-                    for (std::size_t row = 0; row < size; ++row)
-                        extended[row + size * c] = q.factors[a][std::clamp(row, lo[a], hi[a] - 1) - lo[a] + rows * c];
-                q.factors[a] = std::move(extended);
-                q.dims[a] = static_cast<std::uint32_t>(size);
+        const TuckerModel<float> decoded = dequantize(q, float(step));
+        for (std::size_t a = 0; a < 3; ++a) {
+            const std::size_t rows = dhi[a] - dlo[a], rank = q.ranks[a];
+            std::vector<std::size_t> fitted;
+            for (std::size_t row = lo[a]; row < hi[a]; ++row)
+                if (row < dlo[a] || row >= dhi[a]) fitted.push_back(row);
+            const std::vector<float> values = fit_border_rows(decoded, brick, a, dlo, fitted);
+            std::vector<std::int32_t> extended(size * rank);
+            for (std::size_t c = 0; c < rank; ++c) {
+                const double inverse_step = 1.0 / double(factor_step(q.factor_exponents[a][c]));
+                std::vector<std::int32_t> codes(size);
+                for (std::size_t f = 0; f < fitted.size(); ++f)
+                    codes[fitted[f]] = static_cast<std::int32_t>(std::clamp<double>(std::round(double(values[c + rank * f]) * inverse_step),
+                                                                                     -double(kMaxCoefficientCode), double(kMaxCoefficientCode)));
+                for (std::size_t row = dlo[a]; row < dhi[a]; ++row) codes[row] = q.factors[a][row - dlo[a] + rows * c];
+                for (std::size_t row = 0; row < size; ++row) extended[row + size * c] = codes[std::clamp(row, lo[a], hi[a] - 1)];
             }
+            q.factors[a] = std::move(extended);
+            q.dims[a] = static_cast<std::uint32_t>(size);
+        }
         const auto edge = static_cast<std::uint32_t>(size);
         const auto payload = encode_coded(q, float(step), {edge, edge, edge});
         const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());

@@ -189,18 +189,24 @@ TEST(CodedBuilder, ConstantAndNearlyConstantRegionsBecomeConstantBricks) {
     EXPECT_LT(rmse(back, v), step / std::sqrt(12.0) * 1.5);
 }
 
-// A brick at the volume's edge holds, outside the volume, copies of the nearest inside sample
-// (clamp to edge). Only its inside samples are decomposed: the core's norm is theirs (the
-// factors are orthonormal over the inside rows), not the clamped block's, which counts every
-// repeated edge slice once per copy; and the decoded brick repeats its edge outside, as gather
-// does. docs/decisions.md, "Edge bricks".
-TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
+// Only a coded brick's inner samples inside the volume are decomposed: the core's norm is
+// theirs (the factors are orthonormal over those rows), not the gathered block's, which counts
+// the border (the neighbours' samples) and, at the volume's edge, every repeated edge slice once
+// per copy. The border's factor rows are fitted to the border's samples: the decoded border is
+// close to the source there, far closer than repeating the brick's own edge would be. Outside
+// the volume the decoded brick repeats the nearest inside sample, as gather does.
+// docs/decisions.md, "Coded borders".
+struct BorderErrors {
+    double inner = 0, border = 0, repeat = 0;  // RMSEs; repeat: the brick's own edge instead
+};
+
+BorderErrors coded_border_errors(const Tensor<float>& volume, std::size_t inner_edge, double step) {
     test::TempDir dir;
-    const Tensor<float> volume = source_volume();
-    const CodedBuild b = build(dir, volume, 12, 1e-4, "edge.tamr");
+    const CodedBuild b = build(dir, volume, inner_edge, step, "edge.tamr");
     const Octree& octree = b.reader->octree();
-    const std::size_t size = octree.brick_size();
+    const std::size_t size = octree.brick_size(), border = octree.border();
     std::size_t checked = 0, coarse = 0;
+    double border_squares = 0, repeat_squares = 0, inner_squares = 0, border_count = 0, inner_count = 0;
     for (std::uint64_t node = 0; node < b.reader->brick_count(); ++node) {
         if (b.reader->entry(node).is_constant()) continue;
         const BrickId id = octree.brick(node);
@@ -210,41 +216,76 @@ TEST(CodedBuilder, EdgeBricksDecomposeOnlyTheirSamplesInsideTheVolume) {
         const auto clamped = [&](std::size_t a, std::size_t i) {
             return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(dims[a]) - 1));
         };
-        // The decoded brick's largest difference between a sample and the inside sample nearest it.
-        const auto outside_mismatch = [&] {
-            const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
-            const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
-            double worst = 0;
-            for (std::size_t z = 0; z < size; ++z)
-                for (std::size_t y = 0; y < size; ++y)
-                    for (std::size_t x = 0; x < size; ++x)
-                        worst = std::max(worst, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
-            return worst;
+        // Decomposed: the inner rows inside, or all inside rows of a mode with fewer than four
+        // borders of inner rows inside (the builder's rule for thin edge bricks).
+        const auto inner = [&](std::size_t a, std::size_t i) {
+            std::size_t rows = 0;
+            for (std::size_t r = border; r < size - border; ++r) rows += inside(a, r);
+            return inside(a, i) && (rows < 4 * border || (i >= border && i < size - border));
         };
+        const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
+        // The decoded brick's largest difference between a sample and the inside sample nearest it.
+        const auto nearest = [&](std::size_t a, std::size_t i) { return std::size_t(std::int64_t(clamped(a, i)) - origin[a]); };
+        double outside_mismatch = 0;
+        for (std::size_t z = 0; z < size; ++z)
+            for (std::size_t y = 0; y < size; ++y)
+                for (std::size_t x = 0; x < size; ++x)
+                    outside_mismatch = std::max(outside_mismatch, double(std::abs(decoded(x, y, z) - decoded(nearest(0, x), nearest(1, y), nearest(2, z)))));
+        EXPECT_LT(outside_mismatch, 1e-5) << "brick " << node << " at level " << id.level;
         if (id.level > 0) {
-            // Coarser levels: their samples are averages, but their outside repeats the edge too.
-            EXPECT_LT(outside_mismatch(), 1e-5) << "brick " << node << " at level " << id.level;
-            ++coarse;
+            ++coarse;  // coarser levels: their samples are averages, not the volume's
             continue;
         }
-        double inside_squares = 0, clamped_squares = 0;
+        double decomposed_squares = 0;
         for (std::size_t z = 0; z < size; ++z)
             for (std::size_t y = 0; y < size; ++y)
                 for (std::size_t x = 0; x < size; ++x) {
+                    if (!inside(0, x) || !inside(1, y) || !inside(2, z)) continue;
                     const double v = volume(clamped(0, x), clamped(1, y), clamped(2, z));
-                    clamped_squares += v * v;
-                    if (inside(0, x) && inside(1, y) && inside(2, z)) inside_squares += v * v;
+                    const double e = double(decoded(x, y, z)) - v;
+                    if (inner(0, x) && inner(1, y) && inner(2, z)) {
+                        decomposed_squares += v * v;
+                        inner_squares += e * e, ++inner_count;
+                        continue;
+                    }
+                    // A border sample inside the volume, against the brick's inner sample nearest it.
+                    const auto own = [&](std::size_t a, std::size_t i) { return std::clamp(i, border, size - border - 1); };
+                    const double r = double(decoded(own(0, x), own(1, y), own(2, z))) - v;
+                    border_squares += e * e, repeat_squares += r * r, ++border_count;
                 }
-        if (clamped_squares < 1.2 * inside_squares) continue;  // not much of it outside
         const TuckerModel<float> model = BrickPayload::parse(b.reader->payload(node)).model();
         double core_squares = 0;
         for (const float c : model.core.values()) core_squares += double(c) * c;
-        EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(inside_squares), 1e-3 * std::sqrt(inside_squares)) << "brick " << node;
-        EXPECT_LT(outside_mismatch(), 1e-5) << "brick " << node;
+        EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(decomposed_squares), 1e-3 * std::sqrt(decomposed_squares)) << "brick " << node;
         ++checked;
     }
-    EXPECT_GT(checked, 3u) << "the volume should have edge bricks mostly outside it";
+    EXPECT_GT(checked, 3u);
     EXPECT_GT(coarse, 0u) << "no coded brick above level 0";
+    EXPECT_GT(border_count, 0);
+    return {std::sqrt(inner_squares / inner_count), std::sqrt(border_squares / border_count), std::sqrt(repeat_squares / border_count)};
+}
+
+TEST(CodedBuilder, CodedBricksDecomposeTheirInnerSamplesAndFitTheirBorders) {
+    // Blobs with noise and a thin shell: a border slice holds detail no inner slice has, so the
+    // fit only beats repeating the edge (measured 0.094 against 0.114).
+    const BorderErrors blobs = coded_border_errors(source_volume(), 12, 1e-4);
+    EXPECT_LT(blobs.inner, 1e-4);
+    EXPECT_LT(blobs.border, 0.95 * blobs.repeat) << "inner " << blobs.inner;
+    // A sum of three separable fields: every slice is a combination of the inner ones, so the
+    // fitted border is exact but for the quantization of what it is fitted to (measured 4.1e-5,
+    // 3 times the inner error, against 0.30 for repeating the edge).
+    Tensor<float> separable(Shape{70, 45, 61});
+    for (std::size_t z = 0; z < 61; ++z)
+        for (std::size_t y = 0; y < 45; ++y)
+            for (std::size_t x = 0; x < 70; ++x) {
+                double v = 0;
+                for (int r = 1; r <= 3; ++r) v += std::sin(0.07 * r * double(x) + r) * std::cos(0.05 * r * double(y)) * (1 + 0.01 * r * double(z));
+                separable(x, y, z) = float(v);
+            }
+    const BorderErrors exact = coded_border_errors(separable, 12, 1e-4);
+    EXPECT_LT(exact.inner, 1e-4);
+    EXPECT_LT(exact.border, 10 * exact.inner) << "repeating the edge: " << exact.repeat;
+    EXPECT_GT(exact.repeat, 1000 * exact.border);
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {
