@@ -135,4 +135,20 @@ void BrickAtlas::fill(std::uint32_t slot, std::uint16_t value) {
     glClearTexSubImage(texture_, 0, GLint(p[0]) * s, GLint(p[1]) * s, GLint(p[2]) * s, s, s, s, GL_RED, GL_UNSIGNED_SHORT, &value);
 }
 
+void BrickAtlas::copy(std::uint32_t from, const std::array<std::size_t, 3>& from_offset, std::uint32_t to,
+                      const std::array<std::size_t, 3>& to_offset, const std::array<std::size_t, 3>& extent) {
+    if (from == to) throw InvalidArgument("brick atlas: a copy within one slot");
+    for (std::size_t n = 0; n < 3; ++n)
+        if (from_offset[n] + extent[n] > slot_size_ || to_offset[n] + extent[n] > slot_size_)
+            throw InvalidArgument("brick atlas: a copy beyond its slot");
+    const auto a = slot_position(from), b = slot_position(to);
+    const auto s = GLint(slot_size_);
+    const auto at = [&](const std::array<std::uint32_t, 3>& p, const std::array<std::size_t, 3>& o, std::size_t n) {
+        return GLint(p[n]) * s + GLint(o[n]);
+    };
+    glCopyImageSubData(texture_, GL_TEXTURE_3D, 0, at(a, from_offset, 0), at(a, from_offset, 1), at(a, from_offset, 2), texture_,
+                       GL_TEXTURE_3D, 0, at(b, to_offset, 0), at(b, to_offset, 1), at(b, to_offset, 2), GLsizei(extent[0]),
+                       GLsizei(extent[1]), GLsizei(extent[2]));
+}
+
 }  // namespace tamr

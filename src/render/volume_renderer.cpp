@@ -71,6 +71,53 @@ struct Loaded {
     double decode_ms = 0;                   // CPU path: this brick's decode
 };
 
+// Aprons from the neighbours (docs/decisions.md, "Stitched aprons"). A slot holds its brick with
+// the border that lets trilinear samples cross the brick's inner edge, but that border is the
+// brick's own reconstruction: a fixed-rank brick's approximation of its neighbours, a coded
+// brick's border rows only fitted (they are not decomposed). Once a brick and a neighbour at its
+// level are both resident, each one's border facing the other is copied from the other's inner
+// samples, so samples across their face see the values the neighbour itself shows. Both slots'
+// value ranges take the other's (conservative for empty-space skipping).
+void stitch_aprons(BrickAtlas& atlas, const Octree& octree, std::uint64_t node, std::uint32_t slot, std::vector<std::uint16_t>& lo,
+                   std::vector<std::uint16_t>& hi) {
+    const BrickId id = octree.brick(node);
+    const auto& grid = octree.grid(id.level);
+    const std::size_t size = octree.brick_size(), inner = octree.inner(), border = octree.border();
+    if (border == 0) return;
+    // For a neighbour in direction d along one axis: where this slot's border lies (to), where
+    // the neighbour's inner samples for it lie (from), and how many.
+    const auto axis = [&](int d, std::size_t& to, std::size_t& from, std::size_t& extent) {
+        if (d == 0) to = from = border, extent = inner;
+        if (d > 0) to = size - border, from = border, extent = border;
+        if (d < 0) to = 0, from = inner, extent = border;
+    };
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int d[3] = {dx, dy, dz};
+                if (dx == 0 && dy == 0 && dz == 0) continue;
+                BrickId other = id;
+                bool inside = true;
+                for (std::size_t n = 0; n < 3; ++n) {
+                    const std::int64_t q = std::int64_t(id.position[n]) + d[n];
+                    inside = inside && q >= 0 && q < std::int64_t(grid[n]);
+                    other.position[n] = static_cast<std::uint32_t>(q);
+                }
+                if (!inside) continue;
+                const auto there = atlas.cache().find_node(octree.node_id(other));
+                if (!there || *there == slot) continue;
+                std::array<std::size_t, 3> to{}, from{}, extent{}, back_to{}, back_from{}, back_extent{};
+                for (std::size_t n = 0; n < 3; ++n) {
+                    axis(d[n], to[n], from[n], extent[n]);
+                    axis(-d[n], back_to[n], back_from[n], back_extent[n]);
+                }
+                atlas.copy(*there, from, slot, to, extent);
+                atlas.copy(slot, back_from, *there, back_to, back_extent);
+                const std::uint16_t l = std::min(lo[slot], lo[*there]), h = std::max(hi[slot], hi[*there]);
+                lo[slot] = lo[*there] = l, hi[slot] = hi[*there] = h;
+            }
+}
+
 std::uint16_t to_code(double v, const ValueRange& r) {
     const double t = r.max > r.min ? (v - r.min) / (r.max - r.min) : 0.0;
     return static_cast<std::uint16_t>(std::clamp(t, 0.0, 1.0) * 65535.0 + 0.5);
@@ -266,6 +313,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         for (const auto& r : m.gpu->run(*m.atlas, &up, &ms)) m.slot_min[r.slot] = r.min, m.slot_max[r.slot] = r.max;
         upload_ms += up, gpu_ms += ms;
     };
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> inserted;  // node, slot
     const auto insert = [&](Loaded& l) {
         {
             std::lock_guard lock(m.mutex);
@@ -275,6 +323,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         const auto slot = cache.allocate(l.job.key);
         if (!slot) return false;  // every slot is this frame's: drop it (asked for again when wanted)
         ++stats_.decoded;
+        inserted.emplace_back(l.job.node, *slot);
         if (l.constant) {
             m.atlas->fill(*slot, to_code(l.value, range));
             m.slot_min[*slot] = m.slot_max[*slot] = to_code(l.value, range);
@@ -324,6 +373,12 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         stats_.wait_ms += wait.seconds() * 1e3;
     }
     flush();
+    if (!inserted.empty()) {
+        Stopwatch up;
+        glMemoryBarrier(GL_ALL_BARRIER_BITS);  // the reconstruction's image stores before the copies
+        for (const auto& [node, slot] : inserted) stitch_aprons(*m.atlas, octree, node, slot, m.slot_min, m.slot_max);
+        upload_ms += up.seconds() * 1e3;
+    }
     stats_.decode_ms = gpu_ms, stats_.upload_ms = upload_ms;
 
     // 4. The page table and occupancy: each chosen brick's cells point at it, or at its nearest

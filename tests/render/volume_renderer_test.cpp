@@ -340,5 +340,46 @@ TEST(VolumeRenderer, Model1AtOneLevelShowsTheExtractedLevel) {
     EXPECT_THROW(renderer.render(view(), by_error), InvalidArgument);  // model 1 has no LOD errors
 }
 
+// A coded brick's border rows are fitted, not decomposed, so its own border only approximates
+// its neighbours; with the aprons stitched from resident neighbours, a frame of level 0 is the
+// ray cast of the extracted level on both upload paths, faces included.
+TEST(VolumeRenderer, StitchedApronsMakeCodedBricksSeamless) {
+    REQUIRE_GL();
+    Container c;
+    BrickedBuildOptions b;
+    b.inner = 12;
+    b.border = 2;
+    b.step.step = 0.002;
+    c.reader = test::build_container(c.dir, blobs_volume(Shape{40, 36, 30}, 3), b, "coded.tamr");
+    const ContainerReader& r = *c.reader;
+    ASSERT_GT(r.octree().brick_count(0), 20u);
+    LodOptions lod;
+    lod.by = LodOptions::By::level;
+    lod.level = 0;
+    Tensor<float> v = extract_region(r, ExtractRequest{0, 0, {}});
+    const auto& range = r.header().range;
+    for (std::size_t i = 0; i < v.numel(); ++i) v.data()[i] = std::clamp(float((v.data()[i] - range.min) / (range.max - range.min)), 0.f, 1.f);
+    GlRaycaster gl(*test::gl_context());
+    gl.upload(v.view(), r.header().spacing);
+    for (const RenderMode mode : {RenderMode::dvr, RenderMode::iso}) {
+        RenderSettings s = view();
+        s.mode = mode;
+        s.iso = 0.35f;
+        const Image want = gl.render(s);
+        EXPECT_GT(want.coverage(), 0.2);
+        for (const UploadPath path : {UploadPath::cpu, UploadPath::gpu}) {
+            VolumeRendererOptions o;
+            o.upload = path;
+            VolumeRenderer renderer(*test::gl_context(), c.reader, o);
+            const Image got = renderer.render(s, lod);
+            EXPECT_TRUE(renderer.stats().converged);
+            const auto d = difference(got, want);
+            // Unstitched, the fitted borders showed: mean 0.10 and worst 8 (dvr), 0.88 and 255 (iso).
+            EXPECT_LT(d.mean, 0.02) << render_mode_name(mode) << " path " << int(path);
+            EXPECT_LE(d.worst, 2.0) << render_mode_name(mode) << " path " << int(path);
+        }
+    }
+}
+
 }  // namespace
 }  // namespace tamr

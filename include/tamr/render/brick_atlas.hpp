@@ -83,6 +83,10 @@ public:
     void write(std::uint32_t slot, const std::uint16_t* voxels);
     /// Fills a slot with one normalized value (a constant brick).
     void fill(std::uint32_t slot, std::uint16_t value);
+    /// Copies the box of `extent` texels at `from_offset` in slot `from` to `to_offset` in slot
+    /// `to` (offsets within a slot; two different slots). Used to stitch aprons.
+    void copy(std::uint32_t from, const std::array<std::size_t, 3>& from_offset, std::uint32_t to,
+              const std::array<std::size_t, 3>& to_offset, const std::array<std::size_t, 3>& extent);
 
 private:
     std::size_t slot_size_;
