@@ -263,7 +263,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
-        bricked.inner = (o.brick ? o.brick : 64) - 2 * bricked.border;
+        bricked.inner = (o.brick ? o.brick : kCodedBrickEdge) - 2 * bricked.border;
         bricked.step = {step, o.factor_scale, o.deadzone};
         bricked.level_step_growth = o.level_growth;
         bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);

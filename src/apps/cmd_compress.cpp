@@ -204,7 +204,8 @@ void add_compress_command(CLI::App& app) {
                     "a core per brick, Sec. 4.3)")
         ->capture_default_str();
     cmd->add_option("--brick", o->brick,
-                    "bricked: stored brick edge, inner + 2 x 2 border (default 32); global: inner brick edge B (default 64)")
+                    "bricked: stored brick edge, inner + 2 x 2 border (default 32; 44 with --psnr, --rmse, --bpv or --step); "
+                    "global: inner brick edge B (default 64)")
         ->check(CLI::Range(8, 4096));
     cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));
     cmd->add_option("--border", a->border,

@@ -42,7 +42,7 @@ double StepSearch::aim() const {
         case RateTarget::Kind::rmse: return std::log(target_.value * std::pow(10.0, -0.4 / 20));
         case RateTarget::Kind::bits_per_voxel: break;
     }
-    return std::log(0.985 * target_.value);
+    return std::log(0.996 * target_.value);
 }
 
 bool StepSearch::meets(const StepTrial& t) const {
@@ -51,7 +51,7 @@ bool StepSearch::meets(const StepTrial& t) const {
         case RateTarget::Kind::rmse: return t.rmse <= target_.value && t.rmse >= target_.value * std::pow(10.0, -1.0 / 20);
         case RateTarget::Kind::bits_per_voxel: break;
     }
-    return t.bits_per_voxel <= target_.value && t.bits_per_voxel >= 0.97 * target_.value;
+    return t.bits_per_voxel <= target_.value && t.bits_per_voxel >= 0.99 * target_.value;
 }
 
 bool StepSearch::within(const StepTrial& t) const {

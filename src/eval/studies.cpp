@@ -138,7 +138,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
     const double span = range.max - range.min;
     for (std::size_t i = 0; i < o.coded_steps.size() && span > 0; ++i) {
         BrickedBuildOptions b;
-        b.inner = 60;
+        b.inner = kCodedBrickEdge - 2 * b.border;  // as `tamr compress --step`
         b.step.step = o.coded_steps[i] * span;
         b.step.deadzone = 0.1;
         stored("tamr-bricked-coded", i, b, build_bricked);

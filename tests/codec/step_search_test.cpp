@@ -76,9 +76,9 @@ TEST(StepSearch, MeetsIsTheTargetsWindow) {
     EXPECT_FALSE(rmse.meets({1, 0.44, 1}));
     StepSearch bits({RateTarget::Kind::bits_per_voxel, 2}, 100, 8);
     EXPECT_TRUE(bits.meets({1, 9, 2}));
-    EXPECT_TRUE(bits.meets({1, 9, 1.95}));
+    EXPECT_TRUE(bits.meets({1, 9, 1.985}));  // within 1% below
     EXPECT_FALSE(bits.meets({1, 9, 2.01}));
-    EXPECT_FALSE(bits.meets({1, 9, 1.9}));
+    EXPECT_FALSE(bits.meets({1, 9, 1.975}));  // 1.25% below: bits left unused
 }
 
 TEST(StepSearch, AnUnreachableTargetGivesNoTrialOrOneWithinTheConstraint) {

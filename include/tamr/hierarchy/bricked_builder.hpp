@@ -22,6 +22,11 @@ namespace tamr {
 
 class Communicator;
 
+/// The rate–distortion mode's default stored brick edge (`tamr compress --bpv` etc. without
+/// --brick): 40 inner + 2 × 2 border. Chosen by PSNR at equal bits on the three CT/MRI volumes
+/// of ../shared/data once borders were no longer decomposed (docs/decisions.md, "Coded borders").
+inline constexpr std::size_t kCodedBrickEdge = 44;
+
 struct BrickedBuildOptions {
     std::size_t inner = 28;   ///< inner voxels per brick axis
     std::size_t border = 2;   ///< overlap on each side: 28 + 2 + 2 = 32
