@@ -13,6 +13,7 @@
 #include "commands.hpp"
 #include "tamr/core/progress.hpp"
 #include "tamr/api/container.hpp"
+#include "tamr/codec/brick_payload.hpp"
 #include "tamr/store/container.hpp"
 
 namespace tamr::cli {
@@ -24,7 +25,84 @@ struct InfoOptions {
     InputOptions in;
     bool json = false;
     bool bricks = false;
+    bool bytes = false;
 };
+
+// Where a container's bytes go (tamr info --bytes): per level, the coded payloads split by what
+// their entropy coder spends bits on (CodedBits: the coder's own probabilities), the rest of the
+// file (header, index, global bases) once.
+void run_bytes_info(const InfoOptions& o, const ContainerReader& reader) {
+    const Octree& octree = reader.octree();
+    const std::size_t levels = octree.level_count();
+    enum { kPayload, kHeaders, kSteps, kFactors, kZeros, kValues, kFlush, kPlain, kColumns };
+    std::vector<std::array<double, kColumns>> rows(levels, std::array<double, kColumns>{});
+    std::vector<std::array<std::uint64_t, 4>> counts(levels, std::array<std::uint64_t, 4>{});  // coded, constant, core numbers, zeros
+    Progress progress("reading every payload", reader.brick_count(), "bricks");
+    for (std::uint64_t i = 0; i < reader.brick_count(); ++i) {
+        const BrickEntry& e = reader.entry(i);
+        auto& row = rows[e.brick.level];
+        auto& count = counts[e.brick.level];
+        progress.advance(1);
+        if (e.is_constant()) {
+            ++count[1];
+            continue;
+        }
+        const auto bytes = reader.payload(i);
+        row[kPayload] += double(bytes.size());
+        const auto parts = coded_payload_parts(bytes, reader.name() + " brick " + std::to_string(i));
+        if (!parts) {
+            row[kPlain] += double(bytes.size());
+            continue;
+        }
+        ++count[0];
+        const CodedBits& b = parts->bits;
+        row[kHeaders] += double(parts->header_bytes);
+        row[kSteps] += b.factor_steps / 8, row[kFactors] += b.factor_values / 8, row[kZeros] += b.core_zeros / 8, row[kValues] += b.core_values / 8;
+        row[kFlush] += double(parts->body_bytes) - (b.factor_steps + b.factor_values + b.core_zeros + b.core_values) / 8;
+        count[2] += b.core_numbers, count[3] += b.core_zero_count;
+    }
+    progress.finish();
+    double payloads = 0;
+    for (const auto& row : rows) payloads += row[kPayload];
+    const double file = double(reader.file_size()), rest = file - payloads;
+    if (o.json) {
+        nlohmann::json j;
+        j["file_bytes"] = reader.file_size();
+        j["header_index_bases_bytes"] = rest;
+        for (std::size_t l = 0; l < levels; ++l) {
+            const auto& r = rows[l];
+            j["levels"].push_back({{"level", l}, {"payload_bytes", r[kPayload]}, {"payload_headers", r[kHeaders]},
+                                   {"factor_steps", r[kSteps]}, {"factor_values", r[kFactors]}, {"core_zeros", r[kZeros]},
+                                   {"core_values", r[kValues]}, {"coder_flush", r[kFlush]}, {"not_entropy_coded", r[kPlain]},
+                                   {"coded_bricks", counts[l][0]}, {"constant_bricks", counts[l][1]},
+                                   {"core_numbers", counts[l][2]}, {"core_zero_numbers", counts[l][3]}});
+        }
+        std::printf("%s\n", j.dump(2).c_str());
+        return;
+    }
+    std::printf("%s: %.1f kB, where the bytes go (kB; %% of the file)\n", o.input.c_str(), file / 1e3);
+    std::printf("  level  coded  const  payloads  headers  factor steps  factor values   core zeros  core values  flush  plain\n");
+    std::array<double, kColumns> total{};
+    const auto print = [&](const std::string& name, const std::array<double, kColumns>& r, const std::string& coded, const std::string& constant) {
+        std::printf("  %-5s  %5s  %5s  %8.1f  %7.1f  %12s  %13s  %11s  %11s  %5.1f  %5.1f\n", name.c_str(), coded.c_str(), constant.c_str(),
+                    r[kPayload] / 1e3, r[kHeaders] / 1e3, fmt::format("{:.1f} {:.0f}%", r[kSteps] / 1e3, 100 * r[kSteps] / file).c_str(),
+                    fmt::format("{:.1f} {:.0f}%", r[kFactors] / 1e3, 100 * r[kFactors] / file).c_str(),
+                    fmt::format("{:.1f} {:.0f}%", r[kZeros] / 1e3, 100 * r[kZeros] / file).c_str(),
+                    fmt::format("{:.1f} {:.0f}%", r[kValues] / 1e3, 100 * r[kValues] / file).c_str(), r[kFlush] / 1e3, r[kPlain] / 1e3);
+    };
+    std::uint64_t coded = 0, constant = 0, numbers = 0, zeros = 0;
+    for (std::size_t l = 0; l < levels; ++l) {
+        print(std::to_string(l), rows[l], std::to_string(counts[l][0]), std::to_string(counts[l][1]));
+        for (std::size_t c = 0; c < kColumns; ++c) total[c] += rows[l][c];
+        coded += counts[l][0], constant += counts[l][1], numbers += counts[l][2], zeros += counts[l][3];
+    }
+    print("all", total, std::to_string(coded), std::to_string(constant));
+    std::printf("  header, index%s: %.1f kB (%.0f%%)\n", reader.global_bases() ? " and global bases" : "", rest / 1e3, 100 * rest / file);
+    if (numbers)
+        std::printf("  core: %llu coded numbers, %.0f%% of them zero, %.3f bits a zero, %.2f bits a non-zero code\n",
+                    static_cast<unsigned long long>(numbers), 100.0 * double(zeros) / double(numbers), 8 * total[kZeros] / double(std::max<std::uint64_t>(zeros, 1)),
+                    8 * total[kValues] / double(std::max<std::uint64_t>(numbers - zeros, 1)));
+}
 
 void run_container_info(const InfoOptions& o) {
     const Container container = Container::open(o.input, 0);
@@ -38,6 +116,7 @@ void run_container_info(const InfoOptions& o) {
         payload[e.brick.level] += e.size;
     }
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
+    if (o.bytes) return run_bytes_info(o, *reader);
     if (o.json) {
         std::printf("%s\n", container.info_json(o.bricks).c_str());
         return;
@@ -121,6 +200,9 @@ void add_info_command(CLI::App& app) {
                   "One JSON object on stdout: dims, dtype, spacing, min, max, bytes; for a .tamr also its levels and "
                   "their LOD errors");
     cmd->add_flag("--bricks", o->bricks, "With --json on a .tamr: every brick's index entry, its LOD errors included");
+    cmd->add_flag("--bytes", o->bytes,
+                  "For a .tamr: where its bytes go per level (payload headers, factor steps and values, core zeros and "
+                  "values as the entropy coder spends them; header and index); reads every payload (with --json: as JSON)");
     cmd->callback([o] { run_info(*o); });
 }
 

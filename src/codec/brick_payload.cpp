@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <string>
 
 #include "tamr/codec/bit_packing.hpp"
@@ -228,10 +229,10 @@ std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, co
 
 namespace {
 
-// Version 2: entropy-decodes into float factors and core laid out as "U:32 B:32" bodies are.
-void parse_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
-                 std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base,
-                 float& step, std::vector<unsigned char>& owned, std::size_t& core_offset) {
+// Version 2: the header's fields, checked, and the integer coefficients of shells below
+// limits.shells.
+QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
+                           std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base, float& step) {
     auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };
     if (bytes.size() < kCodedHeaderSize)
         fail("coded payload of " + std::to_string(bytes.size()) + " bytes is shorter than its header");
@@ -258,6 +259,14 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
     q.ranks = ranks;
     if (kind == PayloadKind::factors_and_core) q.dims = dims;
     decode_coefficients(bytes.subspan(kCodedHeaderSize), q, limits.shells == 0 ? std::size_t(-1) : limits.shells, what);
+    return q;
+}
+
+// Version 2: entropy-decodes into float factors and core laid out as "U:32 B:32" bodies are.
+void parse_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
+                 std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base,
+                 float& step, std::vector<unsigned char>& owned, std::size_t& core_offset) {
+    const QuantizedTucker q = read_coded(bytes, what, limits, kind, dims, ranks, base, step);
     // Dequantized straight into the "U:32 B:32" layout: factors column by column, then the core.
     std::size_t floats = q.core.size();
     for (const auto& u : q.factors) floats += u.size();
@@ -278,6 +287,20 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
 }
 
 }  // namespace
+
+std::optional<CodedPayloadParts> coded_payload_parts(std::span<const unsigned char> bytes, const std::string& what) {
+    if (bytes.size() < 6 || get<std::uint16_t>(bytes.data() + 4) != kCodedVersion) return std::nullopt;
+    PayloadKind kind{};
+    std::array<std::uint32_t, 3> dims{}, ranks{};
+    BaseReference base;
+    float step = 0;
+    const QuantizedTucker q = read_coded(bytes, what, {}, kind, dims, ranks, base, step);
+    CodedPayloadParts parts;
+    parts.header_bytes = kCodedHeaderSize;
+    parts.body_bytes = bytes.size() - kCodedHeaderSize;
+    parts.bits = coded_bits(q);
+    return parts;
+}
 
 BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits) {
     auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };

@@ -100,9 +100,15 @@ double column_cost(const std::int32_t* column, std::size_t rows, bool delta) {
 
 }  // namespace
 
-std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
+namespace {
+
+enum Part : std::size_t { kFactorSteps, kFactorValues, kCoreZeros, kCoreValues };
+
+// The stream of all shells into `enc` (RangeEncoder, or BitCounter to see where the bits go);
+// `mark(part)` is told what the next number is.
+template <class Encoder, class Mark>
+void encode_shells(Encoder& enc, const QuantizedTucker& q, Mark&& mark) {
     auto models = std::make_unique<Models>();
-    RangeEncoder enc;
     const auto& r = q.ranks;
     const std::size_t shells = *std::max_element(r.begin(), r.end());
     std::array<int, 3> previous_exponent{0, 0, 0};
@@ -111,10 +117,12 @@ std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
             if (m >= r[n]) continue;
             const std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
             const int e = q.factor_exponents[n][m];
+            mark(kFactorSteps);
             encode_integer(enc, models->exponent, e - previous_exponent[n]);
             previous_exponent[n] = e;
             const bool delta = column_cost(column, q.dims[n], true) < column_cost(column, q.dims[n], false);
             enc.encode(models->predictor, delta);
+            mark(kFactorValues);
             std::uint64_t last = 0;
             for (std::size_t row = 0; row < q.dims[n]; ++row) {
                 const std::int64_t v = delta && row ? std::int64_t(column[row]) - column[row - 1] : column[row];
@@ -126,10 +134,32 @@ std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
         for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
             const std::int32_t v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
             assert(std::llabs(v) <= kMaxCoefficientCode);
+            mark(v == 0 ? kCoreZeros : kCoreValues);
             encode_integer(enc, core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k)), v);
         });
     }
+}
+
+}  // namespace
+
+std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q) {
+    RangeEncoder enc;
+    encode_shells(enc, q, [](std::size_t) {});
     return enc.finish();
+}
+
+CodedBits coded_bits(const QuantizedTucker& q) {
+    BitCounter counter;
+    CodedBits out;
+    encode_shells(counter, q, [&](std::size_t part) {
+        counter.into(part);
+        out.core_zero_count += part == kCoreZeros;
+        out.core_numbers += part == kCoreZeros || part == kCoreValues;
+    });
+    for (std::size_t n = 0; n < 3; ++n) out.factor_numbers += q.factors[n].size();
+    const auto& b = counter.bits();
+    out.factor_steps = b[kFactorSteps], out.factor_values = b[kFactorValues], out.core_zeros = b[kCoreZeros], out.core_values = b[kCoreValues];
+    return out;
 }
 
 void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,

@@ -1,6 +1,7 @@
 #include "tamr/codec/range_coder.hpp"
 
 #include <cassert>
+#include <cmath>
 #include <cstdlib>
 
 #include "tamr/core/error.hpp"
@@ -69,7 +70,18 @@ RangeDecoder::RangeDecoder(std::span<const unsigned char> bytes) : bytes_(bytes)
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next();
 }
 
-void encode_integer(RangeEncoder& encoder, IntegerModel& model, std::int64_t value) {
+void BitCounter::encode(BitModel& model, unsigned bit) {
+    // The encoder's arithmetic: the probability of a 0 is p / 4096, adapted by 1/32 after.
+    const double p0 = double(model.p) / double(RangeDecoder::kProbabilityOne);
+    bits_[bucket_] -= std::log2(bit ? 1.0 - p0 : p0);
+    if (bit == 0)
+        model.p = static_cast<std::uint16_t>(model.p + ((RangeDecoder::kProbabilityOne - model.p) >> RangeDecoder::kAdaptShift));
+    else
+        model.p = static_cast<std::uint16_t>(model.p - (model.p >> RangeDecoder::kAdaptShift));
+}
+
+template <class Encoder>
+void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value) {
     const std::uint64_t magnitude = static_cast<std::uint64_t>(value < 0 ? -value : value);
     assert(magnitude < (std::uint64_t{1} << (IntegerModel::kMaxExponent + 1)));
     encoder.encode(model.zero, magnitude != 0);
@@ -87,6 +99,9 @@ void encode_integer(RangeEncoder& encoder, IntegerModel& model, std::int64_t val
     }
     encoder.encode_direct(value < 0 ? 1u : 0u, 1);
 }
+
+template void encode_integer(RangeEncoder&, IntegerModel&, std::int64_t);
+template void encode_integer(BitCounter&, IntegerModel&, std::int64_t);
 
 void throw_stream_ended(const std::string& what) { throw FormatError(what + ": coded stream ends early"); }
 

@@ -165,6 +165,37 @@ TEST_F(CliCoded, AModelTwoRankAboveEveryDimRecordsTheRankTheBasesHave) {
     }
 }
 
+// tamr info --bytes: every byte of the file is in one column, the coded payloads' parts add up
+// to their bodies, and a fixed-rank container's payloads are "not entropy coded".
+TEST_F(CliCoded, InfoBytesAccountsForEveryByteOfTheFile) {
+    write_volume("v.raw", DType::u8);
+    for (const char* mode : {" --step 2", " --rank 6 --brick 16"}) {
+        const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("b.tamr") + mode);
+        ASSERT_EQ(c.status, 0) << mode << "\n" << c.err;
+        const Outcome info = tamr("info " + at("b.tamr") + " --bytes --json");
+        ASSERT_EQ(info.status, 0) << mode << "\n" << info.err;
+        const auto j = nlohmann::json::parse(info.out);
+        double payloads = 0, coded_parts = 0, plain = 0;
+        std::uint64_t coded = 0;
+        for (const auto& l : j["levels"]) {
+            payloads += l["payload_bytes"].get<double>();
+            plain += l["not_entropy_coded"].get<double>();
+            for (const char* part : {"payload_headers", "factor_steps", "factor_values", "core_zeros", "core_values", "coder_flush"})
+                coded_parts += l[part].get<double>();
+            coded += l["coded_bricks"].get<std::uint64_t>();
+            EXPECT_LE(l["core_zero_numbers"].get<std::uint64_t>(), l["core_numbers"].get<std::uint64_t>());
+        }
+        EXPECT_NEAR(payloads + j["header_index_bases_bytes"].get<double>(), j["file_bytes"].get<double>(), 1e-6) << mode;
+        EXPECT_NEAR(coded_parts + plain, payloads, 1e-6 * payloads) << mode;
+        const bool step = std::string(mode).find("step") != std::string::npos;
+        EXPECT_EQ(coded > 0, step) << mode;
+        EXPECT_EQ(plain > 0, !step) << mode;
+        const Outcome text = tamr("info " + at("b.tamr") + " --bytes");
+        ASSERT_EQ(text.status, 0) << text.err;
+        EXPECT_NE(text.out.find("where the bytes go"), std::string::npos) << text.out;
+    }
+}
+
 TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {
     write_volume("v.raw", DType::u8);
     const std::string base = "-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr");

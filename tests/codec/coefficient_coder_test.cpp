@@ -90,6 +90,36 @@ TEST(CoefficientCoder, MixedMagnitudeCodesRoundTripExactly) {
         }
 }
 
+// coded_bits counts the encoder's own decisions: the parts add up to the stream (within the
+// coder's flush bytes), each number is counted in its part, and the core's bits do not depend on
+// the factors (their models are apart).
+TEST(CoefficientCoder, CodedBitsAddUpToTheStreamAndSplitByPart) {
+    for (const Case& c : kCases) {
+        const QuantizedTucker q = random_quantized(c.dims, c.ranks, 21);
+        const CodedBits b = coded_bits(q);
+        const double bytes = (b.factor_steps + b.factor_values + b.core_zeros + b.core_values) / 8;
+        const double stream = double(encode_coefficients(q).size());
+        EXPECT_LE(bytes, stream) << name(c);
+        EXPECT_GT(bytes, stream - 6) << name(c);
+        EXPECT_EQ(b.core_numbers, q.core.size()) << name(c);
+        EXPECT_EQ(b.core_zero_count, std::uint64_t(std::count(q.core.begin(), q.core.end(), 0))) << name(c);
+        std::uint64_t factor_numbers = 0;
+        for (const auto& u : q.factors) factor_numbers += u.size();
+        EXPECT_EQ(b.factor_numbers, factor_numbers) << name(c);
+        EXPECT_EQ(q.has_factors(), b.factor_values > 0) << name(c);
+        // Zeros are cheap next to the other codes of random magnitude.
+        if (b.core_zero_count > 0 && b.core_zero_count < b.core_numbers)
+            EXPECT_LT(b.core_zeros / double(b.core_zero_count), b.core_values / double(b.core_numbers - b.core_zero_count)) << name(c);
+        if (!q.has_factors()) continue;
+        QuantizedTucker other = q;
+        for (auto& u : other.factors) std::fill(u.begin(), u.end(), 0);
+        const CodedBits o = coded_bits(other);
+        EXPECT_EQ(o.core_zeros, b.core_zeros) << name(c);
+        EXPECT_EQ(o.core_values, b.core_values) << name(c);
+        EXPECT_LT(o.factor_values, b.factor_values) << name(c);
+    }
+}
+
 TEST(CoefficientCoder, AllZeroCodesCostFewBytes) {
     QuantizedTucker q;
     q.dims = {16, 16, 16};

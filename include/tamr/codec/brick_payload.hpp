@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -53,6 +54,16 @@ std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::arr
 /// q.dims; model 2: the brick's dims (with borders) and its base reference.
 std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, const std::array<std::uint32_t, 3>& brick_dims,
                                         const BaseReference& base = {});
+
+/// Where a coded payload's bytes go: its fixed header, and its entropy-coded body split by
+/// what each decision codes (CodedBits).
+struct CodedPayloadParts {
+    std::size_t header_bytes = 0, body_bytes = 0;
+    CodedBits bits;
+};
+/// For a coded (version 2) payload, its parts; none for the other versions. Throws FormatError
+/// naming `what` when the payload is corrupt.
+std::optional<CodedPayloadParts> coded_payload_parts(std::span<const unsigned char> bytes, const std::string& what = "brick payload");
 
 /// What a reader expects of a payload before it allocates anything for it.
 struct PayloadLimits {

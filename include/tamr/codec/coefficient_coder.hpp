@@ -35,6 +35,16 @@ inline constexpr std::int64_t kMaxCoefficientCode = (std::int64_t{1} << 30) - 1;
 /// The coded stream of all shells. Asserts every code is within kMaxCoefficientCode.
 std::vector<unsigned char> encode_coefficients(const QuantizedTucker& q);
 
+/// Where the bits of q's stream go, from the coder's own adaptive probabilities (-log2 p per
+/// decision, so the parts add up to the stream's size within its few flush bytes): the factor
+/// columns' step exponents and predictor flags, their values, the core's zero codes and its
+/// other codes; and how many numbers each holds.
+struct CodedBits {
+    double factor_steps = 0, factor_values = 0, core_zeros = 0, core_values = 0;
+    std::uint64_t factor_numbers = 0, core_numbers = 0, core_zero_count = 0;
+};
+CodedBits coded_bits(const QuantizedTucker& q);
+
 /// Decodes shells [0, shells) of a stream written for q's dims and ranks (q.allocate()d here;
 /// the shells not decoded stay zero). Throws FormatError naming `what` when the stream is
 /// corrupt or truncated (a full decode must consume it exactly).

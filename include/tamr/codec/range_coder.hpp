@@ -36,6 +36,22 @@ private:
     std::vector<unsigned char> out_;
 };
 
+/// RangeEncoder's interface without output: adds up what each decision would cost,
+/// -log2 of its probability (a direct bit: 1), into the bucket chosen by `into()`, adapting the
+/// models exactly as the encoder does. Used to say where a stream's bits go.
+class BitCounter {
+public:
+    static constexpr std::size_t kBuckets = 4;
+    void into(std::size_t bucket) { bucket_ = bucket < kBuckets ? bucket : kBuckets - 1; }
+    void encode(BitModel& model, unsigned bit);
+    void encode_direct(std::uint32_t, unsigned bits) { bits_[bucket_] += double(bits); }
+    const std::array<double, kBuckets>& bits() const { return bits_; }
+
+private:
+    std::array<double, kBuckets> bits_{};
+    std::size_t bucket_ = 0;
+};
+
 /// Decodes what RangeEncoder wrote. Never reads outside `bytes`: past its end it reads zeros and
 /// remembers it, so a truncated stream is caught by `finished_exactly()`.
 class RangeDecoder {
@@ -117,8 +133,10 @@ struct IntegerModel {
     std::array<BitModel, kMaxExponent + 1> mantissa;
 };
 
-/// Codes a signed integer with |v| < 2^31 in `model`.
-void encode_integer(RangeEncoder& encoder, IntegerModel& model, std::int64_t value);
+/// Codes a signed integer with |v| < 2^31 in `model` (Encoder: RangeEncoder, or BitCounter
+/// to count what it would cost).
+template <class Encoder>
+void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value);
 
 /// Throws FormatError "<what>: coded stream ends early" (out of line: keeps decode_integer small).
 [[noreturn]] void throw_stream_ended(const std::string& what);
