@@ -149,6 +149,8 @@ void run_container_info(const InfoOptions& o) {
 
 void run_info(const InfoOptions& o) {
     if (is_container(o.input)) return run_container_info(o);
+    if (o.bytes) throw InvalidArgument("--bytes is for a .tamr container; " + o.input + " is a volume");
+    if (o.bricks) throw InvalidArgument("--bricks is for a .tamr container; " + o.input + " is a volume");
     auto source = open_input(o.input, o.in);
     const VolumeInfo& info = source->info();
     ValueRange range;

@@ -289,7 +289,11 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
 }  // namespace
 
 std::optional<CodedPayloadParts> coded_payload_parts(std::span<const unsigned char> bytes, const std::string& what) {
-    if (bytes.size() < 6 || get<std::uint16_t>(bytes.data() + 4) != kCodedVersion) return std::nullopt;
+    // Anything not a coded payload goes through parse, which names what is wrong with it.
+    if (bytes.size() < 6 || get<std::uint16_t>(bytes.data() + 4) != kCodedVersion) {
+        (void)BrickPayload::parse(bytes, what);
+        return std::nullopt;
+    }
     PayloadKind kind{};
     std::array<std::uint32_t, 3> dims{}, ranks{};
     BaseReference base;

@@ -64,6 +64,7 @@ std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tens
         for (std::size_t r = 0; r < rank; ++r) {
             double u = 0;
             for (std::size_t s = 0; s < rank; ++s) u += inverse(r, s) * rhs[s];
+            if (!std::isfinite(u)) throw InvalidArgument("coded brick: a border sample is not finite");
             out[r + rank * f] = float(u);
         }
     }
@@ -331,9 +332,9 @@ private:
             hi[a] = std::size_t(std::clamp<std::int64_t>(std::int64_t(dims[a]) - origin[a], std::int64_t(lo[a]) + 1, std::int64_t(size)));
             dlo[a] = std::max(lo[a], border);
             dhi[a] = std::min(hi[a], size - border);
-            // A brick the level's end leaves thin (fewer than 4 borders of inner rows, as the
-            // cranium's z = 108 = 60 + 48 does not, a 61-slice volume's last row does) has
-            // too few rows to extrapolate from: its inside rows are all decomposed.
+            // A brick the level's end leaves thin (fewer than 4 borders of inner rows: the
+            // cranium's z = 108 = 2 x 40 + 28 is not, a 61-slice volume's last row of 1 is)
+            // has too few rows to extrapolate from: its inside rows are all decomposed.
             if (dhi[a] - dlo[a] < 4 * border) dlo[a] = lo[a], dhi[a] = hi[a];
         }
         Tensor<float> block(Shape{dhi[0] - dlo[0], dhi[1] - dlo[1], dhi[2] - dlo[2]}, uninitialized);

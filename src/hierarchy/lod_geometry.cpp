@@ -32,4 +32,15 @@ LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std:
     return t;
 }
 
+ApronCopy apron_copy(const Octree& octree, const std::array<int, 3>& d) {
+    const std::size_t size = octree.brick_size(), inner = octree.inner(), border = octree.border();
+    ApronCopy c;
+    for (std::size_t n = 0; n < 3; ++n) {
+        if (d[n] == 0) c.to[n] = c.from[n] = border, c.extent[n] = inner;
+        if (d[n] > 0) c.to[n] = size - border, c.from[n] = border, c.extent[n] = border;
+        if (d[n] < 0) c.to[n] = 0, c.from[n] = inner, c.extent[n] = border;
+    }
+    return c;
+}
+
 }  // namespace tamr

@@ -5,6 +5,7 @@
 #include <functional>
 #include <queue>
 #include <optional>
+#include <unordered_map>
 
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
@@ -178,14 +179,49 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
     const Octree& octree = reader.octree();
     const Dims3& d = octree.dims();
     Tensor<float> out(Shape{d[0], d[1], d[2]});
-    const std::size_t size = octree.brick_size();
+    const std::size_t size = octree.brick_size(), cube_size = size * size * size;
     ScopedBlasThreads single(1);
+    // Every chosen brick decoded, then its border facing each chosen neighbour of its level taken
+    // from that neighbour's inner samples (stitched aprons, as the atlas renderer does; a coded
+    // brick's own border is only fitted: docs/decisions.md, "Coded borders").
+    std::vector<float> cubes(choices.size() * cube_size);
+    std::unordered_map<std::uint64_t, std::size_t> chosen;
+    for (std::size_t i = 0; i < choices.size(); ++i) chosen.emplace(octree.node_id(choices[i].brick), i);
+    default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
+        decode_brick_into(reader, octree.node_id(choices[i].brick), choices[i].rank, cubes.data() + i * cube_size);
+    });
+    default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
+        if (octree.border() == 0) return;
+        const BrickId& b = choices[i].brick;
+        const auto& grid = octree.grid(b.level);
+        float* mine = cubes.data() + i * cube_size;
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    if (dx == 0 && dy == 0 && dz == 0) continue;
+                    const std::array<int, 3> d{dx, dy, dz};
+                    BrickId other = b;
+                    bool inside = true;
+                    for (std::size_t n = 0; n < 3; ++n) {
+                        const std::int64_t q = std::int64_t(b.position[n]) + d[n];
+                        inside = inside && q >= 0 && q < std::int64_t(grid[n]);
+                        other.position[n] = static_cast<std::uint32_t>(q);
+                    }
+                    if (!inside) continue;
+                    const auto it = chosen.find(octree.node_id(other));
+                    if (it == chosen.end()) continue;
+                    // Reads the neighbour's inner samples only, which no task writes.
+                    const float* theirs = cubes.data() + it->second * cube_size;
+                    const ApronCopy c = apron_copy(octree, d);
+                    for (std::size_t z = 0; z < c.extent[2]; ++z)
+                        for (std::size_t y = 0; y < c.extent[1]; ++y)
+                            std::copy_n(theirs + c.from[0] + size * (c.from[1] + y + size * (c.from[2] + z)), c.extent[0],
+                                        mine + c.to[0] + size * (c.to[1] + y + size * (c.to[2] + z)));
+                }
+    });
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
         const BrickId& b = choices[i].brick;
-        const std::uint64_t node = octree.node_id(b);
-        thread_local std::vector<float> cube;
-        cube.resize(size * size * size);
-        decode_brick_into(reader, node, choices[i].rank, cube.data());
+        const float* cube = cubes.data() + i * cube_size;
         // The taps of the LOD errors (lod_taps), shifted from block rows to rows of the decoded
         // cube, which starts at the stored origin (inner - border, not clamped).
         const auto origin = octree.stored_origin(b);

@@ -17,6 +17,7 @@
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/core/timer.hpp"
 #include "tamr/decode/extract.hpp"
+#include "tamr/hierarchy/lod_geometry.hpp"
 #include "tamr/render/brick_atlas.hpp"
 #include "tamr/render/gpu_reconstruct.hpp"
 #include "tamr/store/payload_check.hpp"
@@ -76,26 +77,19 @@ struct Loaded {
 // brick's own reconstruction: a fixed-rank brick's approximation of its neighbours, a coded
 // brick's border rows only fitted (they are not decomposed). Once a brick and a neighbour at its
 // level are both resident, each one's border facing the other is copied from the other's inner
-// samples, so samples across their face see the values the neighbour itself shows. Both slots'
-// value ranges take the other's (conservative for empty-space skipping).
+// samples, so samples across their face see the values the neighbour itself shows. A slot's
+// range (for empty-space skipping) then also covers what it received: its own decoded range
+// widened by each partner's own range (`own`, never widened), never by ranges passed on.
 void stitch_aprons(BrickAtlas& atlas, const Octree& octree, std::uint64_t node, std::uint32_t slot, std::vector<std::uint16_t>& lo,
-                   std::vector<std::uint16_t>& hi) {
+                   std::vector<std::uint16_t>& hi, const std::vector<std::uint16_t>& own_lo, const std::vector<std::uint16_t>& own_hi) {
+    if (octree.border() == 0) return;
     const BrickId id = octree.brick(node);
     const auto& grid = octree.grid(id.level);
-    const std::size_t size = octree.brick_size(), inner = octree.inner(), border = octree.border();
-    if (border == 0) return;
-    // For a neighbour in direction d along one axis: where this slot's border lies (to), where
-    // the neighbour's inner samples for it lie (from), and how many.
-    const auto axis = [&](int d, std::size_t& to, std::size_t& from, std::size_t& extent) {
-        if (d == 0) to = from = border, extent = inner;
-        if (d > 0) to = size - border, from = border, extent = border;
-        if (d < 0) to = 0, from = inner, extent = border;
-    };
     for (int dz = -1; dz <= 1; ++dz)
         for (int dy = -1; dy <= 1; ++dy)
             for (int dx = -1; dx <= 1; ++dx) {
-                const int d[3] = {dx, dy, dz};
                 if (dx == 0 && dy == 0 && dz == 0) continue;
+                const std::array<int, 3> d{dx, dy, dz};
                 BrickId other = id;
                 bool inside = true;
                 for (std::size_t n = 0; n < 3; ++n) {
@@ -106,15 +100,11 @@ void stitch_aprons(BrickAtlas& atlas, const Octree& octree, std::uint64_t node, 
                 if (!inside) continue;
                 const auto there = atlas.cache().find_node(octree.node_id(other));
                 if (!there || *there == slot) continue;
-                std::array<std::size_t, 3> to{}, from{}, extent{}, back_to{}, back_from{}, back_extent{};
-                for (std::size_t n = 0; n < 3; ++n) {
-                    axis(d[n], to[n], from[n], extent[n]);
-                    axis(-d[n], back_to[n], back_from[n], back_extent[n]);
-                }
-                atlas.copy(*there, from, slot, to, extent);
-                atlas.copy(slot, back_from, *there, back_to, back_extent);
-                const std::uint16_t l = std::min(lo[slot], lo[*there]), h = std::max(hi[slot], hi[*there]);
-                lo[slot] = lo[*there] = l, hi[slot] = hi[*there] = h;
+                const ApronCopy mine = apron_copy(octree, d), theirs = apron_copy(octree, {-dx, -dy, -dz});
+                atlas.copy(*there, mine.from, slot, mine.to, mine.extent);
+                atlas.copy(slot, theirs.from, *there, theirs.to, theirs.extent);
+                lo[slot] = std::min(lo[slot], own_lo[*there]), hi[slot] = std::max(hi[slot], own_hi[*there]);
+                lo[*there] = std::min(lo[*there], own_lo[slot]), hi[*there] = std::max(hi[*there], own_hi[slot]);
             }
 }
 
@@ -133,7 +123,8 @@ struct VolumeRenderer::Impl {
     std::unique_ptr<GpuReconstructor> gpu;
     std::unique_ptr<detail::RaycastPass> pass;
     unsigned page = 0, occupancy = 0;
-    std::vector<std::uint16_t> slot_min, slot_max;
+    std::vector<std::uint16_t> slot_min, slot_max;  // what a slot shows (stitched borders included)
+    std::vector<std::uint16_t> own_min, own_max;    // its own decoded range
     std::deque<Loaded> ready;  // loaded, waiting for a frame's budget
 
     // The loader: jobs in, loaded bricks out; `requested` holds the keys queued, loading or ready.
@@ -219,6 +210,8 @@ VolumeRenderer::VolumeRenderer(GlContext& context, std::shared_ptr<const Contain
     m.pass = std::make_unique<detail::RaycastPass>(kAtlasSampling, "brick ray caster");
     m.slot_min.assign(m.atlas->cache().size(), 0);
     m.slot_max.assign(m.atlas->cache().size(), 0);
+    m.own_min.assign(m.atlas->cache().size(), 0);
+    m.own_max.assign(m.atlas->cache().size(), 0);
     const auto& grid = octree.grid(0);
     glCreateTextures(GL_TEXTURE_3D, 1, &m.page);
     glTextureStorage3D(m.page, 1, GL_RGBA32F, GLsizei(grid[0]), GLsizei(grid[1]), GLsizei(3 * grid[2]));
@@ -310,7 +303,8 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         if (!m.gpu || m.gpu->pending() == 0) return;
         double up = 0, ms = 0;
         stats_.uploaded_bytes += m.gpu->pending_bytes();
-        for (const auto& r : m.gpu->run(*m.atlas, &up, &ms)) m.slot_min[r.slot] = r.min, m.slot_max[r.slot] = r.max;
+        for (const auto& r : m.gpu->run(*m.atlas, &up, &ms))
+            m.slot_min[r.slot] = m.own_min[r.slot] = r.min, m.slot_max[r.slot] = m.own_max[r.slot] = r.max;
         upload_ms += up, gpu_ms += ms;
     };
     std::vector<std::pair<std::uint64_t, std::uint32_t>> inserted;  // node, slot
@@ -326,7 +320,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         inserted.emplace_back(l.job.node, *slot);
         if (l.constant) {
             m.atlas->fill(*slot, to_code(l.value, range));
-            m.slot_min[*slot] = m.slot_max[*slot] = to_code(l.value, range);
+            m.slot_min[*slot] = m.slot_max[*slot] = m.own_min[*slot] = m.own_max[*slot] = to_code(l.value, range);
         } else if (m.gpu) {
             try {
                 m.gpu->add(l.job.node, *l.payload, l.job.rank, *slot);
@@ -340,7 +334,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
             m.atlas->write(*slot, l.voxels.data());
             upload_ms += up.seconds() * 1e3;
             stats_.uploaded_bytes += 2 * l.voxels.size();
-            m.slot_min[*slot] = l.min, m.slot_max[*slot] = l.max;
+            m.slot_min[*slot] = m.own_min[*slot] = l.min, m.slot_max[*slot] = m.own_max[*slot] = l.max;
             gpu_ms += l.decode_ms;  // the CPU path's decode, on the worker
         }
         return true;
@@ -376,7 +370,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
     if (!inserted.empty()) {
         Stopwatch up;
         glMemoryBarrier(GL_ALL_BARRIER_BITS);  // the reconstruction's image stores before the copies
-        for (const auto& [node, slot] : inserted) stitch_aprons(*m.atlas, octree, node, slot, m.slot_min, m.slot_max);
+        for (const auto& [node, slot] : inserted) stitch_aprons(*m.atlas, octree, node, slot, m.slot_min, m.slot_max, m.own_min, m.own_max);
         upload_ms += up.seconds() * 1e3;
     }
     stats_.decode_ms = gpu_ms, stats_.upload_ms = upload_ms;

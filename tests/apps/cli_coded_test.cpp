@@ -184,6 +184,12 @@ TEST_F(CliCoded, InfoBytesAccountsForEveryByteOfTheFile) {
                 coded_parts += l[part].get<double>();
             coded += l["coded_bricks"].get<std::uint64_t>();
             EXPECT_LE(l["core_zero_numbers"].get<std::uint64_t>(), l["core_numbers"].get<std::uint64_t>());
+            // What the counted decisions leave of a coded body: the range coder's flush, at
+            // most 5 bytes a payload (a miscounted decision would not fit).
+            const double flush = l["coder_flush"].get<double>(), bricks = l["coded_bricks"].get<double>();
+            EXPECT_GE(flush, 0) << mode;
+            EXPECT_LE(flush, 5 * bricks + 1e-6) << mode;
+            EXPECT_NEAR(l["payload_headers"].get<double>(), 44 * bricks, 1e-9) << mode;
         }
         EXPECT_NEAR(payloads + j["header_index_bases_bytes"].get<double>(), j["file_bytes"].get<double>(), 1e-6) << mode;
         EXPECT_NEAR(coded_parts + plain, payloads, 1e-6 * payloads) << mode;
@@ -194,6 +200,9 @@ TEST_F(CliCoded, InfoBytesAccountsForEveryByteOfTheFile) {
         ASSERT_EQ(text.status, 0) << text.err;
         EXPECT_NE(text.out.find("where the bytes go"), std::string::npos) << text.out;
     }
+    const Outcome volume = tamr("info " + at("v.raw") + raw_options(DType::u8) + " --bytes");
+    EXPECT_NE(volume.status, 0);
+    EXPECT_NE(volume.err.find("--bytes is for a .tamr"), std::string::npos) << volume.err;
 }
 
 TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {

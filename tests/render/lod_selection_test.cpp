@@ -3,11 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
 #include "support/containers.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
@@ -172,6 +174,48 @@ TEST(LodSelection, BoundariesBetweenLevelsShowNoSeam) {
     ASSERT_GT(pairs, 100u);  // the selection mixes levels along x
     const double ratio_across = across[0] / across[1], ratio_inside = inside[0] / inside[1];
     EXPECT_LT(ratio_across, 1.25 * std::max(1.0, ratio_inside)) << "across " << ratio_across << ", inside " << ratio_inside;
+}
+
+// A coded model-1 brick's border is fitted, not the neighbour's samples; composing a level
+// interpolates across brick faces into the border, so compose_lod takes the border from the
+// chosen neighbours (stitching): level 1 composed is then the trilinear upsampling of the
+// extracted level 1, faces included.
+TEST(LodSelection, ComposingACodedLevelReadsTheNeighboursAcrossBrickFaces) {
+    test::TempDir dir;
+    BrickedBuildOptions b;
+    b.inner = 12;
+    b.border = 2;
+    b.step.step = 0.002;
+    const auto reader = test::build_container(dir, blobs_volume(Shape{60, 50, 40}, 5), b, "coded.tamr");
+    const Octree& octree = reader->octree();
+    std::vector<LodChoice> choices;
+    for (std::uint64_t node = 0; node < reader->brick_count(); ++node)
+        if (octree.brick(node).level == 1) choices.push_back({octree.brick(node), reader->header().rank});
+    ASSERT_GT(choices.size(), 8u);
+    const Tensor<float> shown = compose_lod(*reader, choices);
+    ExtractRequest request;
+    request.level = 1;
+    const Tensor<float> coarse = extract_region(*reader, request);
+    // x at level coordinate (x + 1/2) / 2 - 1/2, clamped to the level (lod_taps).
+    const auto tap = [&](std::size_t x, std::size_t n, std::size_t& i0, std::size_t& i1) {
+        const double c = (double(x) + 0.5) / 2 - 0.5, f = std::floor(c);
+        const auto clamp = [&](double v) { return std::size_t(std::clamp(v, 0.0, double(coarse.dim(n) - 1))); };
+        i0 = clamp(f), i1 = clamp(f + 1);
+        return c - f;
+    };
+    double worst = 0, span = 0;
+    for (std::size_t z = 0; z < 40; ++z)
+        for (std::size_t y = 0; y < 50; ++y)
+            for (std::size_t x = 0; x < 60; ++x) {
+                std::size_t x0, x1, y0, y1, z0, z1;
+                const double wx = tap(x, 0, x0, x1), wy = tap(y, 1, y0, y1), wz = tap(z, 2, z0, z1);
+                const auto lx = [&](std::size_t yy, std::size_t zz) { return coarse(x0, yy, zz) + wx * (coarse(x1, yy, zz) - coarse(x0, yy, zz)); };
+                const double c0 = lx(y0, z0) + wy * (lx(y1, z0) - lx(y0, z0)), c1 = lx(y0, z1) + wy * (lx(y1, z1) - lx(y0, z1));
+                worst = std::max(worst, std::abs(double(shown(x, y, z)) - (c0 + wz * (c1 - c0))));
+                span = std::max(span, std::abs(double(shown(x, y, z))));
+            }
+    // Float rounding only; without the stitching the fitted borders made it 0.088 (span 1.9).
+    EXPECT_LT(worst, 1e-5 * span) << "span " << span;
 }
 
 TEST(LodSelection, BrickBoxesAreDrawnAndModelOneIsRefused) {

@@ -27,4 +27,15 @@ struct LodTaps {
 };
 LodTaps lod_taps(const Octree& octree, std::size_t level, std::size_t mode, std::size_t index);
 
+/// A stored brick's border facing its neighbour in direction d (each of d's entries -1, 0 or
+/// +1, not all 0), in rows of the brick's cube: the box [to, to + extent), and where the same
+/// samples lie in the neighbour's cube, [from, from + extent), all inside the neighbour's inner
+/// box. Copying them fills the border with what the neighbour itself decodes (stitched aprons:
+/// docs/decisions.md). Per axis: d = -1: rows [0, border) from [inner, inner + border); d = +1:
+/// [size - border, size) from [border, 2 border); d = 0: the inner rows [border, size - border).
+struct ApronCopy {
+    std::array<std::size_t, 3> to{}, from{}, extent{};
+};
+ApronCopy apron_copy(const Octree& octree, const std::array<int, 3>& d);
+
 }  // namespace tamr
