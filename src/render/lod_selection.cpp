@@ -192,32 +192,18 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
     });
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
         if (octree.border() == 0) return;
-        const BrickId& b = choices[i].brick;
-        const auto& grid = octree.grid(b.level);
         float* mine = cubes.data() + i * cube_size;
-        for (int dz = -1; dz <= 1; ++dz)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                    if (dx == 0 && dy == 0 && dz == 0) continue;
-                    const std::array<int, 3> d{dx, dy, dz};
-                    BrickId other = b;
-                    bool inside = true;
-                    for (std::size_t n = 0; n < 3; ++n) {
-                        const std::int64_t q = std::int64_t(b.position[n]) + d[n];
-                        inside = inside && q >= 0 && q < std::int64_t(grid[n]);
-                        other.position[n] = static_cast<std::uint32_t>(q);
-                    }
-                    if (!inside) continue;
-                    const auto it = chosen.find(octree.node_id(other));
-                    if (it == chosen.end()) continue;
-                    // Reads the neighbour's inner samples only, which no task writes.
-                    const float* theirs = cubes.data() + it->second * cube_size;
-                    const ApronCopy c = apron_copy(octree, d);
-                    for (std::size_t z = 0; z < c.extent[2]; ++z)
-                        for (std::size_t y = 0; y < c.extent[1]; ++y)
-                            std::copy_n(theirs + c.from[0] + size * (c.from[1] + y + size * (c.from[2] + z)), c.extent[0],
-                                        mine + c.to[0] + size * (c.to[1] + y + size * (c.to[2] + z)));
-                }
+        for_each_neighbour(octree, choices[i].brick, [&](const std::array<int, 3>& direction, const BrickId& other) {
+            const auto it = chosen.find(octree.node_id(other));
+            if (it == chosen.end()) return;
+            // Reads the neighbour's inner samples only, which no task writes.
+            const float* theirs = cubes.data() + it->second * cube_size;
+            const ApronCopy c = apron_copy(octree, direction);
+            for (std::size_t z = 0; z < c.extent[2]; ++z)
+                for (std::size_t y = 0; y < c.extent[1]; ++y)
+                    std::copy_n(theirs + c.from[0] + size * (c.from[1] + y + size * (c.from[2] + z)), c.extent[0],
+                                mine + c.to[0] + size * (c.to[1] + y + size * (c.to[2] + z)));
+        });
     });
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
         const BrickId& b = choices[i].brick;

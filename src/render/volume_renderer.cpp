@@ -83,29 +83,15 @@ struct Loaded {
 void stitch_aprons(BrickAtlas& atlas, const Octree& octree, std::uint64_t node, std::uint32_t slot, std::vector<std::uint16_t>& lo,
                    std::vector<std::uint16_t>& hi, const std::vector<std::uint16_t>& own_lo, const std::vector<std::uint16_t>& own_hi) {
     if (octree.border() == 0) return;
-    const BrickId id = octree.brick(node);
-    const auto& grid = octree.grid(id.level);
-    for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-                if (dx == 0 && dy == 0 && dz == 0) continue;
-                const std::array<int, 3> d{dx, dy, dz};
-                BrickId other = id;
-                bool inside = true;
-                for (std::size_t n = 0; n < 3; ++n) {
-                    const std::int64_t q = std::int64_t(id.position[n]) + d[n];
-                    inside = inside && q >= 0 && q < std::int64_t(grid[n]);
-                    other.position[n] = static_cast<std::uint32_t>(q);
-                }
-                if (!inside) continue;
-                const auto there = atlas.cache().find_node(octree.node_id(other));
-                if (!there || *there == slot) continue;
-                const ApronCopy mine = apron_copy(octree, d), theirs = apron_copy(octree, {-dx, -dy, -dz});
-                atlas.copy(*there, mine.from, slot, mine.to, mine.extent);
-                atlas.copy(slot, theirs.from, *there, theirs.to, theirs.extent);
-                lo[slot] = std::min(lo[slot], own_lo[*there]), hi[slot] = std::max(hi[slot], own_hi[*there]);
-                lo[*there] = std::min(lo[*there], own_lo[slot]), hi[*there] = std::max(hi[*there], own_hi[slot]);
-            }
+    for_each_neighbour(octree, octree.brick(node), [&](const std::array<int, 3>& d, const BrickId& other) {
+        const auto there = atlas.cache().find_node(octree.node_id(other));
+        if (!there || *there == slot) return;
+        const ApronCopy mine = apron_copy(octree, d), theirs = apron_copy(octree, {-d[0], -d[1], -d[2]});
+        atlas.copy(*there, mine.from, slot, mine.to, mine.extent);
+        atlas.copy(slot, theirs.from, *there, theirs.to, theirs.extent);
+        lo[slot] = std::min(lo[slot], own_lo[*there]), hi[slot] = std::max(hi[slot], own_hi[*there]);
+        lo[*there] = std::min(lo[*there], own_lo[slot]), hi[*there] = std::max(hi[*there], own_hi[slot]);
+    });
 }
 
 std::uint16_t to_code(double v, const ValueRange& r) {

@@ -76,6 +76,17 @@ std::unique_ptr<Container> model1(const std::string& scheme, bool lossless = fal
     return c;
 }
 
+// A coded (rate–distortion) model-1 container of the blobs, 16^3 bricks.
+std::unique_ptr<Container> coded_model1(double step, const std::string& name) {
+    auto c = std::make_unique<Container>();
+    BrickedBuildOptions b;
+    b.inner = 12;
+    b.border = 2;
+    b.step.step = step;
+    c->reader = test::build_container(c->dir, blobs_volume(Shape{40, 36, 30}, 3), b, name);
+    return c;
+}
+
 const Container& model2() {
     static const std::unique_ptr<Container> c = [] {
         auto m = std::make_unique<Container>();
@@ -142,12 +153,8 @@ TEST(GpuReconstruction, MatchesTheCpuDecoderForEveryQuantization) {
 TEST(GpuReconstruction, MatchesTheCpuDecoderForCodedPayloadsOfBothModels) {
     // The rate–distortion payloads: ranks differ per brick and mode, cores on full-rank bases.
     REQUIRE_GL();
-    Container bricked;
-    BrickedBuildOptions b;
-    b.inner = 12;
-    b.border = 2;
-    b.step.step = 0.01;
-    bricked.reader = test::build_container(bricked.dir, blobs_volume(Shape{40, 36, 30}, 3), b, "coded1.tamr");
+    const auto coded = coded_model1(0.01, "coded1.tamr");
+    const Container& bricked = *coded;
     ASSERT_EQ(bricked.reader->header().quantization.core, CoreQuantization::coded);
     expect_gpu_matches_cpu(*bricked.reader, 0, "coded model 1");
     expect_gpu_matches_cpu(*bricked.reader, 3, "coded model 1 at rank 3");
@@ -345,12 +352,8 @@ TEST(VolumeRenderer, Model1AtOneLevelShowsTheExtractedLevel) {
 // ray cast of the extracted level on both upload paths, faces included.
 TEST(VolumeRenderer, StitchedApronsMakeCodedBricksSeamless) {
     REQUIRE_GL();
-    Container c;
-    BrickedBuildOptions b;
-    b.inner = 12;
-    b.border = 2;
-    b.step.step = 0.002;
-    c.reader = test::build_container(c.dir, blobs_volume(Shape{40, 36, 30}, 3), b, "coded.tamr");
+    const auto coded = coded_model1(0.002, "coded.tamr");
+    const Container& c = *coded;
     const ContainerReader& r = *c.reader;
     ASSERT_GT(r.octree().brick_count(0), 20u);
     LodOptions lod;

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "tamr/hierarchy/octree.hpp"
@@ -37,5 +38,26 @@ struct ApronCopy {
     std::array<std::size_t, 3> to{}, from{}, extent{};
 };
 ApronCopy apron_copy(const Octree& octree, const std::array<int, 3>& d);
+
+/// Calls f(d, neighbour) for each of the up to 26 bricks of `brick`'s level next to it (d: the
+/// direction, entries -1, 0, +1), those inside the level's grid only.
+template <class F>
+void for_each_neighbour(const Octree& octree, const BrickId& brick, F&& f) {
+    const auto& grid = octree.grid(brick.level);
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                if (dx == 0 && dy == 0 && dz == 0) continue;
+                const std::array<int, 3> d{dx, dy, dz};
+                BrickId other = brick;
+                bool inside = true;
+                for (std::size_t n = 0; n < 3; ++n) {
+                    const std::int64_t q = std::int64_t(brick.position[n]) + d[n];
+                    inside = inside && q >= 0 && q < std::int64_t(grid[n]);
+                    other.position[n] = static_cast<std::uint32_t>(q);
+                }
+                if (inside) f(d, other);
+            }
+}
 
 }  // namespace tamr
