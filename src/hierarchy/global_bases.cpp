@@ -14,6 +14,7 @@ namespace {
 constexpr std::uint32_t kMagic = 0x53414254;  // "TBAS"
 constexpr std::uint32_t kVersion = 1;           // every block float32
 constexpr std::uint32_t kQuantizedVersion = 2;  // blocks say their encoding
+constexpr std::uint32_t kInnerRowsVersion = 3;  // int16, columns orthonormal over the decomposed rows
 constexpr std::uint32_t kFloat32 = 0, kInt16 = 1;
 constexpr float kInt16Scale = 32767.f;
 constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
@@ -43,6 +44,13 @@ std::array<std::size_t, 2> GlobalBases::block_rows(const Octree& octree, std::si
     return {begin, std::min(dim, (index + 1) * inner + border)};
 }
 
+std::array<std::size_t, 2> GlobalBases::decomposed_rows(const Octree& octree, std::size_t level, std::size_t mode,
+                                                        std::size_t index) {
+    const std::size_t dim = octree.level_dims(level)[mode], inner = octree.inner();
+    const std::array<std::size_t, 2> in{index * inner, std::min(dim, (index + 1) * inner)};
+    return in[1] - in[0] < 4 * octree.border() ? block_rows(octree, level, mode, index) : in;
+}
+
 GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<double>, 3> factors,
                                std::span<const std::vector<double>, 3> energies, const GlobalBasesOptions& options) {
     GlobalBases bases;
@@ -70,18 +78,38 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                     const double w = options.weighted ? std::sqrt(std::max(0.0, energies[n][j])) : 1.0;
                     for (std::size_t r = 0; r < rows; ++r) m(r, j) = w * u(begin + r, j);
                 }
-                // Alg. 9, line 9: the block's left singular vectors re-span its columns.
-                const Svd<double> svd = tamr::svd<double>(m.view());
-                const std::size_t keep = std::min(rows, cols);
+                // Alg. 9, line 9: the block's left singular vectors re-span its columns. With
+                // inner_rows, those of its decomposed rows [a, b) only; a border row r then gets
+                // m(r, :) V S^-1, the least-squares extension (m's rows [a, b) are U S V^T).
+                std::size_t a = begin, b = end;
+                if (options.inner_rows) {
+                    const auto d = decomposed_rows(octree, level, n, i);
+                    a = d[0], b = d[1];
+                }
+                Tensor<double> fit(Shape{b - a, cols}, uninitialized);
+                for (std::size_t j = 0; j < cols; ++j)
+                    for (std::size_t r = a; r < b; ++r) fit(r - a, j) = m(r - begin, j);
+                const Svd<double> svd = tamr::svd<double>(fit.view());
+                const std::size_t keep = std::min(b - a, cols);
                 RowBlock block;
                 block.first = static_cast<std::uint32_t>(begin);
                 block.basis = Tensor<float>(Shape{rows, keep}, uninitialized);
                 for (std::size_t j = 0; j < keep; ++j)
-                    for (std::size_t r = 0; r < rows; ++r) block.basis(r, j) = static_cast<float>(svd.u(r, j));
+                    for (std::size_t r = begin; r < end; ++r) {
+                        double v = 0;
+                        if (r >= a && r < b) {
+                            v = svd.u(r - a, j);
+                        } else if (svd.s[j] > 1e-10 * svd.s[0]) {
+                            for (std::size_t c = 0; c < cols; ++c) v += m(r - begin, c) * svd.vt(j, c);
+                            v /= svd.s[j];
+                        }
+                        block.basis(r - begin, j) = static_cast<float>(v);
+                    }
                 bases.levels_[level][n].push_back(std::move(block));
             }
         }
     }
+    bases.inner_rows_ = options.inner_rows;
     bases.make_decode_factors(octree);
     return bases;
 }
@@ -131,7 +159,8 @@ std::vector<unsigned char> GlobalBases::serialize() const {
     std::vector<unsigned char> out;
     out.reserve(bytes());
     put(out, kMagic);
-    put(out, quantized_ ? kQuantizedVersion : kVersion);
+    if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored at 16 bits only");
+    put(out, inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
     for (const auto& level : levels_)
@@ -166,7 +195,8 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
     };
     if (get("magic") != kMagic) fail("bad magic");
     const std::uint32_t version = get("version");
-    if (version != kVersion && version != kQuantizedVersion) fail("unsupported version " + std::to_string(version));
+    if (version != kVersion && version != kQuantizedVersion && version != kInnerRowsVersion)
+        fail("unsupported version " + std::to_string(version) + " (this tamr reads 1 to 3)");
     const std::uint32_t levels = get("level count");
     if (levels != octree.level_count())
         fail(std::to_string(levels) + " levels, the header's octree has " + std::to_string(octree.level_count()));
@@ -210,7 +240,8 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                 bases.levels_[level][n].push_back(std::move(b));
             }
     if (at != bytes.size()) fail(std::to_string(bytes.size() - at) + " bytes after the last block");
-    bases.quantized_ = version == kQuantizedVersion;
+    bases.quantized_ = version != kVersion;
+    bases.inner_rows_ = version == kInnerRowsVersion;
     bases.make_decode_factors(octree);
     return bases;
 }

@@ -48,7 +48,8 @@ struct LodSums {
 // Per-thread work buffers.
 struct Workspace {
     Tensor<double> block, result, scratch, truncated, gram_product, gram[3];
-    Tensor<float> region, core, core_scratch, reconstruction;
+    Tensor<float> region, core, core_scratch, reconstruction, inner;
+    std::array<Tensor<float>, 3> inner_basis;
 };
 Workspace& workspace() {
     thread_local Workspace w;
@@ -353,7 +354,9 @@ private:
     GlobalBases build_bases(const GlobalHooiResult& hooi) const {
         // One BLAS thread: the block SVDs must not depend on the thread count (issue 18).
         ScopedBlasThreads single(1);
-        GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, options_.bases);
+        GlobalBasesOptions o = options_.bases;
+        o.inner_rows = options_.step.step > 0;  // the rate–distortion mode's cores hold inner voxels only
+        GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, o);
         // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
         // projected onto them, so cores and LOD errors are those of the bases decoded.
         if (options_.step.step > 0) bases.quantize(octree_);
@@ -823,12 +826,36 @@ private:
         const bool coded = options_.step.step > 0;
         StepQuantization quantization = options_.step;
         quantization.step *= std::pow(options_.level_step_growth, double(level));
+        // The rate–distortion mode projects the decomposed (inner) rows only, on bases
+        // orthonormal over them (GlobalBasesOptions::inner_rows; docs/decisions.md, "Coded
+        // borders"); the fixed-rank mode the whole block.
+        const Tensor<float>* projected = &w.region;
+        if (coded) {
+            std::array<std::array<std::size_t, 2>, 3> d;
+            for (std::size_t n = 0; n < 3; ++n) {
+                d[n] = GlobalBases::decomposed_rows(octree_, level, n, id.position[n]);
+                d[n] = {d[n][0] - rows[n][0], d[n][1] - rows[n][0]};  // block-relative
+            }
+            w.inner.resize(Shape{d[0][1] - d[0][0], d[1][1] - d[1][0], d[2][1] - d[2][0]});
+            for (std::size_t z = d[2][0]; z < d[2][1]; ++z)
+                for (std::size_t y = d[1][0]; y < d[1][1]; ++y)
+                    std::copy_n(w.region.data() + d[0][0] + jx * (y + jy * z), d[0][1] - d[0][0],
+                                w.inner.data() + (d[0][1] - d[0][0]) * (y - d[1][0] + (d[1][1] - d[1][0]) * (z - d[2][0])));
+            for (std::size_t n = 0; n < 3; ++n) {
+                const Tensor<float>& basis = bases_.block(level, n, id.position[n]).basis;
+                Tensor<float>& out = w.inner_basis[n];
+                out.resize(Shape{d[n][1] - d[n][0], basis.dim(1)});
+                for (std::size_t c = 0; c < basis.dim(1); ++c)
+                    for (std::size_t r = d[n][0]; r < d[n][1]; ++r) out(r - d[n][0], c) = basis(r, c);
+            }
+            projected = &w.inner;
+        }
         if (coded && !constant) {
             // Below the step's own noise (variance step²/12) a brick is its mean.
             double sum = 0, squares = 0;
-            for (float v : w.region.values()) sum += v;
-            const double n = double(w.region.numel());
-            for (float v : w.region.values()) squares += (v - sum / n) * (v - sum / n);
+            for (float v : projected->values()) sum += v;
+            const double n = double(projected->numel());
+            for (float v : projected->values()) squares += (v - sum / n) * (v - sum / n);
             if (squares / n <= quantization.step * quantization.step / 12) constant = true, value = float(sum / n);
         }
         double core_seconds = 0, encode_seconds = 0;
@@ -837,8 +864,8 @@ private:
         std::uint32_t stored_rank = 0;
         if (!constant) {
             std::array<TensorView<const float>, 3> m;
-            for (std::size_t n = 0; n < 3; ++n) m[n] = bases_.block(level, n, id.position[n]).basis.view();
-            multi_ttm<float>(w.region.view(), m, Op::transpose, w.core, w.core_scratch);
+            for (std::size_t n = 0; n < 3; ++n) m[n] = coded ? w.inner_basis[n].view() : bases_.block(level, n, id.position[n]).basis.view();
+            multi_ttm<float>(projected->view(), m, Op::transpose, w.core, w.core_scratch);
             core_seconds = watch.seconds();
             watch.restart();
             const BaseReference base{static_cast<std::uint32_t>(level), id.position};
@@ -851,8 +878,8 @@ private:
                 if (q.ranks[0] == 0) {
                     constant = true;
                     double sum = 0;
-                    for (float v : w.region.values()) sum += v;
-                    value = float(sum / double(w.region.numel()));
+                    for (float v : projected->values()) sum += v;
+                    value = float(sum / double(projected->numel()));
                 } else {
                     payload = encode_coded(q, float(quantization.step), dims, base);
                 }

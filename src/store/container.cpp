@@ -156,16 +156,23 @@ void disarm_cleanup(std::size_t slot) {
     g_cleanup[slot].used.store(false, std::memory_order_release);
 }
 
-// Every block of the bases has orthonormal columns (Alg. 9's SVD): a cheap check that the
-// numbers behind a valid checksum are bases at all (a value of 1e30 passes every size check).
+// Every block of the bases has orthonormal columns (Alg. 9's SVD; inner-row bases over their
+// decomposed rows): a cheap check that the numbers behind a valid checksum are bases at all (a
+// value of 1e30 passes every size check).
 void check_orthonormal_columns(const GlobalBases& bases, const Octree& octree, const std::string& name) {
     for (std::size_t level = 0; level < bases.level_count(); ++level)
         for (std::size_t mode = 0; mode < 3; ++mode)
             for (std::size_t index = 0; index < octree.grid(level)[mode]; ++index) {
-                const Tensor<float>& basis = bases.block(level, mode, index).basis;
+                const RowBlock& block = bases.block(level, mode, index);
+                const Tensor<float>& basis = block.basis;
+                std::size_t from = 0, to = basis.dim(0);
+                if (bases.inner_rows()) {
+                    const auto d = GlobalBases::decomposed_rows(octree, level, mode, index);
+                    from = d[0] - block.first, to = d[1] - block.first;
+                }
                 for (std::size_t column = 0; column < basis.dim(1); ++column) {
                     double norm = 0;
-                    for (std::size_t row = 0; row < basis.dim(0); ++row) norm += double(basis(row, column)) * basis(row, column);
+                    for (std::size_t row = from; row < to; ++row) norm += double(basis(row, column)) * basis(row, column);
                     if (!(std::abs(norm - 1) <= 1e-3))
                         throw FormatError(name + ": bases section: level " + std::to_string(level) + " mode " +
                                           std::to_string(mode + 1) + " block " + std::to_string(index) + " column " +

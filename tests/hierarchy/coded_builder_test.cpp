@@ -13,6 +13,7 @@
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/container.hpp"
@@ -110,6 +111,72 @@ TEST(CodedBuilder, ModelTwoStoresSixteenBitBasesAndItsErrorIsTheExtractions) {
             EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured);
             EXPECT_LT(measured, 1.5 * step / std::sqrt(12.0));
         }
+    }
+}
+
+// Model 2's rate–distortion cores are projected from the brick's decomposed (inner) rows on
+// bases orthonormal over those rows (bases section version 3): a full-rank core's norm is the
+// inner samples' norm, not the block's with its borders; the fixed-rank mode keeps bases
+// orthonormal over every row of the block. docs/decisions.md, "Coded borders".
+TEST(CodedBuilder, ModelTwoCodedCoresHoldTheInnerSamplesOnly) {
+    const Tensor<float> volume = source_volume();
+    test::TempDir dir;
+    auto source = test::raw_source(dir, volume, "v.raw");
+    for (const double step : {0.0, 1e-4}) {
+        GlobalBuildOptions options;
+        options.inner = 16;
+        options.border = 2;
+        options.rank = global_bases_rank(source->dims(), 20);
+        options.lod_ranks = default_lod_ranks(options.rank);
+        options.step.step = step;
+        const auto path = dir / (step > 0 ? "coded.tamr" : "plain.tamr");
+        {
+            ContainerWriter writer(path, container_header(source->info(), options));
+            build_global(*source, writer, options);
+            writer.finish();
+        }
+        const auto reader = ContainerReader::open(path);
+        const GlobalBases& bases = *reader->global_bases();
+        EXPECT_EQ(bases.inner_rows(), step > 0);
+        const Octree& octree = reader->octree();
+        // Columns orthonormal over the decomposed rows (coded) or the block (fixed rank).
+        double worst = 0;
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(0)[n]; ++i) {
+                const RowBlock& block = bases.block(0, n, i);
+                const auto d = step > 0 ? GlobalBases::decomposed_rows(octree, 0, n, i) : GlobalBases::block_rows(octree, 0, n, i);
+                for (std::size_t a = 0; a < block.basis.dim(1); ++a)
+                    for (std::size_t c = 0; c < block.basis.dim(1); ++c) {
+                        double dot = 0;
+                        for (std::size_t r = d[0]; r < d[1]; ++r) dot += double(block.basis(r - block.first, a)) * block.basis(r - block.first, c);
+                        worst = std::max(worst, std::abs(dot - (a == c ? 1.0 : 0.0)));
+                    }
+            }
+        EXPECT_LT(worst, 2e-3) << "step " << step;
+        if (step == 0) continue;
+        std::size_t checked = 0;
+        for (std::uint64_t node = 0; node < octree.brick_count(0); ++node) {
+            if (reader->entry(node).is_constant()) continue;
+            const BrickId id = octree.brick(node);
+            double inner_squares = 0, block_squares = 0;
+            std::array<std::array<std::size_t, 2>, 3> d, blk;
+            for (std::size_t n = 0; n < 3; ++n)
+                d[n] = GlobalBases::decomposed_rows(octree, 0, n, id.position[n]), blk[n] = GlobalBases::block_rows(octree, 0, n, id.position[n]);
+            for (std::size_t z = blk[2][0]; z < blk[2][1]; ++z)
+                for (std::size_t y = blk[1][0]; y < blk[1][1]; ++y)
+                    for (std::size_t x = blk[0][0]; x < blk[0][1]; ++x) {
+                        const double v = volume(x, y, z);
+                        block_squares += v * v;
+                        if (x >= d[0][0] && x < d[0][1] && y >= d[1][0] && y < d[1][1] && z >= d[2][0] && z < d[2][1]) inner_squares += v * v;
+                    }
+            if (block_squares < 1.1 * inner_squares) continue;  // too little of it border
+            const TuckerModel<float> model = BrickPayload::parse(reader->payload(node)).model();
+            double core_squares = 0;
+            for (const float c : model.core.values()) core_squares += double(c) * c;
+            EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(inner_squares), 2e-3 * std::sqrt(inner_squares)) << "brick " << node;
+            ++checked;
+        }
+        EXPECT_GT(checked, 3u);
     }
 }
 

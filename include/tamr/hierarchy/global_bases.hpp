@@ -32,6 +32,10 @@ struct GlobalBasesOptions {
     /// block SVD, so the leading columns of a block carry the most data energy there
     /// (docs/decisions.md, "Row-block order"); false: the thesis's plain SVD of the block.
     bool weighted = true;
+    /// The rate–distortion mode: each block's columns are orthonormal over its decomposed rows
+    /// only (decomposed_rows: the inner rows), and its border rows extend them by least squares
+    /// (docs/decisions.md, "Coded borders"), so a core holds the inner voxels' coefficients only.
+    bool inner_rows = false;
 };
 
 class GlobalBases {
@@ -54,6 +58,9 @@ public:
     /// bases the decoder gets (docs/decisions.md, "Model-2 bases at 16 bits").
     void quantize(const Octree& octree);
     bool quantized() const { return quantized_; }
+    /// Built with GlobalBasesOptions::inner_rows (section version 3): columns orthonormal over
+    /// each block's decomposed_rows, not over all its rows.
+    bool inner_rows() const { return inner_rows_; }
 
     std::size_t level_count() const { return levels_.size(); }
     std::size_t rank() const { return rank_; }
@@ -69,6 +76,11 @@ public:
     /// The rows of brick index `index` along `mode` at `level` that its block covers.
     static std::array<std::size_t, 2> block_rows(const Octree& octree, std::size_t level, std::size_t mode,
                                                  std::size_t index);
+    /// The rows a rate–distortion core is projected from (GlobalBasesOptions::inner_rows): the
+    /// block's inner rows [inner·index, inner·(index + 1)) inside the level, or all its rows when
+    /// fewer than 4·border inner rows lie inside (as model 1's coded bricks decide).
+    static std::array<std::size_t, 2> decomposed_rows(const Octree& octree, std::size_t level, std::size_t mode,
+                                                      std::size_t index);
     /// Bytes the section takes.
     std::size_t bytes() const;
 
@@ -76,6 +88,7 @@ private:
     void make_decode_factors(const Octree& octree);
     std::size_t rank_ = 0;
     bool quantized_ = false;
+    bool inner_rows_ = false;
     std::vector<std::array<std::vector<RowBlock>, 3>> levels_;
     std::vector<std::array<std::vector<Tensor<float>>, 3>> decode_;
 };
