@@ -250,7 +250,9 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     if (global) {
         model2.inner = o.brick ? o.brick : 64;
         model2.border = o.border_given ? o.border : 2;
-        // The bases span every row block at full rank unless a rank asks for fewer columns.
+        // The bases span every row block at full rank unless a rank asks for fewer columns (their
+        // blocks then hold at most the inner rows' count: GlobalBasesOptions::inner_rows; the
+        // extra global columns only shape the border rows' extension).
         const std::size_t edge = model2.inner + 2 * model2.border;
         model2.rank = global_bases_rank(source->dims(), std::min(o.rank ? o.rank : edge, edge));
         model2.lod_ranks = o.lod_ranks.empty() ? default_lod_ranks(model2.rank) : o.lod_ranks;

@@ -290,7 +290,7 @@ void parse_coded(std::span<const unsigned char> bytes, const std::string& what, 
 
 std::optional<CodedPayloadParts> coded_payload_parts(std::span<const unsigned char> bytes, const std::string& what) {
     // Anything not a coded payload goes through parse, which names what is wrong with it.
-    if (bytes.size() < 6 || get<std::uint16_t>(bytes.data() + 4) != kCodedVersion) {
+    if (bytes.size() < 6 || std::memcmp(bytes.data(), kMagic, 4) != 0 || get<std::uint16_t>(bytes.data() + 4) != kCodedVersion) {
         (void)BrickPayload::parse(bytes, what);
         return std::nullopt;
     }

@@ -217,8 +217,12 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                 if (first != begin || rows != end - begin)
                     fail(where + ": rows [" + std::to_string(first) + ", " + std::to_string(std::size_t(first) + rows) +
                          ") instead of [" + std::to_string(begin) + ", " + std::to_string(end) + ")");
-                if (cols < 1 || cols > std::min<std::size_t>(rows, rank))
-                    fail(where + ": " + std::to_string(cols) + " columns, at most " + std::to_string(std::min<std::size_t>(rows, rank)));
+                std::size_t most = std::min<std::size_t>(rows, rank);
+                if (version == kInnerRowsVersion) {
+                    const auto d = decomposed_rows(octree, level, n, i);
+                    most = std::min(most, d[1] - d[0]);  // orthonormal over those rows
+                }
+                if (cols < 1 || cols > most) fail(where + ": " + std::to_string(cols) + " columns, at most " + std::to_string(most));
                 const std::size_t count = std::size_t(rows) * cols;
                 const std::size_t width = version == kVersion ? 4 : 2;
                 if ((bytes.size() - at) / width < count) fail(where + ": truncated");

@@ -830,7 +830,8 @@ private:
         // orthonormal over them (GlobalBasesOptions::inner_rows; docs/decisions.md, "Coded
         // borders"); the fixed-rank mode the whole block.
         const Tensor<float>* projected = &w.region;
-        if (coded) {
+        const bool inner_rows = bases_.inner_rows();
+        if (inner_rows) {
             std::array<std::array<std::size_t, 2>, 3> d;
             for (std::size_t n = 0; n < 3; ++n) {
                 d[n] = GlobalBases::decomposed_rows(octree_, level, n, id.position[n]);
@@ -864,7 +865,7 @@ private:
         std::uint32_t stored_rank = 0;
         if (!constant) {
             std::array<TensorView<const float>, 3> m;
-            for (std::size_t n = 0; n < 3; ++n) m[n] = coded ? w.inner_basis[n].view() : bases_.block(level, n, id.position[n]).basis.view();
+            for (std::size_t n = 0; n < 3; ++n) m[n] = inner_rows ? w.inner_basis[n].view() : bases_.block(level, n, id.position[n]).basis.view();
             multi_ttm<float>(projected->view(), m, Op::transpose, w.core, w.core_scratch);
             core_seconds = watch.seconds();
             watch.restart();

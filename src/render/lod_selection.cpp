@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <queue>
 #include <optional>
 #include <unordered_map>
@@ -184,20 +185,22 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
     // Every chosen brick decoded, then its border facing each chosen neighbour of its level taken
     // from that neighbour's inner samples (stitched aprons, as the atlas renderer does; a coded
     // brick's own border is only fitted: docs/decisions.md, "Coded borders").
-    std::vector<float> cubes(choices.size() * cube_size);
+    // All cubes at once: (size / inner)^3 of the output on top of it (1.33 at 44^3 coded bricks).
+    const std::unique_ptr<float[]> storage(new float[choices.size() * cube_size]);  // every value written
+    float* const cubes_data = storage.get();
     std::unordered_map<std::uint64_t, std::size_t> chosen;
     for (std::size_t i = 0; i < choices.size(); ++i) chosen.emplace(octree.node_id(choices[i].brick), i);
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
-        decode_brick_into(reader, octree.node_id(choices[i].brick), choices[i].rank, cubes.data() + i * cube_size);
+        decode_brick_into(reader, octree.node_id(choices[i].brick), choices[i].rank, cubes_data + i * cube_size);
     });
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
         if (octree.border() == 0) return;
-        float* mine = cubes.data() + i * cube_size;
+        float* mine = cubes_data + i * cube_size;
         for_each_neighbour(octree, choices[i].brick, [&](const std::array<int, 3>& direction, const BrickId& other) {
             const auto it = chosen.find(octree.node_id(other));
             if (it == chosen.end()) return;
             // Reads the neighbour's inner samples only, which no task writes.
-            const float* theirs = cubes.data() + it->second * cube_size;
+            const float* theirs = cubes_data + it->second * cube_size;
             const ApronCopy c = apron_copy(octree, direction);
             for (std::size_t z = 0; z < c.extent[2]; ++z)
                 for (std::size_t y = 0; y < c.extent[1]; ++y)
@@ -207,7 +210,7 @@ Tensor<float> compose_lod(const ContainerReader& reader, const std::vector<LodCh
     });
     default_thread_pool().parallel_for(choices.size(), [&](std::size_t i) {
         const BrickId& b = choices[i].brick;
-        const float* cube = cubes.data() + i * cube_size;
+        const float* cube = cubes_data + i * cube_size;
         // The taps of the LOD errors (lod_taps), shifted from block rows to rows of the decoded
         // cube, which starts at the stored origin (inner - border, not clamped).
         const auto origin = octree.stored_origin(b);

@@ -169,7 +169,7 @@ TEST_F(CliCoded, AModelTwoRankAboveEveryDimRecordsTheRankTheBasesHave) {
 // to their bodies, and a fixed-rank container's payloads are "not entropy coded".
 TEST_F(CliCoded, InfoBytesAccountsForEveryByteOfTheFile) {
     write_volume("v.raw", DType::u8);
-    for (const char* mode : {" --step 2", " --rank 6 --brick 16"}) {
+    for (const char* mode : {" --step 2", " --step 2 --model global --brick 16", " --rank 6 --brick 16"}) {
         const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("b.tamr") + mode);
         ASSERT_EQ(c.status, 0) << mode << "\n" << c.err;
         const Outcome info = tamr("info " + at("b.tamr") + " --bytes --json");
@@ -184,10 +184,10 @@ TEST_F(CliCoded, InfoBytesAccountsForEveryByteOfTheFile) {
                 coded_parts += l[part].get<double>();
             coded += l["coded_bricks"].get<std::uint64_t>();
             EXPECT_LE(l["core_zero_numbers"].get<std::uint64_t>(), l["core_numbers"].get<std::uint64_t>());
-            // What the counted decisions leave of a coded body: the range coder's flush, at
-            // most 5 bytes a payload (a miscounted decision would not fit).
+            // What the counted decisions leave of a coded body: the range coder's leading zero
+            // byte and flush, 4 to 5 bytes a payload (a decision miscounted by a byte would not fit).
             const double flush = l["coder_flush"].get<double>(), bricks = l["coded_bricks"].get<double>();
-            EXPECT_GE(flush, 0) << mode;
+            EXPECT_GE(flush, 3.9 * bricks) << mode;
             EXPECT_LE(flush, 5 * bricks + 1e-6) << mode;
             EXPECT_NEAR(l["payload_headers"].get<double>(), 44 * bricks, 1e-9) << mode;
         }

@@ -21,7 +21,8 @@
 namespace tamr {
 
 /// One re-orthonormalized row block: rows [first, first + basis.dim(0)) of a level's mipmapped
-/// factor matrix, basis.dim(1) = min(rank, rows) orthonormal columns.
+/// factor matrix, basis.dim(1) = min(rank, rows) orthonormal columns (with inner_rows: at most
+/// the decomposed rows, orthonormal over those, the border rows their least-squares extension).
 struct RowBlock {
     std::uint32_t first = 0;
     Tensor<float> basis;
