@@ -31,82 +31,82 @@ struct InfoOptions {
 // Where a container's bytes go (tamr info --bytes): per level, the coded payloads split by what
 // their entropy coder spends bits on (CodedBits: the coder's own probabilities), the rest of the
 // file (header, index, global bases) once.
+// One level's bytes by part (or the file's: `add`).
+struct LevelBytes {
+    double payloads = 0, headers = 0, steps = 0, factors = 0, zeros = 0, values = 0, flush = 0, plain = 0;
+    std::uint64_t coded = 0, constant = 0, core_numbers = 0, core_zeros = 0;
+    void add(const LevelBytes& l) {
+        payloads += l.payloads, headers += l.headers, steps += l.steps, factors += l.factors, zeros += l.zeros, values += l.values;
+        flush += l.flush, plain += l.plain, coded += l.coded, constant += l.constant, core_numbers += l.core_numbers, core_zeros += l.core_zeros;
+    }
+};
+
 void run_bytes_info(const InfoOptions& o, const ContainerReader& reader) {
-    const Octree& octree = reader.octree();
-    const std::size_t levels = octree.level_count();
-    enum { kPayload, kHeaders, kSteps, kFactors, kZeros, kValues, kFlush, kPlain, kColumns };
-    std::vector<std::array<double, kColumns>> rows(levels, std::array<double, kColumns>{});
-    std::vector<std::array<std::uint64_t, 4>> counts(levels, std::array<std::uint64_t, 4>{});  // coded, constant, core numbers, zeros
+    const std::size_t levels = reader.octree().level_count();
+    std::vector<LevelBytes> rows(levels);
     Progress progress("reading every payload", reader.brick_count(), "bricks");
     for (std::uint64_t i = 0; i < reader.brick_count(); ++i) {
         const BrickEntry& e = reader.entry(i);
-        auto& row = rows[e.brick.level];
-        auto& count = counts[e.brick.level];
+        LevelBytes& row = rows[e.brick.level];
         progress.advance(1);
         if (e.is_constant()) {
-            ++count[1];
+            ++row.constant;
             continue;
         }
         const auto bytes = reader.payload(i);
-        row[kPayload] += double(bytes.size());
+        row.payloads += double(bytes.size());
         const auto parts = coded_payload_parts(bytes, reader.name() + " brick " + std::to_string(i));
         if (!parts) {
-            row[kPlain] += double(bytes.size());
+            row.plain += double(bytes.size());
             continue;
         }
-        ++count[0];
         const CodedBits& b = parts->bits;
-        row[kHeaders] += double(parts->header_bytes);
-        row[kSteps] += b.factor_steps / 8, row[kFactors] += b.factor_values / 8, row[kZeros] += b.core_zeros / 8, row[kValues] += b.core_values / 8;
-        row[kFlush] += double(parts->body_bytes) - (b.factor_steps + b.factor_values + b.core_zeros + b.core_values) / 8;
-        count[2] += b.core_numbers, count[3] += b.core_zero_count;
+        ++row.coded;
+        row.headers += double(parts->header_bytes);
+        row.steps += b.factor_steps / 8, row.factors += b.factor_values / 8, row.zeros += b.core_zeros / 8, row.values += b.core_values / 8;
+        row.flush += double(parts->body_bytes) - (b.factor_steps + b.factor_values + b.core_zeros + b.core_values) / 8;
+        row.core_numbers += b.core_numbers, row.core_zeros += b.core_zero_count;
     }
     progress.finish();
-    double payloads = 0;
-    for (const auto& row : rows) payloads += row[kPayload];
-    const double file = double(reader.file_size()), rest = file - payloads;
+    LevelBytes total;
+    for (const LevelBytes& row : rows) total.add(row);
+    const double file = double(reader.file_size()), rest = file - total.payloads;
     if (o.json) {
         nlohmann::json j;
         j["file_bytes"] = reader.file_size();
         j["header_index_bases_bytes"] = rest;
         for (std::size_t l = 0; l < levels; ++l) {
-            const auto& r = rows[l];
-            j["levels"].push_back({{"level", l}, {"payload_bytes", r[kPayload]}, {"payload_headers", r[kHeaders]},
-                                   {"factor_steps", r[kSteps]}, {"factor_values", r[kFactors]}, {"core_zeros", r[kZeros]},
-                                   {"core_values", r[kValues]}, {"coder_flush", r[kFlush]}, {"not_entropy_coded", r[kPlain]},
-                                   {"coded_bricks", counts[l][0]}, {"constant_bricks", counts[l][1]},
-                                   {"core_numbers", counts[l][2]}, {"core_zero_numbers", counts[l][3]}});
+            const LevelBytes& r = rows[l];
+            j["levels"].push_back({{"level", l}, {"payload_bytes", r.payloads}, {"payload_headers", r.headers}, {"factor_steps", r.steps},
+                                   {"factor_values", r.factors}, {"core_zeros", r.zeros}, {"core_values", r.values}, {"coder_flush", r.flush},
+                                   {"not_entropy_coded", r.plain}, {"coded_bricks", r.coded}, {"constant_bricks", r.constant},
+                                   {"core_numbers", r.core_numbers}, {"core_zero_numbers", r.core_zeros}});
         }
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
     std::printf("%s: %.1f kB, where the bytes go (kB; %% of the file)\n", o.input.c_str(), file / 1e3);
     std::printf("  level  coded  const  payloads  headers  factor steps  factor values   core zeros  core values  flush  plain\n");
-    std::array<double, kColumns> total{};
-    const auto print = [&](const std::string& name, const std::array<double, kColumns>& r, const std::string& coded, const std::string& constant) {
-        std::printf("  %-5s  %5s  %5s  %8.1f  %7.1f  %12s  %13s  %11s  %11s  %5.1f  %5.1f\n", name.c_str(), coded.c_str(), constant.c_str(),
-                    r[kPayload] / 1e3, r[kHeaders] / 1e3, fmt::format("{:.1f} {:.0f}%", r[kSteps] / 1e3, 100 * r[kSteps] / file).c_str(),
-                    fmt::format("{:.1f} {:.0f}%", r[kFactors] / 1e3, 100 * r[kFactors] / file).c_str(),
-                    fmt::format("{:.1f} {:.0f}%", r[kZeros] / 1e3, 100 * r[kZeros] / file).c_str(),
-                    fmt::format("{:.1f} {:.0f}%", r[kValues] / 1e3, 100 * r[kValues] / file).c_str(), r[kFlush] / 1e3, r[kPlain] / 1e3);
+    const auto part = [&](double bytes) { return fmt::format("{:.1f} {:.0f}%", bytes / 1e3, 100 * bytes / file); };
+    const auto print = [&](const std::string& name, const LevelBytes& r) {
+        std::printf("  %-5s  %5llu  %5llu  %8.1f  %7.1f  %12s  %13s  %11s  %11s  %5.1f  %5.1f\n", name.c_str(),
+                    static_cast<unsigned long long>(r.coded), static_cast<unsigned long long>(r.constant), r.payloads / 1e3, r.headers / 1e3,
+                    part(r.steps).c_str(), part(r.factors).c_str(), part(r.zeros).c_str(), part(r.values).c_str(), r.flush / 1e3, r.plain / 1e3);
     };
-    std::uint64_t coded = 0, constant = 0, numbers = 0, zeros = 0;
-    for (std::size_t l = 0; l < levels; ++l) {
-        print(std::to_string(l), rows[l], std::to_string(counts[l][0]), std::to_string(counts[l][1]));
-        for (std::size_t c = 0; c < kColumns; ++c) total[c] += rows[l][c];
-        coded += counts[l][0], constant += counts[l][1], numbers += counts[l][2], zeros += counts[l][3];
-    }
-    print("all", total, std::to_string(coded), std::to_string(constant));
+    for (std::size_t l = 0; l < levels; ++l) print(std::to_string(l), rows[l]);
+    print("all", total);
     std::printf("  header, index%s: %.1f kB (%.0f%%)\n", reader.global_bases() ? " and global bases" : "", rest / 1e3, 100 * rest / file);
-    if (numbers)
+    if (total.core_numbers)
         std::printf("  core: %llu coded numbers, %.0f%% of them zero, %.3f bits a zero, %.2f bits a non-zero code\n",
-                    static_cast<unsigned long long>(numbers), 100.0 * double(zeros) / double(numbers), 8 * total[kZeros] / double(std::max<std::uint64_t>(zeros, 1)),
-                    8 * total[kValues] / double(std::max<std::uint64_t>(numbers - zeros, 1)));
+                    static_cast<unsigned long long>(total.core_numbers), 100.0 * double(total.core_zeros) / double(total.core_numbers),
+                    8 * total.zeros / double(std::max<std::uint64_t>(total.core_zeros, 1)),
+                    8 * total.values / double(std::max<std::uint64_t>(total.core_numbers - total.core_zeros, 1)));
 }
 
 void run_container_info(const InfoOptions& o) {
     const Container container = Container::open(o.input, 0);
     const ContainerReader* reader = &container.reader();
+    if (o.bytes) return run_bytes_info(o, *reader);
     const ContainerHeader& h = reader->header();
     const Octree& octree = reader->octree();
     std::vector<std::uint64_t> constant(octree.level_count(), 0), payload(octree.level_count(), 0);
@@ -116,7 +116,6 @@ void run_container_info(const InfoOptions& o) {
         payload[e.brick.level] += e.size;
     }
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
-    if (o.bytes) return run_bytes_info(o, *reader);
     if (o.json) {
         std::printf("%s\n", container.info_json(o.bricks).c_str());
         return;

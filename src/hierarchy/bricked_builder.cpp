@@ -14,6 +14,7 @@
 #include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
+#include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/octree.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/lapack.hpp"
@@ -322,20 +323,18 @@ private:
         // the volume (the clamp of gather) repeat the nearest inside row, so the decoded brick
         // clamps as gather does. The format and every decoder are unchanged: a payload still
         // holds `size` rows per factor.
-        const std::size_t size = octree_.brick_size(), border = options_.border;
+        const std::size_t size = octree_.brick_size();
         const auto origin = octree_.stored_origin(id);
         const Dims3& dims = octree_.level_dims(id.level);
-        // [lo, hi): the rows inside the level; [dlo, dhi): those also inside the inner box.
+        // [lo, hi): the cube's rows inside the level; [dlo, dhi): the decomposed ones, its inner
+        // rows, or all of [lo, hi) where the level's end leaves too few inner rows to extrapolate
+        // from (GlobalBases::decomposed_rows: one rule for both models' coded bricks).
         Range3 lo{}, hi{}, dlo{}, dhi{};
         for (std::size_t a = 0; a < 3; ++a) {
             lo[a] = std::size_t(std::clamp<std::int64_t>(-origin[a], 0, std::int64_t(size) - 1));
             hi[a] = std::size_t(std::clamp<std::int64_t>(std::int64_t(dims[a]) - origin[a], std::int64_t(lo[a]) + 1, std::int64_t(size)));
-            dlo[a] = std::max(lo[a], border);
-            dhi[a] = std::min(hi[a], size - border);
-            // A brick the level's end leaves thin (fewer than 4 borders of inner rows: the
-            // cranium's z = 108 = 2 x 40 + 28 is not, a 61-slice volume's last row of 1 is)
-            // has too few rows to extrapolate from: its inside rows are all decomposed.
-            if (dhi[a] - dlo[a] < 4 * border) dlo[a] = lo[a], dhi[a] = hi[a];
+            const auto d = GlobalBases::decomposed_rows(octree_, id.level, a, id.position[a]);
+            dlo[a] = std::size_t(std::int64_t(d[0]) - origin[a]), dhi[a] = std::size_t(std::int64_t(d[1]) - origin[a]);
         }
         Tensor<float> block(Shape{dhi[0] - dlo[0], dhi[1] - dlo[1], dhi[2] - dlo[2]}, uninitialized);
         for (std::size_t z = dlo[2]; z < dhi[2]; ++z)
@@ -368,10 +367,9 @@ private:
             for (std::size_t row = lo[a]; row < hi[a]; ++row)
                 if (row < dlo[a] || row >= dhi[a]) fitted.push_back(row);
             const std::vector<float> values = fit_border_rows(decoded, brick, a, dlo, fitted);
-            std::vector<std::int32_t> extended(size * rank);
+            std::vector<std::int32_t> extended(size * rank), codes(size);
             for (std::size_t c = 0; c < rank; ++c) {
                 const double inverse_step = 1.0 / double(factor_step(q.factor_exponents[a][c]));
-                std::vector<std::int32_t> codes(size);
                 for (std::size_t f = 0; f < fitted.size(); ++f)
                     codes[fitted[f]] = static_cast<std::int32_t>(std::clamp<double>(std::round(double(values[c + rank * f]) * inverse_step),
                                                                                      -double(kMaxCoefficientCode), double(kMaxCoefficientCode)));

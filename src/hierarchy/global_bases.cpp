@@ -48,6 +48,8 @@ std::array<std::size_t, 2> GlobalBases::decomposed_rows(const Octree& octree, st
                                                         std::size_t index) {
     const std::size_t dim = octree.level_dims(level)[mode], inner = octree.inner();
     const std::array<std::size_t, 2> in{index * inner, std::min(dim, (index + 1) * inner)};
+    // A brick the level's end leaves thin (fewer than 4 borders of inner rows: the cranium's
+    // z = 108 = 2 x 40 + 28 is not, a 61-slice volume's last row of 1 is) keeps all its rows.
     return in[1] - in[0] < 4 * octree.border() ? block_rows(octree, level, mode, index) : in;
 }
 

@@ -83,25 +83,31 @@ TEST(CodedBuilder, ReportedLevelZeroErrorIsTheErrorOfTheExtraction) {
     }
 }
 
+// A model-2 container of `source` at inner 16, border 2, at `step` (0: the fixed-rank mode).
+std::shared_ptr<const ContainerReader> build_model2(const test::TempDir& dir, VolumeSource& source, double step, BuildReport* report = nullptr) {
+    GlobalBuildOptions options;
+    options.inner = 16;
+    options.border = 2;
+    options.rank = global_bases_rank(source.dims(), 20);
+    options.lod_ranks = default_lod_ranks(options.rank);
+    options.step.step = step;
+    const auto path = dir / (step > 0 ? "coded.tamr" : "plain.tamr");
+    {
+        ContainerWriter writer(path, container_header(source.info(), options));
+        const BuildReport r = build_global(source, writer, options);
+        if (report) *report = r;
+        writer.finish();
+    }
+    return ContainerReader::open(path);
+}
+
 TEST(CodedBuilder, ModelTwoStoresSixteenBitBasesAndItsErrorIsTheExtractions) {
     const Tensor<float> volume = source_volume();
     test::TempDir dir;
     auto source = test::raw_source(dir, volume, "v.raw");
     for (const double step : {0.0, 0.004}) {
-        GlobalBuildOptions options;
-        options.inner = 16;
-        options.border = 2;
-        options.rank = global_bases_rank(source->dims(), 20);
-        options.lod_ranks = default_lod_ranks(options.rank);
-        options.step.step = step;
-        const auto path = dir / (step > 0 ? "coded.tamr" : "plain.tamr");
         BuildReport report;
-        {
-            ContainerWriter writer(path, container_header(source->info(), options));
-            report = build_global(*source, writer, options);
-            writer.finish();
-        }
-        const auto reader = ContainerReader::open(path);
+        const auto reader = build_model2(dir, *source, step, &report);
         ASSERT_NE(reader->global_bases(), nullptr);
         // Only the rate–distortion mode quantizes the bases; the thesis's mode keeps float32.
         EXPECT_EQ(reader->global_bases()->quantized(), step > 0);
@@ -123,19 +129,7 @@ TEST(CodedBuilder, ModelTwoCodedCoresHoldTheInnerSamplesOnly) {
     test::TempDir dir;
     auto source = test::raw_source(dir, volume, "v.raw");
     for (const double step : {0.0, 1e-4}) {
-        GlobalBuildOptions options;
-        options.inner = 16;
-        options.border = 2;
-        options.rank = global_bases_rank(source->dims(), 20);
-        options.lod_ranks = default_lod_ranks(options.rank);
-        options.step.step = step;
-        const auto path = dir / (step > 0 ? "coded.tamr" : "plain.tamr");
-        {
-            ContainerWriter writer(path, container_header(source->info(), options));
-            build_global(*source, writer, options);
-            writer.finish();
-        }
-        const auto reader = ContainerReader::open(path);
+        const auto reader = build_model2(dir, *source, step);
         const GlobalBases& bases = *reader->global_bases();
         EXPECT_EQ(bases.inner_rows(), step > 0);
         const Octree& octree = reader->octree();
@@ -283,12 +277,11 @@ BorderErrors coded_border_errors(const Tensor<float>& volume, std::size_t inner_
         const auto clamped = [&](std::size_t a, std::size_t i) {
             return std::size_t(std::clamp<std::int64_t>(origin[a] + std::int64_t(i), 0, std::int64_t(dims[a]) - 1));
         };
-        // Decomposed: the inner rows inside, or all inside rows of a mode with fewer than four
-        // borders of inner rows inside (the builder's rule for thin edge bricks).
+        // Decomposed: the inner rows inside the level, or all inside rows of a thin edge brick.
         const auto inner = [&](std::size_t a, std::size_t i) {
-            std::size_t rows = 0;
-            for (std::size_t r = border; r < size - border; ++r) rows += inside(a, r);
-            return inside(a, i) && (rows < 4 * border || (i >= border && i < size - border));
+            const auto d = GlobalBases::decomposed_rows(octree, id.level, a, id.position[a]);
+            const std::int64_t g = origin[a] + std::int64_t(i);
+            return g >= std::int64_t(d[0]) && g < std::int64_t(d[1]);
         };
         const Tensor<float> decoded = decode_brick(*b.reader, node, 0);
         // The decoded brick's largest difference between a sample and the inside sample nearest it.

@@ -77,9 +77,10 @@ public:
     /// The rows of brick index `index` along `mode` at `level` that its block covers.
     static std::array<std::size_t, 2> block_rows(const Octree& octree, std::size_t level, std::size_t mode,
                                                  std::size_t index);
-    /// The rows a rate–distortion core is projected from (GlobalBasesOptions::inner_rows): the
-    /// block's inner rows [inner·index, inner·(index + 1)) inside the level, or all its rows when
-    /// fewer than 4·border inner rows lie inside (as model 1's coded bricks decide).
+    /// The rows a rate–distortion brick of either model is decomposed from (model 1's coded
+    /// bricks; model 2's cores with GlobalBasesOptions::inner_rows): the brick's inner rows
+    /// [inner·index, inner·(index + 1)) inside the level, or all its block rows when fewer than
+    /// 4·border inner rows lie inside.
     static std::array<std::size_t, 2> decomposed_rows(const Octree& octree, std::size_t level, std::size_t mode,
                                                       std::size_t index);
     /// Bytes the section takes.
