@@ -15,15 +15,50 @@ constexpr std::uint32_t kMagic = 0x53414254;  // "TBAS"
 constexpr std::uint32_t kVersion = 1;           // every block float32
 constexpr std::uint32_t kQuantizedVersion = 2;  // blocks say their encoding
 constexpr std::uint32_t kInnerRowsVersion = 3;  // int16, columns orthonormal over the decomposed rows
+constexpr std::uint32_t kScaledVersion = 4;     // version 3 with a power-of-two scale per column
 constexpr std::uint32_t kFloat32 = 0, kInt16 = 1;
 constexpr float kInt16Scale = 32767.f;
 constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
+constexpr int kMinExponent = -16, kMaxExponent = 24;
+// Damping of the border rows' least-squares extension, relative to the block's largest singular
+// value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Coded borders").
+constexpr double kExtensionDamping = 1e-4;
+
+// The smallest e in [kMinExponent, kMaxExponent] with max_abs <= 2^e: a version-4 value is
+// c / 32767 * 2^e, so the largest of its group takes at least half the 16-bit range.
+int exponent_for(float max_abs) {
+    int e = kMinExponent;
+    while (e < kMaxExponent && max_abs > std::ldexp(1.f, e)) ++e;
+    return e;
+}
+
+// A version-4 block's exponents: for column j, [j] over its decomposed rows and [cols + j] over
+// its border rows. All 0 for the other versions.
+std::vector<int> block_exponents(const RowBlock& b, bool scaled) {
+    const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
+    std::vector<int> e(2 * cols, 0);
+    if (!scaled) return e;
+    for (std::size_t j = 0; j < cols; ++j) {
+        float inner = 0, border = 0;
+        for (std::size_t r = 0; r < rows; ++r) {
+            const bool decomposed = r >= b.decomposed[0] && r < b.decomposed[1];
+            float& most = decomposed ? inner : border;
+            most = std::max(most, std::abs(b.basis(r, j)));
+        }
+        e[j] = exponent_for(inner), e[cols + j] = exponent_for(border);
+    }
+    return e;
+}
 
 template <class T>
 void put(std::vector<unsigned char>& out, T value) {
     unsigned char b[sizeof(T)];
     std::memcpy(b, &value, sizeof(T));
     out.insert(out.end(), b, b + sizeof(T));
+}
+
+int exponent_of(const RowBlock& b, const std::vector<int>& e, std::size_t r, std::size_t j) {
+    return r >= b.decomposed[0] && r < b.decomposed[1] ? e[j] : e[b.basis.dim(1) + j];
 }
 
 }  // namespace
@@ -82,7 +117,8 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                 }
                 // Alg. 9, line 9: the block's left singular vectors re-span its columns. With
                 // inner_rows, those of its decomposed rows [a, b) only; a border row r then gets
-                // m(r, :) V S^-1, the least-squares extension (m's rows [a, b) are U S V^T).
+                // m(r, :) V S^-1, the least-squares extension (m's rows [a, b) are U S V^T),
+                // damped: s / (s^2 + lambda^2), so a column of tiny s does not blow up.
                 std::size_t a = begin, b = end;
                 if (options.inner_rows) {
                     const auto d = decomposed_rows(octree, level, n, i);
@@ -93,17 +129,19 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                     for (std::size_t r = a; r < b; ++r) fit(r - a, j) = m(r - begin, j);
                 const Svd<double> svd = tamr::svd<double>(fit.view());
                 const std::size_t keep = std::min(b - a, cols);
+                const double lambda = kExtensionDamping * (svd.s.empty() ? 0.0 : svd.s[0]);
                 RowBlock block;
                 block.first = static_cast<std::uint32_t>(begin);
+                block.decomposed = {static_cast<std::uint32_t>(a - begin), static_cast<std::uint32_t>(b - begin)};
                 block.basis = Tensor<float>(Shape{rows, keep}, uninitialized);
                 for (std::size_t j = 0; j < keep; ++j)
                     for (std::size_t r = begin; r < end; ++r) {
                         double v = 0;
                         if (r >= a && r < b) {
                             v = svd.u(r - a, j);
-                        } else if (svd.s[j] > 1e-10 * svd.s[0]) {
+                        } else if (svd.s[j] > 0) {
                             for (std::size_t c = 0; c < cols; ++c) v += m(r - begin, c) * svd.vt(j, c);
-                            v /= svd.s[j];
+                            v *= svd.s[j] / (svd.s[j] * svd.s[j] + lambda * lambda);
                         }
                         block.basis(r - begin, j) = static_cast<float>(v);
                     }
@@ -112,6 +150,7 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
         }
     }
     bases.inner_rows_ = options.inner_rows;
+    bases.scaled_ = options.inner_rows;
     bases.make_decode_factors(octree);
     return bases;
 }
@@ -141,19 +180,26 @@ std::size_t GlobalBases::bytes() const {
     std::size_t total = kHeaderBytes;
     for (const auto& level : levels_)
         for (const auto& mode : level)
-            for (const RowBlock& b : mode) total += kBlockHeaderBytes + (quantized_ ? 2 : 4) * b.basis.numel();
+            for (const RowBlock& b : mode)
+                total += kBlockHeaderBytes + (quantized_ ? 2 : 4) * b.basis.numel() + (scaled() ? 2 * b.basis.dim(1) : 0);
     return total;
 }
 
 void GlobalBases::quantize(const Octree& octree) {
+    quantized_ = true;
     for (auto& level : levels_)
         for (auto& mode : level)
-            for (RowBlock& b : mode)
-                for (std::size_t k = 0; k < b.basis.numel(); ++k) {
-                    const float v = std::clamp(b.basis.data()[k], -1.f, 1.f);
-                    b.basis.data()[k] = std::nearbyint(v * kInt16Scale) / kInt16Scale;
-                }
-    quantized_ = true;
+            for (RowBlock& b : mode) {
+                // Version 4 (inner rows): each column on its own power-of-two scale, so the
+                // extended border rows keep their values beyond +-1.
+                const std::vector<int> e = block_exponents(b, scaled());
+                for (std::size_t j = 0; j < b.basis.dim(1); ++j)
+                    for (std::size_t r = 0; r < b.basis.dim(0); ++r) {
+                        const int x = exponent_of(b, e, r, j);
+                        const float v = std::clamp(std::ldexp(b.basis(r, j), -x), -1.f, 1.f);
+                        b.basis(r, j) = std::ldexp(std::nearbyint(v * kInt16Scale) / kInt16Scale, x);
+                    }
+            }
     make_decode_factors(octree);
 }
 
@@ -162,7 +208,7 @@ std::vector<unsigned char> GlobalBases::serialize() const {
     out.reserve(bytes());
     put(out, kMagic);
     if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored at 16 bits only");
-    put(out, inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
+    put(out, inner_rows_ ? kScaledVersion : quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
     for (const auto& level : levels_)
@@ -173,8 +219,12 @@ std::vector<unsigned char> GlobalBases::serialize() const {
                 put(out, static_cast<std::uint32_t>(b.basis.dim(1)));
                 put(out, quantized_ ? kInt16 : kFloat32);
                 if (quantized_) {
-                    for (std::size_t k = 0; k < b.basis.numel(); ++k)
-                        put(out, static_cast<std::int16_t>(std::nearbyint(b.basis.data()[k] * kInt16Scale)));
+                    const std::vector<int> e = block_exponents(b, scaled());
+                    if (scaled())
+                        for (const int x : e) put(out, static_cast<std::int8_t>(x));
+                    for (std::size_t j = 0; j < b.basis.dim(1); ++j)
+                        for (std::size_t r = 0; r < b.basis.dim(0); ++r)
+                            put(out, static_cast<std::int16_t>(std::nearbyint(std::ldexp(b.basis(r, j), -exponent_of(b, e, r, j)) * kInt16Scale)));
                 } else {
                     const std::size_t at = out.size();
                     out.resize(at + 4 * b.basis.numel());
@@ -197,8 +247,9 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
     };
     if (get("magic") != kMagic) fail("bad magic");
     const std::uint32_t version = get("version");
-    if (version != kVersion && version != kQuantizedVersion && version != kInnerRowsVersion)
-        fail("unsupported version " + std::to_string(version) + " (this tamr reads 1 to 3)");
+    if (version < kVersion || version > kScaledVersion)
+        fail("unsupported version " + std::to_string(version) + " (this tamr reads 1 to 4)");
+    const bool inner_rows = version >= kInnerRowsVersion;
     const std::uint32_t levels = get("level count");
     if (levels != octree.level_count())
         fail(std::to_string(levels) + " levels, the header's octree has " + std::to_string(octree.level_count()));
@@ -219,26 +270,37 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                 if (first != begin || rows != end - begin)
                     fail(where + ": rows [" + std::to_string(first) + ", " + std::to_string(std::size_t(first) + rows) +
                          ") instead of [" + std::to_string(begin) + ", " + std::to_string(end) + ")");
-                std::size_t most = std::min<std::size_t>(rows, rank);
-                if (version == kInnerRowsVersion) {
-                    const auto d = decomposed_rows(octree, level, n, i);
-                    most = std::min(most, d[1] - d[0]);  // orthonormal over those rows
-                }
+                const auto d = inner_rows ? decomposed_rows(octree, level, n, i) : std::array<std::size_t, 2>{begin, end};
+                // Columns are orthonormal over the decomposed rows: at most that many.
+                const std::size_t most = std::min<std::size_t>({rows, rank, d[1] - d[0]});
                 if (cols < 1 || cols > most) fail(where + ": " + std::to_string(cols) + " columns, at most " + std::to_string(most));
+                RowBlock b;
+                b.first = first;
+                b.decomposed = {static_cast<std::uint32_t>(d[0] - begin), static_cast<std::uint32_t>(d[1] - begin)};
+                std::vector<int> e(2 * cols, 0);
+                if (version == kScaledVersion) {
+                    if (bytes.size() - at < 2 * cols) fail(where + ": truncated at the column exponents");
+                    for (std::size_t j = 0; j < 2 * cols; ++j) {
+                        e[j] = static_cast<std::int8_t>(bytes[at + j]);
+                        if (e[j] < kMinExponent || e[j] > kMaxExponent)
+                            fail(where + ": column exponent " + std::to_string(e[j]) + " outside [" + std::to_string(kMinExponent) +
+                                 ", " + std::to_string(kMaxExponent) + "]");
+                    }
+                    at += 2 * cols;
+                }
                 const std::size_t count = std::size_t(rows) * cols;
                 const std::size_t width = version == kVersion ? 4 : 2;
                 if ((bytes.size() - at) / width < count) fail(where + ": truncated");
-                RowBlock b;
-                b.first = first;
                 b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
                 if (width == 4) {
                     std::memcpy(b.basis.data(), bytes.data() + at, 4 * count);
                 } else {
-                    for (std::size_t k = 0; k < count; ++k) {
-                        std::int16_t code;
-                        std::memcpy(&code, bytes.data() + at + 2 * k, 2);
-                        b.basis.data()[k] = float(code) / kInt16Scale;
-                    }
+                    for (std::size_t j = 0; j < cols; ++j)
+                        for (std::size_t r = 0; r < rows; ++r) {
+                            std::int16_t code;
+                            std::memcpy(&code, bytes.data() + at + 2 * (j * rows + r), 2);
+                            b.basis(r, j) = std::ldexp(float(code) / kInt16Scale, exponent_of(b, e, r, j));
+                        }
                 }
                 at += width * count;
                 for (std::size_t k = 0; k < count; ++k)
@@ -247,7 +309,8 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
             }
     if (at != bytes.size()) fail(std::to_string(bytes.size() - at) + " bytes after the last block");
     bases.quantized_ = version != kVersion;
-    bases.inner_rows_ = version == kInnerRowsVersion;
+    bases.inner_rows_ = inner_rows;
+    bases.scaled_ = version == kScaledVersion;
     bases.make_decode_factors(octree);
     return bases;
 }

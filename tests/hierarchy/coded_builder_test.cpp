@@ -261,9 +261,16 @@ struct BorderErrors {
     double inner = 0, border = 0, repeat = 0;  // RMSEs; repeat: the brick's own edge instead
 };
 
+// Model 1 at `inner_edge`, or model 2 (inner_edge 0: build_model2's inner 16).
 BorderErrors coded_border_errors(const Tensor<float>& volume, std::size_t inner_edge, double step) {
     test::TempDir dir;
-    const CodedBuild b = build(dir, volume, inner_edge, step, "edge.tamr");
+    CodedBuild b;
+    if (inner_edge > 0) {
+        b = build(dir, volume, inner_edge, step, "edge.tamr");
+    } else {
+        auto source = test::raw_source(dir, volume, "v.raw");
+        b.reader = build_model2(dir, *source, step);
+    }
     const Octree& octree = b.reader->octree();
     const std::size_t size = octree.brick_size(), border = octree.border();
     std::size_t checked = 0, coarse = 0;
@@ -316,7 +323,11 @@ BorderErrors coded_border_errors(const Tensor<float>& volume, std::size_t inner_
         const TuckerModel<float> model = BrickPayload::parse(b.reader->payload(node)).model();
         double core_squares = 0;
         for (const float c : model.core.values()) core_squares += double(c) * c;
-        EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(decomposed_squares), 1e-3 * std::sqrt(decomposed_squares)) << "brick " << node;
+        // Model 2's cores lie on bases of the global rank: at most the inner samples' norm.
+        if (inner_edge > 0)
+            EXPECT_NEAR(std::sqrt(core_squares), std::sqrt(decomposed_squares), 1e-3 * std::sqrt(decomposed_squares)) << "brick " << node;
+        else
+            EXPECT_LT(std::sqrt(core_squares), (1 + 1e-3) * std::sqrt(decomposed_squares)) << "brick " << node;
         ++checked;
     }
     EXPECT_GT(checked, 3u);
@@ -346,6 +357,12 @@ TEST(CodedBuilder, CodedBricksDecomposeTheirInnerSamplesAndFitTheirBorders) {
     EXPECT_LT(exact.inner, 1e-4);
     EXPECT_LT(exact.border, 10 * exact.inner) << "repeating the edge: " << exact.repeat;
     EXPECT_GT(exact.repeat, 1000 * exact.border);
+    // Model 2 extends its bases' border rows by least squares (m V S^-1, damped): on the same
+    // field they are as exact. docs/decisions.md, "Coded borders".
+    const BorderErrors global = coded_border_errors(separable, 0, 1e-4);
+    EXPECT_LT(global.inner, 1e-4);
+    EXPECT_LT(global.border, 10 * global.inner) << "repeating the edge: " << global.repeat;
+    EXPECT_GT(global.repeat, 1000 * global.border);
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -172,14 +173,14 @@ TEST(GlobalHooi, MatchesInCoreHooiOnStructuredData) {
 
 // Rank-8 bases of random orthonormal factors on a 100 x 70 x 37 octree (16 inner, border 3).
 const Octree kBasesOctree({100, 70, 37}, 16, 3);
-GlobalBases test_bases() {
+GlobalBases test_bases(const GlobalBasesOptions& options = {}) {
     std::array<Tensor<double>, 3> f;
     std::array<std::vector<double>, 3> e;
     for (std::size_t n = 0; n < 3; ++n) {
         f[n] = random_orthonormal<double>(kBasesOctree.dims()[n], 8, 7 + n);
         e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
     }
-    return GlobalBases::build(kBasesOctree, f, e);
+    return GlobalBases::build(kBasesOctree, f, e, options);
 }
 
 TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
@@ -250,6 +251,71 @@ TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
     auto truncated = bytes;
     truncated.pop_back();
     EXPECT_THROW(GlobalBases::parse(truncated, octree, 8), FormatError);
+}
+
+// Inner-row bases (section version 4): orthonormal over the decomposed rows; the border rows
+// extend them by least squares and may exceed 1 (random factors: up to ~3 here), so each column
+// carries a power-of-two scale for its decomposed rows and one for its border rows. A version-3
+// section (one scale of 1, borders clamped) still reads.
+TEST(GlobalBases, InnerRowBasesKeepTheirBorderRowsOnTheirOwnScale) {
+    const Octree& octree = kBasesOctree;
+    GlobalBasesOptions options;
+    options.inner_rows = true;
+    const GlobalBases plain = test_bases(options);
+    GlobalBases q = test_bases(options);
+    q.quantize(octree);
+    EXPECT_TRUE(q.inner_rows() && q.scaled());
+    const auto bytes = q.serialize();
+    EXPECT_EQ(bytes.size(), q.bytes());
+    const GlobalBases back = GlobalBases::parse(bytes, octree, 8);
+    EXPECT_TRUE(back.scaled());
+    double largest = 0;
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) {
+                const RowBlock& p = plain.block(l, n, i);
+                const RowBlock& b = q.block(l, n, i);
+                EXPECT_EQ(test::max_abs_difference<float>(back.block(l, n, i).basis.view(), b.basis.view()), 0.0);
+                const auto d = GlobalBases::decomposed_rows(octree, l, n, i);
+                EXPECT_EQ(b.decomposed, (std::array<std::uint32_t, 2>{std::uint32_t(d[0] - b.first), std::uint32_t(d[1] - b.first)}));
+                for (std::size_t j = 0; j < p.basis.dim(1); ++j) {
+                    double column_most = 0;
+                    for (std::size_t r = 0; r < p.basis.dim(0); ++r) column_most = std::max(column_most, double(std::abs(p.basis(r, j))));
+                    largest = std::max(largest, column_most);
+                    // Within half a code of the column's own scale (at most twice its largest value).
+                    for (std::size_t r = 0; r < p.basis.dim(0); ++r)
+                        EXPECT_LE(std::abs(b.basis(r, j) - p.basis(r, j)), column_most / 32767 + 1e-7)
+                            << "level " << l << " mode " << n << " block " << i << " row " << r << " column " << j;
+                }
+            }
+    EXPECT_GT(largest, 1.5) << "no border value beyond 1: the test does not test the scales";
+    // A version-3 copy: no exponents, codes of 1 / 32767, values beyond 1 clamped.
+    std::vector<unsigned char> v3(bytes.begin(), bytes.begin() + 16);
+    const std::uint32_t three = 3;
+    std::memcpy(v3.data() + 4, &three, 4);
+    std::size_t at = 16;
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) {
+                const RowBlock& b = q.block(l, n, i);
+                v3.insert(v3.end(), bytes.begin() + at, bytes.begin() + at + 16);
+                at += 16 + 2 * b.basis.dim(1) + 2 * b.basis.numel();
+                for (std::size_t k = 0; k < b.basis.numel(); ++k) {
+                    const auto code = static_cast<std::int16_t>(std::nearbyint(std::clamp(b.basis.data()[k], -1.f, 1.f) * 32767));
+                    v3.insert(v3.end(), reinterpret_cast<const unsigned char*>(&code), reinterpret_cast<const unsigned char*>(&code) + 2);
+                }
+            }
+    ASSERT_EQ(at, bytes.size());
+    const GlobalBases old = GlobalBases::parse(v3, octree, 8);
+    EXPECT_TRUE(old.inner_rows());
+    EXPECT_FALSE(old.scaled());
+    const RowBlock& first = q.block(0, 0, 1);
+    for (std::size_t k = 0; k < first.basis.numel(); ++k)
+        EXPECT_NEAR(old.block(0, 0, 1).basis.data()[k], std::clamp(first.basis.data()[k], -1.f, 1.f), 0.5 / 32767 + 1e-7);
+    // An exponent outside [-16, 24] is refused.
+    auto bad = bytes;
+    bad[16 + 16] = static_cast<unsigned char>(std::int8_t(25));
+    EXPECT_THROW(GlobalBases::parse(bad, octree, 8), FormatError);
 }
 
 TEST(GlobalBuilder, ExactRankVolumeIsReconstructedToFloatPrecisionAtEveryLevel) {

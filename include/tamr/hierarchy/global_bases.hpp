@@ -7,7 +7,7 @@
 // by an SVD (Alg. 9, line 9; Fig. 6.8): its left singular vectors, ordered by singular value,
 // span the block's columns and make every brick core the orthogonal projection of its region,
 // so a core truncates to any leading rank. Stored once in the container ("Global bases" in
-// docs/format.md), as float32 (16-bit codes in the rate–distortion mode).
+// docs/format.md), as float32 (16-bit codes with per-column scales in the rate–distortion mode).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -26,6 +26,9 @@ namespace tamr {
 struct RowBlock {
     std::uint32_t first = 0;
     Tensor<float> basis;
+    /// The basis rows [decomposed[0], decomposed[1]) (block-local) the columns are orthonormal
+    /// over: all rows, or with inner_rows GlobalBases::decomposed_rows.
+    std::array<std::uint32_t, 2> decomposed{0, 0};
 };
 
 struct GlobalBasesOptions {
@@ -55,13 +58,18 @@ public:
 
     /// Rounds every basis value to 16 bits (v = code / 32767: the columns are unit vectors, so
     /// every value lies in [-1, 1]; error <= 1.5e-5) and stores them so: half the float32 bytes.
+    /// With inner_rows (section version 4) each column has two power-of-two scales, one for its
+    /// decomposed rows and one for its border rows, v = code / 32767 * 2^e, so the extended
+    /// border rows keep values beyond +-1 without coarsening the orthonormal part.
     /// The rate–distortion mode does this before any core is projected, so the cores fit the
     /// bases the decoder gets (docs/decisions.md, "Model-2 bases at 16 bits").
     void quantize(const Octree& octree);
     bool quantized() const { return quantized_; }
-    /// Built with GlobalBasesOptions::inner_rows (section version 3): columns orthonormal over
-    /// each block's decomposed_rows, not over all its rows.
+    /// Built with GlobalBasesOptions::inner_rows (section version 3, or 4 with column scales):
+    /// columns orthonormal over each block's decomposed_rows, not over all its rows.
     bool inner_rows() const { return inner_rows_; }
+    /// Section version 4: power-of-two scales per column (written for inner_rows since 2026-12-24).
+    bool scaled() const { return scaled_; }
 
     std::size_t level_count() const { return levels_.size(); }
     std::size_t rank() const { return rank_; }
@@ -91,6 +99,7 @@ private:
     std::size_t rank_ = 0;
     bool quantized_ = false;
     bool inner_rows_ = false;
+    bool scaled_ = false;  // version 4: power-of-two scales per column of each block
     std::vector<std::array<std::vector<RowBlock>, 3>> levels_;
     std::vector<std::array<std::vector<Tensor<float>>, 3>> decode_;
 };
