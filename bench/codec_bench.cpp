@@ -1,11 +1,20 @@
 // Brick payload decode cost: parse (validation, zstd when on) and dequantization of factors
-// and core into float buffers, for model-1 bricks (32^3, rank 16) of a real or generated volume.
+// and core into float buffers, for model-1 bricks (32^3, rank 16) of a generated volume; and
+// the entropy decoding of the rate–distortion mode's coded payloads (BM_DecodeCoded) of the
+// cranium CT of ../shared/data (a generated volume where it is absent) at ~1 bit/voxel.
 //
 //   ./build/release/bench/tamr_bench_codec --benchmark_counters_tabular=true
 
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
+
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/store/build_header.hpp"
+#include "tamr/store/container.hpp"
+#include "tamr/volume/array_source.hpp"
+#include "tamr/volume/open_volume.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/blas_kernel.hpp"
@@ -62,6 +71,72 @@ BENCHMARK_CAPTURE(BM_DecodePayload, u16lin_b12log, "U:16lin B:12log", false)->Un
 BENCHMARK_CAPTURE(BM_DecodePayload, u16lin_b16lin, "U:16lin B:16lin", false)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_DecodePayload, u16lin_b16lin_zstd, "U:16lin B:16lin", true)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_DecodePayload, u32_b32, "U:32 B:32", false)->Unit(benchmark::kMicrosecond);
+
+// The coded level-0 payloads of a container built at the default coded brick (44 inner) and a
+// step near 1 bit/voxel: the cranium at step 66 (tamr compress --bpv 1 picks ~67), or blobs.
+struct CodedPayloads {
+    std::string volume;
+    std::vector<std::vector<unsigned char>> payloads;
+    std::uint64_t numbers = 0, inner_voxels = 0;
+};
+
+const CodedPayloads& coded_payloads() {
+    static const CodedPayloads out = [] {
+        CodedPayloads c;
+        const std::filesystem::path cranium = std::filesystem::path(TAMR_SOURCE_DIR) / "../shared/data/cranium_ct_256x256x108_int16.nrrd";
+        std::unique_ptr<VolumeSource> source;
+        Tensor<float> blobs;
+        double step = 66;
+        if (std::filesystem::exists(cranium)) {
+            source = open_volume(cranium.string());
+            c.volume = "cranium";
+        } else {
+            blobs = blobs_volume(Shape{176, 176, 176}, 3);
+            source = make_array_source(ArrayView::contiguous(blobs.data(), DType::f32, {176, 176, 176}), "blobs");
+            c.volume = "blobs";
+            step = 0.004;
+        }
+        BrickedBuildOptions options;
+        options.inner = kCodedBrickEdge;
+        options.step.step = step;
+        const auto path = std::filesystem::temp_directory_path() / "tamr_bench_coded.tamr";
+        {
+            ContainerWriter writer(path, container_header(source->info(), options));
+            build_bricked(*source, writer, options);
+            writer.finish();
+        }
+        const auto reader = ContainerReader::open(path);
+        const Octree& octree = reader->octree();
+        for (std::uint64_t node = 0; node < octree.brick_count(0); ++node) {
+            if (reader->entry(node).is_constant()) continue;
+            const auto bytes = reader->payload(node);
+            c.payloads.emplace_back(bytes.begin(), bytes.end());
+            const auto parts = coded_payload_parts(c.payloads.back());
+            c.numbers += parts->bits.factor_numbers + parts->bits.core_numbers;
+        }
+        const Dims3 d = octree.level_dims(0);
+        c.inner_voxels = std::uint64_t(d[0]) * d[1] * d[2];
+        std::filesystem::remove(path);
+        return c;
+    }();
+    return out;
+}
+
+// Entropy decoding and dequantization of every coded level-0 payload (BrickPayload::parse), one
+// thread: coded numbers per second, the bound of whole-level decode.
+void BM_DecodeCoded(benchmark::State& state) {
+    const CodedPayloads& c = coded_payloads();
+    for (auto _ : state)
+        for (const auto& p : c.payloads) {
+            const BrickPayload b = BrickPayload::parse(p);
+            benchmark::DoNotOptimize(&b);
+        }
+    state.SetLabel(c.volume);
+    state.counters["numbers/s"] = benchmark::Counter(double(c.numbers), benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["numbers/voxel"] = double(c.numbers) / double(c.inner_voxels);
+    state.counters["voxels/s"] = benchmark::Counter(double(c.inner_voxels), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_DecodeCoded)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace tamr
