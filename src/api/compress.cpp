@@ -325,17 +325,53 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } else {
         range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);
-        while (true) {
+        CompressOptions chosen = o;
+        std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
+        Cleanup probe_cleanup{&probes, is_root(o.communicator)};
+        if (!global && !o.brick) {
+            // The brick probe: trial 1 at both edges and the same step; the search goes on with the
+            // edge of the better trade-off, PSNR - 6.5 dB per doubling of bits (the rate–distortion
+            // slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
+            const double step = search.next_step();
+            chosen.brick = kCodedProbeEdge;
+            probes.push_back(shared_temporary_file(output, o.communicator));
+            const CodedBuild probe = build_coded(open, chosen, step, probes.back(),
+                                                 fmt::format("brick probe, {}^3 (step {:.4g})", kCodedProbeEdge, step), true);
+            chosen.brick = kCodedBrickEdge;
+            paths.push_back(shared_temporary_file(output, o.communicator));
+            builds.push_back(build_coded(open, chosen, step, paths.back(),
+                                         fmt::format("trial 1, {}^3 (step {:.4g})", kCodedBrickEdge, step), true));
+            const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
+            const std::string probed = fmt::format("trial 1, brick probe at step {:.5g}: {}^3 {:.2f} dB at {:.4f} bits/voxel, {}^3 {:.2f} dB at {:.4f}",
+                                                   step, kCodedBrickEdge, search.psnr(builds[0].trial), builds[0].trial.bits_per_voxel,
+                                                   kCodedProbeEdge, search.psnr(probe.trial), probe.trial.bits_per_voxel);
+            r.probe_edge = kCodedProbeEdge;
+            r.probe_psnr = search.psnr(probe.trial), r.probe_bits_per_voxel = probe.trial.bits_per_voxel;
+            if (merit(probe.trial) > merit(builds[0].trial)) {
+                r.probe_edge = kCodedBrickEdge;
+                r.probe_psnr = search.psnr(builds[0].trial), r.probe_bits_per_voxel = builds[0].trial.bits_per_voxel;
+                std::swap(paths.back(), probes.back());
+                builds.back() = probe;
+                chosen.brick = kCodedProbeEdge;
+            }
+            say(o, fmt::format("{}: bricks of {}^3", probed, chosen.brick));
+        }
+        // Says and records the newest build; true when the search stops there.
+        const auto record = [&] {
+            const StepTrial& t = builds.back().trial;
+            say(o, fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), t.step,
+                               search.psnr(t), t.rmse, t.bits_per_voxel));
+            return search.record(t) || search.exhausted();
+        };
+        bool done = !builds.empty() && record();
+        while (!done) {
             const double step = search.next_step();
             // Trials are this writer's own temporary files (the documented
             // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable).
             paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(
-                build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step), builds.empty()));
-            const StepTrial& t = builds.back().trial;
-            say(o, fmt::format("trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", builds.size(), step,
-                               search.psnr(t), t.rmse, t.bits_per_voxel));
-            if (search.record(t) || search.exhausted()) break;
+                build_coded(open, chosen, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step), builds.empty()));
+            done = record();
         }
         const auto best = search.best();
         if (!best)

@@ -162,7 +162,9 @@ void run_compress(CompressArguments& a) {
         const double coded_bricks = std::max(1.0, double(octree.total_bricks() - constant));
         std::printf("  level 0: PSNR %.2f dB, rmse %.5g (as extracted, full rank); %.4f bits/voxel; mean max-rank %.1f over coded bricks\n",
                     r.level0_psnr, r.level0_rmse, r.trials[r.kept].bits_per_voxel, double(r.build.rank_sum) / coded_bricks);
-        if (r.trials.size() > 1) std::printf("  %zu trial builds, %.2f s in all\n", r.trials.size(), r.total_seconds);
+        if (r.trials.size() > 1 || r.probe_bits_per_voxel > 0)
+            std::printf("  %zu trial builds%s, %.2f s in all\n", r.trials.size(), r.probe_bits_per_voxel > 0 ? " and a brick probe" : "",
+                        r.total_seconds);
         print_summary(r);
         if (o.model == ModelType::global)
             print_global_phases(r.build);
@@ -204,7 +206,8 @@ void add_compress_command(CLI::App& app) {
                     "a core per brick, Sec. 4.3)")
         ->capture_default_str();
     cmd->add_option("--brick", o->brick,
-                    "bricked: stored brick edge, inner + 2 x 2 border (default 32; 44 with --psnr, --rmse, --bpv or --step); "
+                    "bricked: stored brick edge, inner + 2 x 2 border (default 32; 44 with --step; with --psnr, --rmse or --bpv "
+                    "44 or 64, whichever trades bits for error better at the first trial's step); "
                     "global: inner brick edge B (default 64)")
         ->check(CLI::Range(8, 4096));
     cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));

@@ -91,6 +91,38 @@ TEST(Compress, TheRateDistortionModeMeetsItsTargetAndReportsItsTrials) {
     EXPECT_EQ(files, 1u);
 }
 
+// Model 1 with a target and no --brick: trial 1 is built at 44^3 and 64^3 at the same step, and
+// the search goes on with the edge of the larger PSNR - 6.5 log2(bits) (docs/decisions.md,
+// "Brick probe"); the other build leaves no file behind. A given edge has no probe.
+TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
+    const Dims3 dims{90, 80, 70};
+    const Tensor<float> v = make_procedural_source(dims)->read_all();
+    for (const std::size_t brick : {0u, 44u}) {
+        test::TempDir dir;
+        CompressOptions o;
+        o.bits_per_voxel = 2;
+        o.brick = brick;
+        const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
+        const std::size_t kept = r.header.octree().brick_size();
+        if (brick) {
+            EXPECT_EQ(kept, brick);
+            EXPECT_EQ(r.probe_edge, 0u);
+            EXPECT_EQ(r.probe_bits_per_voxel, 0);
+        } else {
+            ASSERT_TRUE(kept == kCodedBrickEdge || kept == kCodedProbeEdge) << kept;
+            EXPECT_EQ(r.probe_edge, kept == kCodedBrickEdge ? kCodedProbeEdge : kCodedBrickEdge);
+            const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
+            const double range = double(r.header.range.max - r.header.range.min);
+            const StepTrial& first = r.trials.front();
+            EXPECT_GT(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(r.probe_psnr, r.probe_bits_per_voxel));
+            EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 2.0);
+        }
+        std::size_t files = 0;
+        for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+        EXPECT_EQ(files, 1u) << "brick " << brick;
+    }
+}
+
 TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     test::TempDir dir;
     const Tensor<float> v = volume();

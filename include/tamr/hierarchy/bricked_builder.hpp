@@ -26,6 +26,9 @@ class Communicator;
 /// --brick): 40 inner + 2 × 2 border. Chosen by PSNR at equal bits on the three CT/MRI volumes
 /// of ../shared/data once borders were no longer decomposed (docs/decisions.md, "Coded borders").
 inline constexpr std::size_t kCodedBrickEdge = 44;
+/// The other edge a model-1 target search (`--psnr`, `--rmse`, `--bpv` without --brick) tries at
+/// its first step: smooth volumes prefer larger bricks (docs/decisions.md, "Brick probe").
+inline constexpr std::size_t kCodedProbeEdge = 64;
 
 struct BrickedBuildOptions {
     std::size_t inner = 28;   ///< inner voxels per brick axis
