@@ -15,6 +15,7 @@
 #include "support/cli_runner.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/tensor/tensor.hpp"
+#include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
@@ -110,6 +111,27 @@ TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
         const double psnr = extracted_psnr(at("c.tamr"), source, DType::u8);
         EXPECT_GT(psnr, previous_psnr) << "--bpv " << bpv << ": more bits, no better";
         previous_psnr = psnr;
+    }
+}
+
+// The targets on a real volume, the cranium CT of ../shared/data (skipped where it is absent):
+// --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both models.
+TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
+    const std::filesystem::path cranium = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
+    if (!std::filesystem::exists(cranium)) GTEST_SKIP() << cranium << " is absent";
+    const Tensor<float> source = open_volume(cranium.string())->read_all();
+    const double voxels = double(source.numel());
+    for (const std::string model : {"", " --model global"}) {
+        const Outcome p = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --psnr 50" + model);
+        ASSERT_EQ(p.status, 0) << p.err;
+        const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
+        EXPECT_GE(psnr, 50) << model;
+        EXPECT_LE(psnr, 51) << model;
+        const Outcome b = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
+        ASSERT_EQ(b.status, 0) << b.err;
+        const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;
+        EXPECT_LE(bits, 1.0) << model;
+        EXPECT_GE(bits, 0.99) << model;
     }
 }
 
