@@ -379,7 +379,7 @@ void add_eval_command(CLI::App& app) {
     r->add_option("--wavelets", rd->wavelets, "haar,d4,cdf97 or a subset, or none")->capture_default_str();
     r->add_option("--zfp-rates", rd->zfp_rates, "ZFP fixed rates in bits per value, or none")->capture_default_str();
     r->add_option("--coded-steps", rd->coded_steps,
-                  "Model 1 rate–distortion mode (64^3 bricks): core steps as fractions of the value range, or none")
+                  "Model 1 rate–distortion mode (44^3 bricks, as tamr compress --step): core steps as fractions of the value range, or none")
         ->capture_default_str();
     r->add_option("--global-coded-steps", rd->global_coded_steps,
                   "Model 2 rate–distortion mode (64 inner, border 2, full-rank bases): core steps as fractions of the value "
