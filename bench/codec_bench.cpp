@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/core/temporary_file.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/container.hpp"
@@ -72,7 +73,7 @@ BENCHMARK_CAPTURE(BM_DecodePayload, u16lin_b16lin, "U:16lin B:16lin", false)->Un
 BENCHMARK_CAPTURE(BM_DecodePayload, u16lin_b16lin_zstd, "U:16lin B:16lin", true)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_DecodePayload, u32_b32, "U:32 B:32", false)->Unit(benchmark::kMicrosecond);
 
-// The coded level-0 payloads of a container built at the default coded brick (44 inner) and a
+// The coded level-0 payloads of a container built at the default coded brick (44^3: 40 inner) and a
 // step near 1 bit/voxel: the cranium at step 66 (tamr compress --bpv 1 picks ~67), or blobs.
 struct CodedPayloads {
     std::string volume;
@@ -97,9 +98,9 @@ const CodedPayloads& coded_payloads() {
             step = 0.004;
         }
         BrickedBuildOptions options;
-        options.inner = kCodedBrickEdge;
+        options.inner = kCodedBrickEdge - 2 * options.border;  // as tamr compress --step
         options.step.step = step;
-        const auto path = std::filesystem::temp_directory_path() / "tamr_bench_coded.tamr";
+        const auto path = reserve_temporary_file(std::filesystem::temp_directory_path() / "tamr_bench_coded.tamr");
         {
             ContainerWriter writer(path, container_header(source->info(), options));
             build_bricked(*source, writer, options);
@@ -133,6 +134,7 @@ void BM_DecodeCoded(benchmark::State& state) {
         }
     state.SetLabel(c.volume);
     state.counters["numbers/s"] = benchmark::Counter(double(c.numbers), benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["payloads"] = double(c.payloads.size());
     state.counters["numbers/voxel"] = double(c.numbers) / double(c.inner_voxels);
     state.counters["voxels/s"] = benchmark::Counter(double(c.inner_voxels), benchmark::Counter::kIsIterationInvariantRate);
 }

@@ -208,7 +208,7 @@ std::vector<unsigned char> GlobalBases::serialize() const {
     out.reserve(bytes());
     put(out, kMagic);
     if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored at 16 bits only");
-    put(out, inner_rows_ ? kScaledVersion : quantized_ ? kQuantizedVersion : kVersion);
+    put(out, scaled_ ? kScaledVersion : inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
     for (const auto& level : levels_)

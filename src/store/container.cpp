@@ -165,11 +165,7 @@ void check_orthonormal_columns(const GlobalBases& bases, const Octree& octree, c
             for (std::size_t index = 0; index < octree.grid(level)[mode]; ++index) {
                 const RowBlock& block = bases.block(level, mode, index);
                 const Tensor<float>& basis = block.basis;
-                std::size_t from = 0, to = basis.dim(0);
-                if (bases.inner_rows()) {
-                    const auto d = GlobalBases::decomposed_rows(octree, level, mode, index);
-                    from = d[0] - block.first, to = d[1] - block.first;
-                }
+                const std::size_t from = block.decomposed[0], to = block.decomposed[1];
                 for (std::size_t column = 0; column < basis.dim(1); ++column) {
                     double norm = 0;
                     for (std::size_t row = from; row < to; ++row) norm += double(basis(row, column)) * basis(row, column);

@@ -93,10 +93,12 @@ TEST(Compress, TheRateDistortionModeMeetsItsTargetAndReportsItsTrials) {
 
 // Model 1 with a target and no --brick: trial 1 is built at 44^3 and 64^3 at the same step, and
 // the search goes on with the edge of the larger PSNR - 6.5 log2(bits) (docs/decisions.md,
-// "Brick probe"); the other build leaves no file behind. A given edge has no probe.
+// "Brick probe"); the other build leaves no file behind. A given edge has no probe. The dental
+// volume's tilted texture prefers 64^3 (measured at 96^3: merit 28.4 against 27.4 at 44^3); the
+// cranium CT keeps 44^3 (CliCoded.TargetsAreMetOnTheSharedCraniumCt).
 TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
-    const Dims3 dims{90, 80, 70};
-    const Tensor<float> v = make_procedural_source(dims)->read_all();
+    const Dims3 dims{96, 96, 96};
+    const Tensor<float> v = make_dental_source(dims)->read_all();
     for (const std::size_t brick : {0u, 44u}) {
         test::TempDir dir;
         CompressOptions o;
@@ -109,13 +111,15 @@ TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
             EXPECT_EQ(r.probe_edge, 0u);
             EXPECT_EQ(r.probe_bits_per_voxel, 0);
         } else {
-            ASSERT_TRUE(kept == kCodedBrickEdge || kept == kCodedProbeEdge) << kept;
-            EXPECT_EQ(r.probe_edge, kept == kCodedBrickEdge ? kCodedProbeEdge : kCodedBrickEdge);
+            EXPECT_EQ(kept, kCodedProbeEdge);
+            EXPECT_EQ(r.probe_edge, kCodedBrickEdge);
             const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
             const double range = double(r.header.range.max - r.header.range.min);
             const StepTrial& first = r.trials.front();
-            EXPECT_GT(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(r.probe_psnr, r.probe_bits_per_voxel));
+            EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(r.probe_psnr, r.probe_bits_per_voxel));
+            // The kept file is the 64^3 search's, within its target.
             EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 2.0);
+            EXPECT_EQ(Container::open(dir / "c.tamr").reader().octree().brick_size(), kCodedProbeEdge);
         }
         std::size_t files = 0;
         for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();

@@ -115,7 +115,8 @@ TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
 }
 
 // The targets on a real volume, the cranium CT of ../shared/data (skipped where it is absent):
-// --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both models.
+// --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both
+// models. Four searches on 7 M voxels: the heaviest test of this suite (~8 s here).
 TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
     const std::filesystem::path cranium = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
     if (!std::filesystem::exists(cranium)) GTEST_SKIP() << cranium << " is absent";
@@ -127,6 +128,10 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
         const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
         EXPECT_GE(psnr, 50) << model;
         EXPECT_LE(psnr, 51) << model;
+        // Model 1's brick probe keeps 44^3 on this CT (merit 53.4 against 52.5 at 64^3; 64 inner for model 2).
+        const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
+        ASSERT_EQ(info.status, 0) << info.err;
+        EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 68) << model;
         const Outcome b = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
         ASSERT_EQ(b.status, 0) << b.err;
         const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;

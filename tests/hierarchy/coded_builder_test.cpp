@@ -121,7 +121,7 @@ TEST(CodedBuilder, ModelTwoStoresSixteenBitBasesAndItsErrorIsTheExtractions) {
 }
 
 // Model 2's rate–distortion cores are projected from the brick's decomposed (inner) rows on
-// bases orthonormal over those rows (bases section version 3): a full-rank core's norm is the
+// bases orthonormal over those rows (bases section version 4): a full-rank core's norm is the
 // inner samples' norm, not the block's with its borders; the fixed-rank mode keeps bases
 // orthonormal over every row of the block. docs/decisions.md, "Coded borders".
 TEST(CodedBuilder, ModelTwoCodedCoresHoldTheInnerSamplesOnly) {

@@ -279,16 +279,19 @@ TEST(GlobalBases, InnerRowBasesKeepTheirBorderRowsOnTheirOwnScale) {
                 const auto d = GlobalBases::decomposed_rows(octree, l, n, i);
                 EXPECT_EQ(b.decomposed, (std::array<std::uint32_t, 2>{std::uint32_t(d[0] - b.first), std::uint32_t(d[1] - b.first)}));
                 for (std::size_t j = 0; j < p.basis.dim(1); ++j) {
-                    double column_most = 0;
-                    for (std::size_t r = 0; r < p.basis.dim(0); ++r) column_most = std::max(column_most, double(std::abs(p.basis(r, j))));
-                    largest = std::max(largest, column_most);
-                    // Within half a code of the column's own scale (at most twice its largest value).
+                    // Each group (decomposed rows, border rows) on its own scale, at most twice its
+                    // largest value: within half a code of it.
+                    const auto decomposed = [&](std::size_t r) { return r >= b.decomposed[0] && r < b.decomposed[1]; };
+                    std::array<double, 2> most{0, 0};
                     for (std::size_t r = 0; r < p.basis.dim(0); ++r)
-                        EXPECT_LE(std::abs(b.basis(r, j) - p.basis(r, j)), column_most / 32767 + 1e-7)
+                        most[decomposed(r)] = std::max(most[decomposed(r)], double(std::abs(p.basis(r, j))));
+                    largest = std::max(largest, most[0]);
+                    for (std::size_t r = 0; r < p.basis.dim(0); ++r)
+                        EXPECT_LE(std::abs(b.basis(r, j) - p.basis(r, j)), most[decomposed(r)] / 32767 + 1e-7)
                             << "level " << l << " mode " << n << " block " << i << " row " << r << " column " << j;
                 }
             }
-    EXPECT_GT(largest, 1.5) << "no border value beyond 1: the test does not test the scales";
+    EXPECT_GT(largest, 1.5) << "no border value beyond 1.5: the test does not test the scales";
     // A version-3 copy: no exponents, codes of 1 / 32767, values beyond 1 clamped.
     std::vector<unsigned char> v3(bytes.begin(), bytes.begin() + 16);
     const std::uint32_t three = 3;
