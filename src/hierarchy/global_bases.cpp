@@ -196,6 +196,8 @@ void GlobalBases::quantize(const Octree& octree) {
                 for (std::size_t j = 0; j < b.basis.dim(1); ++j)
                     for (std::size_t r = 0; r < b.basis.dim(0); ++r) {
                         const int x = exponent_of(b, e, r, j);
+                        // A NaN would reach an undefined float-to-int16 cast in serialize.
+                        if (!std::isfinite(b.basis(r, j))) throw Error("global bases: a non-finite basis value");
                         const float v = std::clamp(std::ldexp(b.basis(r, j), -x), -1.f, 1.f);
                         b.basis(r, j) = std::ldexp(std::nearbyint(v * kInt16Scale) / kInt16Scale, x);
                     }
