@@ -15,13 +15,14 @@ constexpr std::uint32_t kMagic = 0x53414254;  // "TBAS"
 constexpr std::uint32_t kVersion = 1;           // every block float32
 constexpr std::uint32_t kQuantizedVersion = 2;  // blocks say their encoding
 constexpr std::uint32_t kInnerRowsVersion = 3;  // int16, columns orthonormal over the decomposed rows
-constexpr std::uint32_t kScaledVersion = 4;     // version 3 with a power-of-two scale per column
+constexpr std::uint32_t kScaledVersion = 4;     // version 3 with two power-of-two scales per column
 constexpr std::uint32_t kFloat32 = 0, kInt16 = 1;
 constexpr float kInt16Scale = 32767.f;
 constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
 constexpr int kMinExponent = -16, kMaxExponent = 24;
 // Damping of the border rows' least-squares extension, relative to the block's largest singular
-// value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Coded borders").
+// value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Model-2 border rows on their
+// own scale").
 constexpr double kExtensionDamping = 1e-4;
 
 // The smallest e in [kMinExponent, kMaxExponent] with max_abs <= 2^e: a version-4 value is
@@ -190,8 +191,8 @@ void GlobalBases::quantize(const Octree& octree) {
     for (auto& level : levels_)
         for (auto& mode : level)
             for (RowBlock& b : mode) {
-                // Version 4 (inner rows): each column on its own power-of-two scale, so the
-                // extended border rows keep their values beyond +-1.
+                // Version 4 (inner rows): a column's decomposed rows and its border rows each on
+                // their own power-of-two scale, so the extended border rows keep values beyond +-1.
                 const std::vector<int> e = block_exponents(b, scaled());
                 for (std::size_t j = 0; j < b.basis.dim(1); ++j)
                     for (std::size_t r = 0; r < b.basis.dim(0); ++r) {

@@ -357,11 +357,13 @@ TEST(CodedBuilder, CodedBricksDecomposeTheirInnerSamplesAndFitTheirBorders) {
     EXPECT_LT(exact.inner, 1e-4);
     EXPECT_LT(exact.border, 10 * exact.inner) << "repeating the edge: " << exact.repeat;
     EXPECT_GT(exact.repeat, 1000 * exact.border);
-    // Model 2 extends its bases' border rows by least squares (m V S^-1, damped): on the same
-    // field they are as exact. docs/decisions.md, "Coded borders".
+    // Model 2 extends its bases' border rows by least squares (m V S^-1, damped) and keeps them
+    // on their own scale (bases version 4): on the same field they are as exact (measured 7.4e-5
+    // against 8.1e-5 inside; version 3 clamped them: 0.016). docs/decisions.md, "Model-2 border
+    // rows on their own scale".
     const BorderErrors global = coded_border_errors(separable, 0, 1e-4);
     EXPECT_LT(global.inner, 1e-4);
-    EXPECT_LT(global.border, 10 * global.inner) << "repeating the edge: " << global.repeat;
+    EXPECT_LT(global.border, 3 * global.inner) << "repeating the edge: " << global.repeat;
     EXPECT_GT(global.repeat, 1000 * global.border);
 }
 
