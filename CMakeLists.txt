@@ -145,3 +145,25 @@ if(TAMR_BUILD_BENCH)
     message(STATUS "tamr: Google Benchmark not found, bench/ is not built")
   endif()
 endif()
+
+# AddressSanitizer builds: every executable keeps the modules it dlopens loaded until exit, so
+# LeakSanitizer sees what their globals hold (cmake/asan_keep_modules.c). Its dlopen is exported,
+# so that the shared libraries (libepoxy, libglvnd, Mesa) call it.
+if(TAMR_SANITIZE MATCHES "address")
+  foreach(dir src/apps tests fuzz bench)
+    get_property(known DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTY SUBDIRECTORIES)
+    list(FIND known ${PROJECT_SOURCE_DIR}/${dir} found)
+    if(found EQUAL -1)  # not built in this configuration
+      continue()
+    endif()
+    get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
+    foreach(target ${targets})
+      get_target_property(type ${target} TYPE)
+      if(type STREQUAL "EXECUTABLE")
+        target_sources(${target} PRIVATE ${PROJECT_SOURCE_DIR}/cmake/asan_keep_modules.c)
+        target_link_libraries(${target} PRIVATE ${CMAKE_DL_LIBS})
+        target_link_options(${target} PRIVATE "LINKER:--export-dynamic-symbol=dlopen")
+      endif()
+    endforeach()
+  endforeach()
+endif()
