@@ -116,7 +116,9 @@ TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
 
 // The targets on a real volume, the cranium CT of ../shared/data (skipped where it is absent):
 // --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both
-// models. Four searches on 7 M voxels: the heaviest test of this suite (~8 s here).
+// models. Four searches on 7 M voxels: the heaviest test of this suite (~8 s here). The shared
+// NRRD is gzip-compressed: built only where tamr reads it (TAMR_WITH_ZLIB).
+#if TAMR_WITH_ZLIB
 TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
     const std::filesystem::path cranium = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
     if (!std::filesystem::exists(cranium)) GTEST_SKIP() << cranium << " is absent";
@@ -139,6 +141,7 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
         EXPECT_GE(bits, 0.99) << model;
     }
 }
+#endif
 
 TEST_F(CliCoded, EveryRankOfACodedContainerExtractsAndErrorsDoNotGrowWithIt) {
     const Tensor<float> source = write_volume("v.raw", DType::i16);
