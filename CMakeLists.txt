@@ -150,8 +150,8 @@ endif()
 # LeakSanitizer sees what their globals hold (cmake/asan_keep_modules.c). Its dlopen is exported,
 # so that the shared libraries (libepoxy, libglvnd, Mesa) call it.
 if(TAMR_SANITIZE MATCHES "address")
+  get_property(known DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTY SUBDIRECTORIES)
   foreach(dir src/apps tests fuzz bench)
-    get_property(known DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTY SUBDIRECTORIES)
     list(FIND known ${PROJECT_SOURCE_DIR}/${dir} found)
     if(found EQUAL -1)  # not built in this configuration
       continue()

@@ -3,8 +3,9 @@
  * (RTLD_NODELETE), so that LeakSanitizer, which checks at exit, still sees the globals of
  * modules that were closed: Mesa's GL driver, loaded through libepoxy and libglvnd, holds
  * memory only from its own globals and is unloaded when the EGL display is terminated, and its
- * 128 bytes then read as a leak from an "<unknown module>" that no suppression can name (seen
- * on AMD EPYC hosts, not on Intel ones). docs/decisions.md, "Sanitizers and GL drivers". */
+ * 128 bytes then read as a leak from an "<unknown module>" that no suppression can name (first
+ * seen on an AMD EPYC host; the earlier CI passes ran on Intel ones). docs/decisions.md,
+ * "Sanitizers and GL drivers". */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 

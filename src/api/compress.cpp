@@ -342,19 +342,19 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             builds.push_back(build_coded(open, chosen, step, paths.back(),
                                          fmt::format("trial 1, {}^3 (step {:.4g})", kCodedBrickEdge, step), true));
             const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
-            const std::string probed = fmt::format("trial 1, brick probe at step {:.5g}: {}^3 {:.2f} dB at {:.4f} bits/voxel, {}^3 {:.2f} dB at {:.4f}",
-                                                   step, kCodedBrickEdge, search.psnr(builds[0].trial), builds[0].trial.bits_per_voxel,
-                                                   kCodedProbeEdge, search.psnr(probe.trial), probe.trial.bits_per_voxel);
-            r.probe_edge = kCodedProbeEdge;
-            r.probe_psnr = search.psnr(probe.trial), r.probe_bits_per_voxel = probe.trial.bits_per_voxel;
-            if (merit(probe.trial) > merit(builds[0].trial)) {
-                r.probe_edge = kCodedBrickEdge;
-                r.probe_psnr = search.psnr(builds[0].trial), r.probe_bits_per_voxel = builds[0].trial.bits_per_voxel;
+            const bool larger = merit(probe.trial) > merit(builds[0].trial);
+            say(o, fmt::format("trial 1, brick probe at step {:.5g}: {}^3 {:.2f} dB at {:.4f} bits/voxel, {}^3 {:.2f} dB at {:.4f}: "
+                               "bricks of {}^3",
+                               step, kCodedBrickEdge, search.psnr(builds[0].trial), builds[0].trial.bits_per_voxel, kCodedProbeEdge,
+                               search.psnr(probe.trial), probe.trial.bits_per_voxel, larger ? kCodedProbeEdge : kCodedBrickEdge));
+            const StepTrial other = larger ? builds[0].trial : probe.trial;  // the build not kept
+            r.probe_edge = larger ? kCodedBrickEdge : kCodedProbeEdge;
+            r.probe_psnr = search.psnr(other), r.probe_bits_per_voxel = other.bits_per_voxel;
+            if (larger) {
                 std::swap(paths.back(), probes.back());
                 builds.back() = probe;
                 chosen.brick = kCodedProbeEdge;
             }
-            say(o, fmt::format("{}: bricks of {}^3", probed, chosen.brick));
         }
         // Says and records the newest build; true when the search stops there.
         const auto record = [&] {

@@ -94,7 +94,7 @@ TEST(Compress, TheRateDistortionModeMeetsItsTargetAndReportsItsTrials) {
 // Model 1 with a target and no --brick: trial 1 is built at 44^3 and 64^3 at the same step, and
 // the search goes on with the edge of the larger PSNR - 6.5 log2(bits) (docs/decisions.md,
 // "Brick probe"); the other build leaves no file behind. A given edge has no probe. The dental
-// volume's tilted texture prefers 64^3 (measured at 96^3: merit 28.4 against 27.4 at 44^3); the
+// volume's tilted texture prefers 64^3 (measured at 96^3, --bpv 2: merit 39.1 against 38.1 at 44^3); the
 // cranium CT keeps 44^3 (CliCoded.TargetsAreMetOnTheSharedCraniumCt).
 TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
     const Dims3 dims{96, 96, 96};

@@ -130,7 +130,7 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
         const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
         EXPECT_GE(psnr, 50) << model;
         EXPECT_LE(psnr, 51) << model;
-        // Model 1's brick probe keeps 44^3 on this CT (merit 53.4 against 52.5 at 64^3; 64 inner for model 2).
+        // Model 1's brick probe keeps 44^3 on this CT (--psnr 50: merit 53.3 against 52.5 at 64^3); model 2 64 inner.
         const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
         ASSERT_EQ(info.status, 0) << info.err;
         EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 68) << model;
