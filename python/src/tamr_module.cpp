@@ -539,6 +539,7 @@ PYBIND11_MODULE(_tamr, m) {
         .def_readwrite("step", &tamr::CompressOptions::step)
         .def_readwrite("factor_scale", &tamr::CompressOptions::factor_scale)
         .def_readwrite("deadzone", &tamr::CompressOptions::deadzone)
+        .def_readwrite("rdo", &tamr::CompressOptions::rdo)
         .def_readwrite("level_growth", &tamr::CompressOptions::level_growth)
         .def_readwrite("max_trials", &tamr::CompressOptions::max_trials)
         .def_readwrite("memory", &tamr::CompressOptions::memory);

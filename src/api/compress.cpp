@@ -260,13 +260,13 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.hooi.seed = o.seed;
         model2.hooi.init = o.hosvd_init ? Init::hosvd : Init::random;
         model2.bases.weighted = o.weighted_blocks;
-        model2.step = {step, o.factor_scale, o.deadzone};
+        model2.step = {step, o.factor_scale, o.deadzone, o.rdo};
         model2.level_step_growth = o.level_growth;
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
         bricked.inner = (o.brick ? o.brick : kCodedBrickEdge) - 2 * bricked.border;
-        bricked.step = {step, o.factor_scale, o.deadzone};
+        bricked.step = {step, o.factor_scale, o.deadzone, o.rdo};
         bricked.level_step_growth = o.level_growth;
         bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);
     }
@@ -414,8 +414,8 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
         set_blas_threads(static_cast<int>(o.threads));
     }
     if (o.coded()) return compress_coded(open, output, o);
-    if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2)
-        throw InvalidArgument("--factor-scale, --deadzone and --level-growth need --psnr, --rmse, --bpv or --step");
+    if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2 || o.rdo != 1)
+        throw InvalidArgument("--factor-scale, --deadzone, --rdo and --level-growth need --psnr, --rmse, --bpv or --step");
     return o.model == ModelType::global ? compress_global(open, output, o) : compress_bricked(open, output, o);
 }
 

@@ -245,6 +245,11 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--deadzone", o->deadzone, "Rate–distortion tuning: core codes round |x|/step - this")
         ->check(CLI::Range(0.0, 0.49))
         ->capture_default_str();
+    cmd->add_option("--rdo", o->rdo,
+                    "Rate–distortion tuning: core codes move toward zero where (error)^2 + this x (ln 2/6) step^2 x bits "
+                    "is lower (0: rounding only)")
+        ->check(CLI::Range(0.0, 10.0))
+        ->capture_default_str();
     cmd->add_option("--quant", o->quant, "Quantization, e.g. \"U:16lin B:8log+\" (default U:16lin B:8logs+)");
     cmd->add_flag("--zstd", o->zstd, "Add the lossless zstd stage to every payload");
     cmd->add_option("--memory", a->memory,

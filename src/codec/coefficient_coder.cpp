@@ -162,6 +162,65 @@ CodedBits coded_bits(const QuantizedTucker& q) {
     return out;
 }
 
+namespace {
+
+// -log2(p / 4096) for p in [0, 4096]: what one binary decision costs at probability p.
+const std::array<float, RangeDecoder::kProbabilityOne + 1>& decision_bits() {
+    static const auto table = [] {
+        std::array<float, RangeDecoder::kProbabilityOne + 1> t{};
+        t[0] = 32.f;
+        for (std::size_t p = 1; p < t.size(); ++p) t[p] = float(-std::log2(double(p) / double(RangeDecoder::kProbabilityOne)));
+        return t;
+    }();
+    return table;
+}
+
+// The bits encode_integer would spend on a magnitude (and its sign) in `m`, without adapting it.
+double integer_bits(const IntegerModel& m, std::uint64_t magnitude) {
+    const auto& cost = decision_bits();
+    constexpr auto one = RangeDecoder::kProbabilityOne;
+    if (magnitude == 0) return cost[m.zero.p];
+    const unsigned exponent = 63u - static_cast<unsigned>(__builtin_clzll(magnitude));
+    double bits = cost[one - m.zero.p] + 1.0;  // the zero flag and the sign
+    for (unsigned b = 0; b < exponent; ++b) bits += cost[one - m.exponent[b].p];
+    if (exponent < IntegerModel::kMaxExponent) bits += cost[m.exponent[exponent].p];
+    if (exponent > 0) {
+        const BitModel& top = m.mantissa[exponent];
+        bits += ((magnitude >> (exponent - 1)) & 1u) ? cost[one - top.p] : cost[top.p];
+        bits += double(exponent - 1);
+    }
+    return bits;
+}
+
+}  // namespace
+
+void optimize_core_codes(QuantizedTucker& q, std::span<const double> scaled, double lambda) {
+    assert(scaled.size() == q.core.size());
+    auto models = std::make_unique<Models>();
+    BitCounter adapt;
+    const auto& r = q.ranks;
+    const std::size_t shells = *std::max_element(r.begin(), r.end());
+    for (std::size_t m = 0; m < shells; ++m)
+        for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
+            const std::size_t at = i + r[0] * (j + std::size_t(r[1]) * k);
+            IntegerModel& model = core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k));
+            std::int32_t& c = q.core[at];
+            if (c != 0) {
+                const double y = std::fabs(scaled[at]);
+                const std::int64_t magnitude = std::llabs(c);
+                std::int64_t best = magnitude;
+                double best_cost = (y - double(magnitude)) * (y - double(magnitude)) + lambda * integer_bits(model, std::uint64_t(magnitude));
+                for (std::int64_t candidate : {magnitude - 1, std::int64_t{0}}) {
+                    if (candidate < 0 || candidate >= best) continue;
+                    const double cost = (y - double(candidate)) * (y - double(candidate)) + lambda * integer_bits(model, std::uint64_t(candidate));
+                    if (cost < best_cost) best_cost = cost, best = candidate;
+                }
+                c = static_cast<std::int32_t>(c < 0 ? -best : best);
+            }
+            encode_integer(adapt, model, c);
+        });
+}
+
 void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,
                          const std::string& what) {
     // Every coded number costs at least one binary decision of at least -log2(4065/4096) bits

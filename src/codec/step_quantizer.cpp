@@ -7,6 +7,11 @@
 
 namespace tamr {
 
+StepQuantization for_samples(StepQuantization s, DType type) {
+    if (!dtype_is_float(type) && s.step < 1) s.rdo = 0;
+    return s;
+}
+
 float factor_step(std::uint8_t exponent) { return std::exp2(-float(exponent) / 4.f); }
 
 namespace {
@@ -35,7 +40,8 @@ double code_bits(std::int32_t c) {
 }  // namespace
 
 QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& s) {
-    if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5))
+    if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5) ||
+        !(s.rdo >= 0 && std::isfinite(s.rdo)))
         throw InvalidArgument("quantization step " + std::to_string(s.step) + ": need a finite step > 0");
     const Shape full = model.core.shape();
     if (full.order() != 3) throw InvalidArgument("step quantization needs an order-3 model");
@@ -106,6 +112,39 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
                 --r[n];
                 dropped = true;
             }
+        }
+    }
+    // Rate–distortion optimized codes (optimize_core_codes) inside the ranks kept, then the
+    // trailing slices that were left all zero go too (their factor columns cost bits).
+    if (s.rdo > 0) {
+        QuantizedTucker box;
+        box.ranks = {std::uint32_t(r[0]), std::uint32_t(r[1]), std::uint32_t(r[2])};
+        box.core.resize(box.core_size());
+        std::vector<double> scaled(box.core.size());
+        for (std::size_t k = 0; k < r[2]; ++k)
+            for (std::size_t j = 0; j < r[1]; ++j)
+                for (std::size_t i = 0; i < r[0]; ++i) {
+                    const std::size_t in_box = i + r[0] * (j + r[1] * k);
+                    box.core[in_box] = codes[at(i, j, k)];
+                    scaled[in_box] = double(b[at(i, j, k)]) * inverse;
+                }
+        optimize_core_codes(box, scaled, s.rdo * std::log(2.0) / 6.0);
+        for (std::size_t k = 0; k < r[2]; ++k)
+            for (std::size_t j = 0; j < r[1]; ++j)
+                for (std::size_t i = 0; i < r[0]; ++i) codes[at(i, j, k)] = box.core[i + r[0] * (j + r[1] * k)];
+        const auto slice_is_zero = [&](std::size_t n, std::size_t index) {
+            std::array<std::size_t, 3> lo{0, 0, 0}, hi = r;
+            lo[n] = index, hi[n] = index + 1;
+            for (std::size_t k = lo[2]; k < hi[2]; ++k)
+                for (std::size_t j = lo[1]; j < hi[1]; ++j)
+                    for (std::size_t i = lo[0]; i < hi[0]; ++i)
+                        if (codes[at(i, j, k)] != 0) return false;
+            return true;
+        };
+        for (bool dropped = true; dropped;) {
+            dropped = false;
+            for (std::size_t n = 0; n < 3; ++n)
+                while (r[n] > 1 && slice_is_zero(n, r[n] - 1)) --r[n], dropped = true;
         }
     }
     bool any_left = false;

@@ -141,6 +141,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         b.inner = kCodedBrickEdge - 2 * b.border;  // as `tamr compress --step`
         b.step.step = o.coded_steps[i] * span;
         b.step.deadzone = 0.1;
+        b.step.rdo = 1;
         stored("tamr-bricked-coded", i, b, build_bricked);
         points.back().param = fmt::format("{}", o.coded_steps[i]);
     }
@@ -158,6 +159,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         b.lod_ranks = {static_cast<std::uint32_t>(b.rank)};
         b.step.step = o.global_coded_steps[i] * span;
         b.step.deadzone = 0.1;
+        b.step.rdo = 1;
         stored("tamr-global-coded", i, b, build_global);
         points.back().param = fmt::format("{}", o.global_coded_steps[i]);
     }

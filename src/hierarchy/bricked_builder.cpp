@@ -347,6 +347,7 @@ private:
         for (float v : block.values()) squares += (double(v) - mean) * (double(v) - mean);
         StepQuantization quantization = options_.step;
         quantization.step *= std::pow(options_.level_step_growth, double(id.level));
+        quantization = for_samples(quantization, source_.info().dtype);
         const double step = quantization.step;
         if (squares / n <= step * step / 12) return false;
         Stopwatch watch;
@@ -561,7 +562,8 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
     if (std::isnan(o.step.step) || o.step.step < 0)
         throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
     if (coded && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) ||
-                  !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
+                  !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5) ||
+                  !(o.step.rdo >= 0 && std::isfinite(o.step.rdo))))
         throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
     if (!coded && (o.rank < 1 || o.rank > octree.brick_size()))
         throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree.brick_size()) +

@@ -826,6 +826,7 @@ private:
         const bool coded = options_.step.step > 0;
         StepQuantization quantization = options_.step;
         quantization.step *= std::pow(options_.level_step_growth, double(level));
+        quantization = for_samples(quantization, source_.info().dtype);
         // The rate–distortion mode projects the decomposed (inner) rows only, on bases
         // orthonormal over them (GlobalBasesOptions::inner_rows; docs/decisions.md, "Coded
         // borders"); the fixed-rank mode the whole block.

@@ -148,6 +148,9 @@ TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     o.deadzone = 0.2;  // a tuning of the rate–distortion mode without it
     refused(o);
     o = {};
+    o.rdo = 0;  // the same
+    refused(o);
+    o = {};
     o.lod_ranks = {4};  // model 2 only
     refused(o);
     o = {};

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <string>
 #include <vector>
@@ -117,6 +118,60 @@ TEST(CoefficientCoder, CodedBitsAddUpToTheStreamAndSplitByPart) {
         EXPECT_EQ(o.core_zeros, b.core_zeros) << name(c);
         EXPECT_EQ(o.core_values, b.core_values) << name(c);
         EXPECT_LT(o.factor_values, b.factor_values) << name(c);
+    }
+}
+
+// A core as the step quantizer sees it, in units of the step: magnitudes falling off with
+// i + j + k (a Laplacian of scale 8 at the corner), so that many codes sit near a rounding edge.
+std::vector<double> decaying_core(const Ranks& r, std::uint64_t seed) {
+    std::mt19937_64 engine(seed);
+    std::exponential_distribution<double> laplace(1.0);
+    std::vector<double> y(std::size_t(r[0]) * r[1] * r[2]);
+    for (std::size_t k = 0; k < r[2]; ++k)
+        for (std::size_t j = 0; j < r[1]; ++j)
+            for (std::size_t i = 0; i < r[0]; ++i) {
+                const double scale = 8.0 / (1.0 + 0.5 * double(i + j + k));
+                y[i + r[0] * (j + r[1] * k)] = (engine() % 2 ? 1 : -1) * scale * laplace(engine);
+            }
+    return y;
+}
+
+// (|y| - |c|)² summed, and lambda times the core's coded bits: what optimize_core_codes lowers.
+double rate_distortion_cost(const QuantizedTucker& q, const std::vector<double>& y, double lambda) {
+    double squared = 0;
+    for (std::size_t i = 0; i < y.size(); ++i) squared += (std::fabs(y[i]) - std::abs(q.core[i])) * (std::fabs(y[i]) - std::abs(q.core[i]));
+    const CodedBits b = coded_bits(q);
+    return squared + lambda * (b.core_zeros + b.core_values);
+}
+
+TEST(CoefficientCoder, OptimizedCoreCodesLowerTheErrorPlusWeightedBits) {
+    for (std::uint64_t seed : {1, 2, 3}) {
+        const Ranks r{12, 10, 9};
+        const std::vector<double> y = decaying_core(r, seed);
+        QuantizedTucker rounded;
+        rounded.ranks = r;
+        rounded.allocate();
+        for (std::size_t i = 0; i < y.size(); ++i) rounded.core[i] = static_cast<std::int32_t>(std::lround(y[i]));
+        QuantizedTucker same = rounded;
+        optimize_core_codes(same, y, 0);
+        EXPECT_EQ(same.core, rounded.core) << "seed " << seed << ": lambda 0 keeps the rounded codes";
+        std::size_t previous_bytes = encode_coefficients(rounded).size();
+        for (double lambda : {0.06, 0.12, 0.5}) {
+            QuantizedTucker q = rounded;
+            optimize_core_codes(q, y, lambda);
+            std::size_t moved = 0;
+            for (std::size_t i = 0; i < y.size(); ++i) {
+                const std::int32_t c = q.core[i], was = rounded.core[i];
+                ASSERT_TRUE(c == was || c == 0 || c == was - (was > 0 ? 1 : -1)) << "seed " << seed << ", entry " << i;
+                moved += c != was;
+            }
+            EXPECT_GT(moved, 0u) << "seed " << seed << ", lambda " << lambda;
+            EXPECT_LT(rate_distortion_cost(q, y, lambda), rate_distortion_cost(rounded, y, lambda)) << "seed " << seed << ", lambda " << lambda;
+            const auto bytes = encode_coefficients(q);
+            EXPECT_LT(bytes.size(), previous_bytes) << "seed " << seed << ", lambda " << lambda << ": a larger weight, fewer bits";
+            previous_bytes = bytes.size();
+            EXPECT_TRUE(same_codes(decode(bytes, q, std::size_t(-1)), q)) << "seed " << seed;
+        }
     }
 }
 

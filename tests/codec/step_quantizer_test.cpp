@@ -214,6 +214,63 @@ TEST(StepQuantizer, StepsThatAreNotFiniteAndPositiveOrTooFineAreRejected) {
     EXPECT_THROW(quantize_with_step(model, {0.1, 0.0, 0}), InvalidArgument);
     EXPECT_THROW(quantize_with_step(model, {0.1, 1, 0.5}), InvalidArgument);
     EXPECT_THROW(quantize_with_step(model, {0.1, 1, -0.1}), InvalidArgument);
+    EXPECT_THROW(quantize_with_step(model, {0.1, 1, 0, -1}), InvalidArgument);
+    EXPECT_THROW(quantize_with_step(model, {0.1, 1, 0, std::nan("")}), InvalidArgument);
+}
+
+TEST(StepQuantizer, OptimizedCodesMoveTowardZeroSpendFewerBitsAndTheirTrailingSlicesGo) {
+    // With rdo, a code inside the ranks is the rounded one, one step nearer zero, or zero; each
+    // mode still ends at a non-zero slice (an all-zero trailing slice goes); and the stream is
+    // smaller for a larger error, the trade optimize_core_codes makes.
+    for (double step : {0.05, 0.5, 2.0}) {
+        const TuckerModel<float> model = full_rank_hosvd(smooth_brick(8));
+        const QuantizedTucker rounded = quantize_with_step(model, {step, 1, 0});
+        const QuantizedTucker optimized = quantize_with_step(model, {step, 1, 0, 1});
+        const auto& r = optimized.ranks;
+        std::array<bool, 3> last_slice_used{false, false, false};
+        std::size_t moved = 0;
+        for (std::size_t k = 0; k < r[2]; ++k)
+            for (std::size_t j = 0; j < r[1]; ++j)
+                for (std::size_t i = 0; i < r[0]; ++i) {
+                    const double x = model.core(i, j, k);
+                    const double want = std::copysign(std::floor(std::fabs(x) / step + 0.5), x);
+                    const std::int32_t c = optimized.core[i + r[0] * (j + std::size_t(r[1]) * k)];
+                    ASSERT_TRUE(c == want || c == 0 || double(c) == want - std::copysign(1.0, want))
+                        << "step " << step << ", " << i << "," << j << "," << k << ": " << c << " for " << want;
+                    moved += double(c) != want;
+                    if (c != 0) {
+                        last_slice_used[0] |= i + 1 == r[0];
+                        last_slice_used[1] |= j + 1 == r[1];
+                        last_slice_used[2] |= k + 1 == r[2];
+                    }
+                }
+        EXPECT_GT(moved, 0u) << "step " << step;
+        EXPECT_EQ(last_slice_used, (std::array<bool, 3>{true, true, true})) << "step " << step;
+        for (std::size_t n = 0; n < 3; ++n) EXPECT_LE(r[n], rounded.ranks[n]) << "step " << step << ", mode " << n;
+        EXPECT_LT(encode_coefficients(optimized).size(), encode_coefficients(rounded).size()) << "step " << step;
+        // The core's error (the brick's, but for the factors' own rounding) grows.
+        const auto core_error = [&](const QuantizedTucker& q) {
+            double sum = 0;
+            for (std::size_t k = 0; k < 16; ++k)
+                for (std::size_t j = 0; j < 16; ++j)
+                    for (std::size_t i = 0; i < 16; ++i) {
+                        const bool kept = i < q.ranks[0] && j < q.ranks[1] && k < q.ranks[2];
+                        const double c = kept ? q.core[i + q.ranks[0] * (j + std::size_t(q.ranks[1]) * k)] * step : 0.0;
+                        sum += (c - model.core(i, j, k)) * (c - model.core(i, j, k));
+                    }
+            return sum;
+        };
+        EXPECT_GT(core_error(optimized), core_error(rounded)) << "step " << step;
+    }
+}
+
+TEST(StepQuantizer, IntegerSamplesBelowOneUnitOfStepAreOnlyRounded) {
+    const StepQuantization s{0.5, 1, 0.1, 1};
+    EXPECT_EQ(for_samples(s, DType::u8).rdo, 0);
+    EXPECT_EQ(for_samples(s, DType::i16).rdo, 0);
+    EXPECT_EQ(for_samples(s, DType::f32).rdo, 1);
+    EXPECT_EQ(for_samples({2.0, 1, 0.1, 1}, DType::u16).rdo, 1);
+    EXPECT_EQ(for_samples(s, DType::u8).step, 0.5);
 }
 
 }  // namespace

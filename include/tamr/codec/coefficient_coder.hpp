@@ -45,6 +45,13 @@ struct CodedBits {
 };
 CodedBits coded_bits(const QuantizedTucker& q);
 
+/// Rate–distortion optimized core codes: in coding order, each non-zero code may move one step
+/// toward zero, or to zero, where that lowers (|y| - |code|)² + lambda · bits, the bits read
+/// from the coder's own adaptive models at that point of the stream (the models then adapt to
+/// the code chosen, as the encoder's will). `scaled` holds the core coefficients divided by the
+/// step, in q.core's layout. Greedy: a choice's effect on later contexts is not weighed.
+void optimize_core_codes(QuantizedTucker& q, std::span<const double> scaled, double lambda);
+
 /// Decodes shells [0, shells) of a stream written for q's dims and ranks (q.allocate()d here;
 /// the shells not decoded stay zero). Throws FormatError naming `what` when the stream is
 /// corrupt or truncated (a full decode must consume it exactly).

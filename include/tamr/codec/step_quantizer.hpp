@@ -11,6 +11,7 @@
 #include <cstdint>
 
 #include "tamr/codec/coefficient_coder.hpp"
+#include "tamr/core/dtype.hpp"
 #include "tamr/tucker/tucker_model.hpp"
 
 namespace tamr {
@@ -19,7 +20,15 @@ struct StepQuantization {
     double step = 0;          ///< core step, in the volume's units; > 0 (0: not set)
     double factor_scale = 1;  ///< a factor column's step is factor_scale · step / ‖its core slice‖
     double deadzone = 0;      ///< codes round |x|/step - deadzone: 0 is plain rounding
+    /// Rate–distortion optimized codes (optimize_core_codes) at λ = rdo · (ln 2 / 6) · step² per
+    /// bit, the slope of uniform quantization; 0: codes are only rounded.
+    double rdo = 0;
 };
+
+/// `s` as a build applies it to samples of `type`: no rate–distortion optimized codes at a step
+/// below one unit of an integer type, where rounding to the type takes away most of the error
+/// the codes would trade for bits (docs/decisions.md, "Rate–distortion optimized codes").
+StepQuantization for_samples(StepQuantization s, DType type);
 
 /// The step of a factor column with exponent e: 2^(-e/4).
 float factor_step(std::uint8_t exponent);
