@@ -11,6 +11,7 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -183,13 +184,13 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
         case 1: {  // an index entry field
             const std::uint64_t count = c.brick_count();
             if (count == 0 || !c.index_inside()) break;
-            const std::size_t e = c.entry(rng() % count);
+            const std::uint64_t e = rng() % count;
             static const std::size_t u32_fields[] = {0, 4, 8, 12, 16, 20};
             switch (rng() % 4) {
-                case 0: put_interesting<std::uint32_t>(c, e + u32_fields[rng() % std::size(u32_fields)], rng); break;
-                case 1: put_interesting<std::uint64_t>(c, e + (rng() % 2 ? 24 : 32), rng); break;
-                case 2: put_interesting<float>(c, e + 40, rng); break;
-                default: put_interesting<float>(c, e + 56 + 4 * (rng() % 8), rng);
+                case 0: c.entry_put(e, u32_fields[rng() % std::size(u32_fields)], interesting<std::uint32_t>(rng)); break;
+                case 1: c.entry_put(e, rng() % 2 ? 24 : 32, interesting<std::uint64_t>(rng)); break;
+                case 2: c.entry_put(e, 40, interesting<float>(rng)); break;
+                default: c.entry_put(e, 56 + 4 * (rng() % 8), interesting<float>(rng));
             }
             break;
         }
@@ -206,8 +207,7 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
             if (count == 0 || !c.index_inside()) break;
             const std::uint64_t id = rng() % count;
             if (c.constant(id)) break;
-            const std::size_t e = c.entry(id);
-            const auto offset = c.get<std::uint64_t>(e + ContainerBytes::kEntryOffset), bytes = c.get<std::uint64_t>(e + ContainerBytes::kEntrySize);
+            const auto offset = c.entry_get<std::uint64_t>(id, ContainerBytes::kEntryOffset), bytes = c.entry_get<std::uint64_t>(id, ContainerBytes::kEntrySize);
             if (bytes < 4 || offset > size || bytes > size - offset) break;
             if (rng() % 3 == 0) {
                 c.bytes[static_cast<std::size_t>(offset + rng() % bytes)] ^= static_cast<char>(1 + rng() % 255);
@@ -234,10 +234,10 @@ void write_regressions(const std::filesystem::path& dir) {
     const std::string model1 = read_file(scratch.string() + ".tamr"), model2 = read_file(scratch.string() + "_global.tamr");
     std::filesystem::remove(scratch.string() + ".tamr");
     std::filesystem::remove(scratch.string() + "_global.tamr");
-    auto first_payload = [](const ContainerBytes& c) {
+    auto first_payload = [](ContainerBytes& c) {
         for (std::uint64_t id = 0; id < c.brick_count(); ++id)
-            if (!c.constant(id)) return c.entry(id);
-        return c.entry(0);
+            if (!c.constant(id)) return id;
+        return std::uint64_t{0};
     };
     const auto make = [&](const std::string& name, const std::string& seed, auto edit) {
         ContainerBytes c{seed};
@@ -252,11 +252,11 @@ void write_regressions(const std::filesystem::path& dir) {
     make("issue16-lod-rank-100000.tamr", model2, [](ContainerBytes& c) { c.put(ContainerBytes::kLodRanks + 4, std::uint32_t{100000}); });
     make("issue16-border-0.tamr", model1, [](ContainerBytes& c) { c.put(ContainerBytes::kBorder, std::uint32_t{0}); });
     make("issue16-payload-1-byte.tamr", model1,
-         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntrySize, std::uint64_t{1}); });
+         [&](ContainerBytes& c) { c.entry_put(first_payload(c), ContainerBytes::kEntrySize, std::uint64_t{1}); });
     make("issue16-entry-rank-differs.tamr", model1,
-         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntryRank, std::uint32_t{3}); });
+         [&](ContainerBytes& c) { c.entry_put(first_payload(c), ContainerBytes::kEntryRank, std::uint32_t{3}); });
     make("issue16-entry-rank-differs-global.tamr", model2,
-         [&](ContainerBytes& c) { c.put(first_payload(c) + ContainerBytes::kEntryRank, std::uint32_t{3}); });
+         [&](ContainerBytes& c) { c.entry_put(first_payload(c), ContainerBytes::kEntryRank, std::uint32_t{3}); });
     make("issue16-bases-1e30.tamr", model2, [](ContainerBytes& c) {
         c.put(static_cast<std::size_t>(c.get<std::uint64_t>(ContainerBytes::kBasesOffset)) + 32, 1e30f);
     });
@@ -274,9 +274,10 @@ extern "C" std::size_t LLVMFuzzerCustomMutator(std::uint8_t* data, std::size_t s
         return LLVMFuzzerMutate(data, size, max_size);
     ContainerBytes c{std::string(reinterpret_cast<const char*>(data), size)};
     for (int edits = 1 + int(rng() % 3); edits > 0; --edits) edit_container(c, rng);
-    c.reseal();
-    std::memcpy(data, c.bytes.data(), size);
-    return size;
+    c.reseal();  // the index may change size (zstd): the file with it
+    const std::size_t n = std::min(c.bytes.size(), max_size);
+    std::memcpy(data, c.bytes.data(), n);
+    return n;
 }
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {

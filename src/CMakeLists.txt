@@ -66,7 +66,7 @@ find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
 tamr_add_module(store
   SOURCES store/container.cpp store/build_header.cpp store/payload_check.cpp store/distributed_writer.cpp
   DEPENDS tamr::hierarchy
-  PRIVATE_DEPENDS ${XXHASH_LIBRARY})
+  PRIVATE_DEPENDS ${XXHASH_LIBRARY} PkgConfig::ZSTD)
 
 tamr_add_module(decode
   SOURCES decode/extract.cpp decode/brick_decoder.cpp decode/brick_cache.cpp

@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 #include <xxhash.h>
+#include <zstd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -30,8 +31,11 @@ namespace {
 
 constexpr char kMagic[8] = {'T', 'A', 'M', 'R', 'C', 'O', 'N', '\n'};
 constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
-// Version 2 adds the core step of coded containers (offset 220); version 1 files still open.
-constexpr std::uint32_t kVersion = 2;
+// Version 2 adds the core step of coded containers (offset 220); version 3 stores the brick
+// index zstd-compressed (its 96-byte entries are mostly zeros and implied fields: 96 bytes a
+// brick were 2–3.5% of a 1 bit/voxel file). Versions 1 and 2 still open.
+constexpr std::uint32_t kVersion = 3;
+constexpr int kIndexZstdLevel = 9;
 constexpr std::size_t kHeaderBytes = kContainerHeaderBytes;
 constexpr std::size_t kEntryBytes = 96;
 constexpr std::size_t kFooterBytes = 16;
@@ -51,6 +55,7 @@ public:
     unsigned char* data() { return data_.data(); }
     std::size_t size() const { return data_.size(); }
     const std::vector<unsigned char>& vector() const { return data_; }
+    void resize(std::size_t size) { data_.resize(size); }
 
 private:
     std::vector<unsigned char> data_;
@@ -295,8 +300,12 @@ void ContainerWriter::finish() {
     for (std::size_t i = 0; i < present_.size(); ++i)
         if (!present_[i]) throw InvalidArgument("container: brick " + std::to_string(i) + " was never added");
     const std::uint64_t payload_end = end_;
-    Bytes index(entries_.size() * kEntryBytes);
-    for (std::size_t i = 0; i < entries_.size(); ++i) encode_entry(entries_[i], index.data() + i * kEntryBytes);
+    Bytes entries(entries_.size() * kEntryBytes);
+    for (std::size_t i = 0; i < entries_.size(); ++i) encode_entry(entries_[i], entries.data() + i * kEntryBytes);
+    Bytes index(ZSTD_compressBound(entries.size()));
+    const std::size_t packed = ZSTD_compress(index.data(), index.size(), entries.data(), entries.size(), kIndexZstdLevel);
+    if (ZSTD_isError(packed)) throw IoError(path_.string() + ": compressing the brick index: " + ZSTD_getErrorName(packed));
+    index.resize(packed);
     const std::uint64_t index_offset = payload_end;
     write_at(index_offset, index.data(), index.size());
     const std::uint64_t bases_offset = index_offset + index.size();
@@ -408,8 +417,8 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     }
     if (get<std::uint64_t>(map, field::header_checksum) != hash(map, field::header_checksum)) fail("header checksum mismatch: the header is corrupt");
     const auto version = get<std::uint32_t>(map, field::version);
-    if (version != 1 && version != kVersion)
-        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 and 2 (a newer tamr wrote it)");
+    if (version < 1 || version > kVersion)
+        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 to 3 (a newer tamr wrote it)");
     if (get<std::uint32_t>(map, field::header_bytes) != kHeaderBytes) fail("unexpected header size");
     if (get<std::uint64_t>(map, field::file_size) != size)
         fail("file has " + std::to_string(size) + " bytes, its header says " + std::to_string(get<std::uint64_t>(map, field::file_size)) +
@@ -462,16 +471,29 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     const auto payload_offset = get<std::uint64_t>(map, field::payload_offset), payload_bytes = get<std::uint64_t>(map, field::payload_bytes);
     const auto bases_offset = get<std::uint64_t>(map, field::bases_offset), bases_bytes = get<std::uint64_t>(map, field::bases_bytes);
     auto inside = [&](std::uint64_t offset, std::uint64_t bytes) { return offset <= size && bytes <= size - offset; };
-    if (index_bytes != count * kEntryBytes || !inside(index_offset, index_bytes)) fail("brick index outside the file");
+    // Versions 1 and 2 store the index as it is, version 3 zstd-compressed.
+    if ((version < 3 && index_bytes != count * kEntryBytes) || !inside(index_offset, index_bytes)) fail("brick index outside the file");
     if (payload_offset != kHeaderBytes || !inside(payload_offset, payload_bytes) || payload_offset + payload_bytes > index_offset)
         fail("payload region outside the file");
     if (!inside(bases_offset, bases_bytes) || bases_offset < index_offset + index_bytes) fail("bases section outside the file");
     if (get<std::uint64_t>(map, field::index_checksum) != hash(map + index_offset, index_bytes)) fail("brick index checksum mismatch");
+    const unsigned char* index = map + index_offset;
+    std::vector<unsigned char> unpacked;
+    if (version >= 3) {
+        // The frame must say it holds exactly the entries (checked before allocating them).
+        const unsigned long long content = ZSTD_getFrameContentSize(index, index_bytes);
+        if (content != count * kEntryBytes)
+            fail("brick index does not hold " + std::to_string(count) + " entries (corrupt zstd frame)");
+        unpacked.resize(count * kEntryBytes);
+        const std::size_t n = ZSTD_decompress(unpacked.data(), unpacked.size(), index, index_bytes);
+        if (ZSTD_isError(n) || n != unpacked.size()) fail("corrupt brick index (zstd)");
+        index = unpacked.data();
+    }
 
     std::shared_ptr<ContainerReader> reader(new ContainerReader(name, h, octree));
     reader->entries_.reserve(count);
     for (std::uint64_t i = 0; i < count; ++i) {
-        BrickEntry e = decode_entry(map + index_offset + i * kEntryBytes);
+        BrickEntry e = decode_entry(index + i * kEntryBytes);
         const std::string where = "brick " + std::to_string(i);
         if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
         if (e.flags & ~BrickEntry::kConstant) fail(where + ": unknown flags");

@@ -66,7 +66,7 @@ void expect_refused(const test::TempDir& dir, const std::filesystem::path& file,
     }
 }
 
-std::uint64_t first_payload_brick(const test::ContainerBytes& c) {
+std::uint64_t first_payload_brick(test::ContainerBytes& c) {
     for (std::uint64_t id = 0; id < c.brick_count(); ++id)
         if (!c.constant(id)) return id;
     return 0;
@@ -101,9 +101,9 @@ TEST(HostileContainer, EntryRankAboveTheHeaderAndTinyPayloadsAreRefused) {
     test::TempDir dir;
     const auto path = bricked(dir)->name();
     for (const std::uint32_t bad : {0u, 7u, 100000u})
-        expect_refused(dir, path, [&](Bytes& c) { c.put(c.entry(first_payload_brick(c)) + Bytes::kEntryRank, bad); },
+        expect_refused(dir, path, [&](Bytes& c) { c.entry_put(first_payload_brick(c), Bytes::kEntryRank, bad); },
                        "outside [1, 6]");
-    expect_refused(dir, path, [](Bytes& c) { c.put(c.entry(first_payload_brick(c)) + Bytes::kEntrySize, std::uint64_t{1}); },
+    expect_refused(dir, path, [](Bytes& c) { c.entry_put(first_payload_brick(c), Bytes::kEntrySize, std::uint64_t{1}); },
                    "shorter than");
 }
 
@@ -130,7 +130,7 @@ TEST(HostileContainer, EveryBuiltBrickFitsItsEntryAndAnotherRankIsRefused) {
         // its payload no longer fits the entry (once it extracted other voxels with exit 0).
         Bytes c{test::read_bytes(reader->name())};
         const std::uint64_t id = first_payload_brick(c);
-        c.put(c.entry(id) + Bytes::kEntryRank, reader->entry(id).rank - 1);
+        c.entry_put(id, Bytes::kEntryRank, reader->entry(id).rank - 1);
         c.reseal();
         test::write_bytes(dir / "rank.tamr", c.bytes);
         const auto edited = ContainerReader::open(dir / "rank.tamr");
@@ -205,6 +205,46 @@ TEST(ContainerWriter, AnExistingFileIsNeverOpenedAsTheTemporaryFile) {
     EXPECT_EQ(ContainerReader::open(dir / "k.tamr")->entry(0).constant, 3.f);
 }
 
+TEST(ContainerVersions, TheIndexIsStoredCompressedAndAVersionTwoIndexStillOpens) {
+    // Version 3 stores the index zstd-compressed; the same container as version 2, its 96-byte
+    // entries as they are (the bases after them move), opens with the same entries and voxels.
+    test::TempDir dir;
+    for (const auto& reader : {bricked(dir), global(dir)}) {
+        test::ContainerBytes c{test::read_bytes(reader->name())};
+        const auto count = reader->brick_count();
+        EXPECT_EQ(c.get<std::uint32_t>(Bytes::kVersion), 3u);
+        EXPECT_LT(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes / 3) << reader->name();
+        ASSERT_EQ(c.brick_count(), count);
+        c.put(Bytes::kVersion, std::uint32_t{2});
+        c.reseal();
+        EXPECT_EQ(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes);
+        test::write_bytes(dir / "v2.tamr", c.bytes);
+        const auto old = ContainerReader::open(dir / "v2.tamr");
+        for (std::uint64_t id = 0; id < count; ++id) {
+            const BrickEntry &a = reader->entry(id), &b = old->entry(id);
+            ASSERT_TRUE(a.brick == b.brick && a.flags == b.flags && a.rank == b.rank && a.offset == b.offset && a.size == b.size &&
+                        a.constant == b.constant && a.checksum == b.checksum && a.lod_errors == b.lod_errors)
+                << reader->name() << ", brick " << id;
+        }
+        const Tensor<float> expected = extract_region(*reader, ExtractRequest{}), back = extract_region(*old, ExtractRequest{});
+        ASSERT_EQ(back.numel(), expected.numel());
+        for (std::size_t i = 0; i < back.numel(); ++i) ASSERT_EQ(back.data()[i], expected.data()[i]) << reader->name() << ", voxel " << i;
+    }
+}
+
+TEST(ContainerVersions, ACompressedIndexThatIsCorruptOrHoldsOtherEntriesIsRefused) {
+    test::TempDir dir;
+    const auto path = bricked(dir)->name();
+    // Bytes that are no zstd frame (behind a valid index checksum).
+    expect_refused(dir, path, [](Bytes& c) {
+        const auto at = static_cast<std::size_t>(c.get<std::uint64_t>(Bytes::kIndexOffset));
+        for (std::size_t i = 0; i < 8; ++i) c.bytes[at + i] = char(0x5a);
+        c.entries_.clear();  // nothing to write back: the garbage stays
+    }, "corrupt zstd frame");
+    // A frame of one entry fewer than the octree's bricks.
+    expect_refused(dir, path, [](Bytes& c) { c.entries().resize(c.entries().size() - Bytes::kEntryBytes); }, "does not hold");
+}
+
 TEST(ContainerVersions, AVersionOneFileStillOpensAndAVersionOneCodedOneIsRefused) {
     // Version 2 added the core step (offset 220) and coded payloads; a version-1 file has
     // neither, and decodes as before.
@@ -212,6 +252,7 @@ TEST(ContainerVersions, AVersionOneFileStillOpensAndAVersionOneCodedOneIsRefused
     const auto reader = bricked(dir);
     const Tensor<float> expected = extract_region(*reader, ExtractRequest{});
     test::ContainerBytes c{test::read_bytes(dir / "m1.tamr")};
+    c.entries();  // read as written (zstd), stored as version 1 does
     c.put(8, std::uint32_t{1});
     c.reseal();
     test::write_bytes(dir / "v1.tamr", c.bytes);
