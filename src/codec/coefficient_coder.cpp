@@ -104,6 +104,43 @@ namespace {
 
 enum Part : std::size_t { kFactorSteps, kFactorValues, kCoreZeros, kCoreValues };
 
+// One factor column: its step exponent as the difference to the mode's previous one, the
+// predictor (values or row differences, whichever the cost proxy prefers) and the residuals.
+template <class Encoder, class Mark>
+void encode_column(Encoder& enc, Models& models, const std::int32_t* column, std::size_t rows, int exponent, int& previous_exponent,
+                   Mark&& mark) {
+    mark(kFactorSteps);
+    encode_integer(enc, models.exponent, exponent - previous_exponent);
+    previous_exponent = exponent;
+    const bool delta = column_cost(column, rows, true) < column_cost(column, rows, false);
+    enc.encode(models.predictor, delta);
+    mark(kFactorValues);
+    std::uint64_t last = 0;
+    for (std::size_t row = 0; row < rows; ++row) {
+        const std::int64_t v = delta && row ? std::int64_t(column[row]) - column[row - 1] : column[row];
+        assert(std::llabs(v) <= 2 * kMaxCoefficientCode);
+        encode_integer(enc, models.factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], v);
+        last = std::uint64_t(std::llabs(v));
+    }
+}
+
+std::uint8_t decode_column(RangeDecoder& dec, Models& models, std::int32_t* column, std::size_t rows, int& previous_exponent,
+                           const std::string& what) {
+    const std::int64_t e = std::int64_t(previous_exponent) + decode_integer(dec, models.exponent, what);
+    if (e < 0 || e > 255) throw FormatError(what + ": factor step exponent " + std::to_string(e) + " outside [0, 255]");
+    previous_exponent = int(e);
+    const bool delta = dec.decode(models.predictor) != 0;
+    std::uint64_t last = 0;
+    for (std::size_t row = 0; row < rows; ++row) {
+        const std::int64_t v = decode_integer(dec, models.factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], what);
+        const std::int64_t value = delta && row ? column[row - 1] + v : v;
+        if (std::llabs(value) > kMaxCoefficientCode) throw FormatError(what + ": factor code out of range");
+        column[row] = static_cast<std::int32_t>(value);
+        last = std::uint64_t(std::llabs(v));
+    }
+    return static_cast<std::uint8_t>(e);
+}
+
 // The stream of all shells into `enc` (RangeEncoder, or BitCounter to see where the bits go);
 // `mark(part)` is told what the next number is.
 template <class Encoder, class Mark>
@@ -115,21 +152,8 @@ void encode_shells(Encoder& enc, const QuantizedTucker& q, Mark&& mark) {
     for (std::size_t m = 0; m < shells; ++m) {
         for (std::size_t n = 0; n < 3 && q.has_factors(); ++n) {
             if (m >= r[n]) continue;
-            const std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
-            const int e = q.factor_exponents[n][m];
-            mark(kFactorSteps);
-            encode_integer(enc, models->exponent, e - previous_exponent[n]);
-            previous_exponent[n] = e;
-            const bool delta = column_cost(column, q.dims[n], true) < column_cost(column, q.dims[n], false);
-            enc.encode(models->predictor, delta);
-            mark(kFactorValues);
-            std::uint64_t last = 0;
-            for (std::size_t row = 0; row < q.dims[n]; ++row) {
-                const std::int64_t v = delta && row ? std::int64_t(column[row]) - column[row - 1] : column[row];
-                assert(std::llabs(v) <= 2 * kMaxCoefficientCode);
-                encode_integer(enc, models->factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], v);
-                last = std::uint64_t(std::llabs(v));
-            }
+            encode_column(enc, *models, q.factors[n].data() + std::size_t(q.dims[n]) * m, q.dims[n], q.factor_exponents[n][m],
+                          previous_exponent[n], mark);
         }
         for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
             const std::int32_t v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
@@ -241,20 +265,8 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
     for (std::size_t m = 0; m < count; ++m) {
         for (std::size_t n = 0; n < 3 && q.has_factors(); ++n) {
             if (m >= r[n]) continue;
-            const std::int64_t e = std::int64_t(previous_exponent[n]) + decode_integer(dec, models->exponent, what);
-            if (e < 0 || e > 255) throw FormatError(what + ": factor step exponent " + std::to_string(e) + " outside [0, 255]");
-            q.factor_exponents[n][m] = static_cast<std::uint8_t>(e);
-            previous_exponent[n] = int(e);
-            const bool delta = dec.decode(models->predictor) != 0;
-            std::int32_t* column = q.factors[n].data() + std::size_t(q.dims[n]) * m;
-            std::uint64_t last = 0;
-            for (std::size_t row = 0; row < q.dims[n]; ++row) {
-                const std::int64_t v = decode_integer(dec, models->factor[(delta ? kResidualClasses : 0) + magnitude_class(last)], what);
-                const std::int64_t value = delta && row ? column[row - 1] + v : v;
-                if (std::llabs(value) > kMaxCoefficientCode) throw FormatError(what + ": factor code out of range");
-                column[row] = static_cast<std::int32_t>(value);
-                last = std::uint64_t(std::llabs(v));
-            }
+            q.factor_exponents[n][m] =
+                decode_column(dec, *models, q.factors[n].data() + std::size_t(q.dims[n]) * m, q.dims[n], previous_exponent[n], what);
         }
         for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
             std::int32_t& v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
@@ -265,6 +277,35 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
         if (dec.overran()) throw FormatError(what + ": coded coefficients are truncated or corrupt");
     }
     if (dec.overran() || (count == all && !dec.finished_exactly())) throw FormatError(what + ": coded coefficients are truncated or corrupt");
+}
+
+std::vector<unsigned char> encode_columns(std::span<const std::int32_t> codes, std::size_t rows,
+                                          std::span<const std::uint8_t> exponents) {
+    assert(codes.size() == rows * exponents.size());
+    auto models = std::make_unique<Models>();
+    RangeEncoder enc;
+    int previous_exponent = 0;
+    for (std::size_t c = 0; c < exponents.size(); ++c)
+        encode_column(enc, *models, codes.data() + rows * c, rows, exponents[c], previous_exponent, [](std::size_t) {});
+    return enc.finish();
+}
+
+void decode_columns(std::span<const unsigned char> bytes, std::size_t rows, std::size_t columns, std::vector<std::int32_t>& codes,
+                    std::vector<std::uint8_t>& exponents, const std::string& what) {
+    // As decode_coefficients: at most ~730 numbers per byte, checked before allocating.
+    if (std::uint64_t(rows + 1) * columns > 730 * std::uint64_t(bytes.size()) + 64)
+        throw FormatError(what + ": " + std::to_string(bytes.size()) + " coded bytes cannot hold " + std::to_string(columns) + " columns of " +
+                          std::to_string(rows) + " rows");
+    codes.assign(rows * columns, 0);
+    exponents.assign(columns, 0);
+    auto models = std::make_unique<Models>();
+    RangeDecoder dec(bytes);
+    int previous_exponent = 0;
+    for (std::size_t c = 0; c < columns; ++c) {
+        exponents[c] = decode_column(dec, *models, codes.data() + rows * c, rows, previous_exponent, what);
+        if (dec.overran()) break;
+    }
+    if (!dec.finished_exactly()) throw FormatError(what + ": coded columns are truncated or corrupt");
 }
 
 }  // namespace tamr

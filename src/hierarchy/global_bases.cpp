@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "tamr/codec/coefficient_coder.hpp"
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/tensor/lapack.hpp"
 
@@ -16,10 +18,15 @@ constexpr std::uint32_t kVersion = 1;           // every block float32
 constexpr std::uint32_t kQuantizedVersion = 2;  // blocks say their encoding
 constexpr std::uint32_t kInnerRowsVersion = 3;  // int16, columns orthonormal over the decomposed rows
 constexpr std::uint32_t kScaledVersion = 4;     // version 3 with two power-of-two scales per column
-constexpr std::uint32_t kFloat32 = 0, kInt16 = 1;
+constexpr std::uint32_t kCodedVersion = 5;      // version 3 with a step per column, codes entropy coded
+constexpr std::uint32_t kFloat32 = 0, kInt16 = 1, kCoded = 2;
 constexpr float kInt16Scale = 32767.f;
 constexpr std::size_t kHeaderBytes = 16, kBlockHeaderBytes = 16;
 constexpr int kMinExponent = -16, kMaxExponent = 24;
+// Coded bases (version 5): a column's step is this times the equal-slope one, step_L 2^L / s_j.
+// Measured (docs/decisions.md, "Model-2 bases coded at their columns' steps"): 0.1 was best on
+// the CTs, 0.02 on the dental volume; 0.05 is within 0.25 dB of the best on each.
+constexpr double kCodedStepScale = 0.05;
 // Damping of the border rows' least-squares extension, relative to the block's largest singular
 // value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Model-2 border rows on their
 // own scale").
@@ -132,6 +139,7 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                 const std::size_t keep = std::min(b - a, cols);
                 const double lambda = kExtensionDamping * (svd.s.empty() ? 0.0 : svd.s[0]);
                 RowBlock block;
+                block.weights.assign(svd.s.begin(), svd.s.begin() + std::ptrdiff_t(keep));
                 block.first = static_cast<std::uint32_t>(begin);
                 block.decomposed = {static_cast<std::uint32_t>(a - begin), static_cast<std::uint32_t>(b - begin)};
                 block.basis = Tensor<float>(Shape{rows, keep}, uninitialized);
@@ -178,6 +186,7 @@ void GlobalBases::make_decode_factors(const Octree& octree) {
 }
 
 std::size_t GlobalBases::bytes() const {
+    if (coded_) return serialize().size();  // the coded length is the coder's
     std::size_t total = kHeaderBytes;
     for (const auto& level : levels_)
         for (const auto& mode : level)
@@ -206,12 +215,60 @@ void GlobalBases::quantize(const Octree& octree) {
     make_decode_factors(octree);
 }
 
+namespace {
+
+// A coded block's codes, column-major: its values over its column steps (exact: quantize_coded
+// made every value a multiple of its step).
+std::vector<std::int32_t> block_codes(const RowBlock& b) {
+    const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
+    std::vector<std::int32_t> codes(rows * cols);
+    for (std::size_t j = 0; j < cols; ++j) {
+        const double inverse = 1.0 / double(factor_step(b.steps[j]));
+        for (std::size_t r = 0; r < rows; ++r) codes[r + rows * j] = static_cast<std::int32_t>(std::lround(double(b.basis(r, j)) * inverse));
+    }
+    return codes;
+}
+
+}  // namespace
+
+void GlobalBases::quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale) {
+    if (!inner_rows_) throw Error("global bases: coded bases need inner-row bases");
+    if (!(step > 0) || !std::isfinite(step) || !(level_growth >= 1) || !(factor_scale > 0))
+        throw InvalidArgument("global bases: coded bases need a finite step > 0");
+    quantized_ = coded_ = true;
+    scaled_ = false;
+    for (std::size_t level = 0; level < levels_.size(); ++level)
+        for (auto& mode : levels_[level])
+            for (RowBlock& b : mode) {
+                const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
+                if (b.weights.size() != cols) throw Error("global bases: coded bases need the weights of their build");
+                const double level_step =
+                    kCodedStepScale * factor_scale * step * std::pow(level_growth, double(level)) * std::ldexp(1.0, int(level));
+                b.steps.assign(cols, 0);
+                for (std::size_t j = 0; j < cols; ++j) {
+                    // As model 1's factor columns: 2^(-e/4), e in [0, 116] (a column of weight 0
+                    // the coarsest step; e <= 116 keeps codes of values up to ~4 below 2^31).
+                    const double s = b.weights[j];
+                    const double e = s > 0 ? std::round(-4.0 * std::log2(level_step / s)) : 0.0;
+                    b.steps[j] = static_cast<std::uint8_t>(std::clamp(e, 0.0, 112.0));
+                    const double delta = double(factor_step(b.steps[j])), inverse = 1.0 / delta;
+                    for (std::size_t r = 0; r < rows; ++r) {
+                        if (!std::isfinite(b.basis(r, j))) throw Error("global bases: a non-finite basis value");
+                        const double code = std::clamp(std::nearbyint(double(b.basis(r, j)) * inverse), -double(kMaxCoefficientCode),
+                                                       double(kMaxCoefficientCode));
+                        b.basis(r, j) = static_cast<float>(code * delta);
+                    }
+                }
+            }
+    make_decode_factors(octree);
+}
+
 std::vector<unsigned char> GlobalBases::serialize() const {
     std::vector<unsigned char> out;
-    out.reserve(bytes());
+    if (!coded_) out.reserve(bytes());
     put(out, kMagic);
     if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored at 16 bits only");
-    put(out, scaled_ ? kScaledVersion : inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
+    put(out, coded_ ? kCodedVersion : scaled_ ? kScaledVersion : inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
     for (const auto& level : levels_)
@@ -220,8 +277,12 @@ std::vector<unsigned char> GlobalBases::serialize() const {
                 put(out, b.first);
                 put(out, static_cast<std::uint32_t>(b.basis.dim(0)));
                 put(out, static_cast<std::uint32_t>(b.basis.dim(1)));
-                put(out, quantized_ ? kInt16 : kFloat32);
-                if (quantized_) {
+                put(out, coded_ ? kCoded : quantized_ ? kInt16 : kFloat32);
+                if (coded_) {
+                    const std::vector<unsigned char> stream = encode_columns(block_codes(b), b.basis.dim(0), b.steps);
+                    put(out, static_cast<std::uint32_t>(stream.size()));
+                    out.insert(out.end(), stream.begin(), stream.end());
+                } else if (quantized_) {
                     const std::vector<int> e = block_exponents(b, scaled());
                     if (scaled())
                         for (const int x : e) put(out, static_cast<std::int8_t>(x));
@@ -250,8 +311,8 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
     };
     if (get("magic") != kMagic) fail("bad magic");
     const std::uint32_t version = get("version");
-    if (version < kVersion || version > kScaledVersion)
-        fail("unsupported version " + std::to_string(version) + " (this tamr reads 1 to 4)");
+    if (version < kVersion || version > kCodedVersion)
+        fail("unsupported version " + std::to_string(version) + " (this tamr reads 1 to 5)");
     const bool inner_rows = version >= kInnerRowsVersion;
     const std::uint32_t levels = get("level count");
     if (levels != octree.level_count())
@@ -268,7 +329,7 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                 const auto [begin, end] = block_rows(octree, level, n, i);
                 const std::uint32_t first = get("block first row"), rows = get("block rows"), cols = get("block columns");
                 const std::uint32_t encoding = get(version == kVersion ? "block padding" : "block encoding");
-                if (version == kVersion ? encoding != 0 : encoding != kInt16)
+                if (encoding != (version == kVersion ? 0 : version == kCodedVersion ? kCoded : kInt16))
                     fail(where + ": encoding " + std::to_string(encoding) + " in a version " + std::to_string(version) + " section");
                 if (first != begin || rows != end - begin)
                     fail(where + ": rows [" + std::to_string(first) + ", " + std::to_string(std::size_t(first) + rows) +
@@ -292,6 +353,25 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                     at += 2 * cols;
                 }
                 const std::size_t count = std::size_t(rows) * cols;
+                if (version == kCodedVersion) {
+                    if (bytes.size() - at < 4) fail(where + ": truncated at the coded length");
+                    std::uint32_t length;
+                    std::memcpy(&length, bytes.data() + at, 4);
+                    at += 4;
+                    if (bytes.size() - at < length) fail(where + ": truncated");
+                    std::vector<std::int32_t> codes;
+                    decode_columns(bytes.subspan(at, length), rows, cols, codes, b.steps, what + ": " + where);
+                    at += length;
+                    b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
+                    for (std::size_t j = 0; j < cols; ++j) {
+                        const double delta = double(factor_step(b.steps[j]));
+                        for (std::size_t r = 0; r < rows; ++r) b.basis(r, j) = static_cast<float>(double(codes[r + std::size_t(rows) * j]) * delta);
+                    }
+                    for (std::size_t k = 0; k < count; ++k)
+                        if (!std::isfinite(b.basis.data()[k])) fail(where + ": a non-finite value");
+                    bases.levels_[level][n].push_back(std::move(b));
+                    continue;
+                }
                 const std::size_t width = version == kVersion ? 4 : 2;
                 if ((bytes.size() - at) / width < count) fail(where + ": truncated");
                 b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
@@ -314,6 +394,7 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
     bases.quantized_ = version != kVersion;
     bases.inner_rows_ = inner_rows;
     bases.scaled_ = version == kScaledVersion;
+    bases.coded_ = version == kCodedVersion;
     bases.make_decode_factors(octree);
     return bases;
 }

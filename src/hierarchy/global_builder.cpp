@@ -13,6 +13,7 @@
 #include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "slice_ring.hpp"
+#include "tamr/tensor/lapack.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
@@ -357,9 +358,9 @@ private:
         GlobalBasesOptions o = options_.bases;
         o.inner_rows = options_.step.step > 0;  // the rate–distortion mode's cores hold inner voxels only
         GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, o);
-        // The rate–distortion mode stores the bases at 16 bits: quantized before any core is
-        // projected onto them, so cores and LOD errors are those of the bases decoded.
-        if (options_.step.step > 0) bases.quantize(octree_);
+        // The rate–distortion mode codes the bases at a step per column: quantized before any
+        // core is projected onto them, so cores and LOD errors are those of the bases decoded.
+        if (options_.step.step > 0) bases.quantize_coded(octree_, options_.step.step, options_.level_step_growth, options_.step.factor_scale);
         return bases;
     }
 
@@ -849,6 +850,17 @@ private:
                 out.resize(Shape{d[n][1] - d[n][0], basis.dim(1)});
                 for (std::size_t c = 0; c < basis.dim(1); ++c)
                     for (std::size_t r = d[n][0]; r < d[n][1]; ++r) out(r - d[n][0], c) = basis(r, c);
+                if (bases_.coded()) {
+                    // Coded bases are orthonormal only to within their columns' steps: the core
+                    // is the least-squares one, projected by the pseudo-inverse (its transpose
+                    // here, as multi_ttm takes the basis transposed), so that an error in a
+                    // column costs what its own coefficients weigh, not what the whole brick does.
+                    Tensor<double> q(out.shape(), uninitialized);
+                    for (std::size_t i = 0; i < q.numel(); ++i) q.data()[i] = out.data()[i];
+                    const Tensor<double> inverse = pseudo_inverse<double>(q.view());
+                    for (std::size_t c = 0; c < out.dim(1); ++c)
+                        for (std::size_t r = 0; r < out.dim(0); ++r) out(r, c) = static_cast<float>(inverse(c, r));
+                }
             }
             projected = &w.inner;
         }

@@ -19,6 +19,7 @@
 #include <mutex>
 #include <random>
 
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/temporary_file.hpp"
 #include "tamr/volume/volume_source.hpp"
@@ -174,7 +175,10 @@ void check_orthonormal_columns(const GlobalBases& bases, const Octree& octree, c
                 for (std::size_t column = 0; column < basis.dim(1); ++column) {
                     double norm = 0;
                     for (std::size_t row = from; row < to; ++row) norm += double(basis(row, column)) * basis(row, column);
-                    if (!(std::abs(norm - 1) <= 1e-3))
+                    // Coded bases (version 5): each value within half its column's step of an
+                    // orthonormal one, so the norm within sqrt(rows) half steps of 1.
+                    const double slack = block.steps.empty() ? 0.0 : 0.5 * std::sqrt(double(to - from)) * factor_step(block.steps[column]);
+                    if (!(std::abs(norm - 1) <= 1e-3 + slack * (2 + slack)))
                         throw FormatError(name + ": bases section: level " + std::to_string(level) + " mode " +
                                           std::to_string(mode + 1) + " block " + std::to_string(index) + " column " +
                                           std::to_string(column) + " has squared norm " + std::to_string(norm) +

@@ -357,13 +357,15 @@ TEST(CodedBuilder, CodedBricksDecomposeTheirInnerSamplesAndFitTheirBorders) {
     EXPECT_LT(exact.inner, 1e-4);
     EXPECT_LT(exact.border, 10 * exact.inner) << "repeating the edge: " << exact.repeat;
     EXPECT_GT(exact.repeat, 1000 * exact.border);
-    // Model 2 extends its bases' border rows by least squares (m V S^-1, damped) and keeps them
-    // on their own scale (bases version 4): on the same field they are as exact (measured 7.4e-5
-    // against 8.1e-5 inside; version 3 clamped them: 0.016). docs/decisions.md, "Model-2 border
-    // rows on their own scale".
+    // Model 2 extends its bases' border rows by least squares (m V S^-1, damped), coded at their
+    // column's step (bases version 5; version 4 gave them their own 16-bit scale): on the same
+    // field they are about as exact as the inside, far below the step (measured 6.5e-6 against
+    // 2.1e-6 inside; version 4: 7.4e-5 and 8.1e-5; version 3 clamped them: 0.016).
+    // docs/decisions.md, "Model-2 border rows on their own scale".
     const BorderErrors global = coded_border_errors(separable, 0, 1e-4);
     EXPECT_LT(global.inner, 1e-4);
-    EXPECT_LT(global.border, 3 * global.inner) << "repeating the edge: " << global.repeat;
+    EXPECT_LT(global.border, 5 * global.inner) << "repeating the edge: " << global.repeat;
+    EXPECT_LT(global.border, 0.1 * 1e-4) << "repeating the edge: " << global.repeat;
     EXPECT_GT(global.repeat, 1000 * global.border);
 }
 

@@ -10,6 +10,7 @@
 
 #include "support/planted.hpp"
 #include "support/raw_source.hpp"
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/store/build_header.hpp"
@@ -251,6 +252,58 @@ TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
     auto truncated = bytes;
     truncated.pop_back();
     EXPECT_THROW(GlobalBases::parse(truncated, octree, 8), FormatError);
+}
+
+// The rate–distortion mode's bases (section version 5): each column at a step that follows its
+// weight (finer for the columns holding more energy), every value a multiple of it, the codes
+// entropy coded: fewer bytes than the 16-bit version 4, and what the writer projected onto is
+// what the reader decodes, bit for bit.
+TEST(GlobalBases, CodedBasesRoundTripExactlyWithStepsThatFollowTheirWeights) {
+    const Octree& octree = kBasesOctree;
+    GlobalBasesOptions options;
+    options.inner_rows = true;
+    const GlobalBases plain = test_bases(options);
+    GlobalBases sixteen = test_bases(options);
+    sixteen.quantize(octree);
+    EXPECT_THROW(test_bases().quantize_coded(octree, 0.01, 2), Error);  // not inner-row bases
+    std::size_t previous_bytes = 0;
+    for (const double step : {0.001, 0.01}) {
+        GlobalBases q = test_bases(options);
+        q.quantize_coded(octree, step, 2);
+        EXPECT_TRUE(q.coded());
+        const auto bytes = q.serialize();
+        EXPECT_EQ(bytes.size(), q.bytes());
+        EXPECT_LT(bytes.size(), sixteen.serialize().size()) << "step " << step;
+        if (previous_bytes) EXPECT_LT(bytes.size(), previous_bytes) << "a coarser step, fewer bytes";
+        previous_bytes = bytes.size();
+        const GlobalBases back = GlobalBases::parse(bytes, octree, 8);
+        EXPECT_TRUE(back.coded());
+        for (std::size_t l = 0; l < octree.level_count(); ++l)
+            for (std::size_t n = 0; n < 3; ++n)
+                for (std::size_t i = 0; i < octree.grid(l)[n]; ++i) {
+                    const RowBlock &b = q.block(l, n, i), &p = plain.block(l, n, i);
+                    EXPECT_EQ(test::max_abs_difference<float>(back.block(l, n, i).basis.view(), b.basis.view()), 0.0);
+                    EXPECT_EQ(test::max_abs_difference<float>(back.decode_factor(l, n, i).view(), q.decode_factor(l, n, i).view()), 0.0);
+                    EXPECT_EQ(back.block(l, n, i).steps, b.steps);
+                    ASSERT_EQ(b.steps.size(), b.basis.dim(1));
+                    for (std::size_t j = 0; j < b.basis.dim(1); ++j) {
+                        // Weights descend (SVD order): steps never get finer along the columns.
+                        if (j > 0) EXPECT_LE(b.steps[j], b.steps[j - 1]) << "level " << l << " mode " << n << " block " << i;
+                        const double delta = factor_step(b.steps[j]);
+                        for (std::size_t r = 0; r < b.basis.dim(0); ++r) {
+                            const double code = double(b.basis(r, j)) / delta;
+                            EXPECT_NEAR(code, std::round(code), 1e-3 + 1e-6 * std::abs(code)) << "a value off its step (float32 keeps 24 bits)";
+                            EXPECT_LE(std::abs(double(b.basis(r, j)) - p.basis(r, j)), 0.5 * delta * (1 + 1e-5) + 1e-7);
+                        }
+                    }
+                }
+        auto truncated = bytes;
+        truncated.pop_back();
+        EXPECT_THROW(GlobalBases::parse(truncated, octree, 8), FormatError);
+        auto corrupt = bytes;
+        corrupt[16 + 16] ^= 0x40;  // the first block's coded length
+        EXPECT_THROW(GlobalBases::parse(corrupt, octree, 8), FormatError);
+    }
 }
 
 // Inner-row bases (section version 4): orthonormal over the decomposed rows; the border rows

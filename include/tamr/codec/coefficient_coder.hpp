@@ -45,6 +45,16 @@ struct CodedBits {
 };
 CodedBits coded_bits(const QuantizedTucker& q);
 
+/// Columns of integer codes (column-major, `rows` each) with a step exponent each, coded as a
+/// payload's factor columns are (docs/format.md, "Coded brick payload"): model 2's coded global
+/// bases. Asserts every code is within kMaxCoefficientCode.
+std::vector<unsigned char> encode_columns(std::span<const std::int32_t> codes, std::size_t rows,
+                                          std::span<const std::uint8_t> exponents);
+/// Decodes what encode_columns wrote for `columns` columns of `rows` rows. Throws FormatError
+/// naming `what` when the stream is corrupt, truncated or longer.
+void decode_columns(std::span<const unsigned char> bytes, std::size_t rows, std::size_t columns, std::vector<std::int32_t>& codes,
+                    std::vector<std::uint8_t>& exponents, const std::string& what);
+
 /// Rate–distortion optimized core codes: in coding order, each non-zero code may move one step
 /// toward zero, or to zero, where that lowers (|y| - |code|)² + lambda · bits, the bits read
 /// from the coder's own adaptive models at that point of the stream (the models then adapt to

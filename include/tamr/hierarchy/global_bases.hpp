@@ -7,7 +7,8 @@
 // by an SVD (Alg. 9, line 9; Fig. 6.8): its left singular vectors, ordered by singular value,
 // span the block's columns and make every brick core the orthogonal projection of its region,
 // so a core truncates to any leading rank. Stored once in the container ("Global bases" in
-// docs/format.md), as float32 (16-bit codes with per-column scales in the rate–distortion mode).
+// docs/format.md), as float32 (in the rate–distortion mode: integer codes at a step per column,
+// entropy coded).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -29,6 +30,12 @@ struct RowBlock {
     /// The basis rows [decomposed[0], decomposed[1]) (block-local) the columns are orthonormal
     /// over: all rows, or with inner_rows GlobalBases::decomposed_rows.
     std::array<std::uint32_t, 2> decomposed{0, 0};
+    /// Built only: the singular value of each column in the block's (weighted) global factor
+    /// rows, the data energy its direction holds there (the steps of quantize_coded follow it).
+    std::vector<double> weights;
+    /// Coded bases (section version 5): column j's values are integer multiples of
+    /// 2^(-steps[j] / 4) (factor_step, as model 1's factor columns); empty otherwise.
+    std::vector<std::uint8_t> steps;
 };
 
 struct GlobalBasesOptions {
@@ -64,7 +71,18 @@ public:
     /// The rate–distortion mode does this before any core is projected, so the cores fit the
     /// bases the decoder gets (docs/decisions.md, "Model-2 bases at 16 bits").
     void quantize(const Octree& octree);
+    /// The rate–distortion mode's bases (section version 5): column j of a level-L block is
+    /// rounded to a step of 0.05 · factor_scale · step_L · 2^L / s_j (step_L = step ·
+    /// level_growth^L, s_j its weight: an error e in it costs about ‖e‖² s_j² / 4^L over the slab's
+    /// bricks; the 0.05 is measured), as a quarter-octave exponent, and the codes are entropy
+    /// coded as model 1's factor columns (encode_columns). The columns are then orthonormal only
+    /// to within their steps: cores are projected by least squares (the pseudo-inverse). Needs
+    /// bases built with inner_rows (their weights). docs/decisions.md, "Model-2 bases coded at
+    /// their columns' steps".
+    void quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale = 1);
     bool quantized() const { return quantized_; }
+    /// Section version 5: quantize_coded's steps, the codes entropy coded.
+    bool coded() const { return coded_; }
     /// Built with GlobalBasesOptions::inner_rows (section version 3, or 4 with column scales):
     /// columns orthonormal over each block's decomposed_rows, not over all its rows.
     bool inner_rows() const { return inner_rows_; }
@@ -100,6 +118,7 @@ private:
     bool quantized_ = false;
     bool inner_rows_ = false;
     bool scaled_ = false;  // version 4: power-of-two scales per column of each block
+    bool coded_ = false;   // version 5: steps per column, codes entropy coded
     std::vector<std::array<std::vector<RowBlock>, 3>> levels_;
     std::vector<std::array<std::vector<Tensor<float>>, 3>> decode_;
 };
