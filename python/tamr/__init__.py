@@ -446,7 +446,7 @@ def _slice_box(key, shape):
 def compress(source, path, model="bricked", *, rank=None, brick=None, border=None, lod_ranks=None,
              block_order="weighted", quant=None, zstd=False, threads=None, iterations=None, seed=1,
              init="random", psnr=None, rmse=None, bpv=None, step=None, max_trials=8, factor_scale=1.0,
-             deadzone=0.1, level_growth=2.0, memory=None, spacing=None, nonfinite="error", dims=None,
+             deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None, nonfinite="error", dims=None,
              dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
     """Compresses a volume into the container `path`, as `tamr compress`; returns a report dict.
 
@@ -463,7 +463,8 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         (1..1024: tamr's worker pool and BLAS during this call; default all cores), iterations
         (1..50), seed, init ("random" or "hosvd"); the rate–distortion mode: one of psnr (dB),
         rmse (source units), bpv (bits per voxel), step, with max_trials (1..20), factor_scale
-        (0.01..100), deadzone (0..0.49), level_growth (1..16).
+        (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
+        rate–distortion optimized core codes; 0 rounds only).
     memory: bytes the slice windows may take (>= 1), None for no bound; a volume whose planes
         need more is built in tiles: the same container for model 1, within round-off of it
         for model 2 (docs/cluster.md).
@@ -528,6 +529,7 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     o.factor_scale = _real(factor_scale, "factor_scale", 0.01, 100.0)
     o.deadzone = _real(deadzone, "deadzone", 0.0, 0.49)
     o.level_growth = _real(level_growth, "level_growth", 1.0, 16.0)
+    o.rdo = _real(rdo, "rdo", 0.0, 10.0)
     if memory is not None:
         o.memory = _integer(memory, "memory", 1, (1 << 63) - 1)
     _callback(progress, "progress")

@@ -44,6 +44,18 @@ def test_round_trip_meets_the_target_in_both_memory_orders(tmp_path, dtype):
     assert np.array_equal(reads["C"], reads["F"])
 
 
+def test_rate_distortion_optimized_codes_trade_error_for_bytes(tmp_path):
+    # At one step, rdo moves core codes toward zero where the bits saved outweigh the error: a
+    # smaller file at about the same error (measured here: 0.27 dB better, as the mode slices it
+    # leaves empty go with their factor columns' rounding noise).
+    v = smooth_volume(np.float32)
+    step = 1e-3 * (float(v.max()) - float(v.min()))
+    rounded = tamr.compress(v, tmp_path / "r.tamr", step=step, rdo=0)
+    optimized = tamr.compress(v, tmp_path / "o.tamr", step=step)
+    assert optimized["file_bytes"] < rounded["file_bytes"]
+    assert abs(optimized["level0_psnr"] - rounded["level0_psnr"]) < 1.0
+
+
 @pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64], ids=lambda t: np.dtype(t).name)
 def test_fixed_rank_round_trip_error_is_small(tmp_path, dtype):
     v = smooth_volume(dtype)
