@@ -181,7 +181,15 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
             else put_interesting<double>(c, f.at, rng);
             break;
         }
-        case 1: {  // an index entry field
+        case 1: {  // an index entry field, or (1 in 4) a byte of the stored zstd frame itself
+            if (rng() % 4 == 0 && c.index_inside() && c.get<std::uint64_t>(ContainerBytes::kIndexBytes) > 0) {
+                std::string stored = c.bytes.substr(static_cast<std::size_t>(c.get<std::uint64_t>(ContainerBytes::kIndexOffset)),
+                                                    static_cast<std::size_t>(c.get<std::uint64_t>(ContainerBytes::kIndexBytes)));
+                if (rng() % 2) stored[rng() % stored.size()] ^= static_cast<char>(1 + rng() % 255);
+                else stored.resize(rng() % stored.size());  // truncated
+                c.replace_index(stored);  // kept as edited: reseal() then seals it as it is
+                break;
+            }
             const std::uint64_t count = c.brick_count();
             if (count == 0 || !c.index_inside()) break;
             const std::uint64_t e = rng() % count;
@@ -275,9 +283,9 @@ extern "C" std::size_t LLVMFuzzerCustomMutator(std::uint8_t* data, std::size_t s
     ContainerBytes c{std::string(reinterpret_cast<const char*>(data), size)};
     for (int edits = 1 + int(rng() % 3); edits > 0; --edits) edit_container(c, rng);
     c.reseal();  // the index may change size (zstd): the file with it
-    const std::size_t n = std::min(c.bytes.size(), max_size);
-    std::memcpy(data, c.bytes.data(), n);
-    return n;
+    if (c.bytes.size() > max_size) return LLVMFuzzerMutate(data, size, max_size);
+    std::memcpy(data, c.bytes.data(), c.bytes.size());
+    return c.bytes.size();
 }
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {

@@ -40,9 +40,10 @@ double code_bits(std::int32_t c) {
 }  // namespace
 
 QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& s) {
-    if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5) ||
-        !(s.rdo >= 0 && std::isfinite(s.rdo)))
+    if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5))
         throw InvalidArgument("quantization step " + std::to_string(s.step) + ": need a finite step > 0");
+    if (!(s.rdo >= 0 && std::isfinite(s.rdo)))
+        throw InvalidArgument("rate–distortion weight (rdo) " + std::to_string(s.rdo) + ": need a finite weight >= 0");
     const Shape full = model.core.shape();
     if (full.order() != 3) throw InvalidArgument("step quantization needs an order-3 model");
     const bool has_factors = !model.factors.empty();

@@ -27,6 +27,7 @@ constexpr int kMinExponent = -16, kMaxExponent = 24;
 // Measured (docs/decisions.md, "Model-2 bases coded at their columns' steps"): 0.1 was best on
 // the CTs, 0.02 on the dental volume; 0.05 is within 0.25 dB of the best on each.
 constexpr double kCodedStepScale = 0.05;
+constexpr int kMostCodedStep = 96;  // the finest coded step, 2^(-96/4)
 // Damping of the border rows' least-squares extension, relative to the block's largest singular
 // value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Model-2 border rows on their
 // own scale").
@@ -215,22 +216,6 @@ void GlobalBases::quantize(const Octree& octree) {
     make_decode_factors(octree);
 }
 
-namespace {
-
-// A coded block's codes, column-major: its values over its column steps (exact: quantize_coded
-// made every value a multiple of its step).
-std::vector<std::int32_t> block_codes(const RowBlock& b) {
-    const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
-    std::vector<std::int32_t> codes(rows * cols);
-    for (std::size_t j = 0; j < cols; ++j) {
-        const double inverse = 1.0 / double(factor_step(b.steps[j]));
-        for (std::size_t r = 0; r < rows; ++r) codes[r + rows * j] = static_cast<std::int32_t>(std::lround(double(b.basis(r, j)) * inverse));
-    }
-    return codes;
-}
-
-}  // namespace
-
 void GlobalBases::quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale) {
     if (!inner_rows_) throw Error("global bases: coded bases need inner-row bases");
     if (!(step > 0) || !std::isfinite(step) || !(level_growth >= 1) || !(factor_scale > 0))
@@ -245,17 +230,20 @@ void GlobalBases::quantize_coded(const Octree& octree, double step, double level
                 const double level_step =
                     kCodedStepScale * factor_scale * step * std::pow(level_growth, double(level)) * std::ldexp(1.0, int(level));
                 b.steps.assign(cols, 0);
+                b.codes.assign(rows * cols, 0);
                 for (std::size_t j = 0; j < cols; ++j) {
-                    // As model 1's factor columns: 2^(-e/4), e in [0, 116] (a column of weight 0
-                    // the coarsest step; e <= 116 keeps codes of values up to ~4 below 2^31).
+                    // As model 1's factor columns: 2^(-e/4), e in [0, 96] (a column of weight 0
+                    // the coarsest step; 2^-24 is finer than float32 resolves a value near 1, and
+                    // keeps the codes of values up to 2^5, far beyond any extension, below 2^30).
                     const double s = b.weights[j];
                     const double e = s > 0 ? std::round(-4.0 * std::log2(level_step / s)) : 0.0;
-                    b.steps[j] = static_cast<std::uint8_t>(std::clamp(e, 0.0, 112.0));
+                    b.steps[j] = static_cast<std::uint8_t>(std::clamp(e, 0.0, double(kMostCodedStep)));
                     const double delta = double(factor_step(b.steps[j])), inverse = 1.0 / delta;
                     for (std::size_t r = 0; r < rows; ++r) {
                         if (!std::isfinite(b.basis(r, j))) throw Error("global bases: a non-finite basis value");
                         const double code = std::clamp(std::nearbyint(double(b.basis(r, j)) * inverse), -double(kMaxCoefficientCode),
                                                        double(kMaxCoefficientCode));
+                        b.codes[r + rows * j] = static_cast<std::int32_t>(code);
                         b.basis(r, j) = static_cast<float>(code * delta);
                     }
                 }
@@ -267,7 +255,7 @@ std::vector<unsigned char> GlobalBases::serialize() const {
     std::vector<unsigned char> out;
     if (!coded_) out.reserve(bytes());
     put(out, kMagic);
-    if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored at 16 bits only");
+    if (inner_rows_ && !quantized_) throw Error("global bases: inner-row bases are stored quantized only (16 bits or coded)");
     put(out, coded_ ? kCodedVersion : scaled_ ? kScaledVersion : inner_rows_ ? kInnerRowsVersion : quantized_ ? kQuantizedVersion : kVersion);
     put(out, static_cast<std::uint32_t>(levels_.size()));
     put(out, static_cast<std::uint32_t>(rank_));
@@ -279,7 +267,7 @@ std::vector<unsigned char> GlobalBases::serialize() const {
                 put(out, static_cast<std::uint32_t>(b.basis.dim(1)));
                 put(out, coded_ ? kCoded : quantized_ ? kInt16 : kFloat32);
                 if (coded_) {
-                    const std::vector<unsigned char> stream = encode_columns(block_codes(b), b.basis.dim(0), b.steps);
+                    const std::vector<unsigned char> stream = encode_columns(b.codes, b.basis.dim(0), b.steps);
                     put(out, static_cast<std::uint32_t>(stream.size()));
                     out.insert(out.end(), stream.begin(), stream.end());
                 } else if (quantized_) {
@@ -359,13 +347,12 @@ GlobalBases GlobalBases::parse(std::span<const unsigned char> bytes, const Octre
                     std::memcpy(&length, bytes.data() + at, 4);
                     at += 4;
                     if (bytes.size() - at < length) fail(where + ": truncated");
-                    std::vector<std::int32_t> codes;
-                    decode_columns(bytes.subspan(at, length), rows, cols, codes, b.steps, what + ": " + where);
+                    decode_columns(bytes.subspan(at, length), rows, cols, b.codes, b.steps, what + ": " + where);
                     at += length;
                     b.basis = Tensor<float>(Shape{rows, cols}, uninitialized);
                     for (std::size_t j = 0; j < cols; ++j) {
                         const double delta = double(factor_step(b.steps[j]));
-                        for (std::size_t r = 0; r < rows; ++r) b.basis(r, j) = static_cast<float>(double(codes[r + std::size_t(rows) * j]) * delta);
+                        for (std::size_t r = 0; r < rows; ++r) b.basis(r, j) = static_cast<float>(double(b.codes[r + std::size_t(rows) * j]) * delta);
                     }
                     for (std::size_t k = 0; k < count; ++k)
                         if (!std::isfinite(b.basis.data()[k])) fail(where + ": a non-finite value");

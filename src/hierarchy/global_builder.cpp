@@ -85,6 +85,10 @@ public:
         if (o.rank < 1 || o.rank > 1024) throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, 1024]");
         if (std::isnan(o.step.step) || o.step.step < 0 || !std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
             throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor finite and positive");
+        if (o.step.step > 0 && (!(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5) ||
+                                !(o.step.rdo >= 0 && std::isfinite(o.step.rdo))))
+            throw InvalidArgument("rate–distortion tuning out of range: factor scale " + std::to_string(o.step.factor_scale) + ", dead zone " +
+                                  std::to_string(o.step.deadzone) + ", rdo " + std::to_string(o.step.rdo));
         if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");
         for (std::size_t i = 0; i < o.lod_ranks.size(); ++i) {
             if (o.lod_ranks[i] < 1 || o.lod_ranks[i] > o.rank)
@@ -370,11 +374,42 @@ private:
         bases_ = std::move(bases);
         sink_.set_bases(bytes);
         prepare_interpolation();
+        prepare_duals();
         for (std::size_t n = 0; n < 3; ++n) factors_[n] = Tensor<float>::from(hooi.factors[n].view());
         factors_z_ = Tensor<double>::from(hooi.factors[2].view());
         squared_norm_ = hooi.squared_norm;
         range_ = hooi.range;
         global_core_ = Tensor<double>(Shape{factors_[0].dim(1), factors_[1].dim(1), factors_[2].dim(1)});
+    }
+
+    // Coded bases are orthonormal only to within their columns' steps: a core is then the
+    // least-squares one, projected by each block's pseudo-inverse over its decomposed rows
+    // (kept transposed, rows x columns, as multi_ttm takes the basis), so that an error in a
+    // column costs what its own coefficients weigh, not what the whole brick does
+    // (docs/decisions.md, "Model-2 bases coded at their columns' steps"). Singular values below
+    // 1e-6 of the largest count as zero: coarse columns that round to near-copies of each other
+    // must not blow the core up. One per block, before any brick; none for orthonormal bases.
+    void prepare_duals() {
+        duals_.assign(octree_.level_count(), {});
+        if (!bases_.coded()) return;
+        ScopedBlasThreads single(1);  // the same bits whatever the thread count (issue 18)
+        for (std::size_t level = 0; level < octree_.level_count(); ++level)
+            for (std::size_t n = 0; n < 3; ++n)
+                for (std::size_t i = 0; i < octree_.grid(level)[n]; ++i) {
+                    const RowBlock& block = bases_.block(level, n, i);
+                    const std::size_t from = block.decomposed[0], rows = block.decomposed[1] - from, cols = block.basis.dim(1);
+                    Tensor<double> q(Shape{rows, cols}, uninitialized);
+                    for (std::size_t c = 0; c < cols; ++c)
+                        for (std::size_t r = 0; r < rows; ++r) q(r, c) = block.basis(from + r, c);
+                    const Svd<double> svd = tamr::svd<double>(q.view());
+                    Tensor<float> dual(Shape{rows, cols});
+                    for (std::size_t k = 0; k < svd.s.size(); ++k) {
+                        if (!(svd.s[k] > 1e-6 * svd.s[0])) continue;
+                        for (std::size_t c = 0; c < cols; ++c)
+                            for (std::size_t r = 0; r < rows; ++r) dual(r, c) += static_cast<float>(svd.u(r, k) * svd.vt(k, c) / svd.s[k]);
+                    }
+                    duals_[level][n].push_back(std::move(dual));
+                }
     }
 
     // Slices [z, z + n) of the source appended to ring 0.
@@ -850,17 +885,7 @@ private:
                 out.resize(Shape{d[n][1] - d[n][0], basis.dim(1)});
                 for (std::size_t c = 0; c < basis.dim(1); ++c)
                     for (std::size_t r = d[n][0]; r < d[n][1]; ++r) out(r - d[n][0], c) = basis(r, c);
-                if (bases_.coded()) {
-                    // Coded bases are orthonormal only to within their columns' steps: the core
-                    // is the least-squares one, projected by the pseudo-inverse (its transpose
-                    // here, as multi_ttm takes the basis transposed), so that an error in a
-                    // column costs what its own coefficients weigh, not what the whole brick does.
-                    Tensor<double> q(out.shape(), uninitialized);
-                    for (std::size_t i = 0; i < q.numel(); ++i) q.data()[i] = out.data()[i];
-                    const Tensor<double> inverse = pseudo_inverse<double>(q.view());
-                    for (std::size_t c = 0; c < out.dim(1); ++c)
-                        for (std::size_t r = 0; r < out.dim(0); ++r) out(r, c) = static_cast<float>(inverse(c, r));
-                }
+                if (bases_.coded()) out = Tensor<float>::from(duals_[level][n][id.position[n]].view());  // prepare_duals
             }
             projected = &w.inner;
         }
@@ -1030,6 +1055,7 @@ private:
     Octree octree_;
     GlobalBases bases_;
     std::vector<std::array<std::vector<Interpolation>, 3>> interpolation_;
+    std::vector<std::array<std::vector<Tensor<float>>, 3>> duals_;  // coded bases: prepare_duals
     double mu_ = 0;
     std::vector<SliceRing> rings_;
     std::vector<std::size_t> next_row_, next_down_;

@@ -16,7 +16,10 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <limits>
+#include <memory>
 #include <mutex>
+#include <new>
 #include <random>
 
 #include "tamr/codec/step_quantizer.hpp"
@@ -56,7 +59,6 @@ public:
     unsigned char* data() { return data_.data(); }
     std::size_t size() const { return data_.size(); }
     const std::vector<unsigned char>& vector() const { return data_; }
-    void resize(std::size_t size) { data_.resize(size); }
 
 private:
     std::vector<unsigned char> data_;
@@ -161,6 +163,68 @@ void disarm_cleanup(std::size_t slot) {
     g_cleanup[slot].armed.store(false, std::memory_order_release);
     g_cleanup[slot].used.store(false, std::memory_order_release);
 }
+
+// The index entries of a container, one at a time: in place (versions 1, 2) or out of one zstd
+// frame (version 3), decompressed a chunk of entries at a time.
+class IndexEntries {
+public:
+    IndexEntries(const unsigned char* bytes, std::size_t size, bool compressed)
+        : bytes_(bytes), size_(size), stream_(compressed ? ZSTD_createDStream() : nullptr) {
+        if (compressed && !stream_) throw std::bad_alloc();
+        if (compressed) chunk_.resize(1024 * kEntryBytes);
+    }
+    ~IndexEntries() { ZSTD_freeDStream(stream_); }
+    IndexEntries(const IndexEntries&) = delete;
+    IndexEntries& operator=(const IndexEntries&) = delete;
+
+    /// The next entry's 96 bytes, or null when there is none (or the frame is corrupt).
+    const unsigned char* next() {
+        if (!stream_) {
+            if (size_ - at_ < kEntryBytes) return nullptr;
+            at_ += kEntryBytes;
+            return bytes_ + at_ - kEntryBytes;
+        }
+        if (used_ + kEntryBytes > filled_) {
+            // Keep the partial entry, then decompress more behind it.
+            const std::size_t left = filled_ - used_;
+            std::memmove(chunk_.data(), chunk_.data() + used_, left);
+            filled_ = left, used_ = 0;
+            while (filled_ < kEntryBytes && !ended_) {
+                ZSTD_inBuffer in{bytes_, size_, at_};
+                ZSTD_outBuffer out{chunk_.data(), chunk_.size(), filled_};
+                const std::size_t r = ZSTD_decompressStream(stream_, &out, &in);
+                if (ZSTD_isError(r)) return nullptr;
+                if (out.pos == filled_ && in.pos == at_ && r != 0) return nullptr;  // no progress: truncated
+                at_ = in.pos, filled_ = out.pos;
+                ended_ = r == 0;
+            }
+            if (filled_ < kEntryBytes) return nullptr;
+        }
+        used_ += kEntryBytes;
+        return chunk_.data() + used_ - kEntryBytes;
+    }
+    /// True when every byte was an entry: the frame (or region) ended with the last one.
+    bool finished() {
+        if (!stream_) return at_ == size_;
+        if (used_ != filled_) return false;
+        if (!ended_) {  // the frame's end may still be pending: it must add no bytes
+            ZSTD_inBuffer in{bytes_, size_, at_};
+            ZSTD_outBuffer out{chunk_.data(), chunk_.size(), 0};
+            const std::size_t r = ZSTD_decompressStream(stream_, &out, &in);
+            if (ZSTD_isError(r) || r != 0 || out.pos != 0) return false;
+            at_ = in.pos;
+        }
+        return at_ == size_;
+    }
+
+private:
+    const unsigned char* bytes_;
+    std::size_t size_, at_ = 0;
+    ZSTD_DStream* stream_;
+    std::vector<unsigned char> chunk_;
+    std::size_t filled_ = 0, used_ = 0;
+    bool ended_ = false;
+};
 
 // Every block of the bases has orthonormal columns (Alg. 9's SVD; inner-row bases over their
 // decomposed rows): a cheap check that the numbers behind a valid checksum are bases at all (a
@@ -304,15 +368,39 @@ void ContainerWriter::finish() {
     for (std::size_t i = 0; i < present_.size(); ++i)
         if (!present_[i]) throw InvalidArgument("container: brick " + std::to_string(i) + " was never added");
     const std::uint64_t payload_end = end_;
-    Bytes entries(entries_.size() * kEntryBytes);
-    for (std::size_t i = 0; i < entries_.size(); ++i) encode_entry(entries_[i], entries.data() + i * kEntryBytes);
-    Bytes index(ZSTD_compressBound(entries.size()));
-    const std::size_t packed = ZSTD_compress(index.data(), index.size(), entries.data(), entries.size(), kIndexZstdLevel);
-    if (ZSTD_isError(packed)) throw IoError(path_.string() + ": compressing the brick index: " + ZSTD_getErrorName(packed));
-    index.resize(packed);
+    // The index as one zstd frame, a chunk of entries at a time, straight to the file: memory
+    // beyond the entries themselves stays a chunk, however many bricks there are.
     const std::uint64_t index_offset = payload_end;
-    write_at(index_offset, index.data(), index.size());
-    const std::uint64_t bases_offset = index_offset + index.size();
+    std::uint64_t index_size = 0;
+    std::unique_ptr<ZSTD_CCtx, std::size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
+    std::unique_ptr<XXH3_state_t, XXH_errorcode (*)(XXH3_state_t*)> digest(XXH3_createState(), XXH3_freeState);
+    if (!cctx || !digest) throw std::bad_alloc();
+    XXH3_64bits_reset(digest.get());
+    const auto check = [&](std::size_t r) {
+        if (ZSTD_isError(r)) throw IoError(path_.string() + ": compressing the brick index: " + ZSTD_getErrorName(r));
+        return r;
+    };
+    check(ZSTD_CCtx_setParameter(cctx.get(), ZSTD_c_compressionLevel, kIndexZstdLevel));
+    check(ZSTD_CCtx_setPledgedSrcSize(cctx.get(), entries_.size() * kEntryBytes));
+    constexpr std::size_t kChunk = 1024;
+    Bytes chunk(kChunk * kEntryBytes), packed(ZSTD_CStreamOutSize());
+    for (std::size_t first = 0; first < entries_.size() || entries_.empty(); first += kChunk) {
+        const std::size_t n = std::min(kChunk, entries_.size() - first);
+        for (std::size_t i = 0; i < n; ++i) encode_entry(entries_[first + i], chunk.data() + i * kEntryBytes);
+        const bool last = first + n == entries_.size();
+        ZSTD_inBuffer in{chunk.data(), n * kEntryBytes, 0};
+        for (std::size_t left = 1; left != 0;) {
+            ZSTD_outBuffer out{packed.data(), packed.size(), 0};
+            left = check(ZSTD_compressStream2(cctx.get(), &out, &in, last ? ZSTD_e_end : ZSTD_e_continue));
+            if (!last && in.pos == in.size) left = 0;  // this chunk is in: the next one
+            write_at(index_offset + index_size, packed.data(), out.pos);
+            XXH3_64bits_update(digest.get(), packed.data(), out.pos);
+            index_size += out.pos;
+        }
+        if (last) break;
+    }
+    const std::uint64_t index_checksum = XXH3_64bits_digest(digest.get());
+    const std::uint64_t bases_offset = index_offset + index_size;
     if (!bases_.empty()) write_at(bases_offset, bases_.data(), bases_.size());
     const std::uint64_t footer_offset = bases_offset + bases_.size();
     const std::uint64_t file_size = footer_offset + kFooterBytes;
@@ -345,13 +433,13 @@ void ContainerWriter::finish() {
     for (std::size_t k = 0; k < header_.lod_ranks.size(); ++k) h.put(field::lod_ranks + 4 * k, header_.lod_ranks[k]);
     h.put(field::brick_count, static_cast<std::uint64_t>(entries_.size()));
     h.put(field::index_offset, index_offset);
-    h.put(field::index_bytes, static_cast<std::uint64_t>(index.size()));
+    h.put(field::index_bytes, index_size);
     h.put(field::payload_offset, static_cast<std::uint64_t>(kHeaderBytes));
     h.put(field::payload_bytes, payload_end - kHeaderBytes);
     h.put(field::bases_offset, bases_offset);
     h.put(field::bases_bytes, static_cast<std::uint64_t>(bases_.size()));
     h.put(field::bases_checksum, hash(bases_.data(), bases_.size()));
-    h.put(field::index_checksum, hash(index.data(), index.size()));
+    h.put(field::index_checksum, index_checksum);
     h.put(field::file_size, file_size);
     h.put(field::step, header_.step);
     h.put(field::header_checksum, hash(h.data(), field::header_checksum));
@@ -481,23 +569,24 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
         fail("payload region outside the file");
     if (!inside(bases_offset, bases_bytes) || bases_offset < index_offset + index_bytes) fail("bases section outside the file");
     if (get<std::uint64_t>(map, field::index_checksum) != hash(map + index_offset, index_bytes)) fail("brick index checksum mismatch");
-    const unsigned char* index = map + index_offset;
-    std::vector<unsigned char> unpacked;
+    // Version 3: one zstd frame that says it holds exactly the entries, decompressed a chunk at a
+    // time, each entry checked as it arrives: memory grows only with entries that are valid, so
+    // a small file that claims a huge octree is refused, not allocated for (no decompression bomb).
+    IndexEntries source(map + index_offset, index_bytes, version >= 3);
     if (version >= 3) {
-        // The frame must say it holds exactly the entries (checked before allocating them).
-        const unsigned long long content = ZSTD_getFrameContentSize(index, index_bytes);
-        if (content != count * kEntryBytes)
+        if (ZSTD_findFrameCompressedSize(map + index_offset, index_bytes) != index_bytes)
+            fail("brick index is not one zstd frame (corrupt)");
+        const unsigned long long content = ZSTD_getFrameContentSize(map + index_offset, index_bytes);
+        if (count > std::numeric_limits<std::uint64_t>::max() / kEntryBytes || content != count * kEntryBytes)
             fail("brick index does not hold " + std::to_string(count) + " entries (corrupt zstd frame)");
-        unpacked.resize(count * kEntryBytes);
-        const std::size_t n = ZSTD_decompress(unpacked.data(), unpacked.size(), index, index_bytes);
-        if (ZSTD_isError(n) || n != unpacked.size()) fail("corrupt brick index (zstd)");
-        index = unpacked.data();
     }
 
     std::shared_ptr<ContainerReader> reader(new ContainerReader(name, h, octree));
-    reader->entries_.reserve(count);
+    reader->entries_.reserve(version >= 3 ? std::min<std::uint64_t>(count, 1u << 16) : count);
     for (std::uint64_t i = 0; i < count; ++i) {
-        BrickEntry e = decode_entry(index + i * kEntryBytes);
+        const unsigned char* entry = source.next();
+        if (!entry) fail("brick index is truncated or corrupt (zstd)");
+        BrickEntry e = decode_entry(entry);
         const std::string where = "brick " + std::to_string(i);
         if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
         if (e.flags & ~BrickEntry::kConstant) fail(where + ": unknown flags");
@@ -517,6 +606,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
             if (!std::isfinite(e.lod_errors[k]) || e.lod_errors[k] < 0) fail(where + ": bad LOD error");
         reader->entries_.push_back(e);
     }
+    if (!source.finished()) fail("brick index is corrupt (zstd): bytes after its entries");
     reader->bases_offset_ = bases_offset;
     reader->bases_size_ = bases_bytes;
     reader->bases_checksum_ = get<std::uint64_t>(map, field::bases_checksum);

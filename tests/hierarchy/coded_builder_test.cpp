@@ -387,6 +387,30 @@ TEST(CodedBuilder, BadStepsAreRejected) {
     h.dims = {70, 45, 61};
     ContainerWriter writer(dir / "bad.tamr", h);
     EXPECT_THROW(build_bricked(*source, writer, growth), InvalidArgument);
+    // A bad rate–distortion weight, in both models, before any work (model 2: before its HOOI).
+    for (const double rdo : {-1.0, std::numeric_limits<double>::quiet_NaN()}) {
+        BrickedBuildOptions bricked;
+        bricked.step = {0.01, 1, 0.1, rdo};
+        try {
+            ContainerWriter w(dir / "bad1.tamr", h);
+            build_bricked(*source, w, bricked);
+            ADD_FAILURE() << "model 1 took rdo " << rdo;
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find("rdo"), std::string::npos) << e.what();
+        }
+        GlobalBuildOptions global;
+        global.inner = 16;
+        global.border = 2;
+        global.rank = 16;
+        global.step = {0.01, 1, 0.1, rdo};
+        ContainerWriter w(dir / "bad2.tamr", h);
+        try {
+            build_global(*source, w, global);
+            ADD_FAILURE() << "model 2 took rdo " << rdo;
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find("rdo"), std::string::npos) << e.what();
+        }
+    }
 }
 
 }  // namespace

@@ -289,10 +289,12 @@ TEST(GlobalBases, CodedBasesRoundTripExactlyWithStepsThatFollowTheirWeights) {
                     for (std::size_t j = 0; j < b.basis.dim(1); ++j) {
                         // Weights descend (SVD order): steps never get finer along the columns.
                         if (j > 0) EXPECT_LE(b.steps[j], b.steps[j - 1]) << "level " << l << " mode " << n << " block " << i;
+                        EXPECT_LE(b.steps[j], 96) << "finer than float32 resolves";
                         const double delta = factor_step(b.steps[j]);
+                        ASSERT_EQ(b.codes.size(), b.basis.numel());
+                        EXPECT_EQ(back.block(l, n, i).codes, b.codes);
                         for (std::size_t r = 0; r < b.basis.dim(0); ++r) {
-                            const double code = double(b.basis(r, j)) / delta;
-                            EXPECT_NEAR(code, std::round(code), 1e-3 + 1e-6 * std::abs(code)) << "a value off its step (float32 keeps 24 bits)";
+                            EXPECT_EQ(b.basis(r, j), static_cast<float>(double(b.codes[r + b.basis.dim(0) * j]) * delta)) << "a value off its code";
                             EXPECT_LE(std::abs(double(b.basis(r, j)) - p.basis(r, j)), 0.5 * delta * (1 + 1e-5) + 1e-7);
                         }
                     }

@@ -240,9 +240,40 @@ TEST(ContainerVersions, ACompressedIndexThatIsCorruptOrHoldsOtherEntriesIsRefuse
         const auto at = static_cast<std::size_t>(c.get<std::uint64_t>(Bytes::kIndexOffset));
         for (std::size_t i = 0; i < 8; ++i) c.bytes[at + i] = char(0x5a);
         c.entries_.clear();  // nothing to write back: the garbage stays
-    }, "corrupt zstd frame");
+    }, "zstd");
     // A frame of one entry fewer than the octree's bricks.
     expect_refused(dir, path, [](Bytes& c) { c.entries().resize(c.entries().size() - Bytes::kEntryBytes); }, "does not hold");
+}
+
+TEST(ContainerVersions, ACompressedIndexClaimingAHugeOctreeIsRefusedWithoutAllocatingForIt) {
+    // A header of 2^20 x 2^20 x 2^10 voxels (6e11 bricks) and a 17-byte zstd frame that says it
+    // holds all their entries: one RLE block of 96 zeros, the last. The reader decompresses
+    // entries as they arrive and checks each, so it refuses the frame (the first entry, a
+    // payload of 0 bytes, or the frame's end short of its claim) instead of allocating 6e13
+    // bytes for them first.
+    test::TempDir dir;
+    test::ContainerBytes c{test::read_bytes(bricked(dir)->name())};
+    const Dims3 dims{std::size_t{1} << 20, std::size_t{1} << 20, std::size_t{1} << 10};
+    const Octree huge(dims, c.get<std::uint32_t>(88), c.get<std::uint32_t>(Bytes::kBorder));
+    for (std::size_t n = 0; n < 3; ++n) c.put(24 + 8 * n, std::uint64_t(dims[n]));
+    c.put(100, static_cast<std::uint32_t>(huge.level_count()));
+    c.put(Bytes::kBrickCount, std::uint64_t(huge.total_bricks()));
+    const std::uint64_t content = huge.total_bricks() * Bytes::kEntryBytes;
+    std::string frame = {'\x28', '\xb5', '\x2f', '\xfd', '\xc0', '\x38'};  // magic; 8-byte content size; 128 KiB window
+    for (int i = 0; i < 8; ++i) frame += char((content >> (8 * i)) & 0xff);
+    const std::uint32_t block = (96u << 3) | (1u << 1) | 1u;  // an RLE block of 96 bytes, the last
+    frame += {char(block & 0xff), char((block >> 8) & 0xff), char(block >> 16), '\0'};
+    c.replace_index(frame);
+    c.reseal();
+    test::write_bytes(dir / "huge_claim.tamr", c.bytes);
+    try {
+        ContainerReader::open(dir / "huge_claim.tamr");
+        ADD_FAILURE() << "accepted";
+    } catch (const FormatError& e) {
+        const std::string why = e.what();
+        EXPECT_TRUE(why.find("brick 0: payload outside") != std::string::npos || why.find("brick index is truncated") != std::string::npos)
+            << why;
+    }
 }
 
 TEST(ContainerVersions, AVersionOneFileStillOpensAndAVersionOneCodedOneIsRefused) {

@@ -7,6 +7,8 @@
 #include <xxhash.h>
 #include <zstd.h>
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -18,7 +20,7 @@ struct ContainerBytes {
     static constexpr std::size_t kBorder = 92, kRank = 96, kLodCount = 104, kLodRanks = 108, kRange = 72,
                                  kIndexOffset = 148, kIndexBytes = 156, kPayloadOffset = 164, kBasesOffset = 180,
                                  kBasesBytes = 188, kBasesChecksum = 196, kIndexChecksum = 204, kFileSize = 212,
-                                 kHeaderChecksum = 504, kVersion = 8;
+                                 kHeaderChecksum = 504, kVersion = 8, kBrickCount = 140;
     // Index entry offsets (96 bytes each).
     static constexpr std::size_t kEntryBytes = 96, kEntryFlags = 4, kEntryRank = 20, kEntryOffset = 24, kEntrySize = 32,
                                  kEntryChecksum = 48;
@@ -49,9 +51,12 @@ struct ContainerBytes {
         entries_read_ = true;
         if (!index_inside()) return entries_;
         const auto at = static_cast<std::size_t>(get<std::uint64_t>(kIndexOffset)), size = static_cast<std::size_t>(get<std::uint64_t>(kIndexBytes));
+        entries_from_ = {at, size};
         if (get<std::uint32_t>(kVersion) < 3) return entries_ = bytes.substr(at, size);
+        // At most the header's brick count of entries, and 64 MiB (a fuzzed frame may claim more).
         const unsigned long long content = ZSTD_getFrameContentSize(bytes.data() + at, size);
-        if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN || content > (1u << 28)) return entries_;
+        const std::uint64_t most = std::min<std::uint64_t>(get<std::uint64_t>(kBrickCount), (std::uint64_t{1} << 26) / kEntryBytes) * kEntryBytes;
+        if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN || content > most) return entries_;
         entries_.resize(static_cast<std::size_t>(content));
         const std::size_t n = ZSTD_decompress(entries_.data(), entries_.size(), bytes.data() + at, size);
         if (ZSTD_isError(n) || n != entries_.size()) entries_.clear();
@@ -80,7 +85,10 @@ struct ContainerBytes {
     void reseal() {
         if (bytes.size() < 512) return;
         std::string& e = entries();
-        if (index_inside() && !e.empty()) {
+        // Written back only where the header still points where they were read (a fuzzed
+        // index offset or size stays as edited).
+        const bool moved = entries_from_[0] != get<std::uint64_t>(kIndexOffset) || entries_from_[1] != get<std::uint64_t>(kIndexBytes);
+        if (index_inside() && !e.empty() && !moved) {
             for (std::uint64_t id = 0; id < e.size() / kEntryBytes; ++id) {
                 const auto offset = entry_get<std::uint64_t>(id, kEntryOffset), size = entry_get<std::uint64_t>(id, kEntrySize);
                 if (!constant(id) && offset <= bytes.size() && size <= bytes.size() - offset)
@@ -104,10 +112,22 @@ struct ContainerBytes {
             if (ZSTD_isError(n)) return;
             stored.resize(n);
         }
+        splice_index(stored);
+    }
+    /// `stored` in place of the stored index (as it is: no compression), the sections after it
+    /// moved and the header's index bytes, bases offset and file size and the footer following.
+    /// The entries are not read again (nothing is written back at reseal()).
+    void replace_index(const std::string& stored) {
+        entries_read_ = true;
+        entries_.clear();
+        splice_index(stored);
+    }
+    void splice_index(const std::string& stored) {
         const auto at = static_cast<std::size_t>(get<std::uint64_t>(kIndexOffset)), old = static_cast<std::size_t>(get<std::uint64_t>(kIndexBytes));
         const auto moved = static_cast<std::int64_t>(stored.size()) - static_cast<std::int64_t>(old);
         bytes.replace(at, old, stored);
         put(kIndexBytes, static_cast<std::uint64_t>(stored.size()));
+        entries_from_ = {at, stored.size()};
         if (moved == 0) return;
         const auto bases = get<std::uint64_t>(kBasesOffset);
         if (bases >= at + old) put(kBasesOffset, static_cast<std::uint64_t>(std::int64_t(bases) + moved));
@@ -118,6 +138,7 @@ struct ContainerBytes {
     // entries(), once read (public: the struct stays an aggregate, ContainerBytes{bytes}).
     std::string entries_;
     bool entries_read_ = false;
+    std::array<std::uint64_t, 2> entries_from_{0, 0};  // the stored index they were read from
 };
 
 }  // namespace tamr::test

@@ -7,8 +7,9 @@
 // by an SVD (Alg. 9, line 9; Fig. 6.8): its left singular vectors, ordered by singular value,
 // span the block's columns and make every brick core the orthogonal projection of its region,
 // so a core truncates to any leading rank. Stored once in the container ("Global bases" in
-// docs/format.md), as float32 (in the rate–distortion mode: integer codes at a step per column,
-// entropy coded).
+// docs/format.md), as float32; in the rate–distortion mode as integer codes at a step per column,
+// entropy coded, the columns then orthonormal to within their steps and the cores least-squares
+// projections (quantize_coded).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -33,9 +34,11 @@ struct RowBlock {
     /// Built only: the singular value of each column in the block's (weighted) global factor
     /// rows, the data energy its direction holds there (the steps of quantize_coded follow it).
     std::vector<double> weights;
-    /// Coded bases (section version 5): column j's values are integer multiples of
-    /// 2^(-steps[j] / 4) (factor_step, as model 1's factor columns); empty otherwise.
+    /// Coded bases (section version 5): column j's values are codes[r + rows·j] times
+    /// 2^(-steps[j] / 4) (factor_step, as model 1's factor columns), in float; both empty
+    /// otherwise. The codes are what is stored.
     std::vector<std::uint8_t> steps;
+    std::vector<std::int32_t> codes;
 };
 
 struct GlobalBasesOptions {
@@ -83,10 +86,10 @@ public:
     bool quantized() const { return quantized_; }
     /// Section version 5: quantize_coded's steps, the codes entropy coded.
     bool coded() const { return coded_; }
-    /// Built with GlobalBasesOptions::inner_rows (section version 3, or 4 with column scales):
+    /// Built with GlobalBasesOptions::inner_rows (section version 3, 4 with column scales, 5 coded):
     /// columns orthonormal over each block's decomposed_rows, not over all its rows.
     bool inner_rows() const { return inner_rows_; }
-    /// Section version 4: power-of-two scales per column (written for inner_rows since 2026-12-24).
+    /// Section version 4: power-of-two scales per column (quantize() of inner-row bases).
     bool scaled() const { return scaled_; }
 
     std::size_t level_count() const { return levels_.size(); }
