@@ -85,10 +85,15 @@ void write_coded_seed(const std::string& path) {
     w.finish();
 }
 
-// A small valid model-2 container (global bases, a few cores): written beside the first seed.
-void write_global_seed(const std::string& path) {
+// A small valid model-2 container (global bases, a few cores): written beside the first seed;
+// `coded`: the rate–distortion mode's (bases section version 5, coded cores).
+void write_global_seed(const std::string& path, bool coded = false) {
     tamr::ContainerHeader h;
     h.model = tamr::ModelType::global;
+    if (coded) {
+        h.quantization = tamr::coded_quantization_scheme();
+        h.step = 0.5;
+    }
     h.dims = {40, 20, 10};
     h.inner = 16;
     h.border = 3;
@@ -101,7 +106,10 @@ void write_global_seed(const std::string& path) {
         f[n] = tamr::random_orthonormal<double>(h.dims[n], 4, n + 1);
         e[n] = {4, 3, 2, 1};
     }
-    const tamr::GlobalBases bases = tamr::GlobalBases::build(o, f, e);
+    tamr::GlobalBasesOptions options;
+    options.inner_rows = coded;
+    tamr::GlobalBases bases = tamr::GlobalBases::build(o, f, e, options);
+    if (coded) bases.quantize_coded(o, 0.05, 2);
     tamr::ContainerWriter w(path, h);
     w.set_bases(bases.serialize());
     for (std::uint64_t id = 0; id < o.total_bricks(); ++id) {
@@ -117,10 +125,20 @@ void write_global_seed(const std::string& path) {
             w.add_constant_brick(b, 2.f, {0.5f, 0.25f});
             continue;
         }
+        const tamr::BaseReference base{b.level, b.position};
+        if (coded) {
+            tamr::QuantizedTucker q;
+            for (std::size_t n = 0; n < 3; ++n) q.ranks[n] = static_cast<std::uint32_t>(std::min<std::size_t>(ranks[n], 2));
+            q.allocate();
+            q.core[0] = 20 + int(id);
+            q.core.back() = -3;
+            const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
+            w.add_brick(b, tamr::encode_coded(q, 0.5f, dims, base), rank, {0.5f, 0.25f});
+            continue;
+        }
         tamr::Tensor<float> core(tamr::Shape{ranks[0], ranks[1], ranks[2]});
         core(0, 0, 0) = 10.f + float(id);
         core(1, 1, 1) = -1.f;
-        const tamr::BaseReference base{b.level, b.position};
         w.add_brick(b, tamr::encode_core(core, dims, tamr::default_quantization_scheme(), base, {id % 4 == 0, 3}), 4,
                     {0.5f, 0.25f});
     }
@@ -297,6 +315,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
         write_seed(seed);
         write_global_seed(std::filesystem::path(seed).replace_extension("").string() + "_global.tamr");
         write_coded_seed(std::filesystem::path(seed).replace_extension("").string() + "_coded.tamr");
+        write_global_seed(std::filesystem::path(seed).replace_extension("").string() + "_global_coded.tamr", true);
         std::exit(0);
     }
     return 0;
