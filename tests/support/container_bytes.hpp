@@ -129,8 +129,10 @@ struct ContainerBytes {
         put(kIndexBytes, static_cast<std::uint64_t>(stored.size()));
         entries_from_ = {at, stored.size()};
         if (moved == 0) return;
+        // A bases offset inside the old file, after the index, moves with it (unsigned: a fuzzed
+        // offset may be anything).
         const auto bases = get<std::uint64_t>(kBasesOffset);
-        if (bases >= at + old) put(kBasesOffset, static_cast<std::uint64_t>(std::int64_t(bases) + moved));
+        if (bases >= at + old && bases <= bytes.size() - std::uint64_t(moved)) put(kBasesOffset, bases + std::uint64_t(moved));
         if (get<std::uint64_t>(kFileSize) == bytes.size() - std::uint64_t(moved)) put(kFileSize, static_cast<std::uint64_t>(bytes.size()));
         if (bytes.size() >= 16 && bytes.compare(bytes.size() - 16, 8, "TAMREND\n") == 0)
             put(bytes.size() - 8, static_cast<std::uint64_t>(bytes.size()));
