@@ -414,7 +414,7 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
         set_blas_threads(static_cast<int>(o.threads));
     }
     if (o.coded()) return compress_coded(open, output, o);
-    if (o.factor_scale != 1 || o.deadzone != 0.1 || o.level_growth != 2 || o.rdo != 1)
+    if (o.factor_scale != 1 || o.deadzone != kCodedDeadzone || o.level_growth != 2 || o.rdo != kCodedRdo)
         throw InvalidArgument("--factor-scale, --deadzone, --rdo and --level-growth need --psnr, --rmse, --bpv or --step");
     return o.model == ModelType::global ? compress_global(open, output, o) : compress_bricked(open, output, o);
 }

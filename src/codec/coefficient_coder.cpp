@@ -231,15 +231,13 @@ void optimize_core_codes(QuantizedTucker& q, std::span<const double> scaled, dou
             std::int32_t& c = q.core[at];
             if (c != 0) {
                 const double y = std::fabs(scaled[at]);
-                const std::int64_t magnitude = std::llabs(c);
-                std::int64_t best = magnitude;
-                double best_cost = (y - double(magnitude)) * (y - double(magnitude)) + lambda * integer_bits(model, std::uint64_t(magnitude));
-                for (std::int64_t candidate : {magnitude - 1, std::int64_t{0}}) {
-                    if (candidate < 0 || candidate >= best) continue;
-                    const double cost = (y - double(candidate)) * (y - double(candidate)) + lambda * integer_bits(model, std::uint64_t(candidate));
-                    if (cost < best_cost) best_cost = cost, best = candidate;
-                }
-                c = static_cast<std::int32_t>(c < 0 ? -best : best);
+                const auto cost = [&](std::uint64_t m) { return (y - double(m)) * (y - double(m)) + lambda * integer_bits(model, m); };
+                const std::uint64_t magnitude = std::uint64_t(std::llabs(c));
+                std::uint64_t best = magnitude;
+                double best_cost = cost(magnitude);
+                if (const double down = cost(magnitude - 1); down < best_cost) best = magnitude - 1, best_cost = down;
+                if (magnitude > 1 && cost(0) < best_cost) best = 0;
+                c = static_cast<std::int32_t>(c < 0 ? -std::int64_t(best) : std::int64_t(best));
             }
             encode_integer(adapt, model, c);
         });

@@ -39,11 +39,17 @@ double code_bits(std::int32_t c) {
 
 }  // namespace
 
-QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& s) {
-    if (!(s.step > 0) || !std::isfinite(s.step) || !(s.factor_scale > 0) || !(s.deadzone >= 0 && s.deadzone < 0.5))
-        throw InvalidArgument("quantization step " + std::to_string(s.step) + ": need a finite step > 0");
+void check_step_quantization(const StepQuantization& s) {
+    if (!(s.step > 0) || !std::isfinite(s.step)) throw InvalidArgument("quantization step " + std::to_string(s.step) + ": need a finite step > 0");
+    if (!(s.factor_scale > 0) || !std::isfinite(s.factor_scale))
+        throw InvalidArgument("factor scale " + std::to_string(s.factor_scale) + ": need a finite scale > 0");
+    if (!(s.deadzone >= 0 && s.deadzone < 0.5)) throw InvalidArgument("dead zone " + std::to_string(s.deadzone) + ": need [0, 0.5)");
     if (!(s.rdo >= 0 && std::isfinite(s.rdo)))
         throw InvalidArgument("rate–distortion weight (rdo) " + std::to_string(s.rdo) + ": need a finite weight >= 0");
+}
+
+QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQuantization& s) {
+    check_step_quantization(s);
     const Shape full = model.core.shape();
     if (full.order() != 3) throw InvalidArgument("step quantization needs an order-3 model");
     const bool has_factors = !model.factors.empty();
@@ -85,6 +91,14 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
             for (std::size_t row = 0; row < rows; ++row) columns[n][row + rows * c] = code_of(u(row, c), inverse_step, 0.0);
         }
     }
+    // Calls f(code) for every code of mode n's last slice inside the ranks r.
+    const auto for_last_slice = [&](std::size_t n, auto&& f) {
+        std::array<std::size_t, 3> lo{0, 0, 0};
+        lo[n] = r[n] - 1;
+        for (std::size_t k = lo[2]; k < r[2]; ++k)
+            for (std::size_t j = lo[1]; j < r[1]; ++j)
+                for (std::size_t i = lo[0]; i < r[0]; ++i) f(codes[at(i, j, k)]);
+    };
     // Ranks by rate and distortion: drop a mode's last slice while what it removes from the
     // error is worth less than its bits at the slope of uniform quantization, dD/dR =
     // (ln 2 / 6) step² per bit. Slices can only go from the end (ranks stay prefixes).
@@ -95,15 +109,10 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
             while (r[n] > 1) {
                 const std::size_t last = r[n] - 1;
                 double kept = 0, bits = 0;
-                std::array<std::size_t, 3> lo{0, 0, 0}, hi = r;
-                lo[n] = last;
-                for (std::size_t k = lo[2]; k < hi[2]; ++k)
-                    for (std::size_t j = lo[1]; j < hi[1]; ++j)
-                        for (std::size_t i = lo[0]; i < hi[0]; ++i) {
-                            const std::int32_t c = codes[at(i, j, k)];
-                            bits += code_bits(c);
-                            kept += double(c) * double(c);
-                        }
+                for_last_slice(n, [&](std::int32_t c) {
+                    bits += code_bits(c);
+                    kept += double(c) * double(c);
+                });
                 kept *= s.step * s.step;
                 if (has_factors) {
                     const std::size_t rows = model.factors[n].dim(0);
@@ -133,19 +142,15 @@ QuantizedTucker quantize_with_step(const TuckerModel<float>& model, const StepQu
         for (std::size_t k = 0; k < r[2]; ++k)
             for (std::size_t j = 0; j < r[1]; ++j)
                 for (std::size_t i = 0; i < r[0]; ++i) codes[at(i, j, k)] = box.core[i + r[0] * (j + r[1] * k)];
-        const auto slice_is_zero = [&](std::size_t n, std::size_t index) {
-            std::array<std::size_t, 3> lo{0, 0, 0}, hi = r;
-            lo[n] = index, hi[n] = index + 1;
-            for (std::size_t k = lo[2]; k < hi[2]; ++k)
-                for (std::size_t j = lo[1]; j < hi[1]; ++j)
-                    for (std::size_t i = lo[0]; i < hi[0]; ++i)
-                        if (codes[at(i, j, k)] != 0) return false;
-            return true;
+        const auto last_slice_is_zero = [&](std::size_t n) {
+            bool zero = true;
+            for_last_slice(n, [&](std::int32_t c) { zero = zero && c == 0; });
+            return zero;
         };
         for (bool dropped = true; dropped;) {
             dropped = false;
             for (std::size_t n = 0; n < 3; ++n)
-                while (r[n] > 1 && slice_is_zero(n, r[n] - 1)) --r[n], dropped = true;
+                while (r[n] > 1 && last_slice_is_zero(n)) --r[n], dropped = true;
         }
     }
     bool any_left = false;

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 
+#include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/eval/line_chart.hpp"
@@ -140,8 +141,8 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         BrickedBuildOptions b;
         b.inner = kCodedBrickEdge - 2 * b.border;  // as `tamr compress --step`
         b.step.step = o.coded_steps[i] * span;
-        b.step.deadzone = 0.1;
-        b.step.rdo = 1;
+        b.step.deadzone = kCodedDeadzone;
+        b.step.rdo = kCodedRdo;
         stored("tamr-bricked-coded", i, b, build_bricked);
         points.back().param = fmt::format("{}", o.coded_steps[i]);
     }
@@ -158,8 +159,8 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         b.rank = global_bases_rank(source.dims(), b.inner + 2 * b.border);
         b.lod_ranks = {static_cast<std::uint32_t>(b.rank)};
         b.step.step = o.global_coded_steps[i] * span;
-        b.step.deadzone = 0.1;
-        b.step.rdo = 1;
+        b.step.deadzone = kCodedDeadzone;
+        b.step.rdo = kCodedRdo;
         stored("tamr-global-coded", i, b, build_global);
         points.back().param = fmt::format("{}", o.global_coded_steps[i]);
     }

@@ -561,11 +561,9 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
     const bool coded = o.step.step > 0;
     if (std::isnan(o.step.step) || o.step.step < 0)
         throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
-    if (coded && (!std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16) ||
-                  !(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5)))
-        throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is not finite");
-    if (coded && !(o.step.rdo >= 0 && std::isfinite(o.step.rdo)))
-        throw InvalidArgument("rate–distortion weight (rdo) " + std::to_string(o.step.rdo) + " is not finite and >= 0");
+    if (coded) check_step_quantization(o.step);
+    if (coded && !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
+        throw InvalidArgument("level step growth " + std::to_string(o.level_step_growth) + " outside [1, 16]");
     if (!coded && (o.rank < 1 || o.rank > octree.brick_size()))
         throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree.brick_size()) +
                               "] (the brick size)");

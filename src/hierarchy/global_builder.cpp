@@ -13,10 +13,10 @@
 #include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "slice_ring.hpp"
-#include "tamr/tensor/lapack.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
+#include "tamr/tensor/lapack.hpp"
 #include "tamr/tensor/norms.hpp"
 #include "tamr/tensor/ttm.hpp"
 #include "tamr/tucker/hooi.hpp"
@@ -85,10 +85,7 @@ public:
         if (o.rank < 1 || o.rank > 1024) throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, 1024]");
         if (std::isnan(o.step.step) || o.step.step < 0 || !std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
             throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor finite and positive");
-        if (o.step.step > 0 && (!(o.step.factor_scale > 0) || !(o.step.deadzone >= 0 && o.step.deadzone < 0.5) ||
-                                !(o.step.rdo >= 0 && std::isfinite(o.step.rdo))))
-            throw InvalidArgument("rate–distortion tuning out of range: factor scale " + std::to_string(o.step.factor_scale) + ", dead zone " +
-                                  std::to_string(o.step.deadzone) + ", rdo " + std::to_string(o.step.rdo));
+        if (o.step.step > 0) check_step_quantization(o.step);
         if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");
         for (std::size_t i = 0; i < o.lod_ranks.size(); ++i) {
             if (o.lod_ranks[i] < 1 || o.lod_ranks[i] > o.rank)
@@ -879,13 +876,13 @@ private:
                 for (std::size_t y = d[1][0]; y < d[1][1]; ++y)
                     std::copy_n(w.region.data() + d[0][0] + jx * (y + jy * z), d[0][1] - d[0][0],
                                 w.inner.data() + (d[0][1] - d[0][0]) * (y - d[1][0] + (d[1][1] - d[1][0]) * (z - d[2][0])));
-            for (std::size_t n = 0; n < 3; ++n) {
+            // Coded bases project by their duals (prepare_duals), used in place below.
+            for (std::size_t n = 0; n < 3 && !bases_.coded(); ++n) {
                 const Tensor<float>& basis = bases_.block(level, n, id.position[n]).basis;
                 Tensor<float>& out = w.inner_basis[n];
                 out.resize(Shape{d[n][1] - d[n][0], basis.dim(1)});
                 for (std::size_t c = 0; c < basis.dim(1); ++c)
                     for (std::size_t r = d[n][0]; r < d[n][1]; ++r) out(r - d[n][0], c) = basis(r, c);
-                if (bases_.coded()) out = Tensor<float>::from(duals_[level][n][id.position[n]].view());  // prepare_duals
             }
             projected = &w.inner;
         }
@@ -903,7 +900,10 @@ private:
         std::uint32_t stored_rank = 0;
         if (!constant) {
             std::array<TensorView<const float>, 3> m;
-            for (std::size_t n = 0; n < 3; ++n) m[n] = inner_rows ? w.inner_basis[n].view() : bases_.block(level, n, id.position[n]).basis.view();
+            for (std::size_t n = 0; n < 3; ++n)
+                m[n] = bases_.coded() ? duals_[level][n][id.position[n]].view()
+                       : inner_rows   ? w.inner_basis[n].view()
+                                      : bases_.block(level, n, id.position[n]).basis.view();
             multi_ttm<float>(projected->view(), m, Op::transpose, w.core, w.core_scratch);
             core_seconds = watch.seconds();
             watch.restart();

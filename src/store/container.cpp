@@ -384,20 +384,20 @@ void ContainerWriter::finish() {
     check(ZSTD_CCtx_setPledgedSrcSize(cctx.get(), entries_.size() * kEntryBytes));
     constexpr std::size_t kChunk = 1024;
     Bytes chunk(kChunk * kEntryBytes), packed(ZSTD_CStreamOutSize());
-    for (std::size_t first = 0; first < entries_.size() || entries_.empty(); first += kChunk) {
-        const std::size_t n = std::min(kChunk, entries_.size() - first);
+    for (std::size_t first = 0, n = 0; first < entries_.size(); first += n) {
+        n = std::min(kChunk, entries_.size() - first);
         for (std::size_t i = 0; i < n; ++i) encode_entry(entries_[first + i], chunk.data() + i * kEntryBytes);
         const bool last = first + n == entries_.size();
         ZSTD_inBuffer in{chunk.data(), n * kEntryBytes, 0};
-        for (std::size_t left = 1; left != 0;) {
+        // Until this chunk is in (the last one: until the frame is flushed and closed).
+        for (bool done = false; !done;) {
             ZSTD_outBuffer out{packed.data(), packed.size(), 0};
-            left = check(ZSTD_compressStream2(cctx.get(), &out, &in, last ? ZSTD_e_end : ZSTD_e_continue));
-            if (!last && in.pos == in.size) left = 0;  // this chunk is in: the next one
+            const std::size_t left = check(ZSTD_compressStream2(cctx.get(), &out, &in, last ? ZSTD_e_end : ZSTD_e_continue));
             write_at(index_offset + index_size, packed.data(), out.pos);
             XXH3_64bits_update(digest.get(), packed.data(), out.pos);
             index_size += out.pos;
+            done = last ? left == 0 : in.pos == in.size;
         }
-        if (last) break;
     }
     const std::uint64_t index_checksum = XXH3_64bits_digest(digest.get());
     const std::uint64_t bases_offset = index_offset + index_size;
@@ -564,7 +564,8 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     const auto bases_offset = get<std::uint64_t>(map, field::bases_offset), bases_bytes = get<std::uint64_t>(map, field::bases_bytes);
     auto inside = [&](std::uint64_t offset, std::uint64_t bytes) { return offset <= size && bytes <= size - offset; };
     // Versions 1 and 2 store the index as it is, version 3 zstd-compressed.
-    if ((version < 3 && index_bytes != count * kEntryBytes) || !inside(index_offset, index_bytes)) fail("brick index outside the file");
+    if (!inside(index_offset, index_bytes) || (version < 3 && (count > size / kEntryBytes || index_bytes != count * kEntryBytes)))
+        fail("brick index outside the file");
     if (payload_offset != kHeaderBytes || !inside(payload_offset, payload_bytes) || payload_offset + payload_bytes > index_offset)
         fail("payload region outside the file");
     if (!inside(bases_offset, bases_bytes) || bases_offset < index_offset + index_bytes) fail("bases section outside the file");

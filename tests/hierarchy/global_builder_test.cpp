@@ -184,6 +184,13 @@ GlobalBases test_bases(const GlobalBasesOptions& options = {}) {
     return GlobalBases::build(kBasesOctree, f, e, options);
 }
 
+// The rate–distortion mode's kind: columns orthonormal over each block's decomposed rows.
+GlobalBases inner_row_bases() {
+    GlobalBasesOptions options;
+    options.inner_rows = true;
+    return test_bases(options);
+}
+
 TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
     const Octree& octree = kBasesOctree;
     const GlobalBases bases = test_bases();
@@ -260,15 +267,13 @@ TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
 // what the reader decodes, bit for bit.
 TEST(GlobalBases, CodedBasesRoundTripExactlyWithStepsThatFollowTheirWeights) {
     const Octree& octree = kBasesOctree;
-    GlobalBasesOptions options;
-    options.inner_rows = true;
-    const GlobalBases plain = test_bases(options);
-    GlobalBases sixteen = test_bases(options);
+    const GlobalBases plain = inner_row_bases();
+    GlobalBases sixteen = inner_row_bases();
     sixteen.quantize(octree);
     EXPECT_THROW(test_bases().quantize_coded(octree, 0.01, 2), Error);  // not inner-row bases
     std::size_t previous_bytes = 0;
     for (const double step : {0.001, 0.01}) {
-        GlobalBases q = test_bases(options);
+        GlobalBases q = inner_row_bases();
         q.quantize_coded(octree, step, 2);
         EXPECT_TRUE(q.coded());
         const auto bytes = q.serialize();
@@ -314,10 +319,8 @@ TEST(GlobalBases, CodedBasesRoundTripExactlyWithStepsThatFollowTheirWeights) {
 // section (one scale of 1, borders clamped) still reads.
 TEST(GlobalBases, InnerRowBasesKeepTheirBorderRowsOnTheirOwnScale) {
     const Octree& octree = kBasesOctree;
-    GlobalBasesOptions options;
-    options.inner_rows = true;
-    const GlobalBases plain = test_bases(options);
-    GlobalBases q = test_bases(options);
+    const GlobalBases plain = inner_row_bases();
+    GlobalBases q = inner_row_bases();
     q.quantize(octree);
     EXPECT_TRUE(q.inner_rows() && q.scaled());
     const auto bytes = q.serialize();

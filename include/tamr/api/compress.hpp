@@ -45,8 +45,8 @@ struct CompressOptions {
     bool hosvd_init = false;     ///< global: HOSVD start instead of random
     // Rate–distortion mode: at most one of these four.
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
-    double factor_scale = 1, deadzone = 0.1, level_growth = 2;
-    double rdo = 1;  ///< rate–distortion optimized core codes: weight of the bits (0: rounding only)
+    double factor_scale = 1, deadzone = kCodedDeadzone, level_growth = 2;
+    double rdo = kCodedRdo;  ///< rate–distortion optimized core codes: weight of the bits (0: rounding only)
     std::size_t max_trials = 8;
     /// Model 1: bytes of slice windows per process, 0 for no bound; a volume whose planes need
     /// more is built in tiles (BrickedBuildOptions::memory), the same container.

@@ -25,6 +25,15 @@ struct StepQuantization {
     double rdo = 0;
 };
 
+/// The rate–distortion mode's defaults of `tamr compress` (CompressOptions, `tamr eval rd`):
+/// a dead zone of 0.1 step, rate–distortion optimized codes at weight 1 (docs/decisions.md).
+inline constexpr double kCodedDeadzone = 0.1, kCodedRdo = 1;
+
+/// Throws InvalidArgument, naming the field, unless the step and the factor scale are finite and
+/// > 0, the dead zone in [0, 0.5) and rdo finite and >= 0. quantize_with_step and both builders
+/// check with it before any work.
+void check_step_quantization(const StepQuantization& s);
+
 /// `s` as a build applies it to samples of `type`: no rate–distortion optimized codes at a step
 /// below one unit of an integer type, where rounding to the type takes away most of the error
 /// the codes would trade for bits (docs/decisions.md, "Rate–distortion optimized codes").
