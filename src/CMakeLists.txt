@@ -23,6 +23,7 @@ pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 tamr_add_module(codec
   SOURCES codec/quantization_scheme.cpp codec/linear_quantizer.cpp codec/log_quantizer.cpp codec/bit_packing.cpp
           codec/brick_payload.cpp codec/range_coder.cpp codec/coefficient_coder.cpp codec/step_quantizer.cpp codec/step_search.cpp
+          codec/brick_floor.cpp
   DEPENDS tamr::tucker
   PRIVATE_DEPENDS PkgConfig::ZSTD)
 

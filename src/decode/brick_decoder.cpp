@@ -95,7 +95,7 @@ void BrickDecoder::finish(const Prepared& p, float* out) {
     ttm<float>(second_.view(), 2, p.last, Op::none, TensorView<float>(out, Shape{p.dims[0], p.dims[1], p.dims[2]}));
 }
 
-void BrickDecoder::finish(const Prepared& p, float lo, float scale, std::uint16_t* out) {
+void BrickDecoder::finish(const Prepared& p, float lo, float scale, std::uint16_t* out, const BrickFloor& floor) {
     // The last product in z-chunks small enough to stay in L2, each converted at once: the
     // float brick never travels to memory and back.
     const std::size_t plane = p.dims[0] * p.dims[1], k = p.last.dim(1);
@@ -107,6 +107,7 @@ void BrickDecoder::finish(const Prepared& p, float lo, float scale, std::uint16_
         const std::array<std::size_t, 2> strides{1, p.last.stride(1)};
         const TensorView<const float> rows(p.last.data() + z, Shape{depth, k}, strides);
         gemm<float>(Op::none, Op::transpose, 1.f, a, rows, 0.f, TensorView<float>(chunk_.data(), Shape{plane, depth}));
+        apply_floor(floor, chunk_.data(), plane * depth);
         to_u16(chunk_.data(), plane * depth, lo, scale, out + plane * z);
     }
 }
@@ -118,13 +119,14 @@ void BrickDecoder::decode(const BrickPayload& payload, std::size_t k, std::span<
     finish(prepare(payload, k, factors), out);
 }
 
-void BrickDecoder::decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out) {
-    finish(prepare(payload, k), lo, scale, out);
+void BrickDecoder::decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out,
+                              const BrickFloor& floor) {
+    finish(prepare(payload, k), lo, scale, out, floor);
 }
 
 void BrickDecoder::decode_u16(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors,
-                              float lo, float scale, std::uint16_t* out) {
-    finish(prepare(payload, k, factors), lo, scale, out);
+                              float lo, float scale, std::uint16_t* out, const BrickFloor& floor) {
+    finish(prepare(payload, k, factors), lo, scale, out, floor);
 }
 
 }  // namespace tamr

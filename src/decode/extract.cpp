@@ -16,7 +16,8 @@ namespace tamr {
 namespace {
 
 // Validates a node's entry and payload and hands them to the matching decoder call:
-// to.constant(value), to.model1(decoder, payload, k) or to.model2(decoder, payload, rank, bases).
+// to.constant(value), to.model1(decoder, payload, k, floor) or to.model2(decoder, payload, rank,
+// bases, floor); the floor (the entry's, often inactive) is applied to every decoded voxel.
 template <class To>
 void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, To&& to) {
     const BrickEntry& e = reader.entry(node_id);
@@ -43,22 +44,27 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
                 throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": core does not fit its bases");
             factors[n] = f.view();
         }
-        return to.model2(decoder, payload, rank, factors);
+        return to.model2(decoder, payload, rank, factors, e.floor);
     }
     if (payload.kind() != PayloadKind::factors_and_core || dims[0] != size || dims[1] != size || dims[2] != size)
         throw FormatError(reader.name() + " brick " + std::to_string(node_id) + ": payload does not fit a " +
                           std::to_string(size) + "^3 model-1 brick");
     // A request above a brick's own ranks (they vary per brick in coded containers) is its full rank.
-    to.model1(decoder, payload, std::min<std::size_t>(rank, *std::max_element(ranks.begin(), ranks.end())));
+    to.model1(decoder, payload, std::min<std::size_t>(rank, *std::max_element(ranks.begin(), ranks.end())), e.floor);
 }
 
 struct ToFloat {
     float* out;
     std::size_t voxels;
     void constant(float v) { std::fill(out, out + voxels, v); }
-    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k) { d.decode(p, k, out); }
-    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f) {
+    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
+        d.decode(p, k, out);
+        apply_floor(floor, out, voxels);
+    }
+    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
+                const BrickFloor& floor) {
         d.decode(p, k, f, out);
+        apply_floor(floor, out, voxels);
     }
 };
 
@@ -71,9 +77,12 @@ struct ToU16 {
         to_u16(&v, 1, lo, scale, &code);
         std::fill(out, out + voxels, code);
     }
-    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k) { d.decode_u16(p, k, lo, scale, out); }
-    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f) {
-        d.decode_u16(p, k, f, lo, scale, out);
+    void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
+        d.decode_u16(p, k, lo, scale, out, floor);
+    }
+    void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
+                const BrickFloor& floor) {
+        d.decode_u16(p, k, f, lo, scale, out, floor);
     }
 };
 

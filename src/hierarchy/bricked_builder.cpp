@@ -383,12 +383,21 @@ private:
         const auto edge = static_cast<std::uint32_t>(size);
         const auto payload = encode_coded(q, float(step), {edge, edge, edge});
         const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
-        ordered_.add_brick(id, payload, rank);
-        payload_bytes_ += payload.size();
-        rank_sum_ += rank;
         seconds_encode += watch.seconds();
         watch.restart();
         *back = reconstruct(BrickPayload::parse(payload).model());
+        // The floor is chosen for the inner voxels (what extraction writes) without raising the
+        // border's error (what the renderer samples), and holds for the next level's averages as
+        // every decoder applies it.
+        const Box box = octree_.inner_box(id);
+        const std::size_t border = options_.border;
+        std::array<std::array<std::size_t, 2>, 3> inner;
+        for (std::size_t a = 0; a < 3; ++a) inner[a] = {border, border + box.size()[a]};
+        const BrickFloor floor = choose_floor(brick.view(), back->view(), inner, source_.info().dtype);
+        apply_floor(floor, back->data(), back->numel());
+        ordered_.add_brick(id, payload, rank, {}, floor);
+        payload_bytes_ += payload.size();
+        rank_sum_ += rank;
         seconds_reconstruct += watch.seconds();
         return true;
     }

@@ -933,7 +933,19 @@ private:
             encode_seconds = watch.seconds();
             watch.restart();
         }
-        if (level == 0) *level0_squared_error = level0_error(id, rows, constant ? nullptr : &core, value);
+        // The rate–distortion mode's floor, chosen on what the block decodes to (as model 1's), at
+        // every level: each level is extracted on its own.
+        BrickFloor floor;
+        const Tensor<float>* back = nullptr;
+        if (!constant && (coded || level == 0)) back = &reconstruct_block(id, core);
+        if (back && coded) {
+            const Box box = octree_.inner_box(id);
+            std::array<std::array<std::size_t, 2>, 3> inner;
+            for (std::size_t n = 0; n < 3; ++n) inner[n] = {box.begin[n] - rows[n][0], box.end[n] - rows[n][0]};
+            floor = choose_floor(w.region.view(), back->view(), inner, source_.info().dtype);
+            apply_floor(floor, w.reconstruction.data(), w.reconstruction.numel());
+        }
+        if (level == 0) *level0_squared_error = level0_error(id, rows, back, value);
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
         // slices went by.
         LodSums sums;
@@ -961,7 +973,7 @@ private:
             ordered_.add_constant_brick(id, value, errors);
             constants_[level]++;
         } else {
-            ordered_.add_brick(id, payload, stored_rank, errors);
+            ordered_.add_brick(id, payload, stored_rank, errors, floor);
             payload_bytes_ += payload.size();
             rank_sum_ += stored_rank;
         }
@@ -974,21 +986,24 @@ private:
         if (options_.progress) options_.progress(done, progress_total_, bytes_read_);
     }
 
-    // Level 0 at full rank against the source over the brick's inner voxels, rounded to the
-    // source's sample type as extraction writes it (BuildReport::level0_squared_error).
-    double level0_error(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const Tensor<float>* core,
-                      float value) {
+    // The brick's block at full rank from its stored core, into this thread's workspace.
+    const Tensor<float>& reconstruct_block(const BrickId& id, const Tensor<float>& core) {
         Workspace& w = workspace();
-        const Tensor<float>* back = nullptr;
-        if (core) {
-            std::array<TensorView<const float>, 3> m;
-            for (std::size_t n = 0; n < 3; ++n) {
-                const Tensor<float>& basis = bases_.block(0, n, id.position[n]).basis;
-                m[n] = TensorView<const float>(basis.data(), Shape{basis.dim(0), core->dim(n)});
-            }
-            multi_ttm<float>(core->view(), m, Op::none, w.reconstruction, w.core_scratch);
-            back = &w.reconstruction;
+        std::array<TensorView<const float>, 3> m;
+        for (std::size_t n = 0; n < 3; ++n) {
+            const Tensor<float>& basis = bases_.block(id.level, n, id.position[n]).basis;
+            m[n] = TensorView<const float>(basis.data(), Shape{basis.dim(0), core.dim(n)});
         }
+        multi_ttm<float>(core.view(), m, Op::none, w.reconstruction, w.core_scratch);
+        return w.reconstruction;
+    }
+
+    // Level 0 at full rank (`back`, the block reconstructed; null: the constant `value`) against
+    // the source over the brick's inner voxels, rounded to the source's sample type as extraction
+    // writes it (BuildReport::level0_squared_error).
+    double level0_error(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const Tensor<float>* back,
+                        float value) {
+        Workspace& w = workspace();
         const DType type = source_.info().dtype;
         std::array<std::array<std::size_t, 2>, 3> inner;
         for (std::size_t n = 0; n < 3; ++n) inner[n] = brick_fine_rows(octree_, 0, n, id.position[n]);

@@ -19,9 +19,9 @@ public:
 
     /// Keeps the payload (thread safe).
     void add_brick(const BrickId& brick, std::vector<unsigned char> payload, std::uint32_t rank,
-                   const std::array<float, kMaxLodRanks>& lod_errors = {}) {
+                   const std::array<float, kMaxLodRanks>& lod_errors = {}, const BrickFloor& floor = {}) {
         std::lock_guard lock(mutex_);
-        pending_.push_back({brick, std::move(payload), rank, lod_errors});
+        pending_.push_back({brick, std::move(payload), rank, lod_errors, floor});
     }
     /// Constant bricks have no payload: their place in the file does not depend on order.
     void add_constant_brick(const BrickId& brick, float value, const std::array<float, kMaxLodRanks>& lod_errors = {}) {
@@ -33,7 +33,7 @@ public:
             return std::tuple(a.brick.level, a.brick.position[2], a.brick.position[1], a.brick.position[0]) <
                    std::tuple(b.brick.level, b.brick.position[2], b.brick.position[1], b.brick.position[0]);
         });
-        for (const Pending& p : pending_) sink_.add_brick(p.brick, p.payload, p.rank, p.lod_errors);
+        for (const Pending& p : pending_) sink_.add_brick(p.brick, p.payload, p.rank, p.lod_errors, p.floor);
         pending_.clear();
     }
 
@@ -43,6 +43,7 @@ private:
         std::vector<unsigned char> payload;
         std::uint32_t rank;
         std::array<float, kMaxLodRanks> lod_errors;
+        BrickFloor floor;
     };
     BrickSink& sink_;
     std::mutex mutex_;

@@ -31,6 +31,7 @@ enum Field : std::uint32_t {
     first_at = 18, second_at = 19,  // float offsets of the two intermediate products
     origin = 20,                    // 3 words: the slot's first texel in the atlas
     lo = 23, inverse_range = 24,    // normalization to [0, 1]
+    floor_value = 25, floor_limit = 26,  // the entry's floor: below the limit (-inf: none) the value
 };
 
 // The record's layout in GLSL, from the enum (one definition of the fields).
@@ -39,7 +40,8 @@ std::string field_constants() {
         {"CORE_BYTE", core_byte}, {"CORE_BITS", core_bits}, {"TABLE_WORD", table_word}, {"RANKS", ranks}, {"USED", used},
         {"SIZE", size}, {"FACTOR_BITS", factor_bits}, {"FACTOR_AT", factor_at}, {"FACTOR_MIN", factor_min},
         {"FACTOR_STEP", factor_step}, {"HOT_FLAG", hot_flag}, {"HOT_VALUE", hot_value}, {"FIRST_AT", first_at},
-        {"SECOND_AT", second_at}, {"ORIGIN", origin}, {"LO", lo}, {"INVERSE_RANGE", inverse_range}};
+        {"SECOND_AT", second_at}, {"ORIGIN", origin}, {"LO", lo}, {"INVERSE_RANGE", inverse_range},
+        {"FLOOR_VALUE", floor_value}, {"FLOOR_LIMIT", floor_limit}};
     std::string out;
     for (const auto& [name, index] : fields) out += "const uint " + std::string(name) + " = " + std::to_string(index) + "u;\n";
     return out;
@@ -138,7 +140,7 @@ void main() {
 }
 )";
 
-// Pass 3: X(i, j, l) = sum_c U3(l, c) T2(i, j, c), normalized into the atlas slot; the range of
+// Pass 3: X(i, j, l) = sum_c U3(l, c) T2(i, j, c), the floor applied, normalized into the atlas slot; the range of
 // the codes written, reduced per work group before one atomic per group.
 const char* kThird = R"(
 shared uint group_min, group_max;
@@ -154,6 +156,7 @@ void main() {
             for (uint c = 0u; c < k3; ++c) sum += staged[l + S * c] * scratch[second + S * S * c];
         else
             for (uint c = 0u; c < k3; ++c) sum += factor(2u, l, c) * scratch[second + S * S * c];
+        if (sum < F(FLOOR_LIMIT)) sum = F(FLOOR_VALUE);
         float v = clamp((sum - F(LO)) * F(INVERSE_RANGE), 0.0, 1.0);
         imageStore(atlas, ivec3(I(ORIGIN), I(ORIGIN + 1u), I(ORIGIN + 2u)) + ivec3(i, j, l), vec4(v));
         uint code = uint(v * 65535.0 + 0.5);
@@ -268,6 +271,9 @@ void GpuReconstructor::add(std::uint64_t node, const BrickPayload& payload, std:
     const auto& range = reader_.header().range;
     item[lo] = bits_of(float(range.min));
     item[inverse_range] = bits_of(range.max > range.min ? float(1.0 / (range.max - range.min)) : 0.f);
+    const BrickFloor& floor = reader_.entry(node).floor;
+    item[floor_value] = bits_of(floor.value);
+    item[floor_limit] = bits_of(floor.limit());
     slots_.push_back(slot);  // the origin is filled in by run(), which knows the atlas
     items_.insert(items_.end(), item, item + kItemWords);
     max_count_[0] = std::max(max_count_[0], S * kn[1] * kn[2]);

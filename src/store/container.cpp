@@ -38,7 +38,7 @@ constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
 // Version 2 adds the core step of coded containers (offset 220); version 3 stores the brick
 // index zstd-compressed (its 96-byte entries are mostly zeros and implied fields: 96 bytes a
 // brick were 2–3.5% of a 1 bit/voxel file). Versions 1 and 2 still open.
-constexpr std::uint32_t kVersion = 3;
+constexpr std::uint32_t kVersion = 4;
 constexpr int kIndexZstdLevel = 9;
 constexpr std::size_t kHeaderBytes = kContainerHeaderBytes;
 constexpr std::size_t kEntryBytes = 96;
@@ -81,17 +81,25 @@ constexpr std::size_t magic = 0, version = 8, header_bytes = 12, model = 16, dty
                       file_size = 212, step = 220, header_checksum = 504;
 }
 
+// A floor a writer may record: finite, margin >= 0 (docs/format.md, flag 2).
+void check_floor(const BrickFloor& f, const std::string& what) {
+    if (f.active && !(std::isfinite(f.value) && std::isfinite(f.margin) && f.margin >= 0 && std::isfinite(f.limit())))
+        throw InvalidArgument(what + ": floor must be finite with a margin >= 0");
+}
+
 void encode_entry(const BrickEntry& e, unsigned char* p) {
     auto put = [&](std::size_t at, auto v) { std::memcpy(p + at, &v, sizeof(v)); };
     put(0, e.brick.level);
-    put(4, e.flags);
+    put(4, e.flags | (e.floor.active ? BrickEntry::kFloor : 0u));
     for (std::size_t n = 0; n < 3; ++n) put(8 + 4 * n, e.brick.position[n]);
     put(20, e.rank);
     put(24, e.offset);
     put(32, e.size);
     put(40, e.constant);
+    put(44, e.floor.margin);
     put(48, e.checksum);
     for (std::size_t k = 0; k < kMaxLodRanks; ++k) put(56 + 4 * k, e.lod_errors[k]);
+    put(88, e.floor.value);
 }
 
 BrickEntry decode_entry(const unsigned char* p) {
@@ -105,6 +113,7 @@ BrickEntry decode_entry(const unsigned char* p) {
     e.constant = get<float>(p, 40);
     e.checksum = get<std::uint64_t>(p, 48);
     for (std::size_t k = 0; k < kMaxLodRanks; ++k) e.lod_errors[k] = get<float>(p, 56 + 4 * k);
+    e.floor = {(e.flags & BrickEntry::kFloor) != 0, get<float>(p, 88), get<float>(p, 44)};
     return e;
 }
 
@@ -305,8 +314,9 @@ void ContainerWriter::write_at(std::uint64_t offset, const void* data, std::size
 }
 
 void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
-                                const std::array<float, kMaxLodRanks>& lod_errors) {
+                                const std::array<float, kMaxLodRanks>& lod_errors, const BrickFloor& floor) {
     const std::uint64_t id = octree_.node_id(brick);
+    check_floor(floor, "container: brick " + std::to_string(id));
     std::uint64_t offset;
     {
         std::lock_guard lock(mutex_);
@@ -325,6 +335,8 @@ void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned c
     e.size = payload.size();
     e.checksum = hash(payload.data(), payload.size());
     e.lod_errors = lod_errors;
+    e.floor = floor;
+    if (floor.active) e.flags |= BrickEntry::kFloor;
 }
 
 void ContainerWriter::add_constant_brick(const BrickId& brick, float value,
@@ -353,6 +365,7 @@ void ContainerWriter::add_placed_brick(const BrickEntry& entry) {
     if (present_[id]) throw InvalidArgument("container: brick " + std::to_string(id) + " added twice");
     if (!entry.is_constant() && (entry.offset < kHeaderBytes || entry.size > end_ || entry.offset > end_ - entry.size))
         throw InvalidArgument("container: brick " + std::to_string(id) + " placed outside the payloads");
+    check_floor(entry.floor, "container: brick " + std::to_string(id));
     present_[id] = true;
     entries_[id] = entry;
 }
@@ -510,7 +523,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     if (get<std::uint64_t>(map, field::header_checksum) != hash(map, field::header_checksum)) fail("header checksum mismatch: the header is corrupt");
     const auto version = get<std::uint32_t>(map, field::version);
     if (version < 1 || version > kVersion)
-        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 to 3 (a newer tamr wrote it)");
+        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 to 4 (a newer tamr wrote it)");
     if (get<std::uint32_t>(map, field::header_bytes) != kHeaderBytes) fail("unexpected header size");
     if (get<std::uint64_t>(map, field::file_size) != size)
         fail("file has " + std::to_string(size) + " bytes, its header says " + std::to_string(get<std::uint64_t>(map, field::file_size)) +
@@ -590,7 +603,11 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
         BrickEntry e = decode_entry(entry);
         const std::string where = "brick " + std::to_string(i);
         if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
-        if (e.flags & ~BrickEntry::kConstant) fail(where + ": unknown flags");
+        if (e.flags & ~(BrickEntry::kConstant | (version >= 4 ? BrickEntry::kFloor : 0u))) fail(where + ": unknown flags");
+        if (e.floor.active && (e.is_constant() || !std::isfinite(e.floor.value) || !std::isfinite(e.floor.margin) ||
+                               !(e.floor.margin >= 0) || !std::isfinite(e.floor.limit())))
+            fail(where + ": bad floor (value " + std::to_string(e.floor.value) + ", margin " + std::to_string(e.floor.margin) + ")");
+        if (!e.floor.active) e.floor = {};  // versions 1-3: bytes 44 and 88 were reserved
         if (e.is_constant()) {
             if (!std::isfinite(e.constant) || e.size != 0) fail(where + ": bad constant brick");
         } else {

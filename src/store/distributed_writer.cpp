@@ -65,10 +65,12 @@ DistributedContainerWriter::~DistributedContainerWriter() {
 }
 
 void DistributedContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
-                                           const std::array<float, kMaxLodRanks>& lod_errors) {
+                                           const std::array<float, kMaxLodRanks>& lod_errors, const BrickFloor& floor) {
     BrickEntry e;
     e.brick = brick;
     e.rank = rank;
+    e.floor = floor;
+    if (floor.active) e.flags |= BrickEntry::kFloor;
     e.size = payload.size();
     e.checksum = XXH3_64bits(payload.data(), payload.size());
     e.lod_errors = lod_errors;

@@ -8,6 +8,7 @@
 #include <memory>
 #include <random>
 
+#include "support/container_bytes.hpp"
 #include "support/raw_source.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/codec/brick_payload.hpp"
@@ -367,6 +368,48 @@ TEST(CodedBuilder, CodedBricksDecomposeTheirInnerSamplesAndFitTheirBorders) {
     EXPECT_LT(global.border, 5 * global.inner) << "repeating the edge: " << global.repeat;
     EXPECT_LT(global.border, 0.1 * 1e-4) << "repeating the edge: " << global.repeat;
     EXPECT_GT(global.repeat, 1000 * global.border);
+}
+
+// A brick's floor (docs/decisions.md, "Brick floors"): the blobs over a background of exact
+// zeros, as a CT's air; bricks across the edge ring into it, and their floors snap it back.
+TEST(CodedBuilder, FloorsSnapTheRingingBackgroundInBothModelsAndTheErrorIsTheExtractions) {
+    Tensor<float> volume = source_volume();
+    for (float& v : volume.values()) v = v < 0.35f ? 0.f : v;
+    test::TempDir dir;
+    auto source = test::raw_source(dir, volume, "v.raw");
+    BuildReport report1, report2;
+    const auto model1 = [&] {
+        BrickedBuildOptions options;
+        options.inner = 12;
+        options.border = 2;
+        options.step.step = 0.02;
+        {
+            ContainerWriter writer(dir / "m1.tamr", container_header(source->info(), options));
+            report1 = build_bricked(*source, writer, options);
+            writer.finish();
+        }
+        return ContainerReader::open(dir / "m1.tamr");
+    }();
+    const auto model2 = build_model2(dir, *source, 0.02, &report2);
+    for (const auto& [reader, report] : {std::pair{model1, report1}, std::pair{model2, report2}}) {
+        const std::string what = reader->name();
+        std::size_t floors = 0;
+        for (std::uint64_t n = 0; n < reader->brick_count(); ++n) floors += reader->entry(n).floor.active;
+        EXPECT_GT(floors, 0u) << what;
+        const Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
+        const double measured = rmse(level0, volume);
+        EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured) << what;
+        // The same container with its floors cleared decodes worse, and with fewer exact zeros.
+        test::ContainerBytes c{test::read_bytes(reader->name())};
+        for (std::uint64_t n = 0; n < c.brick_count(); ++n)
+            c.entry_put(n, test::ContainerBytes::kEntryFlags, c.entry_get<std::uint32_t>(n, test::ContainerBytes::kEntryFlags) & ~BrickEntry::kFloor);
+        c.reseal();
+        test::write_bytes(dir / "plain.tamr", c.bytes);
+        const Tensor<float> plain = extract_region(*ContainerReader::open(dir / "plain.tamr"), ExtractRequest{});
+        EXPECT_LT(measured, 0.95 * rmse(plain, volume)) << what;
+        const auto zeros = [](const Tensor<float>& t) { return std::count(t.values().begin(), t.values().end(), 0.f); };
+        EXPECT_GT(zeros(level0), zeros(plain)) << what;
+    }
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {

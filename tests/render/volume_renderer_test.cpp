@@ -107,9 +107,12 @@ void expect_gpu_matches_cpu(const ContainerReader& reader, std::size_t k, const 
     const std::size_t s = reader.octree().brick_size();
     BrickAtlas atlas(s, 16 * s * s * s * 2);
     GpuReconstructor gpu(reader);
+    // Bricks with a floor first (the coded containers'), then every third with structure.
     std::vector<std::uint64_t> nodes;
+    for (std::uint64_t n = 0; n < reader.brick_count() && nodes.size() < 6; ++n)
+        if (reader.entry(n).floor.active) nodes.push_back(n);
     for (std::uint64_t n = 0; n < reader.brick_count() && nodes.size() < 12; n += 3)
-        if (!reader.entry(n).is_constant()) nodes.push_back(n);
+        if (!reader.entry(n).is_constant() && !reader.entry(n).floor.active) nodes.push_back(n);
     ASSERT_GE(nodes.size(), 4u) << what;
     atlas.cache().begin_frame();
     std::vector<std::uint32_t> slots;
@@ -156,6 +159,13 @@ TEST(GpuReconstruction, MatchesTheCpuDecoderForCodedPayloadsOfBothModels) {
     const auto coded = coded_model1(0.01, "coded1.tamr");
     const Container& bricked = *coded;
     ASSERT_EQ(bricked.reader->header().quantization.core, CoreQuantization::coded);
+    // The floors (docs/decisions.md, "Brick floors") are applied by both.
+    const auto floors = [](const ContainerReader& r) {
+        std::size_t count = 0;
+        for (std::uint64_t n = 0; n < r.brick_count(); ++n) count += r.entry(n).floor.active;
+        return count;
+    };
+    EXPECT_GT(floors(*bricked.reader), 0u);
     expect_gpu_matches_cpu(*bricked.reader, 0, "coded model 1");
     expect_gpu_matches_cpu(*bricked.reader, 3, "coded model 1 at rank 3");
     Container global;
@@ -166,6 +176,7 @@ TEST(GpuReconstruction, MatchesTheCpuDecoderForCodedPayloadsOfBothModels) {
     g.lod_ranks = {4, 8, 20};
     g.step.step = 0.01;
     global.reader = test::build_container(global.dir, blobs_volume(Shape{50, 40, 36}, 6), g, "coded2.tamr");
+    EXPECT_GT(floors(*global.reader), 0u);
     expect_gpu_matches_cpu(*global.reader, 0, "coded model 2");
     expect_gpu_matches_cpu(*global.reader, 4, "coded model 2 at rank 4");
 }

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -205,31 +206,79 @@ TEST(ContainerWriter, AnExistingFileIsNeverOpenedAsTheTemporaryFile) {
     EXPECT_EQ(ContainerReader::open(dir / "k.tamr")->entry(0).constant, 3.f);
 }
 
-TEST(ContainerVersions, TheIndexIsStoredCompressedAndAVersionTwoIndexStillOpens) {
-    // Version 3 stores the index zstd-compressed; the same container as version 2, its 96-byte
-    // entries as they are (the bases after them move), opens with the same entries and voxels.
+TEST(ContainerVersions, TheIndexIsStoredCompressedAndVersionsThreeAndTwoStillOpen) {
+    // Version 4 (brick floors) stores the index zstd-compressed as version 3 does; the same
+    // container as version 3, and as version 2 with its 96-byte entries as they are (the bases
+    // after them move), opens with the same entries and voxels.
     test::TempDir dir;
     for (const auto& reader : {bricked(dir), global(dir)}) {
         test::ContainerBytes c{test::read_bytes(reader->name())};
         const auto count = reader->brick_count();
-        EXPECT_EQ(c.get<std::uint32_t>(Bytes::kVersion), 3u);
+        EXPECT_EQ(c.get<std::uint32_t>(Bytes::kVersion), 4u);
         EXPECT_LT(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes / 3) << reader->name();
         ASSERT_EQ(c.brick_count(), count);
-        c.put(Bytes::kVersion, std::uint32_t{2});
-        c.reseal();
-        EXPECT_EQ(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes);
-        test::write_bytes(dir / "v2.tamr", c.bytes);
-        const auto old = ContainerReader::open(dir / "v2.tamr");
-        for (std::uint64_t id = 0; id < count; ++id) {
-            const BrickEntry &a = reader->entry(id), &b = old->entry(id);
-            ASSERT_TRUE(a.brick == b.brick && a.flags == b.flags && a.rank == b.rank && a.offset == b.offset && a.size == b.size &&
-                        a.constant == b.constant && a.checksum == b.checksum && a.lod_errors == b.lod_errors)
-                << reader->name() << ", brick " << id;
+        for (const std::uint32_t version : {3u, 2u}) {
+            c.put(Bytes::kVersion, version);
+            c.reseal();
+            if (version == 2) EXPECT_EQ(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes);
+            test::write_bytes(dir / "old.tamr", c.bytes);
+            const auto old = ContainerReader::open(dir / "old.tamr");
+            for (std::uint64_t id = 0; id < count; ++id) {
+                const BrickEntry &a = reader->entry(id), &b = old->entry(id);
+                ASSERT_TRUE(a.brick == b.brick && a.flags == b.flags && a.rank == b.rank && a.offset == b.offset && a.size == b.size &&
+                            a.constant == b.constant && a.checksum == b.checksum && a.lod_errors == b.lod_errors && a.floor == b.floor)
+                    << reader->name() << ", version " << version << ", brick " << id;
+            }
+            const Tensor<float> expected = extract_region(*reader, ExtractRequest{}), back = extract_region(*old, ExtractRequest{});
+            ASSERT_EQ(back.numel(), expected.numel());
+            for (std::size_t i = 0; i < back.numel(); ++i)
+                ASSERT_EQ(back.data()[i], expected.data()[i]) << reader->name() << ", version " << version << ", voxel " << i;
         }
-        const Tensor<float> expected = extract_region(*reader, ExtractRequest{}), back = extract_region(*old, ExtractRequest{});
-        ASSERT_EQ(back.numel(), expected.numel());
-        for (std::size_t i = 0; i < back.numel(); ++i) ASSERT_EQ(back.data()[i], expected.data()[i]) << reader->name() << ", voxel " << i;
     }
+}
+
+TEST(ContainerVersions, AFloorIsRefusedBeforeVersionFourAndWhereItIsNotFinite) {
+    test::TempDir dir;
+    const auto reader = bricked(dir);
+    const auto path = reader->name();
+    std::uint64_t coded = 0, constant = 0;
+    for (std::uint64_t id = 0; id < reader->brick_count(); ++id) (reader->entry(id).is_constant() ? constant : coded) = id;
+    ASSERT_FALSE(reader->entry(coded).is_constant());
+    const auto floored = [&](std::uint64_t id, float value, float margin) {
+        return [=](Bytes& c) {
+            c.entry_put(id, Bytes::kEntryFlags, c.entry_get<std::uint32_t>(id, Bytes::kEntryFlags) | BrickEntry::kFloor);
+            c.entry_put(id, 44, margin);
+            c.entry_put(id, 88, value);
+        };
+    };
+    // A good floor opens, and the decoder then applies it: below value + margin, the value.
+    {
+        const Tensor<float> plain = decode_brick(*reader, coded, 0);
+        const auto [lo, hi] = std::minmax_element(plain.data(), plain.data() + plain.numel());
+        const BrickFloor floor{true, *lo - 1, (*hi - *lo) / 2 + 1};
+        test::ContainerBytes c{test::read_bytes(path)};
+        floored(coded, floor.value, floor.margin)(c);
+        c.reseal();
+        test::write_bytes(dir / "floored.tamr", c.bytes);
+        const auto opened = ContainerReader::open(dir / "floored.tamr");
+        EXPECT_EQ(opened->entry(coded).floor, floor);
+        const Tensor<float> snapped = decode_brick(*opened, coded, 0);
+        std::size_t changed = 0;
+        for (std::size_t i = 0; i < plain.numel(); ++i) {
+            const float expected = plain.data()[i] < floor.limit() ? floor.value : plain.data()[i];
+            ASSERT_EQ(snapped.data()[i], expected) << "voxel " << i;
+            changed += expected != plain.data()[i];
+        }
+        EXPECT_GT(changed, 0u) << "the test floor should snap some voxels";
+    }
+    expect_refused(dir, path, [&](Bytes& c) {
+        floored(coded, 0.25f, 0.5f)(c);
+        c.put(Bytes::kVersion, std::uint32_t{3});
+    }, "unknown flags");
+    expect_refused(dir, path, floored(coded, 0.25f, -1.f), "bad floor");
+    expect_refused(dir, path, floored(coded, std::nanf(""), 0.5f), "bad floor");
+    expect_refused(dir, path, floored(coded, 0.f, INFINITY), "bad floor");
+    if (reader->entry(constant).is_constant()) expect_refused(dir, path, floored(constant, 0.f, 0.5f), "bad floor");
 }
 
 TEST(ContainerVersions, ACompressedIndexThatIsCorruptOrHoldsOtherEntriesIsRefused) {

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <span>
 
+#include "tamr/codec/brick_floor.hpp"
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/tensor/tensor.hpp"
 
@@ -31,10 +32,11 @@ public:
     void decode(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float* out);
 
     /// The same straight to 16-bit codes (to_u16 with lo and scale), the last product in
-    /// cache-sized z-chunks converted as they come.
-    void decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out);
+    /// cache-sized z-chunks converted as they come; `floor` (the entry's) applied before.
+    void decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out,
+                    const BrickFloor& floor = {});
     void decode_u16(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float lo,
-                    float scale, std::uint16_t* out);
+                    float scale, std::uint16_t* out, const BrickFloor& floor = {});
     /// Useful FLOPs of the three products for an S^3 brick at rank K: 2 S K^3 + 2 S^2 K^2 + 2 S^3 K.
     static double flops(std::size_t size, std::size_t k);
 
@@ -46,7 +48,7 @@ private:
     Prepared prepare(const BrickPayload& payload, std::size_t k);
     Prepared prepare(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors);
     void finish(const Prepared& p, float* out);
-    void finish(const Prepared& p, float lo, float scale, std::uint16_t* out);
+    void finish(const Prepared& p, float lo, float scale, std::uint16_t* out, const BrickFloor& floor);
     Tensor<float> chunk_;
     Tensor<float> core_;
     Tensor<float> factors_[3];

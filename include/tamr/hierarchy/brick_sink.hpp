@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <span>
 
+#include "tamr/codec/brick_floor.hpp"
 #include "tamr/hierarchy/octree.hpp"
 
 namespace tamr {
@@ -15,9 +16,10 @@ inline constexpr std::size_t kMaxLodRanks = 8;
 class BrickSink {
 public:
     virtual ~BrickSink() = default;
-    /// One brick's payload and the RMSE per LOD rank (model 2; zeros otherwise). Thread safe.
+    /// One brick's payload, the RMSE per LOD rank (model 2; zeros otherwise) and its floor
+    /// (the rate–distortion mode; inactive otherwise). Thread safe.
     virtual void add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
-                           const std::array<float, kMaxLodRanks>& lod_errors) = 0;
+                           const std::array<float, kMaxLodRanks>& lod_errors, const BrickFloor& floor = {}) = 0;
     /// A constant (empty) brick: its value, no payload. Thread safe.
     virtual void add_constant_brick(const BrickId& brick, float value,
                                     const std::array<float, kMaxLodRanks>& lod_errors = {}) = 0;

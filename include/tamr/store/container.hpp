@@ -47,6 +47,7 @@ struct ContainerHeader {
 
 struct BrickEntry {
     static constexpr std::uint32_t kConstant = 1;  ///< flags: empty brick, one value, no payload
+    static constexpr std::uint32_t kFloor = 2;     ///< flags: `floor` is active (version 4)
 
     BrickId brick;
     std::uint32_t flags = 0;
@@ -56,6 +57,7 @@ struct BrickEntry {
     float constant = 0;              ///< value of a constant brick
     std::uint64_t checksum = 0;      ///< XXH3-64 of the payload
     std::array<float, kMaxLodRanks> lod_errors{};  ///< RMSE per rank of lod_ranks
+    BrickFloor floor;                ///< what every decoder applies to the brick (kFloor)
 
     bool is_constant() const { return flags & kConstant; }
 };
@@ -76,7 +78,7 @@ public:
     /// Appends one brick's payload (thread safe; any order). Throws InvalidArgument for a brick
     /// outside the octree or given twice, IoError when the disk refuses.
     void add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
-                   const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
+                   const std::array<float, kMaxLodRanks>& lod_errors = {}, const BrickFloor& floor = {}) override;
     /// Records a constant (empty) brick: no payload.
     void add_constant_brick(const BrickId& brick, float value,
                             const std::array<float, kMaxLodRanks>& lod_errors = {}) override;

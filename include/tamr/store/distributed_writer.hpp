@@ -34,7 +34,7 @@ public:
 
     /// This rank's bricks (thread safe).
     void add_brick(const BrickId& brick, std::span<const unsigned char> payload, std::uint32_t rank,
-                   const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
+                   const std::array<float, kMaxLodRanks>& lod_errors = {}, const BrickFloor& floor = {}) override;
     void add_constant_brick(const BrickId& brick, float value, const std::array<float, kMaxLodRanks>& lod_errors = {}) override;
     /// The whole source's range (the builder reduces it over the ranks first).
     void set_range(const ValueRange& range) override { range_ = range; }

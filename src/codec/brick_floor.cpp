@@ -1,0 +1,52 @@
+#include "tamr/codec/brick_floor.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <vector>
+
+namespace tamr {
+
+void apply_floor(const BrickFloor& floor, float* voxels, std::size_t count) {
+    if (!floor.active) return;
+    const float limit = floor.limit(), value = floor.value;
+    for (std::size_t i = 0; i < count; ++i) voxels[i] = voxels[i] < limit ? value : voxels[i];
+}
+
+BrickFloor choose_floor(TensorView<const float> original, TensorView<const float> decoded,
+                        const std::array<std::array<std::size_t, 2>, 3>& inner, DType type) {
+    assert(original.order() == 3 && original.shape() == decoded.shape());
+    double lo = INFINITY, hi = -INFINITY;
+    for (std::size_t z = 0; z < original.dim(2); ++z)
+        for (std::size_t y = 0; y < original.dim(1); ++y)
+            for (std::size_t x = 0; x < original.dim(0); ++x) lo = std::min(lo, double(original(x, y, z))), hi = std::max(hi, double(original(x, y, z)));
+    const double cap = (hi - lo) / 4;
+    // Margin k is half + k unit: for integer types whole units plus a half, so a margin falls
+    // between two rounded values; for floats 1024 steps from 0 (0 only clamps the undershoot).
+    const bool integer = !dtype_is_float(type);
+    const double unit = integer ? std::max(1.0, std::ceil(cap / 1024)) : cap / 1024, half = integer ? 0.5 : 0.0;
+    if (!(unit > 0)) return {};
+    const std::size_t margins = std::min<std::size_t>(1024, std::size_t(cap / unit)) + 1;
+    // gain[k]: what snapping the inner voxels whose smallest snapping margin is k changes their
+    // squared error by; the prefix sums are each margin's gain.
+    std::vector<double> gain(margins, 0.0);
+    for (std::size_t z = inner[2][0]; z < inner[2][1]; ++z)
+        for (std::size_t y = inner[1][0]; y < inner[1][1]; ++y)
+            for (std::size_t x = inner[0][0]; x < inner[0][1]; ++x) {
+                const double d = decoded(x, y, z), above = d - lo - half;
+                const std::size_t k = above < 0 ? 0 : std::size_t(std::floor(above / unit)) + 1;
+                if (k >= margins) continue;
+                const double o = original(x, y, z), kept = o - as_sample(d, type), snapped = o - lo;
+                gain[k] += snapped * snapped - kept * kept;
+            }
+    double sum = 0, best = 0;
+    std::size_t chosen = margins;
+    for (std::size_t k = 0; k < margins; ++k) {
+        sum += gain[k];
+        if (sum < best) best = sum, chosen = k;
+    }
+    if (chosen == margins) return {};
+    return {true, float(lo), float(half + double(chosen) * unit)};
+}
+
+}  // namespace tamr
