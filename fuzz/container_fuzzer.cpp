@@ -59,7 +59,8 @@ void write_seed(const char* path) {
     w.finish();
 }
 
-// A small valid coded container (the rate–distortion payloads, version 2): beside the first seed.
+// A small valid coded container (the rate–distortion payloads, version 2, and brick floors):
+// beside the first seed.
 void write_coded_seed(const std::string& path) {
     tamr::ContainerHeader h;
     h.dims = {40, 20, 10};
@@ -80,7 +81,9 @@ void write_coded_seed(const std::string& path) {
                 q.factor_exponents[n][c] = static_cast<std::uint8_t>(20 + c);
                 for (std::size_t row = 0; row < 32; ++row) q.factors[n][row + 32 * c] = int((row * 7 + c * 3) % 11) - 5;
             }
-        w.add_brick(o.brick(id), tamr::encode_coded(q, 0.5f, {32, 32, 32}), 4, {});
+        // Every other brick with a floor (container version 4).
+        const tamr::BrickFloor floor{id % 2 == 0, -1.f, 2.5f};
+        w.add_brick(o.brick(id), tamr::encode_coded(q, 0.5f, {32, 32, 32}), 4, {}, floor);
     }
     w.finish();
 }
@@ -212,10 +215,14 @@ void edit_container(ContainerBytes& c, std::mt19937_64& rng) {
             if (count == 0 || !c.index_inside()) break;
             const std::uint64_t e = rng() % count;
             static const std::size_t u32_fields[] = {0, 4, 8, 12, 16, 20};
-            switch (rng() % 4) {
+            static const std::size_t float_fields[] = {40, 44, 88};  // constant, floor margin, floor value
+            switch (rng() % 5) {
                 case 0: c.entry_put(e, u32_fields[rng() % std::size(u32_fields)], interesting<std::uint32_t>(rng)); break;
                 case 1: c.entry_put(e, rng() % 2 ? 24 : 32, interesting<std::uint64_t>(rng)); break;
-                case 2: c.entry_put(e, 40, interesting<float>(rng)); break;
+                case 2: c.entry_put(e, float_fields[rng() % std::size(float_fields)], interesting<float>(rng)); break;
+                case 3:  // a floor switched on or off (entry flag 2)
+                    c.entry_put(e, ContainerBytes::kEntryFlags, c.entry_get<std::uint32_t>(e, ContainerBytes::kEntryFlags) ^ 2u);
+                    break;
                 default: c.entry_put(e, 56 + 4 * (rng() % 8), interesting<float>(rng));
             }
             break;

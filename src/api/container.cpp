@@ -141,10 +141,11 @@ std::string Container::info_json(bool bricks) const {
     const ContainerReader& reader = *reader_;
     const ContainerHeader& h = reader.header();
     const Octree& octree = reader.octree();
-    std::vector<std::uint64_t> constant(octree.level_count(), 0), payload(octree.level_count(), 0);
+    std::vector<std::uint64_t> constant(octree.level_count(), 0), floored(octree.level_count(), 0), payload(octree.level_count(), 0);
     for (std::uint64_t i = 0; i < reader.brick_count(); ++i) {
         const BrickEntry& e = reader.entry(i);
         if (e.is_constant()) constant[e.brick.level]++;
+        if (e.floor.active) floored[e.brick.level]++;
         payload[e.brick.level] += e.size;
     }
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
@@ -170,7 +171,8 @@ std::string Container::info_json(bool bricks) const {
         const Dims3& d = octree.level_dims(l);
         const auto& g = octree.grid(l);
         levels.push_back({{"level", l}, {"dims", {d[0], d[1], d[2]}}, {"grid", {g[0], g[1], g[2]}},
-                          {"bricks", octree.brick_count(l)}, {"constant_bricks", constant[l]}, {"payload_bytes", payload[l]}});
+                          {"bricks", octree.brick_count(l)}, {"constant_bricks", constant[l]}, {"floored_bricks", floored[l]},
+                          {"payload_bytes", payload[l]}});
     }
     j["lod_ranks"] = h.lod_ranks;
     if (!h.lod_ranks.empty()) {
@@ -195,6 +197,7 @@ std::string Container::info_json(bool bricks) const {
                              {"rank", e.rank},
                              {"bytes", e.size}};
             if (e.is_constant()) b["value"] = e.constant;
+            if (e.floor.active) b["floor"] = {{"value", e.floor.value}, {"margin", e.floor.margin}};
             b["lod_errors"] = std::vector<float>(e.lod_errors.begin(), e.lod_errors.begin() + std::ptrdiff_t(h.lod_ranks.size()));
             list.push_back(std::move(b));
         }

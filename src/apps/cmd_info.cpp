@@ -109,10 +109,11 @@ void run_container_info(const InfoOptions& o) {
     if (o.bytes) return run_bytes_info(o, *reader);
     const ContainerHeader& h = reader->header();
     const Octree& octree = reader->octree();
-    std::vector<std::uint64_t> constant(octree.level_count(), 0), payload(octree.level_count(), 0);
+    std::vector<std::uint64_t> constant(octree.level_count(), 0), floored(octree.level_count(), 0), payload(octree.level_count(), 0);
     for (std::uint64_t i = 0; i < reader->brick_count(); ++i) {
         const BrickEntry& e = reader->entry(i);
         if (e.is_constant()) constant[e.brick.level]++;
+        if (e.floor.active) floored[e.brick.level]++;
         payload[e.brick.level] += e.size;
     }
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
@@ -128,12 +129,12 @@ void run_container_info(const InfoOptions& o) {
     std::printf("size:         %.2f MB, %.4f bytes per voxel", double(reader->file_size()) / 1e6, double(reader->file_size()) / voxels);
     if (reader->global_bases()) std::printf(" (global bases %.3f MB)", double(reader->bases().size()) / 1e6);
     std::printf("\n");
-    std::printf("  level  dims            grid          bricks  constant  payload MB\n");
+    std::printf("  level  dims            grid          bricks  constant  floored  payload MB\n");
     for (std::size_t l = 0; l < octree.level_count(); ++l) {
         const auto& g = octree.grid(l);
-        std::printf("  %-5zu  %-14s  %-12s  %6llu  %8llu  %10.3f\n", l, dims_to_string(octree.level_dims(l)).c_str(),
+        std::printf("  %-5zu  %-14s  %-12s  %6llu  %8llu  %7llu  %10.3f\n", l, dims_to_string(octree.level_dims(l)).c_str(),
                     fmt::format("{}x{}x{}", g[0], g[1], g[2]).c_str(), static_cast<unsigned long long>(octree.brick_count(l)),
-                    static_cast<unsigned long long>(constant[l]), double(payload[l]) / 1e6);
+                    static_cast<unsigned long long>(constant[l]), static_cast<unsigned long long>(floored[l]), double(payload[l]) / 1e6);
     }
     if (h.lod_ranks.empty()) return;
     std::printf("LOD errors:   mean brick RMSE against the original at full resolution, per rank\n  level");

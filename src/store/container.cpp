@@ -37,7 +37,8 @@ constexpr char kMagic[8] = {'T', 'A', 'M', 'R', 'C', 'O', 'N', '\n'};
 constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
 // Version 2 adds the core step of coded containers (offset 220); version 3 stores the brick
 // index zstd-compressed (its 96-byte entries are mostly zeros and implied fields: 96 bytes a
-// brick were 2–3.5% of a 1 bit/voxel file). Versions 1 and 2 still open.
+// brick were 2–3.5% of a 1 bit/voxel file); version 4 adds brick floors (entry flag 2, bytes 44
+// and 88, reserved before). Versions 1 to 3 still open.
 constexpr std::uint32_t kVersion = 4;
 constexpr int kIndexZstdLevel = 9;
 constexpr std::size_t kHeaderBytes = kContainerHeaderBytes;
@@ -576,7 +577,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     const auto payload_offset = get<std::uint64_t>(map, field::payload_offset), payload_bytes = get<std::uint64_t>(map, field::payload_bytes);
     const auto bases_offset = get<std::uint64_t>(map, field::bases_offset), bases_bytes = get<std::uint64_t>(map, field::bases_bytes);
     auto inside = [&](std::uint64_t offset, std::uint64_t bytes) { return offset <= size && bytes <= size - offset; };
-    // Versions 1 and 2 store the index as it is, version 3 zstd-compressed.
+    // Versions 1 and 2 store the index as it is, versions 3 and 4 zstd-compressed.
     if (!inside(index_offset, index_bytes) || (version < 3 && (count > size / kEntryBytes || index_bytes != count * kEntryBytes)))
         fail("brick index outside the file");
     if (payload_offset != kHeaderBytes || !inside(payload_offset, payload_bytes) || payload_offset + payload_bytes > index_offset)
