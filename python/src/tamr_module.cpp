@@ -338,10 +338,11 @@ py::dict report_dict(const tamr::CompressReport& r, const std::filesystem::path&
     d["kept"] = coded ? py::object(py::int_(r.kept)) : py::object(py::none());
     d["target"] = r.target.empty() ? py::object(py::none()) : py::object(py::str(r.target));
     d["target_met"] = r.target_met;
-    // The brick probe's other build (model 1 with a target and no brick edge), else None.
-    d["brick_probe"] = r.probe_edge ? py::object(py::dict(py::arg("brick") = r.probe_edge, py::arg("psnr") = r.probe_psnr,
-                                                          py::arg("bits_per_voxel") = r.probe_bits_per_voxel))
-                                    : py::object(py::none());
+    // The brick probe's other builds (model 1 with a target and no brick edge), else empty.
+    py::list probes;
+    for (const auto& p : r.probes)
+        probes.append(py::dict(py::arg("brick") = p.edge, py::arg("psnr") = p.psnr, py::arg("bits_per_voxel") = p.bits_per_voxel));
+    d["brick_probes"] = probes;
     return d;
 }
 

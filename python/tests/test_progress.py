@@ -76,7 +76,7 @@ def test_warnings_of_the_rate_distortion_mode_are_python_warnings(tmp_path, volu
     with pytest.warns(RuntimeWarning, match="not met"):
         report = tamr.compress(volume, tmp_path / "w.tamr", brick=16, psnr=50, max_trials=1)
     assert report["target_met"] is False and report["level0_psnr"] > 51
-    assert report["brick_probe"] is None  # a brick edge was given
+    assert report["brick_probes"] == []  # a brick edge was given
 
 
 def test_compress_from_a_callback_is_refused(tmp_path, volume):

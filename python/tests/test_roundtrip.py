@@ -32,9 +32,10 @@ def test_round_trip_meets_the_target_in_both_memory_orders(tmp_path, dtype):
         measured = psnr(out, v)
         assert PSNR <= measured <= PSNR + 1
         assert measured == pytest.approx(report["level0_psnr"], abs=0.01)
-        # No brick given: the brick probe built trial 1 at the other edge too.
-        probe = report["brick_probe"]
-        assert probe["brick"] in (44, 64) and probe["bits_per_voxel"] > 0 and probe["psnr"] > 0
+        # No brick given: the brick probe built trial 1 at the other edges too.
+        probes = report["brick_probes"]
+        assert len(probes) == 2 and len({p["brick"] for p in probes}) == 2
+        assert all(p["brick"] in (32, 44, 64) and p["bits_per_voxel"] > 0 and p["psnr"] > 0 for p in probes)
         # Measured largest errors: one step of an 8-bit type, else up to 3.6e-3 of the span, on
         # the volume's faces: a face sample counts once in its brick's decomposition, not once
         # per clamped copy (docs/decisions.md, "Edge bricks"; 1.67e-3 before).

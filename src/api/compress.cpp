@@ -329,32 +329,34 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
         Cleanup probe_cleanup{&probes, is_root(o.communicator)};
         if (!global && !o.brick) {
-            // The brick probe: trial 1 at both edges and the same step; the search goes on with the
-            // edge of the better trade-off, PSNR - 6.5 dB per doubling of bits (the rate–distortion
-            // slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
+            // The brick probe: trial 1 at every edge and the same step; the search goes on with
+            // the edge of the best trade-off, PSNR - 6.5 dB per doubling of bits (the
+            // rate–distortion slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
             const double step = search.next_step();
-            chosen.brick = kCodedProbeEdge;
-            probes.push_back(shared_temporary_file(output, o.communicator));
-            const CodedBuild probe = build_coded(open, chosen, step, probes.back(),
-                                                 fmt::format("brick probe, {}^3 (step {:.4g})", kCodedProbeEdge, step), true);
+            const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
             chosen.brick = kCodedBrickEdge;
             paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(build_coded(open, chosen, step, paths.back(),
                                          fmt::format("trial 1, {}^3 (step {:.4g})", kCodedBrickEdge, step), true));
-            const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
-            const bool larger = merit(probe.trial) > merit(builds[0].trial);
-            say(o, fmt::format("trial 1, brick probe at step {:.5g}: {}^3 {:.2f} dB at {:.4f} bits/voxel, {}^3 {:.2f} dB at {:.4f}: "
-                               "bricks of {}^3",
-                               step, kCodedBrickEdge, search.psnr(builds[0].trial), builds[0].trial.bits_per_voxel, kCodedProbeEdge,
-                               search.psnr(probe.trial), probe.trial.bits_per_voxel, larger ? kCodedProbeEdge : kCodedBrickEdge));
-            const StepTrial other = larger ? builds[0].trial : probe.trial;  // the build not kept
-            r.probe_edge = larger ? kCodedBrickEdge : kCodedProbeEdge;
-            r.probe_psnr = search.psnr(other), r.probe_bits_per_voxel = other.bits_per_voxel;
-            if (larger) {
-                std::swap(paths.back(), probes.back());
-                builds.back() = probe;
-                chosen.brick = kCodedProbeEdge;
+            std::string tried = fmt::format("{}^3 {:.2f} dB at {:.4f} bits/voxel", kCodedBrickEdge, search.psnr(builds[0].trial),
+                                            builds[0].trial.bits_per_voxel);
+            for (const std::size_t edge : kCodedProbeEdges) {
+                CompressOptions other = chosen;
+                other.brick = edge;
+                probes.push_back(shared_temporary_file(output, o.communicator));
+                CodedBuild probe = build_coded(open, other, step, probes.back(), fmt::format("brick probe, {}^3 (step {:.4g})", edge, step), true);
+                tried += fmt::format(", {}^3 {:.2f} dB at {:.4f}", edge, search.psnr(probe.trial), probe.trial.bits_per_voxel);
+                // The build not kept is recorded; the kept one's file becomes trial 1's.
+                const bool better = merit(probe.trial) > merit(builds[0].trial);
+                const StepTrial& dropped = better ? builds[0].trial : probe.trial;
+                r.probes.push_back({better ? chosen.brick : edge, search.psnr(dropped), dropped.bits_per_voxel});
+                if (better) {
+                    std::swap(paths.back(), probes.back());
+                    builds.back() = std::move(probe);
+                    chosen.brick = edge;
+                }
             }
+            say(o, fmt::format("trial 1, brick probe at step {:.5g}: {}: bricks of {}^3", step, tried, chosen.brick));
         }
         // Says and records the newest build; true when the search stops there.
         const auto record = [&] {

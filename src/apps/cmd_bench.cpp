@@ -175,8 +175,9 @@ void run_bench_decode(const BenchOptions& o) {
         float* out = outputs[t].data();
         if (u16) {
             // 16-bit output over the volume's range, as a renderer's texture would hold it.
-            if (global) decoders[t].decode_u16(payload, k, job.factors, float(lo), u16_scale, outputs16[t].data());
-            else decoders[t].decode_u16(payload, k, float(lo), u16_scale, outputs16[t].data());
+            // The payload alone (no floor): the products' and the conversion's speed.
+            if (global) decoders[t].decode_u16(payload, k, job.factors, float(lo), u16_scale, outputs16[t].data(), {});
+            else decoders[t].decode_u16(payload, k, float(lo), u16_scale, outputs16[t].data(), {});
         } else if (global) {
             decoders[t].decode(payload, k, job.factors, out);
         } else {

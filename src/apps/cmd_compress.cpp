@@ -162,8 +162,9 @@ void run_compress(CompressArguments& a) {
         const double coded_bricks = std::max(1.0, double(octree.total_bricks() - constant));
         std::printf("  level 0: PSNR %.2f dB, rmse %.5g (as extracted, full rank); %.4f bits/voxel; mean max-rank %.1f over coded bricks\n",
                     r.level0_psnr, r.level0_rmse, r.trials[r.kept].bits_per_voxel, double(r.build.rank_sum) / coded_bricks);
-        if (r.trials.size() > 1 || r.probe_edge)
-            std::printf("  %zu trial builds%s, %.2f s in all\n", r.trials.size(), r.probe_edge ? " and a brick probe" : "",
+        if (r.trials.size() > 1 || !r.probes.empty())
+            std::printf("  %zu trial builds%s, %.2f s in all\n", r.trials.size(),
+                        r.probes.empty() ? "" : fmt::format(" and {} brick probes", r.probes.size()).c_str(),
                         r.total_seconds);
         print_summary(r);
         if (o.model == ModelType::global)

@@ -16,25 +16,32 @@ void apply_floor(const BrickFloor& floor, float* voxels, std::size_t count) {
 BrickFloor choose_floor(TensorView<const float> original, TensorView<const float> decoded,
                         const std::array<std::array<std::size_t, 2>, 3>& inner, DType type) {
     assert(original.order() == 3 && original.shape() == decoded.shape());
-    double lo = INFINITY, hi = -INFINITY;
+    float lo = INFINITY, hi = -INFINITY;
     for (std::size_t z = 0; z < original.dim(2); ++z)
         for (std::size_t y = 0; y < original.dim(1); ++y)
-            for (std::size_t x = 0; x < original.dim(0); ++x) lo = std::min(lo, double(original(x, y, z))), hi = std::max(hi, double(original(x, y, z)));
-    const double cap = (hi - lo) / 4;
+            for (std::size_t x = 0; x < original.dim(0); ++x) lo = std::min(lo, original(x, y, z)), hi = std::max(hi, original(x, y, z));
+    const double cap = (double(hi) - lo) / 4;
     // Margin k is half + k unit: for integer types whole units plus a half, so a margin falls
     // between two rounded values; for floats 1024 steps from 0 (0 only clamps the undershoot).
     const bool integer = !dtype_is_float(type);
     const double unit = integer ? std::max(1.0, std::ceil(cap / 1024)) : cap / 1024, half = integer ? 0.5 : 0.0;
-    if (!(unit > 0)) return {};
+    if (!std::isfinite(cap) || !(unit > 0)) return {};
     const std::size_t margins = std::min<std::size_t>(1024, std::size_t(cap / unit)) + 1;
+    // The limits as the decoders compute them (BrickFloor::limit, in float).
+    const auto floor_of = [&](std::size_t k) { return BrickFloor{true, lo, float(half + double(k) * unit)}; };
     // gain[k]: what snapping the inner voxels whose smallest snapping margin is k changes their
     // squared error by; the prefix sums are each margin's gain.
     std::vector<double> gain(margins, 0.0);
     for (std::size_t z = inner[2][0]; z < inner[2][1]; ++z)
         for (std::size_t y = inner[1][0]; y < inner[1][1]; ++y)
             for (std::size_t x = inner[0][0]; x < inner[0][1]; ++x) {
-                const double d = decoded(x, y, z), above = d - lo - half;
-                const std::size_t k = above < 0 ? 0 : std::size_t(std::floor(above / unit)) + 1;
+                const float d = decoded(x, y, z);
+                const double steps = (double(d) - lo - half) / unit;
+                if (!(steps < double(margins))) continue;  // above every margin, or NaN: never snapped
+                std::size_t k = steps < 0 ? 0 : std::size_t(steps) + 1;
+                // The bucket by the float limits, exactly as a decoder compares.
+                while (k > 0 && d < floor_of(k - 1).limit()) --k;
+                while (k < margins && !(d < floor_of(k).limit())) ++k;
                 if (k >= margins) continue;
                 const double o = original(x, y, z), kept = o - as_sample(d, type), snapped = o - lo;
                 gain[k] += snapped * snapped - kept * kept;
@@ -46,7 +53,7 @@ BrickFloor choose_floor(TensorView<const float> original, TensorView<const float
         if (sum < best) best = sum, chosen = k;
     }
     if (chosen == margins) return {};
-    return {true, float(lo), float(half + double(chosen) * unit)};
+    return floor_of(chosen);
 }
 
 }  // namespace tamr

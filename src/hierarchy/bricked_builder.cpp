@@ -386,9 +386,9 @@ private:
         seconds_encode += watch.seconds();
         watch.restart();
         *back = reconstruct(BrickPayload::parse(payload).model());
-        // The floor is chosen for the inner voxels (what extraction writes) without raising the
-        // border's error (what the renderer samples), and holds for the next level's averages as
-        // every decoder applies it.
+        // The floor is chosen for the inner voxels (what extraction writes; the renderer takes the
+        // border from the neighbours), and holds for the next level's averages as every decoder
+        // applies it to the whole cube.
         const Box box = octree_.inner_box(id);
         const std::size_t border = options_.border;
         std::array<std::array<std::size_t, 2>, 3> inner;

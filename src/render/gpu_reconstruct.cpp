@@ -140,8 +140,8 @@ void main() {
 }
 )";
 
-// Pass 3: X(i, j, l) = sum_c U3(l, c) T2(i, j, c), the floor applied, normalized into the atlas slot; the range of
-// the codes written, reduced per work group before one atomic per group.
+// Pass 3: X(i, j, l) = sum_c U3(l, c) T2(i, j, c), the entry's floor applied, normalized into the
+// atlas slot; the range of the codes written, reduced per work group before one atomic per group.
 const char* kThird = R"(
 shared uint group_min, group_max;
 void main() {

@@ -91,16 +91,16 @@ void check_floor(const BrickFloor& f, const std::string& what) {
 void encode_entry(const BrickEntry& e, unsigned char* p) {
     auto put = [&](std::size_t at, auto v) { std::memcpy(p + at, &v, sizeof(v)); };
     put(0, e.brick.level);
-    put(4, e.flags | (e.floor.active ? BrickEntry::kFloor : 0u));
+    put(4, (e.flags & ~BrickEntry::kFloor) | (e.floor.active ? BrickEntry::kFloor : 0u));
     for (std::size_t n = 0; n < 3; ++n) put(8 + 4 * n, e.brick.position[n]);
     put(20, e.rank);
     put(24, e.offset);
     put(32, e.size);
     put(40, e.constant);
-    put(44, e.floor.margin);
+    put(44, e.floor.active ? e.floor.margin : 0.f);  // reserved (0) without a floor
     put(48, e.checksum);
     for (std::size_t k = 0; k < kMaxLodRanks; ++k) put(56 + 4 * k, e.lod_errors[k]);
-    put(88, e.floor.value);
+    put(88, e.floor.active ? e.floor.value : 0.f);
 }
 
 BrickEntry decode_entry(const unsigned char* p) {
@@ -175,7 +175,7 @@ void disarm_cleanup(std::size_t slot) {
 }
 
 // The index entries of a container, one at a time: in place (versions 1, 2) or out of one zstd
-// frame (version 3), decompressed a chunk of entries at a time.
+// frame (versions 3 and 4), decompressed a chunk of entries at a time.
 class IndexEntries {
 public:
     IndexEntries(const unsigned char* bytes, std::size_t size, bool compressed)
@@ -367,6 +367,8 @@ void ContainerWriter::add_placed_brick(const BrickEntry& entry) {
     if (!entry.is_constant() && (entry.offset < kHeaderBytes || entry.size > end_ || entry.offset > end_ - entry.size))
         throw InvalidArgument("container: brick " + std::to_string(id) + " placed outside the payloads");
     check_floor(entry.floor, "container: brick " + std::to_string(id));
+    if (entry.floor.active && entry.is_constant())
+        throw InvalidArgument("container: brick " + std::to_string(id) + ": a constant brick has no floor");
     present_[id] = true;
     entries_[id] = entry;
 }
@@ -604,7 +606,9 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
         BrickEntry e = decode_entry(entry);
         const std::string where = "brick " + std::to_string(i);
         if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
-        if (e.flags & ~(BrickEntry::kConstant | (version >= 4 ? BrickEntry::kFloor : 0u))) fail(where + ": unknown flags");
+        if (version < 4 && (e.flags & BrickEntry::kFloor))
+            fail(where + ": a brick floor (flag 2) in a version-" + std::to_string(version) + " container (floors came with version 4)");
+        if (e.flags & ~(BrickEntry::kConstant | BrickEntry::kFloor)) fail(where + ": unknown flags");
         if (e.floor.active && (e.is_constant() || !std::isfinite(e.floor.value) || !std::isfinite(e.floor.margin) ||
                                !(e.floor.margin >= 0) || !std::isfinite(e.floor.limit())))
             fail(where + ": bad floor (value " + std::to_string(e.floor.value) + ", margin " + std::to_string(e.floor.margin) + ")");

@@ -108,18 +108,22 @@ TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
         const std::size_t kept = r.header.octree().brick_size();
         if (brick) {
             EXPECT_EQ(kept, brick);
-            EXPECT_EQ(r.probe_edge, 0u);
-            EXPECT_EQ(r.probe_bits_per_voxel, 0);
+            EXPECT_TRUE(r.probes.empty());
         } else {
-            EXPECT_EQ(kept, kCodedProbeEdge);
-            EXPECT_EQ(r.probe_edge, kCodedBrickEdge);
+            EXPECT_EQ(kept, 64u);
+            // One probe per edge not kept, each no better a trade-off than trial 1's.
+            ASSERT_EQ(r.probes.size(), 2u);
+            EXPECT_NE(r.probes[0].edge, r.probes[1].edge);
             const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
             const double range = double(r.header.range.max - r.header.range.min);
             const StepTrial& first = r.trials.front();
-            EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(r.probe_psnr, r.probe_bits_per_voxel));
+            for (const auto& p : r.probes) {
+                EXPECT_TRUE(p.edge == kCodedBrickEdge || p.edge == 32u) << p.edge;
+                EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(p.psnr, p.bits_per_voxel)) << p.edge;
+            }
             // The kept file is the 64^3 search's, within its target.
             EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 2.0);
-            EXPECT_EQ(Container::open(dir / "c.tamr").reader().octree().brick_size(), kCodedProbeEdge);
+            EXPECT_EQ(Container::open(dir / "c.tamr").reader().octree().brick_size(), 64u);
         }
         std::size_t files = 0;
         for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();

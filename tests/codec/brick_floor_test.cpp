@@ -121,7 +121,7 @@ TEST(BrickFloor, OnlyTheInnerVoxelsChooseIt) {
     Case c = background_and_tissue(3.f, 5);
     const Inner tissue_only{{{8, 16}, {8, 16}, {0, 16}}};  // x + y >= 16 > 14: all tissue
     const BrickFloor f = choose_floor(c.original.view(), c.decoded.view(), tissue_only, DType::u8);
-    EXPECT_FALSE(f.active && f.margin > 3.5f) << "margin " << f.margin;
+    EXPECT_FALSE(f.active) << "margin " << f.margin;
     EXPECT_LE(inner_error(c.original, floored(c.decoded, f), tissue_only, DType::u8),
               inner_error(c.original, c.decoded, tissue_only, DType::u8));
 }

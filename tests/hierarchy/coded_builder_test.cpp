@@ -402,7 +402,8 @@ TEST(CodedBuilder, FloorsSnapTheRingingBackgroundInBothModelsAndTheErrorIsTheExt
         // The same container with its floors cleared decodes worse, and with fewer exact zeros.
         test::ContainerBytes c{test::read_bytes(reader->name())};
         for (std::uint64_t n = 0; n < c.brick_count(); ++n)
-            c.entry_put(n, test::ContainerBytes::kEntryFlags, c.entry_get<std::uint32_t>(n, test::ContainerBytes::kEntryFlags) & ~BrickEntry::kFloor);
+            c.entry_put(n, test::ContainerBytes::kEntryFlags,
+                        c.entry_get<std::uint32_t>(n, test::ContainerBytes::kEntryFlags) & ~BrickEntry::kFloor);
         c.reseal();
         test::write_bytes(dir / "plain.tamr", c.bytes);
         const Tensor<float> plain = extract_region(*ContainerReader::open(dir / "plain.tamr"), ExtractRequest{});

@@ -507,7 +507,8 @@ TEST(GlobalBuilder, RefusesBadOptions) {
     const Tensor<float> v = blobs_volume(Shape{20, 20, 20}, 1);
     auto source = test::raw_source(dir, v, "v.raw");
     struct Null : BrickSink {
-        void add_brick(const BrickId&, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&, const BrickFloor&) override {}
+        void add_brick(const BrickId&, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&,
+                       const BrickFloor&) override {}
         void add_constant_brick(const BrickId&, float, const std::array<float, kMaxLodRanks>&) override {}
         void set_range(const ValueRange&) override {}
         void set_bases(std::span<const unsigned char>) override {}

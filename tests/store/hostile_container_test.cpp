@@ -17,6 +17,7 @@
 #include "support/temp_dir.hpp"
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/decode/brick_decoder.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/store/payload_check.hpp"
 
@@ -241,9 +242,8 @@ TEST(ContainerVersions, AFloorIsRefusedBeforeVersionFourAndWhereItIsNotFinite) {
     test::TempDir dir;
     const auto reader = bricked(dir);
     const auto path = reader->name();
-    std::uint64_t coded = 0, constant = 0;
-    for (std::uint64_t id = 0; id < reader->brick_count(); ++id) (reader->entry(id).is_constant() ? constant : coded) = id;
-    ASSERT_FALSE(reader->entry(coded).is_constant());
+    std::uint64_t coded = 0;
+    while (reader->entry(coded).is_constant()) ++coded;
     const auto floored = [&](std::uint64_t id, float value, float margin) {
         return [=](Bytes& c) {
             c.entry_put(id, Bytes::kEntryFlags, c.entry_get<std::uint32_t>(id, Bytes::kEntryFlags) | BrickEntry::kFloor);
@@ -270,15 +270,30 @@ TEST(ContainerVersions, AFloorIsRefusedBeforeVersionFourAndWhereItIsNotFinite) {
             changed += expected != plain.data()[i];
         }
         EXPECT_GT(changed, 0u) << "the test floor should snap some voxels";
+        // The 16-bit path (the renderer's CPU upload) applies it before converting.
+        const std::size_t voxels = plain.numel();
+        std::vector<std::uint16_t> codes(voxels), want(voxels);
+        decode_bricks(*opened, std::span(&coded, 1), 0, std::span(codes));
+        const auto& range = opened->header().range;
+        const float scale = float(65535.0 / (range.max - range.min));
+        std::vector<float> expected(voxels);
+        for (std::size_t i = 0; i < voxels; ++i) expected[i] = plain.data()[i] < floor.limit() ? floor.value : plain.data()[i];
+        to_u16(expected.data(), voxels, float(range.min), scale, want.data());
+        EXPECT_EQ(codes, want);
     }
     expect_refused(dir, path, [&](Bytes& c) {
         floored(coded, 0.25f, 0.5f)(c);
         c.put(Bytes::kVersion, std::uint32_t{3});
-    }, "unknown flags");
+    }, "floors came with version 4");
     expect_refused(dir, path, floored(coded, 0.25f, -1.f), "bad floor");
     expect_refused(dir, path, floored(coded, std::nanf(""), 0.5f), "bad floor");
     expect_refused(dir, path, floored(coded, 0.f, INFINITY), "bad floor");
-    if (reader->entry(constant).is_constant()) expect_refused(dir, path, floored(constant, 0.f, 0.5f), "bad floor");
+    // A constant brick (one made of the coded one: no payload) has no floor.
+    expect_refused(dir, path, [&](Bytes& c) {
+        c.entry_put(coded, Bytes::kEntrySize, std::uint64_t{0});
+        c.entry_put(coded, Bytes::kEntryFlags, BrickEntry::kConstant | BrickEntry::kFloor);
+        c.entry_put(coded, 44, 0.5f);
+    }, "bad floor");
 }
 
 TEST(ContainerVersions, ACompressedIndexThatIsCorruptOrHoldsOtherEntriesIsRefused) {

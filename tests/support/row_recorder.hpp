@@ -17,7 +17,8 @@ struct RowRecorder final : BrickSink {
         const RowId row{b.level, b.position[2]};
         if (rows.empty() || !(rows.back() == row)) rows.push_back(row);
     }
-    void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&, const BrickFloor&) override {
+    void add_brick(const BrickId& b, std::span<const unsigned char>, std::uint32_t, const std::array<float, kMaxLodRanks>&,
+                   const BrickFloor&) override {
         record(b);
     }
     void add_constant_brick(const BrickId& b, float, const std::array<float, kMaxLodRanks>&) override { record(b); }

@@ -30,10 +30,11 @@ void apply_floor(const BrickFloor& floor, float* voxels, std::size_t count);
 
 /// The floor that minimizes the squared error of `decoded` against `original` over the inner
 /// voxels ([inner[n][0], inner[n][1]) per axis: what extraction writes, rounded to `type` for
-/// integer types), among those that do not raise the error of the voxels outside them (the
-/// border the renderer samples). Its value is the smallest inner sample; margins are tried on a
-/// grid of at most 1024 steps up to a quarter of the inner range (whole sample units plus a half
-/// for integer types, so that a margin falls between rounded values). Inactive where no floor
+/// integer types); the border is not optimized (the renderer takes it from the neighbours).
+/// Its value is the smallest sample of the whole cube, so no voxel is flattened below a sample
+/// the brick holds; margins are tried on a grid of at most 1024 steps up to a quarter of the
+/// cube's range (whole sample units plus a half for integer types, so that a margin falls
+/// between rounded values), compared in float as the decoders do. Inactive where no floor
 /// lowers the error. One pass and a prefix sum, no sort.
 BrickFloor choose_floor(TensorView<const float> original, TensorView<const float> decoded,
                         const std::array<std::array<std::size_t, 2>, 3>& inner, DType type);

@@ -34,9 +34,9 @@ public:
     /// The same straight to 16-bit codes (to_u16 with lo and scale), the last product in
     /// cache-sized z-chunks converted as they come; `floor` (the entry's) applied before.
     void decode_u16(const BrickPayload& payload, std::size_t k, float lo, float scale, std::uint16_t* out,
-                    const BrickFloor& floor = {});
+                    const BrickFloor& floor);
     void decode_u16(const BrickPayload& payload, std::size_t k, std::span<const TensorView<const float>, 3> factors, float lo,
-                    float scale, std::uint16_t* out, const BrickFloor& floor = {});
+                    float scale, std::uint16_t* out, const BrickFloor& floor);
     /// Useful FLOPs of the three products for an S^3 brick at rank K: 2 S K^3 + 2 S^2 K^2 + 2 S^3 K.
     static double flops(std::size_t size, std::size_t k);
 

@@ -7,6 +7,7 @@
 // budget, on the tile area only (tiles of brick columns, level by level); and the rows of
 // every level can be split over the ranks of an MPI job (docs/cluster.md).
 
+#include <array>
 #include <cstddef>
 #include <filesystem>
 #include <functional>
@@ -26,9 +27,10 @@ class Communicator;
 /// --brick): 40 inner + 2 × 2 border. Chosen by PSNR at equal bits on the three CT/MRI volumes
 /// of ../shared/data once borders were no longer decomposed (docs/decisions.md, "Coded borders").
 inline constexpr std::size_t kCodedBrickEdge = 44;
-/// The other edge a model-1 target search (`--psnr`, `--rmse`, `--bpv` without --brick) tries at
-/// its first step: smooth volumes prefer larger bricks (docs/decisions.md, "Brick probe").
-inline constexpr std::size_t kCodedProbeEdge = 64;
+/// The other edges a model-1 target search (`--psnr`, `--rmse`, `--bpv` without --brick) tries at
+/// its first step: smooth volumes prefer larger bricks, a CT whose body fills a small part of its
+/// field of view smaller ones (docs/decisions.md, "Brick probe").
+inline constexpr std::array<std::size_t, 2> kCodedProbeEdges = {64, 32};
 
 struct BrickedBuildOptions {
     std::size_t inner = 28;   ///< inner voxels per brick axis
