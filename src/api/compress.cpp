@@ -248,7 +248,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     BrickedBuildOptions bricked;
     GlobalBuildOptions model2;
     if (global) {
-        model2.inner = o.brick ? o.brick : 64;
+        model2.inner = o.brick ? o.brick : kCodedGlobalEdge;
         model2.border = o.border_given ? o.border : 2;
         // The bases span every row block at full rank unless a rank asks for fewer columns (their
         // blocks then hold at most the inner rows' count: GlobalBasesOptions::inner_rows; the
@@ -328,19 +328,21 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         CompressOptions chosen = o;
         std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
         Cleanup probe_cleanup{&probes, is_root(o.communicator)};
-        if (!global && !o.brick) {
+        if (!o.brick) {
             // The brick probe: trial 1 at every edge and the same step; the search goes on with
             // the edge of the best trade-off, PSNR - 6.5 dB per doubling of bits (the
             // rate–distortion slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
+            // Model 1's edges are stored edges, model 2's inner ones (as --brick).
             const double step = search.next_step();
             const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
-            chosen.brick = kCodedBrickEdge;
+            const std::size_t first_edge = global ? kCodedGlobalEdge : kCodedBrickEdge;
+            chosen.brick = first_edge;
             paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(build_coded(open, chosen, step, paths.back(),
-                                         fmt::format("trial 1, {}^3 (step {:.4g})", kCodedBrickEdge, step), true));
-            std::string tried = fmt::format("{}^3 {:.2f} dB at {:.4f} bits/voxel", kCodedBrickEdge, search.psnr(builds[0].trial),
+                                         fmt::format("trial 1, {}^3 (step {:.4g})", first_edge, step), true));
+            std::string tried = fmt::format("{}^3 {:.2f} dB at {:.4f} bits/voxel", first_edge, search.psnr(builds[0].trial),
                                             builds[0].trial.bits_per_voxel);
-            for (const std::size_t edge : kCodedProbeEdges) {
+            for (const std::size_t edge : global ? kCodedGlobalProbeEdges : kCodedProbeEdges) {
                 CompressOptions other = chosen;
                 other.brick = edge;
                 probes.push_back(shared_temporary_file(output, o.communicator));

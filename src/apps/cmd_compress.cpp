@@ -209,7 +209,8 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--brick", o->brick,
                     "bricked: stored brick edge, inner + 2 x 2 border (default 32; 44 with --step; with --psnr, --rmse or --bpv "
                     "44, 64 or 32, whichever trades bits for error best at the first trial's step); "
-                    "global: inner brick edge B (default 64)")
+                    "global: inner brick edge B (default 64; 24 with --step; with --psnr, --rmse or --bpv 24, 64 or 32, "
+                    "as for bricked)")
         ->check(CLI::Range(8, 4096));
     cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));
     cmd->add_option("--border", a->border,

@@ -131,6 +131,41 @@ TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
     }
 }
 
+// Model 2's probe tries inner edges 24, 64 and 32 and keeps the best trade-off, the others'
+// files removed; a given edge has none.
+TEST(Compress, ModelTwosBrickProbeKeepsTheInnerEdgeOfTheBestTradeOff) {
+    const Dims3 dims{72, 64, 40};
+    const Tensor<float> v = make_dental_source(dims)->read_all();
+    for (const std::size_t brick : {0u, 32u}) {
+        test::TempDir dir;
+        CompressOptions o;
+        o.model = ModelType::global;
+        o.bits_per_voxel = 1;
+        o.brick = brick;
+        const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
+        const std::size_t kept = r.header.inner;
+        if (brick) {
+            EXPECT_EQ(kept, brick);
+            EXPECT_TRUE(r.probes.empty());
+        } else {
+            ASSERT_EQ(r.probes.size(), 2u);
+            std::vector<std::size_t> edges{kept, r.probes[0].edge, r.probes[1].edge};
+            std::sort(edges.begin(), edges.end());
+            EXPECT_EQ(edges, (std::vector<std::size_t>{24, 32, 64}));
+            const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
+            const double range = double(r.header.range.max - r.header.range.min);
+            const StepTrial& first = r.trials.front();
+            for (const auto& p : r.probes)
+                EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(p.psnr, p.bits_per_voxel)) << p.edge;
+            EXPECT_EQ(Container::open(dir / "c.tamr").reader().header().inner, kept);
+        }
+        EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 1.0);
+        std::size_t files = 0;
+        for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+        EXPECT_EQ(files, 1u) << "brick " << brick;
+    }
+}
+
 TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     test::TempDir dir;
     const Tensor<float> v = volume();

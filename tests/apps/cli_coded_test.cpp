@@ -130,10 +130,11 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
         const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
         EXPECT_GE(psnr, 50) << model;
         EXPECT_LE(psnr, 51) << model;
-        // Model 1's brick probe keeps 44^3 on this CT (--psnr 50: merit 53.3 against 52.5 at 64^3); model 2 64 inner.
+        // The brick probes keep 44^3 for model 1 on this CT (--psnr 50: merit 53.3 against 52.5 at 64^3)
+        // and 24 inner + 2 x 2 border for model 2 (docs/decisions.md, "Model-2 coded bricks of 24³").
         const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
         ASSERT_EQ(info.status, 0) << info.err;
-        EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 68) << model;
+        EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 28) << model;
         const Outcome b = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
         ASSERT_EQ(b.status, 0) << b.err;
         const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;

@@ -31,7 +31,7 @@ struct CompressProgress {
 /// `tamr compress`'s options (its --help says more); 0 and NaN mean "the default".
 struct CompressOptions {
     ModelType model = ModelType::bricked;
-    std::size_t brick = 0;  ///< bricked: stored edge (default 32; coded: kCodedBrickEdge = 44, or one of kCodedProbeEdges = 64, 32 where a target's brick probe prefers it); global: inner edge (default 64)
+    std::size_t brick = 0;  ///< bricked: stored edge (default 32; coded: kCodedBrickEdge = 44, or one of kCodedProbeEdges = 64, 32 where a target's brick probe prefers it); global: inner edge (default 64; coded: kCodedGlobalEdge = 24, or one of kCodedGlobalProbeEdges = 64, 32 as the probe prefers)
     std::size_t rank = 0;   ///< per mode (default 16 bricked, 32 global)
     std::size_t border = 0; ///< global: neighbour overlap; 0 = 6 (2 in the rate–distortion mode)
     bool border_given = false;  ///< border is the caller's, even 0
@@ -73,8 +73,9 @@ struct CompressReport {
     bool target_met = true;         ///< false: the closest trial within the window was kept
     double seconds = 0;             ///< the kept build's wall time
     double total_seconds = 0;       ///< every trial included (and the brick probe)
-    /// Model 1 with a target and no brick edge given: the brick probe's other builds at trial 1's
-    /// step, one per edge not chosen (of kCodedBrickEdge and kCodedProbeEdges); empty without.
+    /// A target and no brick edge given: the brick probe's other builds at trial 1's step, one per
+    /// edge not chosen (model 1: of kCodedBrickEdge and kCodedProbeEdges; model 2: of
+    /// kCodedGlobalEdge and kCodedGlobalProbeEdges); empty without.
     struct BrickProbe {
         std::size_t edge = 0;
         double psnr = NAN, bits_per_voxel = 0;

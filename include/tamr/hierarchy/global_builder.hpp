@@ -30,6 +30,13 @@
 
 namespace tamr {
 
+/// The rate–distortion mode's default inner brick edge for model 2 (`tamr compress --model global`
+/// with a target or --step and no --brick; the fixed-rank mode keeps the thesis's 64), and the
+/// other edges a target search tries at its first step (docs/decisions.md, "Model-2 coded bricks
+/// of 24³").
+inline constexpr std::size_t kCodedGlobalEdge = 24;
+inline constexpr std::array<std::size_t, 2> kCodedGlobalProbeEdges = {64, 32};
+
 /// The thesis's LOD rank list (Sec. 6.3).
 inline const std::vector<std::uint32_t> kDefaultLodRanks{8, 10, 12, 16, 24, 32};
 
