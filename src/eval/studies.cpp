@@ -155,6 +155,7 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
     // As `tamr compress --model global --step`: bases spanning every row block at full rank.
     for (std::size_t i = 0; i < o.global_coded_steps.size() && span > 0; ++i) {
         GlobalBuildOptions b;
+        b.inner = kCodedGlobalEdge;
         b.border = 2;
         b.rank = global_bases_rank(source.dims(), b.inner + 2 * b.border);
         b.lod_ranks = {static_cast<std::uint32_t>(b.rank)};

@@ -13,6 +13,7 @@
 #include "tamr/api/container.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/eval/metrics.hpp"
+#include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
@@ -91,11 +92,30 @@ TEST(Compress, TheRateDistortionModeMeetsItsTargetAndReportsItsTrials) {
     EXPECT_EQ(files, 1u);
 }
 
-// Model 1 with a target and no --brick: trial 1 is built at 44^3 and 64^3 at the same step, and
-// the search goes on with the edge of the larger PSNR - 6.5 log2(bits) (docs/decisions.md,
-// "Brick probe"); the other build leaves no file behind. A given edge has no probe. The dental
-// volume's tilted texture prefers 64^3 (measured at 96^3, --bpv 2: merit 39.1 against 38.1 at 44^3); the
-// cranium CT keeps 44^3 (CliCoded.TargetsAreMetOnTheSharedCraniumCt).
+// A brick probe's report: one probe per edge not kept (`edges` are all it tries), each no
+// better a trade-off, PSNR - 6.5 log2(bits), than trial 1's; and the one file it leaves.
+void expect_probed(const CompressReport& r, std::size_t kept, std::vector<std::size_t> edges, const test::TempDir& dir) {
+    ASSERT_EQ(r.probes.size(), edges.size() - 1);
+    std::vector<std::size_t> tried{kept};
+    for (const auto& p : r.probes) tried.push_back(p.edge);
+    std::sort(tried.begin(), tried.end());
+    std::sort(edges.begin(), edges.end());
+    EXPECT_EQ(tried, edges);
+    const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
+    const double range = double(r.header.range.max - r.header.range.min);
+    const StepTrial& first = r.trials.front();
+    for (const auto& p : r.probes)
+        EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(p.psnr, p.bits_per_voxel)) << p.edge;
+    std::size_t files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+    EXPECT_EQ(files, 1u);
+}
+
+// Model 1 with a target and no --brick: trial 1 is built at 44^3, 64^3 and 32^3 at the same
+// step, and the search goes on with the edge of the largest PSNR - 6.5 log2(bits)
+// (docs/decisions.md, "Brick probe"); the other builds leave no file behind. A given edge has
+// no probe. The dental volume's tilted texture prefers 64^3 (measured at 96^3, --bpv 2: merit
+// 39.1 against 38.1 at 44^3); the cranium CT keeps 44^3 (CliCoded.TargetsAreMetOnTheSharedCraniumCt).
 TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
     const Dims3 dims{96, 96, 96};
     const Tensor<float> v = make_dental_source(dims)->read_all();
@@ -106,33 +126,16 @@ TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
         o.brick = brick;
         const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
         const std::size_t kept = r.header.octree().brick_size();
-        if (brick) {
-            EXPECT_EQ(kept, brick);
-            EXPECT_TRUE(r.probes.empty());
-        } else {
-            EXPECT_EQ(kept, 64u);
-            // One probe per edge not kept, each no better a trade-off than trial 1's.
-            ASSERT_EQ(r.probes.size(), 2u);
-            EXPECT_NE(r.probes[0].edge, r.probes[1].edge);
-            const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
-            const double range = double(r.header.range.max - r.header.range.min);
-            const StepTrial& first = r.trials.front();
-            for (const auto& p : r.probes) {
-                EXPECT_TRUE(p.edge == kCodedBrickEdge || p.edge == 32u) << p.edge;
-                EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(p.psnr, p.bits_per_voxel)) << p.edge;
-            }
-            // The kept file is the 64^3 search's, within its target.
-            EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 2.0);
-            EXPECT_EQ(Container::open(dir / "c.tamr").reader().octree().brick_size(), 64u);
-        }
-        std::size_t files = 0;
-        for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
-        EXPECT_EQ(files, 1u) << "brick " << brick;
+        EXPECT_EQ(kept, brick ? brick : 64u);
+        if (brick) EXPECT_TRUE(r.probes.empty());
+        else expect_probed(r, kept, {kCodedBrickEdge, kCodedProbeEdges[0], kCodedProbeEdges[1]}, dir);
+        // The kept file is the kept edge's search's, within its target.
+        EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 2.0);
+        EXPECT_EQ(Container::open(dir / "c.tamr").reader().octree().brick_size(), kept);
     }
 }
 
-// Model 2's probe tries inner edges 24, 64 and 32 and keeps the best trade-off, the others'
-// files removed; a given edge has none.
+// Model 2's probe tries inner edges 24, 64 and 32 ("Model-2 coded bricks of 24³") the same way.
 TEST(Compress, ModelTwosBrickProbeKeepsTheInnerEdgeOfTheBestTradeOff) {
     const Dims3 dims{72, 64, 40};
     const Tensor<float> v = make_dental_source(dims)->read_all();
@@ -148,21 +151,10 @@ TEST(Compress, ModelTwosBrickProbeKeepsTheInnerEdgeOfTheBestTradeOff) {
             EXPECT_EQ(kept, brick);
             EXPECT_TRUE(r.probes.empty());
         } else {
-            ASSERT_EQ(r.probes.size(), 2u);
-            std::vector<std::size_t> edges{kept, r.probes[0].edge, r.probes[1].edge};
-            std::sort(edges.begin(), edges.end());
-            EXPECT_EQ(edges, (std::vector<std::size_t>{24, 32, 64}));
-            const auto merit = [](double psnr, double bits) { return psnr - 6.5 * std::log2(bits); };
-            const double range = double(r.header.range.max - r.header.range.min);
-            const StepTrial& first = r.trials.front();
-            for (const auto& p : r.probes)
-                EXPECT_GE(merit(20 * std::log10(range / first.rmse), first.bits_per_voxel), merit(p.psnr, p.bits_per_voxel)) << p.edge;
-            EXPECT_EQ(Container::open(dir / "c.tamr").reader().header().inner, kept);
+            expect_probed(r, kept, {kCodedGlobalEdge, kCodedGlobalProbeEdges[0], kCodedGlobalProbeEdges[1]}, dir);
         }
         EXPECT_LE(8.0 * double(r.file_bytes) / double(v.numel()), 1.0);
-        std::size_t files = 0;
-        for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
-        EXPECT_EQ(files, 1u) << "brick " << brick;
+        EXPECT_EQ(Container::open(dir / "c.tamr").reader().header().inner, kept);
     }
 }
 
