@@ -137,17 +137,23 @@ Tensor<float> Container::read(const Region& region) const {
     return out;
 }
 
+std::vector<LevelBricks> Container::level_bricks() const {
+    std::vector<LevelBricks> out(reader_->octree().level_count());
+    for (std::uint64_t i = 0; i < reader_->brick_count(); ++i) {
+        const BrickEntry& e = reader_->entry(i);
+        LevelBricks& l = out[e.brick.level];
+        l.constant += e.is_constant();
+        l.floored += e.floor.active;
+        l.payload_bytes += e.size;
+    }
+    return out;
+}
+
 std::string Container::info_json(bool bricks) const {
     const ContainerReader& reader = *reader_;
     const ContainerHeader& h = reader.header();
     const Octree& octree = reader.octree();
-    std::vector<std::uint64_t> constant(octree.level_count(), 0), floored(octree.level_count(), 0), payload(octree.level_count(), 0);
-    for (std::uint64_t i = 0; i < reader.brick_count(); ++i) {
-        const BrickEntry& e = reader.entry(i);
-        if (e.is_constant()) constant[e.brick.level]++;
-        if (e.floor.active) floored[e.brick.level]++;
-        payload[e.brick.level] += e.size;
-    }
+    const std::vector<LevelBricks> kinds = level_bricks();
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
     nlohmann::json j;
     j["file"] = path_.string();
@@ -171,8 +177,8 @@ std::string Container::info_json(bool bricks) const {
         const Dims3& d = octree.level_dims(l);
         const auto& g = octree.grid(l);
         levels.push_back({{"level", l}, {"dims", {d[0], d[1], d[2]}}, {"grid", {g[0], g[1], g[2]}},
-                          {"bricks", octree.brick_count(l)}, {"constant_bricks", constant[l]}, {"floored_bricks", floored[l]},
-                          {"payload_bytes", payload[l]}});
+                          {"bricks", octree.brick_count(l)}, {"constant_bricks", kinds[l].constant}, {"floored_bricks", kinds[l].floored},
+                          {"payload_bytes", kinds[l].payload_bytes}});
     }
     j["lod_ranks"] = h.lod_ranks;
     if (!h.lod_ranks.empty()) {

@@ -109,13 +109,7 @@ void run_container_info(const InfoOptions& o) {
     if (o.bytes) return run_bytes_info(o, *reader);
     const ContainerHeader& h = reader->header();
     const Octree& octree = reader->octree();
-    std::vector<std::uint64_t> constant(octree.level_count(), 0), floored(octree.level_count(), 0), payload(octree.level_count(), 0);
-    for (std::uint64_t i = 0; i < reader->brick_count(); ++i) {
-        const BrickEntry& e = reader->entry(i);
-        if (e.is_constant()) constant[e.brick.level]++;
-        if (e.floor.active) floored[e.brick.level]++;
-        payload[e.brick.level] += e.size;
-    }
+    const std::vector<LevelBricks> kinds = container.level_bricks();
     const double voxels = double(h.dims[0]) * double(h.dims[1]) * double(h.dims[2]);
     if (o.json) {
         std::printf("%s\n", container.info_json(o.bricks).c_str());
@@ -134,7 +128,8 @@ void run_container_info(const InfoOptions& o) {
         const auto& g = octree.grid(l);
         std::printf("  %-5zu  %-14s  %-12s  %6llu  %8llu  %7llu  %10.3f\n", l, dims_to_string(octree.level_dims(l)).c_str(),
                     fmt::format("{}x{}x{}", g[0], g[1], g[2]).c_str(), static_cast<unsigned long long>(octree.brick_count(l)),
-                    static_cast<unsigned long long>(constant[l]), static_cast<unsigned long long>(floored[l]), double(payload[l]) / 1e6);
+                    static_cast<unsigned long long>(kinds[l].constant), static_cast<unsigned long long>(kinds[l].floored),
+                    double(kinds[l].payload_bytes) / 1e6);
     }
     if (h.lod_ranks.empty()) return;
     std::printf("LOD errors:   mean brick RMSE against the original at full resolution, per rank\n  level");

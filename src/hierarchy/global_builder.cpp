@@ -936,14 +936,14 @@ private:
         // The rate–distortion mode's floor, chosen on what the block decodes to (as model 1's), at
         // every level: each level is extracted on its own.
         BrickFloor floor;
-        const Tensor<float>* back = nullptr;
+        Tensor<float>* back = nullptr;
         if (!constant && (coded || level == 0)) back = &reconstruct_block(id, core);
         if (back && coded) {
             const Box box = octree_.inner_box(id);
             std::array<std::array<std::size_t, 2>, 3> inner;
             for (std::size_t n = 0; n < 3; ++n) inner[n] = {box.begin[n] - rows[n][0], box.end[n] - rows[n][0]};
             floor = choose_floor(w.region.view(), back->view(), inner, source_.info().dtype);
-            apply_floor(floor, w.reconstruction.data(), w.reconstruction.numel());
+            apply_floor(floor, back->data(), back->numel());
         }
         if (level == 0) *level0_squared_error = level0_error(id, rows, back, value);
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
@@ -987,7 +987,7 @@ private:
     }
 
     // The brick's block at full rank from its stored core, into this thread's workspace.
-    const Tensor<float>& reconstruct_block(const BrickId& id, const Tensor<float>& core) {
+    Tensor<float>& reconstruct_block(const BrickId& id, const Tensor<float>& core) {
         Workspace& w = workspace();
         std::array<TensorView<const float>, 3> m;
         for (std::size_t n = 0; n < 3; ++n) {

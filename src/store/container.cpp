@@ -82,16 +82,14 @@ constexpr std::size_t magic = 0, version = 8, header_bytes = 12, model = 16, dty
                       file_size = 212, step = 220, header_checksum = 504;
 }
 
-// A floor a writer may record: finite, margin >= 0 (docs/format.md, flag 2).
 void check_floor(const BrickFloor& f, const std::string& what) {
-    if (f.active && !(std::isfinite(f.value) && std::isfinite(f.margin) && f.margin >= 0 && std::isfinite(f.limit())))
-        throw InvalidArgument(what + ": floor must be finite with a margin >= 0");
+    if (!f.valid()) throw InvalidArgument(what + ": floor must be finite with a margin >= 0");
 }
 
 void encode_entry(const BrickEntry& e, unsigned char* p) {
     auto put = [&](std::size_t at, auto v) { std::memcpy(p + at, &v, sizeof(v)); };
     put(0, e.brick.level);
-    put(4, (e.flags & ~BrickEntry::kFloor) | (e.floor.active ? BrickEntry::kFloor : 0u));
+    put(4, e.flags | (e.floor.active ? BrickEntry::kFloor : 0u));
     for (std::size_t n = 0; n < 3; ++n) put(8 + 4 * n, e.brick.position[n]);
     put(20, e.rank);
     put(24, e.offset);
@@ -114,7 +112,9 @@ BrickEntry decode_entry(const unsigned char* p) {
     e.constant = get<float>(p, 40);
     e.checksum = get<std::uint64_t>(p, 48);
     for (std::size_t k = 0; k < kMaxLodRanks; ++k) e.lod_errors[k] = get<float>(p, 56 + 4 * k);
+    // The flag lives in the floor in memory; flags keep the other bits.
     e.floor = {(e.flags & BrickEntry::kFloor) != 0, get<float>(p, 88), get<float>(p, 44)};
+    e.flags &= ~BrickEntry::kFloor;
     return e;
 }
 
@@ -337,7 +337,6 @@ void ContainerWriter::add_brick(const BrickId& brick, std::span<const unsigned c
     e.checksum = hash(payload.data(), payload.size());
     e.lod_errors = lod_errors;
     e.floor = floor;
-    if (floor.active) e.flags |= BrickEntry::kFloor;
 }
 
 void ContainerWriter::add_constant_brick(const BrickId& brick, float value,
@@ -606,11 +605,10 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
         BrickEntry e = decode_entry(entry);
         const std::string where = "brick " + std::to_string(i);
         if (!(e.brick == octree.brick(i))) fail(where + ": index entry names another brick");
-        if (version < 4 && (e.flags & BrickEntry::kFloor))
+        if (version < 4 && e.floor.active)
             fail(where + ": a brick floor (flag 2) in a version-" + std::to_string(version) + " container (floors came with version 4)");
-        if (e.flags & ~(BrickEntry::kConstant | BrickEntry::kFloor)) fail(where + ": unknown flags");
-        if (e.floor.active && (e.is_constant() || !std::isfinite(e.floor.value) || !std::isfinite(e.floor.margin) ||
-                               !(e.floor.margin >= 0) || !std::isfinite(e.floor.limit())))
+        if (e.flags & ~BrickEntry::kConstant) fail(where + ": unknown flags");
+        if (!e.floor.valid() || (e.floor.active && e.is_constant()))
             fail(where + ": bad floor (value " + std::to_string(e.floor.value) + ", margin " + std::to_string(e.floor.margin) + ")");
         if (!e.floor.active) e.floor = {};  // versions 1-3: bytes 44 and 88 were reserved
         if (e.is_constant()) {

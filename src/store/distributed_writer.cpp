@@ -70,7 +70,6 @@ void DistributedContainerWriter::add_brick(const BrickId& brick, std::span<const
     e.brick = brick;
     e.rank = rank;
     e.floor = floor;
-    if (floor.active) e.flags |= BrickEntry::kFloor;
     e.size = payload.size();
     e.checksum = XXH3_64bits(payload.data(), payload.size());
     e.lod_errors = lod_errors;

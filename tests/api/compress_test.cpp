@@ -111,6 +111,16 @@ void expect_probed(const CompressReport& r, std::size_t kept, std::vector<std::s
     EXPECT_EQ(files, 1u);
 }
 
+// A --bpv search of `v` (dims) with `model` and `brick` (0: the probe's) into dir / c.tamr.
+CompressReport search(const Tensor<float>& v, const Dims3& dims, ModelType model, double bpv, std::size_t brick,
+                      const test::TempDir& dir) {
+    CompressOptions o;
+    o.model = model;
+    o.bits_per_voxel = bpv;
+    o.brick = brick;
+    return compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
+}
+
 // Model 1 with a target and no --brick: trial 1 is built at 44^3, 64^3 and 32^3 at the same
 // step, and the search goes on with the edge of the largest PSNR - 6.5 log2(bits)
 // (docs/decisions.md, "Brick probe"); the other builds leave no file behind. A given edge has
@@ -121,10 +131,7 @@ TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
     const Tensor<float> v = make_dental_source(dims)->read_all();
     for (const std::size_t brick : {0u, 44u}) {
         test::TempDir dir;
-        CompressOptions o;
-        o.bits_per_voxel = 2;
-        o.brick = brick;
-        const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
+        const CompressReport r = search(v, dims, ModelType::bricked, 2, brick, dir);
         const std::size_t kept = r.header.octree().brick_size();
         EXPECT_EQ(kept, brick ? brick : 64u);
         if (brick) EXPECT_TRUE(r.probes.empty());
@@ -141,11 +148,7 @@ TEST(Compress, ModelTwosBrickProbeKeepsTheInnerEdgeOfTheBestTradeOff) {
     const Tensor<float> v = make_dental_source(dims)->read_all();
     for (const std::size_t brick : {0u, 32u}) {
         test::TempDir dir;
-        CompressOptions o;
-        o.model = ModelType::global;
-        o.bits_per_voxel = 1;
-        o.brick = brick;
-        const CompressReport r = compress(ArrayView::contiguous(v.data(), DType::f32, dims), dir / "c.tamr", o);
+        const CompressReport r = search(v, dims, ModelType::global, 1, brick, dir);
         const std::size_t kept = r.header.inner;
         if (brick) {
             EXPECT_EQ(kept, brick);

@@ -80,6 +80,44 @@ TEST(Container, SaysWhatItsHeaderHolds) {
     EXPECT_EQ(nlohmann::json::parse(c.info_json(true))["bricks"].size(), c.reader().brick_count());
 }
 
+// The bricks by kind agree with the index, and with tamr info --json: a coded container of the
+// volume over a background of exact zeros (its edge bricks get floors).
+TEST(Container, CountsItsBricksByKindAsTheIndexHoldsThem) {
+    test::TempDir dir;
+    std::vector<std::uint16_t> samples;
+    build(dir, ModelType::bricked, samples);
+    const Dims3 d{45, 38, 33};
+    for (auto& v : samples) v = v < 2500 ? 0 : v;
+    CompressOptions o;
+    o.step = 20;
+    compress(ArrayView::contiguous(samples.data(), DType::u16, d), dir / "c.tamr", o);
+    const Container c = Container::open(dir / "c.tamr");
+    const std::vector<LevelBricks> kinds = c.level_bricks();
+    ASSERT_EQ(kinds.size(), c.levels());
+    std::vector<LevelBricks> expected(c.levels());
+    for (std::uint64_t i = 0; i < c.reader().brick_count(); ++i) {
+        const BrickEntry& e = c.reader().entry(i);
+        expected[e.brick.level].constant += e.is_constant();
+        expected[e.brick.level].floored += e.floor.active;
+        expected[e.brick.level].payload_bytes += e.size;
+    }
+    const auto j = nlohmann::json::parse(c.info_json());
+    std::uint64_t floored = 0;
+    for (std::size_t l = 0; l < c.levels(); ++l) {
+        EXPECT_EQ(kinds[l].constant, expected[l].constant) << l;
+        EXPECT_EQ(kinds[l].floored, expected[l].floored) << l;
+        EXPECT_EQ(kinds[l].payload_bytes, expected[l].payload_bytes) << l;
+        EXPECT_EQ(j["levels"][l]["floored_bricks"].get<std::uint64_t>(), kinds[l].floored) << l;
+        EXPECT_EQ(j["levels"][l]["constant_bricks"].get<std::uint64_t>(), kinds[l].constant) << l;
+        floored += kinds[l].floored;
+    }
+    EXPECT_GT(floored, 0u);
+    const auto with_bricks = nlohmann::json::parse(c.info_json(true));
+    std::uint64_t listed = 0;
+    for (const auto& b : with_bricks["bricks"]) listed += b.contains("floor");
+    EXPECT_EQ(listed, floored);
+}
+
 TEST(Container, ReadsEqualExtractionAtEveryLevelRankAndBoxInEveryType) {
     test::TempDir dir;
     std::vector<std::uint16_t> samples;

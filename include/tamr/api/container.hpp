@@ -26,6 +26,12 @@ struct LodErrorStats {
     double mean = 0, std = 0, max = 0;
 };
 
+/// A level's bricks by kind, from the index: constant ones, those with a floor (docs/format.md,
+/// flag 2) and the payload bytes of all.
+struct LevelBricks {
+    std::uint64_t constant = 0, floored = 0, payload_bytes = 0;
+};
+
 /// What to read: a level, a rank (0: the stored one; 1..stored truncates every brick, Sec. 3.5)
 /// and a box in level voxels, end exclusive (empty: the whole level), as `tamr extract --box`.
 using Region = ExtractRequest;
@@ -52,6 +58,8 @@ public:
     std::vector<std::uint32_t> lod_ranks() const;
     /// One entry per LOD rank. Throws InvalidArgument for a level above the root.
     std::vector<LodErrorStats> lod_errors(std::size_t level) const;
+    /// One entry per level, from the index.
+    std::vector<LevelBricks> level_bricks() const;
     std::uint64_t file_bytes() const;
     /// The JSON document of `tamr info --json` (with every brick when `bricks`).
     std::string info_json(bool bricks = false) const;

@@ -22,6 +22,12 @@ struct BrickFloor {
 
     /// Voxels below this become `value`; -inf when inactive (nothing does).
     float limit() const { return active ? value + margin : -std::numeric_limits<float>::infinity(); }
+    /// What a container may record (docs/format.md, entry flag 2): inactive, or a finite value
+    /// and margin >= 0 whose limit is finite. NaN fails every comparison, so it is refused.
+    bool valid() const {
+        const float inf = std::numeric_limits<float>::infinity();
+        return !active || (value > -inf && value < inf && margin >= 0 && margin < inf && limit() < inf);
+    }
     bool operator==(const BrickFloor&) const = default;
 };
 

@@ -47,7 +47,7 @@ struct ContainerHeader {
 
 struct BrickEntry {
     static constexpr std::uint32_t kConstant = 1;  ///< flags: empty brick, one value, no payload
-    static constexpr std::uint32_t kFloor = 2;     ///< flags: `floor` is active (version 4)
+    static constexpr std::uint32_t kFloor = 2;     ///< on disk only: `floor` is active (version 4)
 
     BrickId brick;
     std::uint32_t flags = 0;
@@ -57,7 +57,7 @@ struct BrickEntry {
     float constant = 0;              ///< value of a constant brick
     std::uint64_t checksum = 0;      ///< XXH3-64 of the payload
     std::array<float, kMaxLodRanks> lod_errors{};  ///< RMSE per rank of lod_ranks
-    BrickFloor floor;                ///< what every decoder applies to the brick (kFloor)
+    BrickFloor floor;                ///< what every decoder applies to the brick (stored as kFloor)
 
     bool is_constant() const { return flags & kConstant; }
 };
