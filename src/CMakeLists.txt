@@ -23,9 +23,11 @@ pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 tamr_add_module(codec
   SOURCES codec/quantization_scheme.cpp codec/linear_quantizer.cpp codec/log_quantizer.cpp codec/bit_packing.cpp
           codec/brick_payload.cpp codec/range_coder.cpp codec/coefficient_coder.cpp codec/step_quantizer.cpp codec/step_search.cpp
-          codec/brick_floor.cpp
+          codec/brick_floor.cpp codec/brick_residual.cpp
   DEPENDS tamr::tucker
   PRIVATE_DEPENDS PkgConfig::ZSTD)
+# A residual's base is the same floats in every encoder and decoder: no fused multiply-add.
+set_source_files_properties(codec/brick_residual.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # RGBA images and PNG files, below the renderer and the evaluation.
 tamr_add_module(image

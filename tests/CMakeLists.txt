@@ -32,7 +32,7 @@ tamr_add_test_suite(tamr_tucker_tests
 tamr_add_test_suite(tamr_codec_tests
   SOURCES codec/quantization_scheme_test.cpp codec/quantizer_test.cpp codec/brick_payload_test.cpp
           codec/range_coder_test.cpp codec/coefficient_coder_test.cpp codec/step_quantizer_test.cpp codec/step_search_test.cpp
-          codec/coded_payload_test.cpp codec/brick_floor_test.cpp
+          codec/coded_payload_test.cpp codec/brick_floor_test.cpp codec/brick_residual_test.cpp
   LIBS tamr::codec)
 
 # A format's tests where its component is built (tests/apps/components_test.cpp checks the

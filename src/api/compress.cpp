@@ -5,6 +5,7 @@
 #include <cmath>
 #include <optional>
 
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/temporary_file.hpp"
@@ -268,6 +269,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         bricked.inner = (o.brick ? o.brick : kCodedBrickEdge) - 2 * bricked.border;
         bricked.step = {step, o.factor_scale, o.deadzone, o.rdo};
         bricked.level_step_growth = o.level_growth;
+        if (!std::isnan(o.max_error)) bricked.max_error = o.max_error;
         bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);
     }
     CodedBuild out;
@@ -301,6 +303,12 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     if (!o.lod_ranks.empty() && !global) throw InvalidArgument("--lod-ranks is for --model global");
     if (o.max_trials < 1 || o.max_trials > 20) throw InvalidArgument("--max-trials " + std::to_string(o.max_trials) + " outside [1, 20]");
     const std::optional<RateTarget> target = rate_target(o);
+    const bool bounded = !std::isnan(o.max_error);
+    if (bounded && global) throw InvalidArgument("--max-error is for --model bricked (model 2's bricks carry no residual yet)");
+    if (bounded && target)
+        throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
+    // The bound and the sample type are checked before anything is built.
+    const double residual = bounded ? residual_step(o.max_error, open_checked(open)->info().dtype) : 0.0;
     Stopwatch watch;
     std::vector<CodedBuild> builds;
     std::vector<std::filesystem::path> paths;
@@ -319,9 +327,47 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } cleanup{&paths, is_root(o.communicator)};
     CompressReport r;
     ValueRange range;
-    if (!target) {
+    if (!target && (!bounded || !std::isnan(o.step))) {
         builds.push_back(build_coded(open, o, o.step, output, "compressing", true));
         range = builds[0].report.range;
+    } else if (!target) {
+        // Error-bounded without a step: the Tucker step that makes the smallest file. The file's
+        // size against log(step) has one valley (a fine step codes noise into the core, a coarse
+        // one leaves structure to the residual): from 16 residual steps, walk by factors of 2
+        // while the file shrinks, then try the geometric midpoints beside the best
+        // (docs/decisions.md, "Residuals for a point-wise error bound").
+        range = shared_value_range(open, o.communicator);
+        const auto trial = [&](double step) {
+            paths.push_back(shared_temporary_file(output, o.communicator));
+            builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step),
+                                         builds.empty()));
+            const StepTrial& t = builds.back().trial;
+            say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), t.step, t.bits_per_voxel));
+            return builds.size() - 1;
+        };
+        const auto smaller = [&](std::size_t a, std::size_t b) { return builds[a].file_bytes < builds[b].file_bytes; };
+        std::size_t best = trial(16.0 * residual);
+        for (const double factor : {2.0, 0.5}) {
+            while (builds.size() < o.max_trials) {
+                const std::size_t next = trial(builds[best].trial.step * factor);
+                if (!smaller(next, best)) break;
+                best = next;
+            }
+            if (best != 0) break;  // it moved: the other direction is uphill
+        }
+        for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)}) {
+            if (builds.size() >= o.max_trials) break;
+            const std::size_t next = trial(builds[best].trial.step * factor);
+            if (smaller(next, best)) best = next;
+        }
+        r.kept = best;
+        say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", best + 1, builds[best].trial.step,
+                           builds[best].trial.bits_per_voxel));
+        if (is_root(o.communicator)) {
+            std::filesystem::rename(paths[r.kept], output);
+            sync_parent_directory(output);
+        }
+        if (o.communicator) o.communicator->barrier();
     } else {
         range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);

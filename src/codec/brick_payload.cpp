@@ -24,6 +24,10 @@ constexpr std::uint16_t kVersion = 1, kCodedVersion = 2;
 // level 4, blocks 12, body size 4.
 constexpr std::size_t kCodedHeaderSize = 4 + 2 + 1 + 1 + 6 + 6 + 4 + 4 + 12 + 4;
 constexpr std::uint8_t kFlagHotCorner = 1, kFlagZstd = 2;
+// Coded payload flags; its residual section after the body: step 4, box begin u16 x 3, box
+// size u16 x 3, stream size 4, the stream.
+constexpr std::uint8_t kCodedFlagResidual = 1;
+constexpr std::size_t kResidualHeaderSize = 4 + 6 + 6 + 4;
 // magic 4, version 2, kind 1, flags 1, factor bits 1, core bits 1, core kind 1, order 1,
 // dims 12, ranks 12, factor min/max 8, core a/b 8, hot corner 4, level 4, blocks 12,
 // body size 4, raw body size 4.
@@ -227,19 +231,38 @@ std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, co
     return out;
 }
 
+void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream) {
+    if (payload.size() < kCodedHeaderSize || std::memcmp(payload.data(), kMagic, 4) != 0 ||
+        get<std::uint16_t>(payload.data() + 4) != kCodedVersion || payload[7] != 0 ||
+        payload.size() != kCodedHeaderSize + get<std::uint32_t>(payload.data() + 40))
+        throw InvalidArgument("attach_residual: not a coded payload without a residual");
+    if (!(step > 0) || !std::isfinite(step)) throw InvalidArgument("attach_residual: step is not finite and positive");
+    for (std::size_t n = 0; n < 3; ++n)
+        if (box.size[n] == 0 || std::size_t(box.begin[n]) + box.size[n] > get<std::uint16_t>(payload.data() + 8 + 2 * n))
+            throw InvalidArgument("attach_residual: the box leaves the brick");
+    if (stream.size() > 0xFFFFFFFFu) throw InvalidArgument("attach_residual: stream above 4 GiB");
+    payload[7] |= kCodedFlagResidual;
+    put(payload, step);
+    for (auto b : box.begin) put(payload, static_cast<std::uint16_t>(b));
+    for (auto n : box.size) put(payload, static_cast<std::uint16_t>(n));
+    put(payload, static_cast<std::uint32_t>(stream.size()));
+    payload.insert(payload.end(), stream.begin(), stream.end());
+}
+
 namespace {
 
 // Version 2: the header's fields, checked, and the integer coefficients of shells below
 // limits.shells.
 QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
-                           std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base, float& step) {
+                           std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base, float& step,
+                           ResidualSection& residual) {
     auto fail = [&](const std::string& why) -> void { throw FormatError(what + ": " + why); };
     if (bytes.size() < kCodedHeaderSize)
         fail("coded payload of " + std::to_string(bytes.size()) + " bytes is shorter than its header");
     const unsigned char* p = bytes.data();
     if (p[6] != 1 && p[6] != 2) fail("unknown payload kind " + std::to_string(p[6]));
     kind = static_cast<PayloadKind>(p[6]);
-    if (p[7] != 0) fail("unknown payload flags " + std::to_string(p[7]));
+    if (p[7] & ~kCodedFlagResidual) fail("unknown payload flags " + std::to_string(p[7]));
     for (std::size_t n = 0; n < 3; ++n) {
         dims[n] = get<std::uint16_t>(p + 8 + 2 * n);
         ranks[n] = get<std::uint16_t>(p + 14 + 2 * n);
@@ -253,20 +276,41 @@ QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::stri
     base.level = get<std::uint32_t>(p + 24);
     for (std::size_t n = 0; n < 3; ++n) base.blocks[n] = get<std::uint32_t>(p + 28 + 4 * n);
     const auto body_size = get<std::uint32_t>(p + 40);
-    if (bytes.size() - kCodedHeaderSize != body_size)
-        fail("payload has " + std::to_string(bytes.size() - kCodedHeaderSize) + " body bytes, its header says " + std::to_string(body_size));
+    const std::size_t after = bytes.size() - kCodedHeaderSize;
+    residual = {};
+    if (p[7] & kCodedFlagResidual) {
+        if (after < std::size_t(body_size) + kResidualHeaderSize)
+            fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its body and residual header");
+        const unsigned char* r = p + kCodedHeaderSize + body_size;
+        const float rstep = get<float>(r);
+        if (!(rstep > 0) || !std::isfinite(rstep)) fail("residual step is not finite and positive");
+        for (std::size_t n = 0; n < 3; ++n) {
+            residual.box.begin[n] = get<std::uint16_t>(r + 4 + 2 * n);
+            residual.box.size[n] = get<std::uint16_t>(r + 10 + 2 * n);
+            if (residual.box.size[n] == 0 || residual.box.begin[n] + residual.box.size[n] > dims[n])
+                fail("residual box leaves the brick's dims");
+        }
+        const auto stream = get<std::uint32_t>(r + 16);
+        if (after - body_size - kResidualHeaderSize != stream)
+            fail("payload has " + std::to_string(after - body_size - kResidualHeaderSize) + " residual bytes, its header says " +
+                 std::to_string(stream));
+        residual.step = rstep;
+        residual.bytes = bytes.subspan(kCodedHeaderSize + body_size + kResidualHeaderSize);
+    } else if (after != body_size) {
+        fail("payload has " + std::to_string(after) + " body bytes, its header says " + std::to_string(body_size));
+    }
     QuantizedTucker q;
     q.ranks = ranks;
     if (kind == PayloadKind::factors_and_core) q.dims = dims;
-    decode_coefficients(bytes.subspan(kCodedHeaderSize), q, limits.shells == 0 ? std::size_t(-1) : limits.shells, what);
+    decode_coefficients(bytes.subspan(kCodedHeaderSize, body_size), q, limits.shells == 0 ? std::size_t(-1) : limits.shells, what);
     return q;
 }
 
 // Version 2: entropy-decodes into float factors and core laid out as "U:32 B:32" bodies are.
 void parse_coded(std::span<const unsigned char> bytes, const std::string& what, const PayloadLimits& limits, PayloadKind& kind,
                  std::array<std::uint32_t, 3>& dims, std::array<std::uint32_t, 3>& ranks, BaseReference& base,
-                 float& step, std::vector<unsigned char>& owned, std::size_t& core_offset) {
-    const QuantizedTucker q = read_coded(bytes, what, limits, kind, dims, ranks, base, step);
+                 float& step, ResidualSection& residual, std::vector<unsigned char>& owned, std::size_t& core_offset) {
+    const QuantizedTucker q = read_coded(bytes, what, limits, kind, dims, ranks, base, step, residual);
     // Dequantized straight into the "U:32 B:32" layout: factors column by column, then the core.
     std::size_t floats = q.core.size();
     for (const auto& u : q.factors) floats += u.size();
@@ -298,10 +342,12 @@ std::optional<CodedPayloadParts> coded_payload_parts(std::span<const unsigned ch
     std::array<std::uint32_t, 3> dims{}, ranks{};
     BaseReference base;
     float step = 0;
-    const QuantizedTucker q = read_coded(bytes, what, {}, kind, dims, ranks, base, step);
+    ResidualSection residual;
+    const QuantizedTucker q = read_coded(bytes, what, {}, kind, dims, ranks, base, step, residual);
     CodedPayloadParts parts;
     parts.header_bytes = kCodedHeaderSize;
-    parts.body_bytes = bytes.size() - kCodedHeaderSize;
+    parts.residual_bytes = residual.step > 0 ? kResidualHeaderSize + residual.bytes.size() : 0;
+    parts.body_bytes = bytes.size() - kCodedHeaderSize - parts.residual_bytes;
     parts.bits = coded_bits(q);
     return parts;
 }
@@ -317,7 +363,7 @@ BrickPayload BrickPayload::parse(std::span<const unsigned char> bytes, const std
         fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its " + std::to_string(kHeaderSize) +
              "-byte header");
     if (version == kCodedVersion) {
-        parse_coded(bytes, what, limits, b.kind_, b.dims_, b.ranks_, b.base_, b.step_, b.owned_, b.core_offset_);
+        parse_coded(bytes, what, limits, b.kind_, b.dims_, b.ranks_, b.base_, b.step_, b.residual_, b.owned_, b.core_offset_);
         b.coded_ = true;
         b.scheme_ = QuantizationScheme{32, 32, CoreQuantization::float32, false};
         b.body_size_ = b.owned_.size();

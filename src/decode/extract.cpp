@@ -5,6 +5,7 @@
 #include <string>
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/decode/brick_decoder.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
@@ -53,18 +54,30 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
     to.model1(decoder, payload, std::min<std::size_t>(rank, *std::max_element(ranks.begin(), ranks.end())), e.floor);
 }
 
+// Whether rank k (0: the stored rank) is the payload's full rank, where its residual applies.
+bool full_rank(const BrickPayload& p, std::size_t k) {
+    return k == 0 || k >= *std::max_element(p.ranks().begin(), p.ranks().end());
+}
+
+// Float voxels: at full rank with the payload's residual (brick_residual.hpp), which makes the
+// inner voxels those the encoder bounded.
 struct ToFloat {
     float* out;
-    std::size_t voxels;
-    void constant(float v) { std::fill(out, out + voxels, v); }
+    std::size_t edge;
+    DType type;
+    const std::string& what;
+    std::size_t voxels() const { return edge * edge * edge; }
+    void constant(float v) { std::fill(out, out + voxels(), v); }
     void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
         d.decode(p, k, out);
-        apply_floor(floor, out, voxels);
+        apply_floor(floor, out, voxels());
+        if (full_rank(p, k)) apply_brick_residual(p, {}, floor, type, out, edge, what);
     }
     void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
                 const BrickFloor& floor) {
         d.decode(p, k, f, out);
-        apply_floor(floor, out, voxels);
+        apply_floor(floor, out, voxels());
+        if (full_rank(p, k)) apply_brick_residual(p, f, floor, type, out, edge, what);
     }
 };
 
@@ -89,8 +102,8 @@ struct ToU16 {
 }  // namespace
 
 void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out) {
-    const std::size_t s = reader.octree().brick_size();
-    decode_node(reader, node_id, rank, ToFloat{out, s * s * s});
+    const std::string what = reader.name() + " brick " + std::to_string(node_id);
+    decode_node(reader, node_id, rank, ToFloat{out, reader.octree().brick_size(), reader.header().dtype, what});
 }
 
 Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {

@@ -16,6 +16,7 @@
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/octree.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/lapack.hpp"
 #include "tamr/tensor/ttm.hpp"
@@ -349,7 +350,10 @@ private:
         quantization.step *= std::pow(options_.level_step_growth, double(id.level));
         quantization = for_samples(quantization, source_.info().dtype);
         const double step = quantization.step;
-        if (squares / n <= step * step / 12) return false;
+        // With an error bound a brick is constant only where its mean holds the bound.
+        const bool bounded = options_.max_error >= 0 && id.level == 0;
+        const auto constant_allowed = [&] { return !bounded || constant_within_bound(id, brick, mean); };
+        if (squares / n <= step * step / 12 && constant_allowed()) return false;
         Stopwatch watch;
         // HOEIGS at full rank: the factors only rotate the block, the step decides what is kept.
         std::vector<std::size_t> full(3);
@@ -360,7 +364,13 @@ private:
         // Quantized (and its ranks chosen) on the inner rows; then the border rows are fitted
         // to what the decoder will see and quantized at their column's step.
         QuantizedTucker q = quantize_with_step(model, quantization);
-        if (q.ranks[0] == 0) return false;
+        if (q.ranks[0] == 0) {
+            if (constant_allowed()) return false;
+            // Nothing above the step, yet the bound needs more than a constant: a zero rank-1
+            // Tucker part, and the residual holds the brick.
+            for (std::size_t a = 0; a < 3; ++a) q.dims[a] = static_cast<std::uint32_t>(dhi[a] - dlo[a]), q.ranks[a] = 1;
+            q.allocate();
+        }
         const TuckerModel<float> decoded = dequantize(q, float(step));
         for (std::size_t a = 0; a < 3; ++a) {
             const std::size_t rows = dhi[a] - dlo[a], rank = q.ranks[a];
@@ -381,11 +391,12 @@ private:
             q.dims[a] = static_cast<std::uint32_t>(size);
         }
         const auto edge = static_cast<std::uint32_t>(size);
-        const auto payload = encode_coded(q, float(step), {edge, edge, edge});
+        auto payload = encode_coded(q, float(step), {edge, edge, edge});
         const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
         seconds_encode += watch.seconds();
         watch.restart();
-        *back = reconstruct(BrickPayload::parse(payload).model());
+        const BrickPayload parsed = BrickPayload::parse(payload);
+        *back = reconstruct(parsed.model());
         // The floor is chosen for the inner voxels (what extraction writes; the renderer takes the
         // border from the neighbours), and holds for the next level's averages as every decoder
         // applies it to the whole cube.
@@ -395,11 +406,51 @@ private:
         for (std::size_t a = 0; a < 3; ++a) inner[a] = {border, border + box.size()[a]};
         const BrickFloor floor = choose_floor(brick.view(), back->view(), inner, source_.info().dtype);
         apply_floor(floor, back->data(), back->numel());
+        if (bounded) add_residual(box, brick, parsed, floor, payload, *back);
         ordered_.add_brick(id, payload, rank, {}, floor);
         payload_bytes_ += payload.size();
         rank_sum_ += rank;
         seconds_reconstruct += watch.seconds();
         return true;
+    }
+
+    // Whether a constant brick at `mean` keeps every inner voxel within the error bound.
+    bool constant_within_bound(const BrickId& id, const Tensor<float>& brick, float mean) const {
+        const Box box = octree_.inner_box(id);
+        const std::size_t border = options_.border;
+        const double value = as_sample(mean, source_.info().dtype);
+        for (std::size_t z = 0; z < box.size()[2]; ++z)
+            for (std::size_t y = 0; y < box.size()[1]; ++y)
+                for (std::size_t x = 0; x < box.size()[0]; ++x)
+                    if (std::abs(double(brick(x + border, y + border, z + border)) - value) > options_.max_error) return false;
+        return true;
+    }
+
+    // The residual of a level-0 brick's inner voxels (brick_residual.hpp): appended to its
+    // payload, and the decoded inner voxels (within the bound) written into `back`, so that the
+    // reported error and the parent level see what extraction will write.
+    void add_residual(const Box& box, const Tensor<float>& brick, const BrickPayload& parsed, const BrickFloor& floor,
+                      std::vector<unsigned char>& payload, Tensor<float>& back) const {
+        const DType type = source_.info().dtype;
+        const auto border = static_cast<std::uint32_t>(options_.border);
+        ResidualBox rbox;
+        for (std::size_t a = 0; a < 3; ++a) rbox.begin[a] = border, rbox.size[a] = static_cast<std::uint32_t>(box.size()[a]);
+        std::vector<float> base, original(rbox.voxels()), exact(rbox.voxels());
+        residual_base(parsed, {}, rbox, floor, type, base);
+        std::size_t i = 0;
+        for (std::size_t z = 0; z < rbox.size[2]; ++z)
+            for (std::size_t y = 0; y < rbox.size[1]; ++y)
+                for (std::size_t x = 0; x < rbox.size[0]; ++x) original[i++] = brick(x + border, y + border, z + border);
+        double magnitude = 0;
+        for (const float v : original) magnitude = std::max(magnitude, double(std::abs(v)));
+        const float step = residual_step(options_.max_error, type, magnitude + 2 * options_.max_error);
+        const std::vector<std::int32_t> codes = residual_codes(original, base, step, options_.max_error, type);
+        attach_residual(payload, step, rbox, encode_residual(codes, rbox.size, base, floor));
+        apply_residual(base, codes, step, type, exact.data());
+        i = 0;
+        for (std::size_t z = 0; z < rbox.size[2]; ++z)
+            for (std::size_t y = 0; y < rbox.size[1]; ++y)
+                for (std::size_t x = 0; x < rbox.size[0]; ++x) back(x + border, y + border, z + border) = exact[i++];
     }
 
     // Level 0: the squared error of the brick's inner voxels as extraction writes them.
@@ -583,6 +634,10 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
 }
 
 BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options) {
+    if (!(options.max_error < 0)) {
+        if (!(options.step.step > 0)) throw InvalidArgument("a max error needs the rate–distortion mode (a core step)");
+        (void)residual_step(options.max_error, source.info().dtype);  // throws for a bound or type it cannot hold
+    }
     Builder builder(source, sink, options);
     const std::size_t tile = bricked_tile_bricks(Octree(source.dims(), options.inner, options.border), options);
     if (options.communicator) return builder.run_levels(*options.communicator, tile);

@@ -18,6 +18,8 @@
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/container.hpp"
+#include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
@@ -411,6 +413,75 @@ TEST(CodedBuilder, FloorsSnapTheRingingBackgroundInBothModelsAndTheErrorIsTheExt
         const auto zeros = [](const Tensor<float>& t) { return std::count(t.values().begin(), t.values().end(), 0.f); };
         EXPECT_GT(zeros(level0), zeros(plain)) << what;
     }
+}
+
+// The error-bounded mode (BrickedBuildOptions::max_error; brick_residual.hpp): at full rank every
+// level-0 voxel extracts within the bound, lossless at 0 for integers; a lower rank decodes the
+// Tucker part alone; the reported error is the extraction's.
+TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryType) {
+    test::TempDir dir;
+    std::mt19937 rng(21);
+    std::normal_distribution<float> noise(0.f, 3.f);
+    struct Case {
+        DType type;
+        double max_error;
+    };
+    for (const Case c : {Case{DType::u8, 0}, Case{DType::u8, 2}, Case{DType::i16, 1}, Case{DType::f32, 0.5}}) {
+        // Blobs over a flat background of 10, with noise on them: a CT's body and air.
+        Tensor<float> volume = source_volume();
+        for (float& v : volume.values()) v = v < 0.35f ? 10.f : 10.f + 200.f * v + noise(rng);
+        const std::string name = std::string(dtype_name(c.type));
+        write_raw(dir / (name + ".raw"), volume.view(), c.type);
+        OpenOptions open;
+        open.dims = Dims3{volume.dim(0), volume.dim(1), volume.dim(2)};
+        open.dtype = c.type;
+        auto source = open_volume((dir / (name + ".raw")).string(), open);
+        Tensor<float> original(volume.shape(), uninitialized);
+        for (std::size_t i = 0; i < volume.numel(); ++i) original.data()[i] = float(as_sample(volume.data()[i], c.type));
+        BrickedBuildOptions options;
+        options.inner = 12;
+        options.border = 2;
+        options.step.step = 20;
+        options.max_error = c.max_error;
+        BuildReport report;
+        {
+            ContainerWriter writer(dir / (name + ".tamr"), container_header(source->info(), options));
+            report = build_bricked(*source, writer, options);
+            writer.finish();
+        }
+        const auto reader = ContainerReader::open(dir / (name + ".tamr"));
+        std::size_t residuals = 0;
+        for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
+            if (!reader->entry(n).is_constant())
+                residuals += BrickPayload::parse(reader->payload(n)).has_residual();
+        EXPECT_GT(residuals, 0u) << name;
+        const Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
+        double worst = 0;
+        for (std::size_t i = 0; i < level0.numel(); ++i)
+            worst = std::max(worst, std::abs(as_sample(level0.data()[i], c.type) - double(original.data()[i])));
+        EXPECT_LE(worst, c.max_error) << name;
+        if (c.max_error == 0) EXPECT_EQ(worst, 0.0) << name;
+        const double measured = rmse(level0, original);
+        EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured + 1e-12) << name;
+        // Below full rank the residual does not apply: the Tucker part alone, far outside the bound.
+        ExtractRequest low;
+        low.rank = 2;
+        const Tensor<float> truncated = extract_region(*reader, low);
+        double low_worst = 0;
+        for (std::size_t i = 0; i < truncated.numel(); ++i)
+            low_worst = std::max(low_worst, std::abs(double(truncated.data()[i]) - double(original.data()[i])));
+        EXPECT_GT(low_worst, 4 * c.max_error + 1) << name;
+    }
+    // A bound needs the rate–distortion mode and a type a float holds exactly.
+    BrickedBuildOptions fixed;
+    fixed.max_error = 1;
+    auto source = test::raw_source(dir, source_volume());
+    ContainerWriter writer(dir / "bad.tamr", container_header(source->info(), fixed));
+    EXPECT_THROW(build_bricked(*source, writer, fixed), InvalidArgument);
+    BrickedBuildOptions zero = fixed;
+    zero.step.step = 0.1;
+    zero.max_error = 0;  // f32: 0 is no bound a float residual can hold
+    EXPECT_THROW(build_bricked(*source, writer, zero), InvalidArgument);
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {

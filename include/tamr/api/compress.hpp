@@ -45,6 +45,11 @@ struct CompressOptions {
     bool hosvd_init = false;     ///< global: HOSVD start instead of random
     // Rate–distortion mode: at most one of these four.
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
+    /// Error-bounded mode (model 1): every level-0 voxel decodes within this many sample units
+    /// of the source (integer types: a whole number, 0 lossless; f32: > 0), by a residual on
+    /// each brick (brick_residual.hpp). With `step` the Tucker part is coded at that step, else
+    /// the step that makes the smallest file is searched for. Not with psnr, rmse or bits_per_voxel.
+    double max_error = NAN;
     double factor_scale = 1, deadzone = kCodedDeadzone, level_growth = 2;
     double rdo = kCodedRdo;  ///< rate–distortion optimized core codes: weight of the bits (0: rounding only)
     std::size_t max_trials = 8;
@@ -52,7 +57,9 @@ struct CompressOptions {
     /// more is built in tiles (BrickedBuildOptions::memory), the same container.
     std::size_t memory = 0;
 
-    bool coded() const { return !std::isnan(psnr) || !std::isnan(rmse) || !std::isnan(bits_per_voxel) || !std::isnan(step); }
+    bool coded() const {
+        return !std::isnan(psnr) || !std::isnan(rmse) || !std::isnan(bits_per_voxel) || !std::isnan(step) || !std::isnan(max_error);
+    }
 
     std::function<void(const CompressProgress&)> progress;  ///< may be empty
     std::function<void(const std::string&)> message;        ///< trial results, warnings; may be empty

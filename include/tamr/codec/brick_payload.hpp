@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/codec/coefficient_coder.hpp"
 #include "tamr/codec/linear_quantizer.hpp"
 #include "tamr/codec/log_quantizer.hpp"
@@ -55,10 +56,22 @@ std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::arr
 std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, const std::array<std::uint32_t, 3>& brick_dims,
                                         const BaseReference& base = {});
 
+/// A coded payload's residual (version 2, flag 1; docs/format.md, "Residual section"): its step,
+/// the box of the stored cube it covers and its entropy-coded codes (brick_residual.hpp).
+struct ResidualSection {
+    float step = 0;
+    ResidualBox box;
+    std::span<const unsigned char> bytes;
+};
+/// Appends a residual section to a coded payload that has none. Throws InvalidArgument for
+/// another payload, a box outside its dims or a step that is not finite and positive.
+void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream);
+
 /// Where a coded payload's bytes go: its fixed header, and its entropy-coded body split by
 /// what each decision codes (CodedBits).
 struct CodedPayloadParts {
     std::size_t header_bytes = 0, body_bytes = 0;
+    std::size_t residual_bytes = 0;  ///< the residual section, its header included (inside neither of the above)
     CodedBits bits;
 };
 /// For a coded (version 2) payload, its parts; none for the other versions. Throws FormatError
@@ -100,6 +113,10 @@ public:
     /// A coded (rate–distortion) payload, and its core step.
     bool coded() const { return coded_; }
     float step() const { return step_; }
+    /// A coded payload with a residual section, and the section (its bytes point into the
+    /// parsed bytes).
+    bool has_residual() const { return residual_.step > 0; }
+    const ResidualSection& residual() const { return residual_; }
 
     /// The first `columns` columns of factor `mode` (dims()[mode] x columns, column-major) into
     /// out. Model 1 only (throws InvalidArgument otherwise).
@@ -130,6 +147,7 @@ private:
     float hot_corner_ = 0;
     bool coded_ = false;
     float step_ = 0;
+    ResidualSection residual_;
     std::vector<float> core_table_;  // code -> value for 8 and 12-bit cores
     const unsigned char* body() const { return owned_.empty() ? external_ : owned_.data(); }
     std::vector<unsigned char> owned_;     // the decompressed body when the zstd stage was used

@@ -48,6 +48,11 @@ struct BrickedBuildOptions {
     /// stand in for level 0 at a distance (their error against the source is mostly the
     /// averaging), so a coarser step there buys level 0 bytes (docs/decisions.md, "Coarse levels").
     double level_step_growth = 2;
+    /// Rate–distortion mode, >= 0: every level-0 voxel decodes (at full rank) within this many
+    /// sample units of the source; each coded brick of level 0 carries a residual
+    /// (brick_residual.hpp), and a brick is constant only where its mean holds the bound. For
+    /// integer sample types the bound is whole (0: lossless). < 0: no bound.
+    double max_error = -1;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
     /// distributed build, of this rank's bricks.
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;

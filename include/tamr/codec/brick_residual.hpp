@@ -1,0 +1,81 @@
+#pragma once
+// A coded brick's residual (docs/format.md, "Residual section"; docs/decisions.md, "Residuals
+// for a point-wise error bound"): beyond the thesis, an error-bounded and lossless mode. The
+// Tucker part of a brick captures its structure; what it leaves, the noise of a CT's body that a
+// brick-wide basis spreads over every voxel, is coded voxel by voxel: a code q per inner voxel,
+// the decoded voxel base + step·q where base is the Tucker reconstruction as its sample type
+// holds it. Every decoded inner voxel then lies within the bound E of the original (integer types:
+// step 2E + 1, E = 0 is lossless; float types: step just under 2E). The codes are entropy coded with the
+// coefficients' adaptive binary coder, in contexts of the three causal neighbours' magnitudes
+// and whether the base snapped to the brick's floor.
+//
+// The base must be the same floats in the encoder and every decoder, whatever BLAS kernel each
+// runs (tamr picks one per CPU): `residual_base` reconstructs the box in plain loops, each
+// output summed in index order (this file is built without fused multiply-add contraction), so
+// a rounding to the sample type never falls differently. Only full-rank float decoding applies
+// a residual: extraction, decode_brick and the Python module; the renderer's 16-bit atlas and
+// the GPU reconstruction show the Tucker part, within E of it.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "tamr/codec/brick_floor.hpp"
+#include "tamr/core/dtype.hpp"
+#include "tamr/tensor/tensor.hpp"
+
+namespace tamr {
+
+class BrickPayload;
+
+/// The voxels a residual covers: a box of the brick's stored cube (its inner voxels inside the
+/// level), x fastest.
+struct ResidualBox {
+    std::array<std::uint32_t, 3> begin{}, size{};
+    std::size_t voxels() const { return std::size_t(size[0]) * size[1] * size[2]; }
+    bool operator==(const ResidualBox&) const = default;
+};
+
+/// The sample types a residual can bound: those a float holds exactly (u8, i8, u16, i16) and f32.
+bool residual_supports(DType type);
+/// The residual step for a bound of `max_error` sample units: 2E + 1 for integer types (E is
+/// taken whole: floor(max_error)); for f32 just under 2E, by E·2^-12 and two float spacings at
+/// `magnitude` (the largest |value| the box decodes to), so that the decoded float sum stays
+/// within E. Throws InvalidArgument for a negative or non-finite bound, 0 on a float type, a
+/// bound below the float resolution at `magnitude`, or a type residual_supports refuses.
+float residual_step(double max_error, DType type, double magnitude = 0);
+
+/// The base of `box`: the Tucker reconstruction from `payload`'s dequantized core and factors
+/// (model 1: the payload's own; model 2: `factors`, the brick's blocks of the global bases, at
+/// least the payload's ranks wide), floored, and for integer types rounded and clamped to the
+/// type as extraction writes it. Deterministic (see above). `base` gets box.voxels() values.
+void residual_base(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
+                   const BrickFloor& floor, DType type, std::vector<float>& base);
+
+/// Codes that bring every voxel within `max_error` of `original` (box order, as base): decoded
+/// as apply_residual does. Throws InvalidArgument when a code would exceed 2^30 (a bound far
+/// below the values' magnitude) and Error when float rounding leaves a voxel outside the bound.
+std::vector<std::int32_t> residual_codes(std::span<const float> original, std::span<const float> base, float step,
+                                         double max_error, DType type);
+
+/// out[i] = base[i] + step·codes[i], clamped to the type's range (integer types; exact there).
+void apply_residual(std::span<const float> base, std::span<const std::int32_t> codes, float step, DType type, float* out);
+
+/// The entropy-coded stream of the codes of a box of `size` (contexts from `base` and `floor`,
+/// which the decoder has before it decodes).
+std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, const std::array<std::uint32_t, 3>& size,
+                                           std::span<const float> base, const BrickFloor& floor);
+/// Decodes what encode_residual wrote. Throws FormatError naming `what` when the stream is
+/// corrupt, truncated or longer than its codes.
+void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
+                     const BrickFloor& floor, std::vector<std::int32_t>& codes, const std::string& what);
+
+/// For a decoder: replaces the residual box of a decoded cube (`edge`³ voxels, x fastest) by
+/// base + step·code. Nothing when the payload has no residual. Throws FormatError naming `what`.
+void apply_brick_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const BrickFloor& floor,
+                          DType type, float* cube, std::size_t edge, const std::string& what);
+
+}  // namespace tamr

@@ -1,0 +1,218 @@
+// Built with -ffp-contract=off (src/CMakeLists.txt): residual_base's sums must not fuse.
+#include "tamr/codec/brick_residual.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/coefficient_coder.hpp"
+#include "tamr/codec/range_coder.hpp"
+#include "tamr/core/error.hpp"
+
+namespace tamr {
+
+bool residual_supports(DType type) {
+    return type == DType::u8 || type == DType::i8 || type == DType::u16 || type == DType::i16 || type == DType::f32;
+}
+
+float residual_step(double max_error, DType type, double magnitude) {
+    if (!residual_supports(type))
+        throw InvalidArgument(std::string("a residual bounds u8, i8, u16, i16 and f32 volumes, not ") + std::string(dtype_name(type)) +
+                              " (a float does not hold every sample of it exactly)");
+    if (!(max_error >= 0) || !std::isfinite(max_error)) throw InvalidArgument("max error must be finite and >= 0");
+    if (dtype_is_float(type)) {
+        if (max_error == 0) throw InvalidArgument("max error 0 (lossless) is for integer volumes; f32 needs a bound > 0");
+        // A code leaves at most half the step; rounding the decoded sum to float adds at most half
+        // a float spacing at `magnitude`. Two spacings under 2E (and E·2^-12, for round-off)
+        // keep the sum within E.
+        const float m = float(std::min(std::abs(magnitude), 3e38));
+        const double spacing = double(std::nextafter(m, std::numeric_limits<float>::infinity())) - double(m);
+        const double step = 2 * max_error * (1 - 1.0 / 4096) - 2 * spacing;
+        if (!(step > 0))
+            throw InvalidArgument("max error " + std::to_string(max_error) + " is below the float resolution of values around " +
+                                  std::to_string(magnitude));
+        float f = float(step);
+        if (double(f) > step) f = std::nextafter(f, 0.f);
+        return f;
+    }
+    return float(2 * std::floor(std::min(max_error, 65535.0)) + 1);
+}
+
+void residual_base(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
+                   const BrickFloor& floor, DType type, std::vector<float>& base) {
+    const auto& ranks = payload.ranks();
+    const auto& dims = payload.dims();
+    const bool own = payload.kind() == PayloadKind::factors_and_core;
+    if (!own && factors.size() != 3) throw InvalidArgument("residual_base: a model-2 core needs its three bases");
+    // The box's rows of each factor, m_n x K_n column-major.
+    std::array<std::vector<float>, 3> u;
+    std::vector<float> column;
+    for (std::size_t n = 0; n < 3; ++n) {
+        const std::size_t m = box.size[n], k = ranks[n], first = box.begin[n];
+        if (first + m > dims[n]) throw InvalidArgument("residual_base: the box leaves the brick");
+        u[n].resize(m * k);
+        if (own) {
+            column.resize(std::size_t(dims[n]) * k);
+            payload.factor(n, k, column.data());
+            for (std::size_t c = 0; c < k; ++c)
+                std::copy_n(column.data() + first + dims[n] * c, m, u[n].data() + m * c);
+        } else {
+            const TensorView<const float>& f = factors[n];
+            if (f.dim(0) != dims[n] || f.dim(1) < k) throw InvalidArgument("residual_base: a base does not fit the core");
+            for (std::size_t c = 0; c < k; ++c)
+                for (std::size_t r = 0; r < m; ++r) u[n][r + m * c] = f(first + r, c);
+        }
+    }
+    const std::size_t k0 = ranks[0], k1 = ranks[1], k2 = ranks[2], m0 = box.size[0], m1 = box.size[1], m2 = box.size[2];
+    std::vector<float> core(k0 * k1 * k2);
+    payload.core({k0, k1, k2}, core.data());
+    // Three mode products, each output a sum in index order (t = t + a·b, never fused): the
+    // inner loops run over contiguous outputs, so vectorizing them does not reorder any sum.
+    std::vector<float> first(m0 * k1 * k2, 0.f), second(m0 * m1 * k2, 0.f);
+    for (std::size_t bc = 0; bc < k1 * k2; ++bc)
+        for (std::size_t a = 0; a < k0; ++a) {
+            const float c = core[a + k0 * bc];
+            const float* col = u[0].data() + m0 * a;
+            float* t = first.data() + m0 * bc;
+            for (std::size_t i = 0; i < m0; ++i) t[i] = t[i] + c * col[i];
+        }
+    for (std::size_t c = 0; c < k2; ++c)
+        for (std::size_t y = 0; y < m1; ++y)
+            for (std::size_t b = 0; b < k1; ++b) {
+                const float w = u[1][y + m1 * b];
+                const float* in = first.data() + m0 * (b + k1 * c);
+                float* t = second.data() + m0 * (y + m1 * c);
+                for (std::size_t i = 0; i < m0; ++i) t[i] = t[i] + w * in[i];
+            }
+    const std::size_t plane = m0 * m1;
+    base.assign(plane * m2, 0.f);
+    for (std::size_t z = 0; z < m2; ++z)
+        for (std::size_t c = 0; c < k2; ++c) {
+            const float w = u[2][z + m2 * c];
+            const float* in = second.data() + plane * c;
+            float* t = base.data() + plane * z;
+            for (std::size_t i = 0; i < plane; ++i) t[i] = t[i] + w * in[i];
+        }
+    apply_floor(floor, base.data(), base.size());
+    if (!dtype_is_float(type))
+        for (float& v : base) v = float(as_sample(v, type));
+}
+
+std::vector<std::int32_t> residual_codes(std::span<const float> original, std::span<const float> base, float step,
+                                         double max_error, DType type) {
+    if (original.size() != base.size()) throw InvalidArgument("residual_codes: original and base differ in size");
+    std::vector<std::int32_t> codes(base.size());
+    std::vector<float> decoded(1);
+    for (std::size_t i = 0; i < base.size(); ++i) {
+        const double q = std::round((double(original[i]) - double(base[i])) / double(step));
+        if (!(std::abs(q) <= double(kMaxCoefficientCode)))
+            throw InvalidArgument("max error " + std::to_string(max_error) + " is too small for values of " + std::to_string(original[i]) +
+                                  ": a residual code would exceed 2^30");
+        auto code = static_cast<std::int32_t>(q);
+        // The decoder's float arithmetic decides: move the code by one where it rounds outside.
+        const auto error = [&](std::int32_t c) {
+            const std::int32_t one[1] = {c};
+            apply_residual(base.subspan(i, 1), one, step, type, decoded.data());
+            return std::abs(double(decoded[0]) - double(original[i]));
+        };
+        if (error(code) > max_error) {
+            if (error(code + 1) <= max_error) code += 1;
+            else if (error(code - 1) <= max_error) code -= 1;
+            else throw Error("residual: float rounding leaves a voxel outside the bound " + std::to_string(max_error));
+        }
+        codes[i] = code;
+    }
+    return codes;
+}
+
+void apply_residual(std::span<const float> base, std::span<const std::int32_t> codes, float step, DType type, float* out) {
+    if (dtype_is_float(type)) {
+        // In double, then rounded once: residual_step leaves room for that rounding.
+        for (std::size_t i = 0; i < base.size(); ++i) out[i] = float(double(base[i]) + double(step) * double(codes[i]));
+        return;
+    }
+    // Integer types: base and step are whole and small, so the sum is exact in double.
+    const double lo = dtype_lowest(type), hi = dtype_highest(type);
+    for (std::size_t i = 0; i < base.size(); ++i)
+        out[i] = float(std::clamp(double(base[i]) + double(step) * double(codes[i]), lo, hi));
+}
+
+namespace {
+
+// Contexts: the magnitude classes (0, 1, 2 and above) of the codes at x-1, y-1 and z-1 summed
+// (0..6), times whether the base snapped to the floor (those are mostly exact). Measured in
+// docs/decisions.md, "Residuals for a point-wise error bound".
+constexpr unsigned kNeighbourSums = 7, kContexts = 2 * kNeighbourSums;
+
+unsigned magnitude_class(std::int32_t v) { return std::min<unsigned>(unsigned(std::abs(v)), 2u); }
+
+// Calls f(i, context) for every voxel of the box in order; `codes` holds those before i.
+template <class F>
+void visit(const std::array<std::uint32_t, 3>& size, std::span<const float> base, const BrickFloor& floor,
+           const std::vector<std::int32_t>& codes, F&& f) {
+    const std::size_t nx = size[0], ny = size[1], nz = size[2], plane = nx * ny;
+    std::size_t i = 0;
+    for (std::size_t z = 0; z < nz; ++z)
+        for (std::size_t y = 0; y < ny; ++y)
+            for (std::size_t x = 0; x < nx; ++x, ++i) {
+                unsigned sum = 0;
+                if (x > 0) sum += magnitude_class(codes[i - 1]);
+                if (y > 0) sum += magnitude_class(codes[i - nx]);
+                if (z > 0) sum += magnitude_class(codes[i - plane]);
+                const unsigned snapped = floor.active && base[i] == floor.value ? 1u : 0u;
+                f(i, sum + kNeighbourSums * snapped);
+            }
+}
+
+void check_sizes(const std::array<std::uint32_t, 3>& size, std::span<const float> base) {
+    if (std::size_t(size[0]) * size[1] * size[2] != base.size()) throw InvalidArgument("residual: the base does not fit the box");
+}
+
+}  // namespace
+
+std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, const std::array<std::uint32_t, 3>& size,
+                                           std::span<const float> base, const BrickFloor& floor) {
+    check_sizes(size, base);
+    if (codes.size() != base.size()) throw InvalidArgument("residual: the codes do not fit the box");
+    const std::vector<std::int32_t> all(codes.begin(), codes.end());
+    std::vector<IntegerModel> models(kContexts);
+    RangeEncoder encoder;
+    visit(size, base, floor, all, [&](std::size_t i, unsigned context) {
+        if (std::llabs(all[i]) > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
+        encode_integer(encoder, models[context], all[i]);
+    });
+    return encoder.finish();
+}
+
+void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
+                     const BrickFloor& floor, std::vector<std::int32_t>& codes, const std::string& what) {
+    check_sizes(size, base);
+    codes.assign(base.size(), 0);
+    std::vector<IntegerModel> models(kContexts);
+    RangeDecoder decoder(bytes);
+    visit(size, base, floor, codes, [&](std::size_t i, unsigned context) { codes[i] = decode_integer(decoder, models[context], what); });
+    if (!decoder.finished_exactly()) throw FormatError(what + ": residual stream is corrupt or longer than its codes");
+}
+
+void apply_brick_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const BrickFloor& floor,
+                          DType type, float* cube, std::size_t edge, const std::string& what) {
+    if (!payload.has_residual()) return;
+    const ResidualSection& r = payload.residual();
+    for (std::size_t n = 0; n < 3; ++n)
+        if (std::size_t(r.box.begin[n]) + r.box.size[n] > edge) throw FormatError(what + ": residual box leaves the brick");
+    thread_local std::vector<float> base, exact;
+    thread_local std::vector<std::int32_t> codes;
+    residual_base(payload, factors, r.box, floor, type, base);
+    decode_residual(r.bytes, r.box.size, base, floor, codes, what);
+    exact.resize(base.size());
+    apply_residual(base, codes, r.step, type, exact.data());
+    const std::size_t nx = r.box.size[0], ny = r.box.size[1], nz = r.box.size[2];
+    for (std::size_t z = 0; z < nz; ++z)
+        for (std::size_t y = 0; y < ny; ++y)
+            std::copy_n(exact.data() + nx * (y + ny * z), nx,
+                        cube + r.box.begin[0] + edge * (r.box.begin[1] + y + edge * (r.box.begin[2] + z)));
+}
+
+}  // namespace tamr

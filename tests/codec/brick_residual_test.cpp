@@ -1,0 +1,213 @@
+// Residuals (brick_residual.hpp; docs/decisions.md, "Residuals for a point-wise error bound"):
+// the stream round-trips every code exactly and refuses a corrupt one, the codes hold the bound in
+// every supported type (the type's ends included), the base is the Tucker reconstruction, and a
+// payload carries its residual section through parse and refuses a bad one.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/brick_residual.hpp"
+#include "tamr/core/error.hpp"
+#include "tamr/tucker/reconstruct.hpp"
+
+namespace tamr {
+namespace {
+
+using Size = std::array<std::uint32_t, 3>;
+
+std::vector<std::int32_t> round_trip(const std::vector<std::int32_t>& codes, const Size& size, const std::vector<float>& base,
+                                     const BrickFloor& floor) {
+    const std::vector<unsigned char> bytes = encode_residual(codes, size, base, floor);
+    std::vector<std::int32_t> back;
+    decode_residual(bytes, size, base, floor, back, "test");
+    return back;
+}
+
+TEST(BrickResidual, TheStreamRoundTripsEveryCodeExactly) {
+    std::mt19937 rng(5);
+    const Size size{7, 5, 3};
+    const std::size_t n = 7 * 5 * 3;
+    std::vector<float> base(n);
+    for (float& b : base) b = float(rng() % 3);  // some at the floor's value 0
+    const BrickFloor floor{true, 0.f, 0.5f};
+    std::vector<std::vector<std::int32_t>> cases;
+    cases.emplace_back(n, 0);                                   // all zeros
+    cases.emplace_back(n, -3);                                  // all equal
+    cases.emplace_back(n, std::int32_t(kMaxCoefficientCode));  // huge
+    std::vector<std::int32_t> random(n), mixed(n);
+    std::geometric_distribution<int> small(0.4);
+    for (std::size_t i = 0; i < n; ++i) {
+        random[i] = (rng() & 1 ? 1 : -1) * small(rng);
+        mixed[i] = i % 11 == 0 ? std::int32_t(rng() % kMaxCoefficientCode) * (i % 2 ? -1 : 1) : 0;
+    }
+    cases.push_back(random);
+    cases.push_back(mixed);
+    for (const auto& codes : cases) {
+        EXPECT_EQ(round_trip(codes, size, base, floor), codes);
+        EXPECT_EQ(round_trip(codes, size, base, BrickFloor{}), codes);
+    }
+    // One voxel.
+    EXPECT_EQ(round_trip({-7}, {1, 1, 1}, {2.f}, floor), std::vector<std::int32_t>{-7});
+    // Zeros cost a small fraction of a bit each.
+    const std::vector<float> flat(8000, 1.f);
+    EXPECT_LT(encode_residual(std::vector<std::int32_t>(8000, 0), {20, 20, 20}, flat, floor).size(), 8000u / 8 / 20);
+    EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n - 1), size, base, floor), InvalidArgument);
+}
+
+TEST(BrickResidual, ACorruptOrTruncatedStreamIsRefused) {
+    std::mt19937 rng(9);
+    const Size size{9, 9, 9};
+    std::vector<float> base(729, 1.f);
+    std::vector<std::int32_t> codes(729);
+    for (auto& c : codes) c = int(rng() % 7) - 3;
+    const std::vector<unsigned char> bytes = encode_residual(codes, size, base, {});
+    std::vector<std::int32_t> back;
+    std::vector<unsigned char> shorter(bytes.begin(), bytes.end() - 1), longer = bytes;
+    longer.push_back(0x5a);
+    EXPECT_THROW(decode_residual(shorter, size, base, {}, back, "t"), FormatError);
+    EXPECT_THROW(decode_residual(longer, size, base, {}, back, "t"), FormatError);
+    EXPECT_THROW(decode_residual({}, size, base, {}, back, "t"), FormatError);
+    // A flipped byte before the coder's last few (its flush, which may not matter) either fails
+    // or decodes other codes; none reads past the bytes (the sanitizer builds check that). The
+    // container's checksum covers every byte of a payload.
+    for (std::size_t i = 0; i + 4 < bytes.size(); ++i) {
+        std::vector<unsigned char> flipped = bytes;
+        flipped[i] ^= 0x41;
+        try {
+            decode_residual(flipped, size, base, {}, back, "t");
+            EXPECT_NE(back, codes) << i;
+        } catch (const FormatError&) {
+        }
+    }
+}
+
+TEST(BrickResidual, CodesHoldTheBoundInEveryTypeAtItsEnds) {
+    std::mt19937 rng(13);
+    struct Case {
+        DType type;
+        double max_error;
+    };
+    for (const Case c : {Case{DType::u8, 0}, Case{DType::u8, 1}, Case{DType::u8, 4.7}, Case{DType::i8, 2}, Case{DType::u16, 0},
+                         Case{DType::i16, 3}, Case{DType::f32, 1e-3}, Case{DType::f32, 0.25}}) {
+        const double lo = dtype_is_float(c.type) ? -1000.0 : dtype_lowest(c.type);
+        const double hi = dtype_is_float(c.type) ? 1000.0 : dtype_highest(c.type);
+        std::vector<float> original(4000), base(4000), out(4000);
+        std::uniform_real_distribution<double> value(lo, hi), noise(-30, 30);
+        for (std::size_t i = 0; i < original.size(); ++i) {
+            // A quarter at the type's ends, where base + step·code would leave the range.
+            double v = i % 4 == 0 ? (i % 8 ? lo : hi) : value(rng);
+            original[i] = float(as_sample(v, c.type));
+            base[i] = float(as_sample(std::clamp(v + noise(rng), lo, hi), c.type));
+        }
+        const float step = residual_step(c.max_error, c.type, hi + 2 * c.max_error);
+        const std::vector<std::int32_t> codes = residual_codes(original, base, step, c.max_error, c.type);
+        apply_residual(base, codes, step, c.type, out.data());
+        const double bound = dtype_is_float(c.type) ? c.max_error : std::floor(c.max_error);
+        double worst = 0;
+        for (std::size_t i = 0; i < out.size(); ++i) {
+            worst = std::max(worst, std::abs(double(out[i]) - double(original[i])));
+            if (dtype_is_float(c.type)) continue;  // integer types clamp to their range
+            ASSERT_GE(out[i], lo) << dtype_name(c.type);
+            ASSERT_LE(out[i], hi) << dtype_name(c.type);
+        }
+        EXPECT_LE(worst, bound) << dtype_name(c.type) << " " << c.max_error;
+        // The bound is used, not undershot: some voxel comes close to it.
+        EXPECT_GE(worst, 0.9 * bound) << dtype_name(c.type) << " " << c.max_error;
+    }
+}
+
+TEST(BrickResidual, StepsAndTypesOutsideWhatABoundHoldsAreRefused) {
+    EXPECT_EQ(residual_step(0, DType::u8), 1.f);
+    EXPECT_EQ(residual_step(2.9, DType::i16), 5.f);
+    EXPECT_LT(residual_step(0.5, DType::f32), 1.f);
+    for (const DType t : {DType::u32, DType::i32, DType::f64}) EXPECT_THROW(residual_step(1, t), InvalidArgument);
+    EXPECT_THROW(residual_step(0, DType::f32), InvalidArgument);
+    EXPECT_THROW(residual_step(-1, DType::u8), InvalidArgument);
+    EXPECT_THROW(residual_step(std::nan(""), DType::u8), InvalidArgument);
+    // A bound below the float spacing of the values, and one that would need codes above 2^30.
+    EXPECT_THROW(residual_step(0.01, DType::f32, 1e6), InvalidArgument);
+    std::vector<float> original{1e6f}, base{0.f};
+    EXPECT_THROW(residual_codes(original, base, residual_step(1e-4, DType::f32), 1e-4, DType::f32), InvalidArgument);
+}
+
+// A coded model-1 payload of random codes.
+std::vector<unsigned char> random_payload(std::uint32_t edge, std::uint32_t rank, unsigned seed) {
+    std::mt19937 rng(seed);
+    QuantizedTucker q;
+    q.dims = {edge, edge, edge};
+    q.ranks = {rank, rank, rank - 1};
+    q.allocate();
+    for (std::size_t n = 0; n < 3; ++n) {
+        for (auto& c : q.factors[n]) c = int(rng() % 201) - 100;
+        for (auto& e : q.factor_exponents[n]) e = 24;
+    }
+    for (auto& c : q.core) c = int(rng() % 41) - 20;
+    return encode_coded(q, 0.75f, q.dims);
+}
+
+TEST(BrickResidual, TheBaseIsTheTuckerReconstructionOfTheBoxFlooredAndRounded) {
+    const std::vector<unsigned char> bytes = random_payload(12, 5, 3);
+    const BrickPayload payload = BrickPayload::parse(bytes);
+    const Tensor<float> full = reconstruct(payload.model());
+    const ResidualBox box{{2, 1, 3}, {8, 10, 7}};
+    std::vector<float> base, rounded;
+    residual_base(payload, {}, box, {}, DType::f32, base);
+    ASSERT_EQ(base.size(), box.voxels());
+    std::size_t i = 0;
+    double scale = 0;
+    for (float v : full.values()) scale = std::max(scale, double(std::abs(v)));
+    for (std::size_t z = 0; z < 7; ++z)
+        for (std::size_t y = 0; y < 10; ++y)
+            for (std::size_t x = 0; x < 8; ++x, ++i) ASSERT_NEAR(base[i], full(x + 2, y + 1, z + 3), 1e-5 * scale);
+    // Floored, then rounded for an integer type.
+    const BrickFloor floor{true, 0.f, float(0.1 * scale)};
+    residual_base(payload, {}, box, floor, DType::i16, rounded);
+    for (std::size_t j = 0; j < base.size(); ++j)
+        EXPECT_EQ(rounded[j], base[j] < floor.limit() ? 0.f : float(as_sample(base[j], DType::i16))) << j;
+    // The same call gives the same floats.
+    std::vector<float> again;
+    residual_base(payload, {}, box, {}, DType::f32, again);
+    EXPECT_EQ(again, base);
+}
+
+TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
+    std::vector<unsigned char> bytes = random_payload(10, 4, 8);
+    const std::size_t plain = bytes.size();
+    const std::vector<unsigned char> stream{1, 2, 3, 4, 5};
+    const ResidualBox box{{2, 2, 2}, {6, 6, 5}};
+    attach_residual(bytes, 3.f, box, stream);
+    {
+        const BrickPayload p = BrickPayload::parse(bytes);
+        ASSERT_TRUE(p.has_residual());
+        EXPECT_EQ(p.residual().step, 3.f);
+        EXPECT_EQ(p.residual().box, box);
+        EXPECT_EQ(std::vector<unsigned char>(p.residual().bytes.begin(), p.residual().bytes.end()), stream);
+        const auto parts = coded_payload_parts(bytes);
+        ASSERT_TRUE(parts);
+        EXPECT_EQ(parts->residual_bytes, 20u + stream.size());
+        EXPECT_EQ(parts->header_bytes + parts->body_bytes, plain);
+    }
+    EXPECT_THROW(attach_residual(bytes, 3.f, box, stream), InvalidArgument);  // a second one
+    std::vector<unsigned char> other = random_payload(10, 4, 8);
+    EXPECT_THROW(attach_residual(other, 3.f, ResidualBox{{5, 0, 0}, {6, 1, 1}}, stream), InvalidArgument);
+    EXPECT_THROW(attach_residual(other, std::nanf(""), box, stream), InvalidArgument);
+    // Hostile edits of the section: step, box, stream size, a truncated section.
+    const auto edited = [&](std::size_t at, const void* value, std::size_t n) {
+        std::vector<unsigned char> b = bytes;
+        std::memcpy(b.data() + plain + at, value, n);
+        return b;
+    };
+    const float nan = std::nanf(""), negative = -1.f;
+    const std::uint16_t wide = 9;
+    const std::uint32_t longer = 6;
+    for (const auto& b : {edited(0, &nan, 4), edited(0, &negative, 4), edited(10, &wide, 2), edited(16, &longer, 4),
+                          std::vector<unsigned char>(bytes.begin(), bytes.begin() + plain + 10)})
+        EXPECT_THROW(BrickPayload::parse(b), FormatError);
+}
+
+}  // namespace
+}  // namespace tamr
