@@ -263,6 +263,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.bases.weighted = o.weighted_blocks;
         model2.step = {step, o.factor_scale, o.deadzone, o.rdo};
         model2.level_step_growth = o.level_growth;
+        if (!std::isnan(o.max_error)) model2.max_error = o.max_error;
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
@@ -304,7 +305,6 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     if (o.max_trials < 1 || o.max_trials > 20) throw InvalidArgument("--max-trials " + std::to_string(o.max_trials) + " outside [1, 20]");
     const std::optional<RateTarget> target = rate_target(o);
     const bool bounded = !std::isnan(o.max_error);
-    if (bounded && global) throw InvalidArgument("--max-error is for --model bricked (model 2's bricks carry no residual yet)");
     if (bounded && target)
         throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
     // The bound and the sample type are checked before anything is built.

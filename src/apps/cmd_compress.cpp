@@ -236,7 +236,7 @@ void add_compress_command(CLI::App& app) {
                     "Rate–distortion mode: the best PSNR in at most this many bits per voxel (8 x file bytes / voxels)");
     cmd->add_option("--step", o->step, "Rate–distortion mode at one given core quantization step (the input's units)");
     cmd->add_option("--max-error", o->max_error,
-                    "Error-bounded mode (model 1): every level-0 voxel within this many sample units of the input, by a "
+                    "Error-bounded mode: every level-0 voxel within this many sample units of the input, by a "
                     "residual per brick; integer volumes take a whole number, 0 is lossless; the Tucker step that makes "
                     "the smallest file is searched for unless --step gives it");
     cmd->add_option("--max-trials", o->max_trials, "Rate–distortion mode: builds tried to meet a target")

@@ -33,11 +33,11 @@ struct InfoOptions {
 // file (header, index, global bases) once.
 // One level's bytes by part (or the file's: `add`).
 struct LevelBytes {
-    double payloads = 0, headers = 0, steps = 0, factors = 0, zeros = 0, values = 0, flush = 0, plain = 0;
+    double payloads = 0, headers = 0, steps = 0, factors = 0, zeros = 0, values = 0, flush = 0, plain = 0, residuals = 0;
     std::uint64_t coded = 0, constant = 0, core_numbers = 0, core_zeros = 0;
     void add(const LevelBytes& l) {
         payloads += l.payloads, headers += l.headers, steps += l.steps, factors += l.factors, zeros += l.zeros, values += l.values;
-        flush += l.flush, plain += l.plain, coded += l.coded, constant += l.constant, core_numbers += l.core_numbers, core_zeros += l.core_zeros;
+        flush += l.flush, plain += l.plain, residuals += l.residuals, coded += l.coded, constant += l.constant, core_numbers += l.core_numbers, core_zeros += l.core_zeros;
     }
 };
 
@@ -63,6 +63,7 @@ void run_bytes_info(const InfoOptions& o, const ContainerReader& reader) {
         const CodedBits& b = parts->bits;
         ++row.coded;
         row.headers += double(parts->header_bytes);
+        row.residuals += double(parts->residual_bytes);
         row.steps += b.factor_steps / 8, row.factors += b.factor_values / 8, row.zeros += b.core_zeros / 8, row.values += b.core_values / 8;
         row.flush += double(parts->body_bytes) - (b.factor_steps + b.factor_values + b.core_zeros + b.core_values) / 8;
         row.core_numbers += b.core_numbers, row.core_zeros += b.core_zero_count;
@@ -79,19 +80,20 @@ void run_bytes_info(const InfoOptions& o, const ContainerReader& reader) {
             const LevelBytes& r = rows[l];
             j["levels"].push_back({{"level", l}, {"payload_bytes", r.payloads}, {"payload_headers", r.headers}, {"factor_steps", r.steps},
                                    {"factor_values", r.factors}, {"core_zeros", r.zeros}, {"core_values", r.values}, {"coder_flush", r.flush},
-                                   {"not_entropy_coded", r.plain}, {"coded_bricks", r.coded}, {"constant_bricks", r.constant},
+                                   {"not_entropy_coded", r.plain}, {"residuals", r.residuals}, {"coded_bricks", r.coded}, {"constant_bricks", r.constant},
                                    {"core_numbers", r.core_numbers}, {"core_zero_numbers", r.core_zeros}});
         }
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
     std::printf("%s: %.1f kB, where the bytes go (kB; %% of the file)\n", o.input.c_str(), file / 1e3);
-    std::printf("  level  coded  const  payloads  headers  factor steps  factor values   core zeros  core values  flush  plain\n");
+    std::printf("  level  coded  const  payloads  headers  factor steps  factor values   core zeros  core values  flush  plain     residuals\n");
     const auto part = [&](double bytes) { return fmt::format("{:.1f} {:.0f}%", bytes / 1e3, 100 * bytes / file); };
     const auto print = [&](const std::string& name, const LevelBytes& r) {
-        std::printf("  %-5s  %5llu  %5llu  %8.1f  %7.1f  %12s  %13s  %11s  %11s  %5.1f  %5.1f\n", name.c_str(),
+        std::printf("  %-5s  %5llu  %5llu  %8.1f  %7.1f  %12s  %13s  %11s  %11s  %5.1f  %5.1f  %12s\n", name.c_str(),
                     static_cast<unsigned long long>(r.coded), static_cast<unsigned long long>(r.constant), r.payloads / 1e3, r.headers / 1e3,
-                    part(r.steps).c_str(), part(r.factors).c_str(), part(r.zeros).c_str(), part(r.values).c_str(), r.flush / 1e3, r.plain / 1e3);
+                    part(r.steps).c_str(), part(r.factors).c_str(), part(r.zeros).c_str(), part(r.values).c_str(), r.flush / 1e3, r.plain / 1e3,
+                    part(r.residuals).c_str());
     };
     for (std::size_t l = 0; l < levels; ++l) print(std::to_string(l), rows[l]);
     print("all", total);

@@ -238,8 +238,8 @@ void attach_residual(std::vector<unsigned char>& payload, float step, const Resi
         throw InvalidArgument("attach_residual: not a coded payload without a residual");
     if (!(step > 0) || !std::isfinite(step)) throw InvalidArgument("attach_residual: step is not finite and positive");
     for (std::size_t n = 0; n < 3; ++n)
-        if (box.size[n] == 0 || std::size_t(box.begin[n]) + box.size[n] > get<std::uint16_t>(payload.data() + 8 + 2 * n))
-            throw InvalidArgument("attach_residual: the box leaves the brick");
+        if (box.size[n] == 0 || std::size_t(box.begin[n]) + box.size[n] > 65535)
+            throw InvalidArgument("attach_residual: an empty box or one beyond 65535");
     if (stream.size() > 0xFFFFFFFFu) throw InvalidArgument("attach_residual: stream above 4 GiB");
     payload[7] |= kCodedFlagResidual;
     put(payload, step);
@@ -287,8 +287,9 @@ QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::stri
         for (std::size_t n = 0; n < 3; ++n) {
             residual.box.begin[n] = get<std::uint16_t>(r + 4 + 2 * n);
             residual.box.size[n] = get<std::uint16_t>(r + 10 + 2 * n);
-            if (residual.box.size[n] == 0 || residual.box.begin[n] + residual.box.size[n] > dims[n])
-                fail("residual box leaves the brick's dims");
+            // In the decoded cube's coordinates (model 2's edge blocks hold fewer rows than it).
+            if (residual.box.size[n] == 0 || residual.box.begin[n] + residual.box.size[n] > limits.max_edge)
+                fail("residual box leaves the brick");
         }
         const auto stream = get<std::uint32_t>(r + 16);
         if (after - body_size - kResidualHeaderSize != stream)

@@ -51,7 +51,8 @@ void residual_base(const BrickPayload& payload, std::span<const TensorView<const
     std::vector<float> column;
     for (std::size_t n = 0; n < 3; ++n) {
         const std::size_t m = box.size[n], k = ranks[n], first = box.begin[n];
-        if (first + m > dims[n]) throw InvalidArgument("residual_base: the box leaves the brick");
+        // The box is in the decoded cube's rows: model 1's factor rows, model 2's base rows.
+        if (first + m > (own ? dims[n] : factors[n].dim(0))) throw InvalidArgument("residual_base: the box leaves the brick");
         u[n].resize(m * k);
         if (own) {
             column.resize(std::size_t(dims[n]) * k);
@@ -60,7 +61,7 @@ void residual_base(const BrickPayload& payload, std::span<const TensorView<const
                 std::copy_n(column.data() + first + dims[n] * c, m, u[n].data() + m * c);
         } else {
             const TensorView<const float>& f = factors[n];
-            if (f.dim(0) != dims[n] || f.dim(1) < k) throw InvalidArgument("residual_base: a base does not fit the core");
+            if (f.dim(1) < k) throw InvalidArgument("residual_base: a base does not fit the core");
             for (std::size_t c = 0; c < k; ++c)
                 for (std::size_t r = 0; r < m; ++r) u[n][r + m * c] = f(first + r, c);
         }

@@ -8,11 +8,13 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 #include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "slice_ring.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
@@ -370,6 +372,9 @@ private:
         mu_ = hooi.mean;
         bases_ = std::move(bases);
         sink_.set_bases(bytes);
+        // A residual's base is reconstructed from the bases as a reader parses them.
+        if (options_.max_error >= 0)
+            residual_bases_.emplace(GlobalBases::parse(bytes, octree_, global_bases_rank(source_.dims(), options_.rank), "bases"));
         prepare_interpolation();
         prepare_duals();
         for (std::size_t n = 0; n < 3; ++n) factors_[n] = Tensor<float>::from(hooi.factors[n].view());
@@ -892,7 +897,8 @@ private:
             for (float v : projected->values()) sum += v;
             const double n = double(projected->numel());
             for (float v : projected->values()) squares += (v - sum / n) * (v - sum / n);
-            if (squares / n <= quantization.step * quantization.step / 12) constant = true, value = float(sum / n);
+            if (squares / n <= quantization.step * quantization.step / 12 && constant_allowed(id, rows, float(sum / n)))
+                constant = true, value = float(sum / n);
         }
         double core_seconds = 0, encode_seconds = 0;
         std::vector<unsigned char> payload;
@@ -913,11 +919,18 @@ private:
             if (coded) {
                 TuckerModel<float> m;
                 m.core = w.core;
-                const QuantizedTucker q = quantize_with_step(m, quantization);
+                QuantizedTucker q = quantize_with_step(m, quantization);
+                double sum = 0;
+                if (q.ranks[0] == 0)
+                    for (float v : projected->values()) sum += v;
+                if (q.ranks[0] == 0 && !constant_allowed(id, rows, float(sum / double(projected->numel())))) {
+                    // Nothing above the step, yet the bound needs more than a constant: a zero
+                    // rank-1 core, and the residual holds the brick.
+                    q.ranks = {1, 1, 1};
+                    q.allocate();
+                }
                 if (q.ranks[0] == 0) {
                     constant = true;
-                    double sum = 0;
-                    for (float v : projected->values()) sum += v;
                     value = float(sum / double(projected->numel()));
                 } else {
                     payload = encode_coded(q, float(quantization.step), dims, base);
@@ -944,6 +957,7 @@ private:
             for (std::size_t n = 0; n < 3; ++n) inner[n] = {box.begin[n] - rows[n][0], box.end[n] - rows[n][0]};
             floor = choose_floor(w.region.view(), back->view(), inner, source_.info().dtype);
             apply_floor(floor, back->data(), back->numel());
+            if (level == 0 && options_.max_error >= 0) add_residual(id, rows, floor, payload, *back);
         }
         if (level == 0) *level0_squared_error = level0_error(id, rows, back, value);
         // LOD sums: level 0 from its own slices now; coarser levels were summed as the fine
@@ -984,6 +998,65 @@ private:
         thread_seconds_[1] += encode_seconds;
         thread_seconds_[2] += lod_seconds;
         if (options_.progress) options_.progress(done, progress_total_, bytes_read_);
+    }
+
+    // Whether a level-0 brick may be the constant `value` under the error bound (always without
+    // one, and at coarser levels): every inner voxel within it, as extraction writes `value`.
+    bool constant_allowed(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, float value) {
+        if (!(options_.max_error >= 0) || id.level != 0) return true;
+        const Workspace& w = workspace();
+        const Box box = octree_.inner_box(id);
+        const std::size_t jx = rows[0][1] - rows[0][0], jy = rows[1][1] - rows[1][0];
+        const double v = as_sample(value, source_.info().dtype);
+        for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+            for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
+                    const std::size_t at = (x - rows[0][0]) + jx * ((y - rows[1][0]) + jy * (z - rows[2][0]));
+                    if (std::abs(double(w.region.data()[at]) - v) > options_.max_error) return false;
+                }
+        return true;
+    }
+
+    // The residual of a level-0 brick's inner voxels (brick_residual.hpp), as model 1's: appended
+    // to its payload, and the decoded inner voxels written into `back` (block rows), so that the
+    // reported error is what extraction writes. The residual's box is in the decoded cube's
+    // coordinates (its origin: the brick's stored origin), the base from the parsed bases.
+    void add_residual(const BrickId& id, const std::array<std::array<std::size_t, 2>, 3>& rows, const BrickFloor& floor,
+                      std::vector<unsigned char>& payload, Tensor<float>& back) {
+        const Workspace& w = workspace();
+        const DType type = source_.info().dtype;
+        const Box box = octree_.inner_box(id);
+        const auto origin = octree_.stored_origin(id);
+        ResidualBox rbox;
+        std::array<TensorView<const float>, 3> factors;
+        for (std::size_t n = 0; n < 3; ++n) {
+            rbox.begin[n] = static_cast<std::uint32_t>(std::int64_t(box.begin[n]) - origin[n]);
+            rbox.size[n] = static_cast<std::uint32_t>(box.size()[n]);
+            factors[n] = residual_bases_->decode_factor(0, n, id.position[n]).view();
+        }
+        const std::size_t jx = rows[0][1] - rows[0][0], jy = rows[1][1] - rows[1][0];
+        const auto block_index = [&](std::size_t x, std::size_t y, std::size_t z) {
+            return (x - rows[0][0]) + jx * ((y - rows[1][0]) + jy * (z - rows[2][0]));
+        };
+        std::vector<float> base, original, exact(rbox.voxels());
+        original.reserve(rbox.voxels());
+        double magnitude = 0;
+        for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+            for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
+                    original.push_back(w.region.data()[block_index(x, y, z)]);
+                    magnitude = std::max(magnitude, double(std::abs(original.back())));
+                }
+        const BrickPayload parsed = BrickPayload::parse(payload);
+        residual_base(parsed, factors, rbox, floor, type, base);
+        const float step = residual_step(options_.max_error, type, magnitude + 2 * options_.max_error);
+        const std::vector<std::int32_t> codes = residual_codes(original, base, step, options_.max_error, type);
+        attach_residual(payload, step, rbox, encode_residual(codes, rbox.size, base, floor));
+        apply_residual(base, codes, step, type, exact.data());
+        std::size_t i = 0;
+        for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
+            for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) back.data()[block_index(x, y, z)] = exact[i++];
     }
 
     // The brick's block at full rank from its stored core, into this thread's workspace.
@@ -1069,6 +1142,7 @@ private:
     GlobalBuildOptions options_;
     Octree octree_;
     GlobalBases bases_;
+    std::optional<GlobalBases> residual_bases_;  // the error-bounded mode: bases_ as parsed from their bytes
     std::vector<std::array<std::vector<Interpolation>, 3>> interpolation_;
     std::vector<std::array<std::vector<Tensor<float>>, 3>> duals_;  // coded bases: prepare_duals
     double mu_ = 0;
@@ -1131,6 +1205,10 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank) {
 }
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
+    if (!(options.max_error < 0)) {
+        if (!(options.step.step > 0)) throw InvalidArgument("a max error needs the rate–distortion mode (a core step)");
+        (void)residual_step(options.max_error, source.info().dtype);  // throws for a bound or type it cannot hold
+    }
     GlobalBuilder builder(source, sink, options);
     // A group of one streams, as one process: the same bytes (DistributedGlobalBuild.*), and
     // the coarse bricks' LOD sums are dropped as their rows complete instead of held until

@@ -197,8 +197,38 @@ TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     o = {};
     o.step = -1;
     refused(o);
+    o = {};
+    o.max_error = 0;  // f32: a float residual holds no bound of 0
+    refused(o);
+    o = {};
+    o.max_error = 0.01;
+    o.psnr = 40;  // the bound sets the error itself
+    refused(o);
     EXPECT_THROW(compress(ArrayView::contiguous(nullptr, DType::f32, kDims), dir / "old.tamr", {}), InvalidArgument);
     EXPECT_EQ(test::read_bytes(dir / "old.tamr"), "old");
+}
+
+// The error-bounded mode without a step: the search walks the Tucker step toward the smallest
+// file and keeps it; the file is lossless (a bound of 0 on 16-bit samples) in both models.
+TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
+    test::TempDir dir;
+    Tensor<float> v = volume();
+    double lo = INFINITY, hi = -INFINITY;
+    for (float x : v.values()) lo = std::min(lo, double(x)), hi = std::max(hi, double(x));
+    std::vector<std::uint16_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i) samples[i] = std::uint16_t(std::lround(3000 * (v.data()[i] - lo) / (hi - lo)));
+    for (const ModelType model : {ModelType::bricked, ModelType::global}) {
+        CompressOptions o;
+        o.model = model;
+        o.max_error = 0;
+        const CompressReport r = compress(ArrayView::contiguous(samples.data(), DType::u16, kDims), dir / "b.tamr", o);
+        ASSERT_GE(r.trials.size(), 3u);  // the start, one step each way at least
+        for (const StepTrial& t : r.trials) EXPECT_GE(t.bits_per_voxel, r.trials[r.kept].bits_per_voxel);
+        EXPECT_EQ(r.level0_rmse, 0.0);
+        EXPECT_EQ(8.0 * double(std::filesystem::file_size(dir / "b.tamr")) / double(v.numel()), r.trials[r.kept].bits_per_voxel);
+        const Tensor<float> back = Container::open(dir / "b.tamr").read();
+        for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_EQ(back.data()[i], float(samples[i])) << i;
+    }
 }
 
 TEST(Compress, HugeFloatValuesAreRefused) {

@@ -193,7 +193,7 @@ TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
     }
     EXPECT_THROW(attach_residual(bytes, 3.f, box, stream), InvalidArgument);  // a second one
     std::vector<unsigned char> other = random_payload(10, 4, 8);
-    EXPECT_THROW(attach_residual(other, 3.f, ResidualBox{{5, 0, 0}, {6, 1, 1}}, stream), InvalidArgument);
+    EXPECT_THROW(attach_residual(other, 3.f, ResidualBox{{5, 0, 0}, {0, 1, 1}}, stream), InvalidArgument);
     EXPECT_THROW(attach_residual(other, std::nanf(""), box, stream), InvalidArgument);
     // Hostile edits of the section: step, box, stream size, a truncated section.
     const auto edited = [&](std::size_t at, const void* value, std::size_t n) {
@@ -204,9 +204,11 @@ TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
     const float nan = std::nanf(""), negative = -1.f;
     const std::uint16_t wide = 9;
     const std::uint32_t longer = 6;
+    PayloadLimits edge;
+    edge.max_edge = 10;
     for (const auto& b : {edited(0, &nan, 4), edited(0, &negative, 4), edited(10, &wide, 2), edited(16, &longer, 4),
                           std::vector<unsigned char>(bytes.begin(), bytes.begin() + plain + 10)})
-        EXPECT_THROW(BrickPayload::parse(b), FormatError);
+        EXPECT_THROW(BrickPayload::parse(b, "t", edge), FormatError);
 }
 
 }  // namespace

@@ -415,10 +415,11 @@ TEST(CodedBuilder, FloorsSnapTheRingingBackgroundInBothModelsAndTheErrorIsTheExt
     }
 }
 
-// The error-bounded mode (BrickedBuildOptions::max_error; brick_residual.hpp): at full rank every
-// level-0 voxel extracts within the bound, lossless at 0 for integers; a lower rank decodes the
-// Tucker part alone; the reported error is the extraction's.
-TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryType) {
+// The error-bounded mode (BrickedBuildOptions::max_error, GlobalBuildOptions::max_error;
+// brick_residual.hpp), both models: at full rank every level-0 voxel extracts within the bound,
+// lossless at 0 for integers; a lower rank decodes the Tucker part alone; the reported error is
+// the extraction's.
+TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryTypeAndBothModels) {
     test::TempDir dir;
     std::mt19937 rng(21);
     std::normal_distribution<float> noise(0.f, 3.f);
@@ -438,39 +439,49 @@ TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryType) {
         auto source = open_volume((dir / (name + ".raw")).string(), open);
         Tensor<float> original(volume.shape(), uninitialized);
         for (std::size_t i = 0; i < volume.numel(); ++i) original.data()[i] = float(as_sample(volume.data()[i], c.type));
-        BrickedBuildOptions options;
-        options.inner = 12;
-        options.border = 2;
-        options.step.step = 20;
-        options.max_error = c.max_error;
-        BuildReport report;
-        {
-            ContainerWriter writer(dir / (name + ".tamr"), container_header(source->info(), options));
-            report = build_bricked(*source, writer, options);
-            writer.finish();
+        BrickedBuildOptions model1;
+        model1.inner = 12;
+        model1.border = 2;
+        model1.step.step = 20;
+        model1.max_error = c.max_error;
+        GlobalBuildOptions model2;
+        model2.inner = 16;
+        model2.border = 2;
+        model2.rank = global_bases_rank(source->dims(), 20);
+        model2.lod_ranks = default_lod_ranks(model2.rank);
+        model2.step.step = 20;
+        model2.max_error = c.max_error;
+        for (const bool global : {false, true}) {
+            const std::string what = name + (global ? " model 2" : " model 1");
+            const auto path = dir / (name + (global ? "2" : "1") + ".tamr");
+            BuildReport report;
+            {
+                ContainerWriter writer(path, global ? container_header(source->info(), model2) : container_header(source->info(), model1));
+                report = global ? build_global(*source, writer, model2) : build_bricked(*source, writer, model1);
+                writer.finish();
+            }
+            const auto reader = ContainerReader::open(path);
+            std::size_t residuals = 0;
+            for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
+                if (!reader->entry(n).is_constant()) residuals += BrickPayload::parse(reader->payload(n)).has_residual();
+            EXPECT_GT(residuals, 0u) << what;
+            // As `tamr extract` writes it: in the sample type.
+            Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
+            for (float& v : level0.values()) v = float(as_sample(v, c.type));
+            double worst = 0;
+            for (std::size_t i = 0; i < level0.numel(); ++i) worst = std::max(worst, std::abs(double(level0.data()[i]) - double(original.data()[i])));
+            EXPECT_LE(worst, c.max_error) << what;
+            const double measured = rmse(level0, original);
+            EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured + 1e-12) << what;
+            // Below full rank the residual does not apply: the Tucker part alone, far outside the bound.
+            ExtractRequest low;
+            low.rank = 2;
+            const Tensor<float> truncated = extract_region(*reader, low);
+            double low_worst = 0;
+            for (std::size_t i = 0; i < truncated.numel(); ++i)
+                low_worst = std::max(low_worst, std::abs(double(truncated.data()[i]) - double(original.data()[i])));
+            EXPECT_GT(low_worst, 4 * c.max_error + 1) << what;
         }
-        const auto reader = ContainerReader::open(dir / (name + ".tamr"));
-        std::size_t residuals = 0;
-        for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
-            if (!reader->entry(n).is_constant())
-                residuals += BrickPayload::parse(reader->payload(n)).has_residual();
-        EXPECT_GT(residuals, 0u) << name;
-        const Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
-        double worst = 0;
-        for (std::size_t i = 0; i < level0.numel(); ++i)
-            worst = std::max(worst, std::abs(as_sample(level0.data()[i], c.type) - double(original.data()[i])));
-        EXPECT_LE(worst, c.max_error) << name;
-        if (c.max_error == 0) EXPECT_EQ(worst, 0.0) << name;
-        const double measured = rmse(level0, original);
-        EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured + 1e-12) << name;
-        // Below full rank the residual does not apply: the Tucker part alone, far outside the bound.
-        ExtractRequest low;
-        low.rank = 2;
-        const Tensor<float> truncated = extract_region(*reader, low);
-        double low_worst = 0;
-        for (std::size_t i = 0; i < truncated.numel(); ++i)
-            low_worst = std::max(low_worst, std::abs(double(truncated.data()[i]) - double(original.data()[i])));
-        EXPECT_GT(low_worst, 4 * c.max_error + 1) << name;
     }
     // A bound needs the rate–distortion mode and a type a float holds exactly.
     BrickedBuildOptions fixed;
@@ -482,6 +493,10 @@ TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryType) {
     zero.step.step = 0.1;
     zero.max_error = 0;  // f32: 0 is no bound a float residual can hold
     EXPECT_THROW(build_bricked(*source, writer, zero), InvalidArgument);
+    GlobalBuildOptions global;
+    global.max_error = 0;
+    global.step.step = 0.1;
+    EXPECT_THROW(build_global(*source, writer, global), InvalidArgument);
 }
 
 TEST(CodedBuilder, BadStepsAreRejected) {

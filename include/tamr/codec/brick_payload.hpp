@@ -64,7 +64,9 @@ struct ResidualSection {
     std::span<const unsigned char> bytes;
 };
 /// Appends a residual section to a coded payload that has none. Throws InvalidArgument for
-/// another payload, a box outside its dims or a step that is not finite and positive.
+/// another payload, an empty box or one beyond 65535, or a step that is not finite and positive.
+/// The box is in the decoded cube's coordinates (parse checks it against PayloadLimits::max_edge,
+/// the decoder against the cube).
 void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream);
 
 /// Where a coded payload's bytes go: its fixed header, and its entropy-coded body split by

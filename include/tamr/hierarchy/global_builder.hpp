@@ -57,6 +57,9 @@ struct GlobalBuildOptions {
     /// follow, and it is entropy coded; `quantization` and `payload` are then unused.
     StepQuantization step;
     double level_step_growth = 2;
+    /// Rate–distortion mode, >= 0: the error bound of BrickedBuildOptions::max_error, by a
+    /// residual on each coded level-0 brick. < 0: none.
+    double max_error = -1;
     /// Ranks whose LOD error every brick records, ascending, each in [1, rank], at most 8.
     std::vector<std::uint32_t> lod_ranks = kDefaultLodRanks;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
