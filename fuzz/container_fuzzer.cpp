@@ -26,6 +26,7 @@
 #include "support/container_bytes.hpp"
 
 #include "tamr/codec/brick_payload.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
@@ -59,7 +60,8 @@ void write_seed(const char* path) {
     w.finish();
 }
 
-// A small valid coded container (the rate–distortion payloads, version 2, and brick floors):
+// A small valid coded container (the rate–distortion payloads, version 2, brick floors and
+// residual sections):
 // beside the first seed.
 void write_coded_seed(const std::string& path) {
     tamr::ContainerHeader h;
@@ -81,9 +83,19 @@ void write_coded_seed(const std::string& path) {
                 q.factor_exponents[n][c] = static_cast<std::uint8_t>(20 + c);
                 for (std::size_t row = 0; row < 32; ++row) q.factors[n][row + 32 * c] = int((row * 7 + c * 3) % 11) - 5;
             }
-        // Every other brick with a floor (container version 4).
+        // Every other brick with a floor (container version 4), every third a residual (version 5).
         const tamr::BrickFloor floor{id % 2 == 0, -1.f, 2.5f};
-        w.add_brick(o.brick(id), tamr::encode_coded(q, 0.5f, {32, 32, 32}), 4, {}, floor);
+        std::vector<unsigned char> payload = tamr::encode_coded(q, 0.5f, {32, 32, 32});
+        if (id % 3 == 0) {
+            const tamr::ResidualBox box{{2, 2, 2}, {28, 16, 6}};
+            std::vector<float> base;
+            tamr::residual_base(tamr::BrickPayload::parse(payload), {}, box, floor, tamr::DType::f32, base);
+            std::vector<std::int32_t> codes(box.voxels());
+            for (std::size_t i = 0; i < codes.size(); ++i) codes[i] = i % 7 == 0 ? int(i % 5) - 2 : 0;
+            const std::vector<unsigned char> stream = tamr::encode_residual(codes, box.size, base, floor);
+            tamr::attach_residual(payload, 0.25f, box, stream);
+        }
+        w.add_brick(o.brick(id), payload, 4, {}, floor);
     }
     w.finish();
 }

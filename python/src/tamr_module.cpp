@@ -538,6 +538,7 @@ PYBIND11_MODULE(_tamr, m) {
         .def_readwrite("rmse", &tamr::CompressOptions::rmse)
         .def_readwrite("bits_per_voxel", &tamr::CompressOptions::bits_per_voxel)
         .def_readwrite("step", &tamr::CompressOptions::step)
+        .def_readwrite("max_error", &tamr::CompressOptions::max_error)
         .def_readwrite("factor_scale", &tamr::CompressOptions::factor_scale)
         .def_readwrite("deadzone", &tamr::CompressOptions::deadzone)
         .def_readwrite("rdo", &tamr::CompressOptions::rdo)

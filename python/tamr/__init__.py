@@ -445,7 +445,7 @@ def _slice_box(key, shape):
 
 def compress(source, path, model="bricked", *, rank=None, brick=None, border=None, lod_ranks=None,
              block_order="weighted", quant=None, zstd=False, threads=None, iterations=None, seed=1,
-             init="random", psnr=None, rmse=None, bpv=None, step=None, max_trials=8, factor_scale=1.0,
+             init="random", psnr=None, rmse=None, bpv=None, step=None, max_error=None, max_trials=8, factor_scale=1.0,
              deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None, nonfinite="error", dims=None,
              dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
     """Compresses a volume into the container `path`, as `tamr compress`; returns a report dict.
@@ -465,6 +465,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         rmse (source units), bpv (bits per voxel), step, with max_trials (1..20), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
         rate–distortion optimized core codes; 0 rounds only).
+    max_error: the error-bounded mode: every level-0 voxel read at full rank within this many
+        source units (integer volumes: a whole number, 0 lossless; float32: > 0), alone (the
+        Tucker step of the smallest file is searched for) or with step; not with psnr, rmse, bpv.
     memory: bytes the slice windows may take (>= 1), None for no bound; a volume whose planes
         need more is built in tiles: the same container for model 1, within round-off of it
         for model 2 (docs/cluster.md).
@@ -525,6 +528,8 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         o.bits_per_voxel = _real(bpv, "bpv")
     if step is not None:
         o.step = _real(step, "step")
+    if max_error is not None:
+        o.max_error = _real(max_error, "max_error")
     o.max_trials = _integer(max_trials, "max_trials", 1, 20)
     o.factor_scale = _real(factor_scale, "factor_scale", 0.01, 100.0)
     o.deadzone = _real(deadzone, "deadzone", 0.0, 0.49)

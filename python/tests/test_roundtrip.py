@@ -57,6 +57,23 @@ def test_rate_distortion_optimized_codes_trade_error_for_bytes(tmp_path):
     assert abs(optimized["level0_psnr"] - rounded["level0_psnr"]) < 1.0
 
 
+@pytest.mark.parametrize("dtype", [np.uint8, np.int16, np.float32], ids=lambda t: np.dtype(t).name)
+@pytest.mark.parametrize("model", ["bricked", "global"])
+def test_the_error_bounded_mode_holds_its_bound(tmp_path, dtype, model):
+    # max_error: every voxel read at full rank within the bound; 0 is lossless for integers.
+    v = smooth_volume(dtype)
+    span = float(v.max()) - float(v.min())
+    bounds = [0, 2] if np.dtype(dtype).kind in "iu" else [1e-3 * span]
+    for bound in bounds:
+        report = tamr.compress(v, tmp_path / "b.tamr", model=model, max_error=bound)
+        out = tamr.open(tmp_path / "b.tamr").read()
+        error = np.abs(out.astype(np.float64) - v.astype(np.float64)).max()
+        assert error <= bound, (bound, error)
+        assert report["trials"][report["kept"]]["bits_per_voxel"] == min(t["bits_per_voxel"] for t in report["trials"])
+    with pytest.raises(tamr.InvalidArgument):
+        tamr.compress(v, tmp_path / "b.tamr", model=model, max_error=1.0, psnr=40)
+
+
 @pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64], ids=lambda t: np.dtype(t).name)
 def test_fixed_rank_round_trip_error_is_small(tmp_path, dtype):
     v = smooth_volume(dtype)

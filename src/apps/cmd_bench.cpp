@@ -102,7 +102,10 @@ LevelFigures measure_level(const ContainerReader& reader, const Tensor<float>& o
 nlohmann::json level_json(const LevelFigures& f, bool zfp) {
     nlohmann::json j;
     j["tamr"] = {{"bits_per_voxel", f.tamr_bits}, {"psnr_db", f.tamr_psnr}, {"voxels_per_second", f.tamr_rate}};
-    if (zfp) j["zfp_accuracy"] = {{"bits_per_voxel", f.zfp_bits}, {"psnr_db", f.zfp_psnr}, {"voxels_per_second", f.zfp_rate}};
+    // A lossless tamr file (PSNR inf, written as null) is compared with ZFP's reversible mode.
+    if (zfp)
+        j["zfp_accuracy"] = {{"bits_per_voxel", f.zfp_bits}, {"psnr_db", f.zfp_psnr}, {"voxels_per_second", f.zfp_rate},
+                             {"mode", std::isinf(f.tamr_psnr) ? "reversible" : "accuracy"}};
     return j;
 }
 
@@ -298,8 +301,9 @@ void run_bench_level(const LevelBenchOptions& o) {
     std::printf("  tamr: %.1f Mvoxel/s of the volume's voxels, %.3f bits/voxel, %.2f dB\n", f.tamr_rate / 1e6, f.tamr_bits,
                 f.tamr_psnr);
     if (o.zfp)
-        std::printf("  zfp fixed accuracy at no lower PSNR: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
-                    f.zfp_rate / 1e6, f.zfp_bits, f.zfp_psnr, f.tamr_rate / f.zfp_rate);
+        std::printf("  zfp %s: %.1f Mvoxel/s, %.3f bits/voxel, %.2f dB (tamr %.2fx its speed)\n",
+                    std::isinf(f.tamr_psnr) ? "reversible (tamr is lossless)" : "fixed accuracy at no lower PSNR", f.zfp_rate / 1e6,
+                    f.zfp_bits, f.zfp_psnr, f.tamr_rate / f.zfp_rate);
 }
 
 }  // namespace

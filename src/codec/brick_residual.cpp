@@ -97,8 +97,15 @@ void residual_base(const BrickPayload& payload, std::span<const TensorView<const
             for (std::size_t i = 0; i < plane; ++i) t[i] = t[i] + w * in[i];
         }
     apply_floor(floor, base.data(), base.size());
-    if (!dtype_is_float(type))
-        for (float& v : base) v = float(as_sample(v, type));
+    if (dtype_is_float(type)) return;
+    // as_sample's rounding, inline: clamped to the type's whole range first, then rounded to
+    // nearest even by the 1.5·2^23 trick (exact for |v| < 2^22; no fused or reordered operation
+    // here), which as_sample's nearbyint of the clamped value equals.
+    const float lo = float(dtype_lowest(type)), hi = float(dtype_highest(type)), magic = 12582912.f;
+    for (float& v : base) {
+        const float c = v < lo ? lo : v > hi ? hi : v;  // NaN stays NaN, as in as_sample
+        v = (c + magic) - magic;
+    }
 }
 
 std::vector<std::int32_t> residual_codes(std::span<const float> original, std::span<const float> base, float step,
@@ -147,23 +154,24 @@ namespace {
 // docs/decisions.md, "Residuals for a point-wise error bound".
 constexpr unsigned kNeighbourSums = 7, kContexts = 2 * kNeighbourSums;
 
-unsigned magnitude_class(std::int32_t v) { return std::min<unsigned>(unsigned(std::abs(v)), 2u); }
-
-// Calls f(i, context) for every voxel of the box in order; `codes` holds those before i.
+// Calls code = f(i, context) for every voxel of the box in order (f returns voxel i's code), the
+// contexts from the classes of the codes before it.
 template <class F>
-void visit(const std::array<std::uint32_t, 3>& size, std::span<const float> base, const BrickFloor& floor,
-           const std::vector<std::int32_t>& codes, F&& f) {
+void visit(const std::array<std::uint32_t, 3>& size, std::span<const float> base, const BrickFloor& floor, F&& f) {
     const std::size_t nx = size[0], ny = size[1], nz = size[2], plane = nx * ny;
+    thread_local std::vector<std::uint8_t> classes;  // min(|code|, 2) of every voxel visited
+    classes.assign(plane * nz, 0);
+    const float snap = floor.active ? floor.value : std::numeric_limits<float>::quiet_NaN();  // NaN: never equal
     std::size_t i = 0;
     for (std::size_t z = 0; z < nz; ++z)
         for (std::size_t y = 0; y < ny; ++y)
             for (std::size_t x = 0; x < nx; ++x, ++i) {
                 unsigned sum = 0;
-                if (x > 0) sum += magnitude_class(codes[i - 1]);
-                if (y > 0) sum += magnitude_class(codes[i - nx]);
-                if (z > 0) sum += magnitude_class(codes[i - plane]);
-                const unsigned snapped = floor.active && base[i] == floor.value ? 1u : 0u;
-                f(i, sum + kNeighbourSums * snapped);
+                if (x > 0) sum += classes[i - 1];
+                if (y > 0) sum += classes[i - nx];
+                if (z > 0) sum += classes[i - plane];
+                const std::int32_t code = f(i, sum + (base[i] == snap ? kNeighbourSums : 0u));
+                classes[i] = static_cast<std::uint8_t>(code == 0 ? 0 : code == 1 || code == -1 ? 1 : 2);
             }
 }
 
@@ -177,12 +185,12 @@ std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, 
                                            std::span<const float> base, const BrickFloor& floor) {
     check_sizes(size, base);
     if (codes.size() != base.size()) throw InvalidArgument("residual: the codes do not fit the box");
-    const std::vector<std::int32_t> all(codes.begin(), codes.end());
     std::vector<IntegerModel> models(kContexts);
     RangeEncoder encoder;
-    visit(size, base, floor, all, [&](std::size_t i, unsigned context) {
-        if (std::llabs(all[i]) > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
-        encode_integer(encoder, models[context], all[i]);
+    visit(size, base, floor, [&](std::size_t i, unsigned context) {
+        if (std::llabs(codes[i]) > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
+        encode_integer(encoder, models[context], codes[i]);
+        return codes[i];
     });
     return encoder.finish();
 }
@@ -193,7 +201,7 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
     codes.assign(base.size(), 0);
     std::vector<IntegerModel> models(kContexts);
     RangeDecoder decoder(bytes);
-    visit(size, base, floor, codes, [&](std::size_t i, unsigned context) { codes[i] = decode_integer(decoder, models[context], what); });
+    visit(size, base, floor, [&](std::size_t i, unsigned context) { return codes[i] = decode_integer(decoder, models[context], what); });
     if (!decoder.finished_exactly()) throw FormatError(what + ": residual stream is corrupt or longer than its codes");
 }
 

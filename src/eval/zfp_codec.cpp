@@ -46,6 +46,7 @@ struct BitstreamDeleter {
 std::unique_ptr<zfp_stream, StreamDeleter> make_stream(const ZfpSettings& s) {
     std::unique_ptr<zfp_stream, StreamDeleter> stream(zfp_stream_open(nullptr));
     if (s.mode == ZfpSettings::Mode::rate) zfp_stream_set_rate(stream.get(), s.value, zfp_type_float, 3, zfp_false);
+    else if (s.mode == ZfpSettings::Mode::reversible) zfp_stream_set_reversible(stream.get());
     else zfp_stream_set_accuracy(stream.get(), s.value);
     return stream;
 }
@@ -54,7 +55,7 @@ std::unique_ptr<zfp_stream, StreamDeleter> make_stream(const ZfpSettings& s) {
 
 ZfpVolume zfp_compress(TensorView<const float> volume, const ZfpSettings& settings, std::size_t slab) {
     if (volume.order() != 3 || !volume.is_contiguous()) throw InvalidArgument("zfp: needs a contiguous order-3 volume");
-    if (!(settings.value > 0) || !std::isfinite(settings.value))
+    if (settings.mode != ZfpSettings::Mode::reversible && (!(settings.value > 0) || !std::isfinite(settings.value)))
         throw InvalidArgument("zfp: the rate or tolerance must be positive, not " + std::to_string(settings.value));
     if (slab < 4) throw InvalidArgument("zfp: slabs of at least 4 slices");
     ZfpVolume out;
@@ -97,7 +98,8 @@ void zfp_decompress(const ZfpVolume& volume, float* out) {
 }
 
 ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr) {
-    if (!std::isfinite(psnr)) throw InvalidArgument("zfp_at_psnr: the PSNR must be finite");
+    if (std::isnan(psnr)) throw InvalidArgument("zfp_at_psnr: the PSNR is NaN");
+    if (psnr == INFINITY) return zfp_compress(volume, {ZfpSettings::Mode::reversible, 0});
     float lo = volume.data()[0], hi = lo;
     const std::size_t count = volume.dim(0) * volume.dim(1) * volume.dim(2);
     for (std::size_t i = 0; i < count; ++i) lo = std::min(lo, volume.data()[i]), hi = std::max(hi, volume.data()[i]);

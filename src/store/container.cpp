@@ -177,7 +177,7 @@ void disarm_cleanup(std::size_t slot) {
 }
 
 // The index entries of a container, one at a time: in place (versions 1, 2) or out of one zstd
-// frame (versions 3 and 4), decompressed a chunk of entries at a time.
+// frame (versions 3 to 5), decompressed a chunk of entries at a time.
 class IndexEntries {
 public:
     IndexEntries(const unsigned char* bytes, std::size_t size, bool compressed)
@@ -580,7 +580,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     const auto payload_offset = get<std::uint64_t>(map, field::payload_offset), payload_bytes = get<std::uint64_t>(map, field::payload_bytes);
     const auto bases_offset = get<std::uint64_t>(map, field::bases_offset), bases_bytes = get<std::uint64_t>(map, field::bases_bytes);
     auto inside = [&](std::uint64_t offset, std::uint64_t bytes) { return offset <= size && bytes <= size - offset; };
-    // Versions 1 and 2 store the index as it is, versions 3 and 4 zstd-compressed.
+    // Versions 1 and 2 store the index as it is, versions 3 to 5 zstd-compressed.
     if (!inside(index_offset, index_bytes) || (version < 3 && (count > size / kEntryBytes || index_bytes != count * kEntryBytes)))
         fail("brick index outside the file");
     if (payload_offset != kHeaderBytes || !inside(payload_offset, payload_bytes) || payload_offset + payload_bytes > index_offset)

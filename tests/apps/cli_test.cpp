@@ -22,6 +22,7 @@
 #include "tamr/store/container.hpp"
 #include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
@@ -265,6 +266,29 @@ TEST_F(CliTest, CompressInfoAndExtractAContainer) {
     expect_clear_error("info " + (dir_ / "cut.tamr").string(), "cut.tamr");
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --model voxels", "--model voxels");
     expect_clear_error("compress " + nrrd.string() + " -o " + out.string() + " --lod-ranks 2,4", "--lod-ranks is for --model global");
+}
+
+// The error-bounded mode from the command line: a 16-bit volume compressed losslessly comes back
+// byte for byte from `tamr extract`; info --bytes says what the residuals take; conflicting or
+// unholdable bounds are one-line errors.
+TEST_F(CliTest, MaxErrorZeroIsLosslessAndBadBoundsAreClearErrors) {
+    const auto raw = dir_ / "s.raw", out = dir_ / "s.tamr", back = dir_ / "back.raw";
+    Tensor<float> samples = blobs_volume(Shape{60, 33, 29}, 3);
+    for (float& v : samples.values()) v = std::round(3000 * v);
+    write_raw(raw, samples.view(), DType::u16);
+    const std::string input = raw.string() + " --dims 60,33,29 --type u16";
+    const Result c = tamr("compress " + input + " -o " + out.string() + " --max-error 0");
+    ASSERT_EQ(c.status, 0) << c.err;
+    EXPECT_NE(c.err.find("kept trial"), std::string::npos) << c.err;
+    EXPECT_NE(c.out.find("PSNR inf dB, rmse 0"), std::string::npos) << c.out;
+    ASSERT_EQ(tamr("-q extract " + out.string() + " -o " + back.string()).status, 0);
+    EXPECT_EQ(test::read_bytes(back), test::read_bytes(raw));
+    const nlohmann::json bytes = nlohmann::json::parse(tamr("info " + out.string() + " --bytes --json").out);
+    EXPECT_GT(bytes["levels"][0]["residuals"].get<double>(), 0.0);
+    EXPECT_EQ(bytes["levels"][1]["residuals"].get<double>(), 0.0);  // level 0 only
+    expect_clear_error("compress " + input + " -o " + out.string() + " --max-error 1 --bpv 1", "--max-error bounds the error");
+    expect_clear_error("compress " + vol() + " --dims 12,10,8 --type f32 -o " + out.string() + " --max-error 0", "lossless");
+    expect_clear_error("compress " + input + " -o " + out.string() + " --max-error -1", "max error");
 }
 
 TEST_F(CliTest, CompressesModelTwoWithLodErrors) {

@@ -41,5 +41,18 @@ TEST(Zfp, FixedRateSpendsItsBitsAndMoreBitsErrLess) {
     EXPECT_THROW(zfp_compress(v.view(), {ZfpSettings::Mode::accuracy, -1.0}), InvalidArgument);
 }
 
+// A lossless tamr file is compared with ZFP's reversible mode: exact, in more bits than any
+// tolerance takes.
+TEST(Zfp, AnInfinitePsnrIsTheReversibleMode) {
+    const Tensor<float> v = marschner_lobb(Shape{32, 24, 20});
+    const ZfpVolume z = zfp_at_psnr(v.view(), INFINITY);
+    EXPECT_EQ(z.settings.mode, ZfpSettings::Mode::reversible);
+    Tensor<float> back(v.shape());
+    zfp_decompress(z, back.data());
+    for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_EQ(back.data()[i], v.data()[i]) << i;
+    EXPECT_GT(z.bits_per_voxel(), zfp_at_psnr(v.view(), 60).bits_per_voxel());
+    EXPECT_THROW(zfp_at_psnr(v.view(), std::nan("")), InvalidArgument);
+}
+
 }  // namespace
 }  // namespace tamr

@@ -16,9 +16,9 @@ namespace tamr {
 bool zfp_supported();
 
 struct ZfpSettings {
-    enum class Mode { rate, accuracy };
+    enum class Mode { rate, accuracy, reversible };
     Mode mode = Mode::rate;
-    double value = 8;  ///< bits per value (rate) or the absolute error tolerance (accuracy)
+    double value = 8;  ///< bits per value (rate) or the absolute error tolerance (accuracy); unused by reversible (lossless)
 };
 
 struct ZfpVolume {
@@ -39,7 +39,8 @@ void zfp_decompress(const ZfpVolume& volume, float* out);
 
 /// ZFP in its error-bounded (fixed-accuracy) mode at the coarsest tolerance whose PSNR (over
 /// the volume's range) is at least `psnr`: a bisection on the tolerance in log scale, about 20
-/// compressions. Throws InvalidArgument for a constant volume or a PSNR not finite.
+/// compressions; an infinite `psnr` (a lossless tamr file) gets ZFP's reversible (lossless)
+/// mode. Throws InvalidArgument for a constant volume or a NaN PSNR.
 ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr);
 
 }  // namespace tamr
