@@ -898,7 +898,7 @@ private:
             const double n = double(projected->numel());
             for (float v : projected->values()) squares += (v - sum / n) * (v - sum / n);
             if (squares / n <= quantization.step * quantization.step / 12 && constant_allowed(id, rows, float(sum / n)))
-                constant = true, value = float(sum / n);
+                constant = true, value = bounded_constant(id, float(sum / n));
         }
         double core_seconds = 0, encode_seconds = 0;
         std::vector<unsigned char> payload;
@@ -931,7 +931,7 @@ private:
                 }
                 if (q.ranks[0] == 0) {
                     constant = true;
-                    value = float(sum / double(projected->numel()));
+                    value = bounded_constant(id, float(sum / double(projected->numel())));
                 } else {
                     payload = encode_coded(q, float(quantization.step), dims, base);
                 }
@@ -998,6 +998,12 @@ private:
         thread_seconds_[1] += encode_seconds;
         thread_seconds_[2] += lod_seconds;
         if (options_.progress) options_.progress(done, progress_total_, bytes_read_);
+    }
+
+    // A constant brick's value under the error bound (level 0): as the sample type holds it, so
+    // that float reads are within the bound too.
+    float bounded_constant(const BrickId& id, float value) const {
+        return options_.max_error >= 0 && id.level == 0 ? float(as_sample(value, source_.info().dtype)) : value;
     }
 
     // Whether a level-0 brick may be the constant `value` under the error bound (always without

@@ -428,9 +428,13 @@ TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryTypeAndBothModels) {
         double max_error;
     };
     for (const Case c : {Case{DType::u8, 0}, Case{DType::u8, 2}, Case{DType::i16, 1}, Case{DType::f32, 0.5}}) {
-        // Blobs over a flat background of 10, with noise on them: a CT's body and air.
+        // Blobs over a flat background of 10, with noise on them: a CT's body and air; below z = 14
+        // a flat 50 +- 1, whose bricks become constant at a mean that is not a whole number.
         Tensor<float> volume = source_volume();
         for (float& v : volume.values()) v = v < 0.35f ? 10.f : 10.f + 200.f * v + noise(rng);
+        for (std::size_t z = 0; z < 14; ++z)
+            for (std::size_t y = 0; y < volume.dim(1); ++y)
+                for (std::size_t x = 0; x < volume.dim(0); ++x) volume(x, y, z) = 50.f + float(int(rng() % 3) - 1);
         const std::string name = std::string(dtype_name(c.type));
         write_raw(dir / (name + ".raw"), volume.view(), c.type);
         OpenOptions open;
@@ -465,12 +469,12 @@ TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryTypeAndBothModels) {
             for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
                 if (!reader->entry(n).is_constant()) residuals += BrickPayload::parse(reader->payload(n)).has_residual();
             EXPECT_GT(residuals, 0u) << what;
-            // As `tamr extract` writes it: in the sample type.
+            // Read as floats (constant bricks included) and as `tamr extract` writes it, in the sample type.
             Tensor<float> level0 = extract_region(*reader, ExtractRequest{});
-            for (float& v : level0.values()) v = float(as_sample(v, c.type));
             double worst = 0;
             for (std::size_t i = 0; i < level0.numel(); ++i) worst = std::max(worst, std::abs(double(level0.data()[i]) - double(original.data()[i])));
             EXPECT_LE(worst, c.max_error) << what;
+            for (float& v : level0.values()) v = float(as_sample(v, c.type));
             const double measured = rmse(level0, original);
             EXPECT_NEAR(std::sqrt(report.level0_squared_error / double(volume.numel())), measured, 1e-6 * measured + 1e-12) << what;
             // Below full rank the residual does not apply: the Tucker part alone, far outside the bound.
