@@ -101,7 +101,8 @@ void write_coded_seed(const std::string& path) {
 }
 
 // A small valid model-2 container (global bases, a few cores): written beside the first seed;
-// `coded`: the rate–distortion mode's (bases section version 5, coded cores).
+// `coded`: the rate–distortion mode's (bases section version 5, coded cores; level 0's with
+// residual sections).
 void write_global_seed(const std::string& path, bool coded = false) {
     tamr::ContainerHeader h;
     h.model = tamr::ModelType::global;
@@ -148,7 +149,24 @@ void write_global_seed(const std::string& path, bool coded = false) {
             q.core[0] = 20 + int(id);
             q.core.back() = -3;
             const std::uint32_t rank = *std::max_element(q.ranks.begin(), q.ranks.end());
-            w.add_brick(b, tamr::encode_coded(q, 0.5f, dims, base), rank, {0.5f, 0.25f});
+            std::vector<unsigned char> payload = tamr::encode_coded(q, 0.5f, dims, base);
+            if (b.level == 0) {
+                // A residual over the inner box, in the decoded cube's coordinates (from the border on).
+                const tamr::Box inner = o.inner_box(b);
+                tamr::ResidualBox box;
+                std::array<tamr::TensorView<const float>, 3> factors;
+                for (std::size_t n = 0; n < 3; ++n) {
+                    box.begin[n] = h.border;
+                    box.size[n] = static_cast<std::uint32_t>(inner.size()[n]);
+                    factors[n] = bases.decode_factor(0, n, b.position[n]).view();
+                }
+                std::vector<float> values;
+                tamr::residual_base(tamr::BrickPayload::parse(payload), factors, box, {}, tamr::DType::f32, values);
+                std::vector<std::int32_t> codes(box.voxels());
+                for (std::size_t i = 0; i < codes.size(); i += 5) codes[i] = int(i % 3) - 1;
+                tamr::attach_residual(payload, 0.125f, box, tamr::encode_residual(codes, box.size, values, {}));
+            }
+            w.add_brick(b, payload, rank, {0.5f, 0.25f});
             continue;
         }
         tamr::Tensor<float> core(tamr::Shape{ranks[0], ranks[1], ranks[2]});

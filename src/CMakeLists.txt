@@ -84,7 +84,7 @@ tamr_add_module(api
 tamr_add_module(eval
   SOURCES eval/metrics.cpp eval/bar_chart.cpp eval/quantization_study.cpp eval/zfp_codec.cpp eval/wavelet.cpp
           eval/line_chart.cpp eval/studies.cpp
-  DEPENDS tamr::decode tamr::image
+  DEPENDS tamr::api tamr::image
   PRIVATE_DEPENDS fmt::fmt ${TAMR_ZFP_LIBRARY})
 if(TAMR_WITH_ZFP)
   target_include_directories(tamr_eval PRIVATE $<TARGET_PROPERTY:zfp::zfp,INTERFACE_INCLUDE_DIRECTORIES>)

@@ -466,7 +466,7 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
         rate–distortion optimized core codes; 0 rounds only).
     max_error: the error-bounded mode: every level-0 voxel read at full rank within this many
-        source units (integer volumes: a whole number, 0 lossless; float32: > 0), alone (the
+        source units (integer volumes: taken whole, rounded down, 0 lossless; float32: > 0), alone (the
         Tucker step of the smallest file is searched for) or with step; not with psnr, rmse, bpv.
     memory: bytes the slice windows may take (>= 1), None for no bound; a volume whose planes
         need more is built in tiles: the same container for model 1, within round-off of it

@@ -307,8 +307,18 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     const bool bounded = !std::isnan(o.max_error);
     if (bounded && target)
         throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
-    // The bound and the sample type are checked before anything is built.
-    const double residual = bounded ? residual_step(o.max_error, open_checked(open)->info().dtype) : 0.0;
+    // The bound and the sample type are checked before anything is built; a float bound also
+    // against the float spacing of the largest value (one scan of the source).
+    double residual = 0;
+    std::optional<ValueRange> scanned;
+    if (bounded) {
+        const DType type = open_checked(open)->info().dtype;
+        residual = residual_step(o.max_error, type);
+        if (dtype_is_float(type)) {
+            scanned = shared_value_range(open, o.communicator);
+            (void)residual_step(o.max_error, type, std::max(std::abs(scanned->min), std::abs(scanned->max)) + 2 * o.max_error);
+        }
+    }
     Stopwatch watch;
     std::vector<CodedBuild> builds;
     std::vector<std::filesystem::path> paths;
@@ -336,7 +346,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         // one leaves structure to the residual): from 16 residual steps, walk by factors of 2
         // while the file shrinks, then try the geometric midpoints beside the best
         // (docs/decisions.md, "Residuals for a point-wise error bound").
-        range = shared_value_range(open, o.communicator);
+        range = scanned ? *scanned : shared_value_range(open, o.communicator);
         const auto trial = [&](double step) {
             paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step),

@@ -237,7 +237,7 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--step", o->step, "Rate–distortion mode at one given core quantization step (the input's units)");
     cmd->add_option("--max-error", o->max_error,
                     "Error-bounded mode: every level-0 voxel within this many sample units of the input, by a "
-                    "residual per brick; integer volumes take a whole number, 0 is lossless; the Tucker step that makes "
+                    "residual per brick; integer volumes take it whole (rounded down), 0 is lossless; the Tucker step that makes "
                     "the smallest file is searched for unless --step gives it");
     cmd->add_option("--max-trials", o->max_trials, "Rate–distortion mode: builds tried to meet a target")
         ->check(CLI::Range(1, 20))

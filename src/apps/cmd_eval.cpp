@@ -225,6 +225,7 @@ struct StudyOptions {
     std::string ta_ranks, bricked_ranks = "6,10,16", global_ranks = "16,24,32", zfp_rates = "0.25,0.5,1,2,4,8";
     std::string coded_steps = "0.0015,0.003,0.006,0.012,0.024,0.048,0.096", zfp_tolerances = "1e-3,3e-3,1e-2,3e-2,0.1,0.3";
     std::string global_coded_steps = coded_steps;
+    std::string bounded_errors = "0,0.002,0.004,0.008,0.016,0.03,0.06";
     std::string wavelets = "haar,d4,cdf97";
     std::string ranks, range;
     std::size_t slice = std::size_t(-1);
@@ -238,7 +239,7 @@ std::vector<Wavelet> parse_wavelets(const std::string& text) {
     return out;
 }
 
-std::vector<double> parse_rates(const std::string& text, const std::string& what) {
+std::vector<double> parse_rates(const std::string& text, const std::string& what, bool zero_allowed = false) {
     std::vector<double> out;
     std::stringstream in(text);
     for (std::string item; std::getline(in, item, ',');) {
@@ -250,7 +251,8 @@ std::vector<double> parse_rates(const std::string& text, const std::string& what
         } catch (const std::exception&) {
             used = 0;
         }
-        if (used != item.size() || !(v > 0)) throw InvalidArgument(what + ": '" + item + "' is not a positive number");
+        if (used != item.size() || !(v > 0 || (zero_allowed && v == 0)))
+            throw InvalidArgument(what + ": '" + item + "' is not a " + (zero_allowed ? "non-negative" : "positive") + " number");
         out.push_back(v);
     }
     return out;
@@ -271,15 +273,17 @@ void run_rd(const StudyOptions& o) {
     r.global_coded_steps =
         o.global_coded_steps == "none" ? std::vector<double>{} : parse_rates(o.global_coded_steps, "--global-coded-steps");
     r.zfp_tolerances = o.zfp_tolerances == "none" ? std::vector<double>{} : parse_rates(o.zfp_tolerances, "--zfp-tolerances");
+    r.bounded_errors =
+        o.bounded_errors == "none" ? std::vector<double>{} : parse_rates(o.bounded_errors, "--bounded-errors", true);
     r.wavelets = o.wavelets == "none" ? std::vector<Wavelet>{} : parse_wavelets(o.wavelets);
     const TemporaryDirectory scratch("tamr_rd_");
     r.scratch = scratch.path();
     r.progress = [](const std::string& step) { log_info("rd: " + step); };
     const auto points = rd_study(*source, r);
     write_rd(points, o.output, std::filesystem::path(o.input).filename().string());
-    std::printf("%-13s %-6s %14s %12s %12s %9s\n", "method", "param", "bits_per_voxel", "nnc", "rmse", "psnr_db");
+    std::printf("%-20s %-8s %14s %12s %12s %9s\n", "method", "param", "bits_per_voxel", "nnc", "rmse", "psnr_db");
     for (const RdPoint& p : points)
-        std::printf("%-13s %-6s %14.4f %12llu %12.6g %9.2f\n", p.method.c_str(), p.param.c_str(), p.bits_per_voxel,
+        std::printf("%-20s %-8s %14.4f %12llu %12.6g %9.2f\n", p.method.c_str(), p.param.c_str(), p.bits_per_voxel,
                     static_cast<unsigned long long>(p.nnc), p.rmse, p.psnr_db);
     log_info("wrote " + (std::filesystem::path(o.output) / "rd.csv").string() + ", rd_rmse_nnc.svg and rd_psnr_bpv.svg");
 }
@@ -387,6 +391,10 @@ void add_eval_command(CLI::App& app) {
         ->capture_default_str();
     r->add_option("--zfp-tolerances", rd->zfp_tolerances,
                   "ZFP fixed accuracy: error tolerances as fractions of the value range, or none")
+        ->capture_default_str();
+    r->add_option("--bounded-errors", rd->bounded_errors,
+                  "tamr's error-bounded mode, both models (tamr compress --max-error E, its step search included): bounds "
+                  "as fractions of the value range (integer volumes: rounded down, 0 lossless), or none")
         ->capture_default_str();
     r->callback([rd] { run_rd(*rd); });
 

@@ -100,7 +100,7 @@ void residual_base(const BrickPayload& payload, std::span<const TensorView<const
     if (dtype_is_float(type)) return;
     // as_sample's rounding, inline: clamped to the type's whole range first, then rounded to
     // nearest even by the 1.5·2^23 trick (exact for |v| < 2^22; no fused or reordered operation
-    // here), which as_sample's nearbyint of the clamped value equals.
+    // here). as_sample rounds first and clamps then; with whole bounds the two orders agree.
     const float lo = float(dtype_lowest(type)), hi = float(dtype_highest(type)), magic = 12582912.f;
     for (float& v : base) {
         const float c = v < lo ? lo : v > hi ? hi : v;  // NaN stays NaN, as in as_sample
@@ -203,6 +203,28 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
     RangeDecoder decoder(bytes);
     visit(size, base, floor, [&](std::size_t i, unsigned context) { return codes[i] = decode_integer(decoder, models[context], what); });
     if (!decoder.finished_exactly()) throw FormatError(what + ": residual stream is corrupt or longer than its codes");
+}
+
+CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
+                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original) {
+    if (original.size() != box.voxels()) throw InvalidArgument("code_residual: the original does not fit the box");
+    double magnitude = 0;
+    for (const float v : original) magnitude = std::max(magnitude, double(std::abs(v)));
+    CodedResidual r;
+    r.step = residual_step(max_error, type, magnitude + 2 * max_error);
+    std::vector<float> base;
+    residual_base(payload, factors, box, floor, type, base);
+    const std::vector<std::int32_t> codes = residual_codes(original, base, r.step, max_error, type);
+    r.stream = encode_residual(codes, box.size, base, floor);
+    r.decoded.resize(base.size());
+    apply_residual(base, codes, r.step, type, r.decoded.data());
+    return r;
+}
+
+void check_max_error(double max_error, bool coded, DType type) {
+    if (max_error < 0) return;
+    if (!coded) throw InvalidArgument("a max error needs the rate–distortion mode (a core step)");
+    (void)residual_step(max_error, type);  // NaN, a bound or a type it cannot hold
 }
 
 void apply_brick_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const BrickFloor& floor,

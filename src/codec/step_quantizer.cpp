@@ -12,7 +12,14 @@ StepQuantization for_samples(StepQuantization s, DType type) {
     return s;
 }
 
-float factor_step(std::uint8_t exponent) { return std::exp2(-float(exponent) / 4.f); }
+float factor_step(std::uint8_t exponent) {
+    // 2^(-e/4) from the four correctly rounded quarter-octave mantissas and an exact power of
+    // two, not libm's exp2f: the same floats on every platform, which the error-bounded mode's
+    // base needs (docs/decisions.md, "Residuals for a point-wise error bound"). Equal to glibc's
+    // exp2f for every e a payload may hold (StepQuantizer.FactorStepsAreTheCorrectlyRoundedPowers).
+    static constexpr float kQuarterOctaves[4] = {0x1p+0f, 0x1.ae89fap-1f, 0x1.6a09e6p-1f, 0x1.306fe0p-1f};
+    return std::ldexp(kQuarterOctaves[exponent % 4], -int(exponent / 4));
+}
 
 namespace {
 

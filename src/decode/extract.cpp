@@ -63,21 +63,25 @@ bool full_rank(const BrickPayload& p, std::size_t k) {
 // inner voxels those the encoder bounded.
 struct ToFloat {
     float* out;
-    std::size_t edge;
-    DType type;
-    const std::string& what;
-    std::size_t voxels() const { return edge * edge * edge; }
+    const ContainerReader& reader;
+    std::uint64_t node;
+    std::size_t edge() const { return reader.octree().brick_size(); }
+    std::size_t voxels() const { return edge() * edge() * edge(); }
     void constant(float v) { std::fill(out, out + voxels(), v); }
     void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
         d.decode(p, k, out);
         apply_floor(floor, out, voxels());
-        if (full_rank(p, k)) apply_brick_residual(p, {}, floor, type, out, edge, what);
+        residual(p, k, {}, floor);
     }
     void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
                 const BrickFloor& floor) {
         d.decode(p, k, f, out);
         apply_floor(floor, out, voxels());
-        if (full_rank(p, k)) apply_brick_residual(p, f, floor, type, out, edge, what);
+        residual(p, k, f, floor);
+    }
+    void residual(const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>> f, const BrickFloor& floor) {
+        if (p.has_residual() && full_rank(p, k))
+            apply_brick_residual(p, f, floor, reader.header().dtype, out, edge(), reader.name() + " brick " + std::to_string(node));
     }
 };
 
@@ -102,8 +106,7 @@ struct ToU16 {
 }  // namespace
 
 void decode_brick_into(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, float* out) {
-    const std::string what = reader.name() + " brick " + std::to_string(node_id);
-    decode_node(reader, node_id, rank, ToFloat{out, reader.octree().brick_size(), reader.header().dtype, what});
+    decode_node(reader, node_id, rank, ToFloat{out, reader, node_id});
 }
 
 Tensor<float> decode_brick(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank) {

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <fstream>
 
+#include "tamr/api/compress.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/codec/step_quantizer.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
@@ -164,6 +166,39 @@ std::vector<RdPoint> rd_study(VolumeSource& source, const RdOptions& o) {
         b.step.rdo = kCodedRdo;
         stored("tamr-global-coded", i, b, build_global);
         points.back().param = fmt::format("{}", o.global_coded_steps[i]);
+    }
+    // The error-bounded mode as a user runs it: `tamr compress --max-error E` on the samples in
+    // their own type (the step search included), read back whole.
+    const DType type = source.info().dtype;
+    if (!o.bounded_errors.empty() && !residual_supports(type))
+        say(fmt::format("bounded skipped: --max-error does not bound {} samples", dtype_name(type)));
+    if (!o.bounded_errors.empty() && residual_supports(type) && span > 0) {
+        if (o.scratch.empty()) throw InvalidArgument("rd: a scratch directory for the containers");
+        const auto raw = o.scratch / "bounded.raw";
+        write_raw(raw, volume.view(), type);
+        OpenOptions open;
+        open.dims = source.dims();
+        open.dtype = type;
+        for (const ModelType model : {ModelType::bricked, ModelType::global}) {
+            const std::string method = model == ModelType::bricked ? "tamr-bricked-bounded" : "tamr-global-bounded";
+            std::vector<double> done;  // integer bounds round down: two fractions may give one
+            for (const double f : o.bounded_errors) {
+                const double bound = dtype_is_float(type) ? f * span : std::floor(f * span);
+                if ((!(bound > 0) && dtype_is_float(type)) || std::find(done.begin(), done.end(), bound) != done.end()) continue;
+                done.push_back(bound);
+                say(fmt::format("{} max error {:.6g}", method, bound));
+                CompressOptions c;
+                c.model = model;
+                c.max_error = bound;
+                const auto path = o.scratch / "bounded.tamr";
+                compress(raw.string(), path, c, open);
+                const auto reader = ContainerReader::open(path);
+                points.push_back(point(method, fmt::format("{:.6g}", bound), 8.0 * double(reader->file_size()) / double(voxels), 0,
+                                       compare(volume.view(), extract_region(*reader, ExtractRequest{}).view())));
+                std::filesystem::remove(path);
+            }
+        }
+        std::filesystem::remove(raw);
     }
     for (const Wavelet w : o.wavelets) {
         say(wavelet_name(w));

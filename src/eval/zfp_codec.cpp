@@ -98,7 +98,7 @@ void zfp_decompress(const ZfpVolume& volume, float* out) {
 }
 
 ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr) {
-    if (std::isnan(psnr)) throw InvalidArgument("zfp_at_psnr: the PSNR is NaN");
+    if (std::isnan(psnr) || psnr == -INFINITY) throw InvalidArgument("zfp_at_psnr: the PSNR is NaN or -inf");
     if (psnr == INFINITY) return zfp_compress(volume, {ZfpSettings::Mode::reversible, 0});
     float lo = volume.data()[0], hi = lo;
     const std::size_t count = volume.dim(0) * volume.dim(1) * volume.dim(2);

@@ -437,26 +437,20 @@ private:
     // reported error and the parent level see what extraction will write.
     void add_residual(const Box& box, const Tensor<float>& brick, const BrickPayload& parsed, const BrickFloor& floor,
                       std::vector<unsigned char>& payload, Tensor<float>& back) const {
-        const DType type = source_.info().dtype;
         const auto border = static_cast<std::uint32_t>(options_.border);
         ResidualBox rbox;
         for (std::size_t a = 0; a < 3; ++a) rbox.begin[a] = border, rbox.size[a] = static_cast<std::uint32_t>(box.size()[a]);
-        std::vector<float> base, original(rbox.voxels()), exact(rbox.voxels());
-        residual_base(parsed, {}, rbox, floor, type, base);
+        std::vector<float> original;
+        original.reserve(rbox.voxels());
+        for (std::size_t z = 0; z < rbox.size[2]; ++z)
+            for (std::size_t y = 0; y < rbox.size[1]; ++y)
+                for (std::size_t x = 0; x < rbox.size[0]; ++x) original.push_back(brick(x + border, y + border, z + border));
+        const CodedResidual r = code_residual(parsed, {}, rbox, floor, source_.info().dtype, options_.max_error, original);
+        attach_residual(payload, r.step, rbox, r.stream);
         std::size_t i = 0;
         for (std::size_t z = 0; z < rbox.size[2]; ++z)
             for (std::size_t y = 0; y < rbox.size[1]; ++y)
-                for (std::size_t x = 0; x < rbox.size[0]; ++x) original[i++] = brick(x + border, y + border, z + border);
-        double magnitude = 0;
-        for (const float v : original) magnitude = std::max(magnitude, double(std::abs(v)));
-        const float step = residual_step(options_.max_error, type, magnitude + 2 * options_.max_error);
-        const std::vector<std::int32_t> codes = residual_codes(original, base, step, options_.max_error, type);
-        attach_residual(payload, step, rbox, encode_residual(codes, rbox.size, base, floor));
-        apply_residual(base, codes, step, type, exact.data());
-        i = 0;
-        for (std::size_t z = 0; z < rbox.size[2]; ++z)
-            for (std::size_t y = 0; y < rbox.size[1]; ++y)
-                for (std::size_t x = 0; x < rbox.size[0]; ++x) back(x + border, y + border, z + border) = exact[i++];
+                for (std::size_t x = 0; x < rbox.size[0]; ++x) back(x + border, y + border, z + border) = r.decoded[i++];
     }
 
     // Level 0: the squared error of the brick's inner voxels as extraction writes them.
@@ -640,10 +634,7 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
 }
 
 BuildReport build_bricked(VolumeSource& source, BrickSink& sink, const BrickedBuildOptions& options) {
-    if (!(options.max_error < 0)) {
-        if (!(options.step.step > 0)) throw InvalidArgument("a max error needs the rate–distortion mode (a core step)");
-        (void)residual_step(options.max_error, source.info().dtype);  // throws for a bound or type it cannot hold
-    }
+    check_max_error(options.max_error, options.step.step > 0, source.info().dtype);
     Builder builder(source, sink, options);
     const std::size_t tile = bricked_tile_bricks(Octree(source.dims(), options.inner, options.border), options);
     if (options.communicator) return builder.run_levels(*options.communicator, tile);

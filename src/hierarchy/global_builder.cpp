@@ -1044,25 +1044,17 @@ private:
         const auto block_index = [&](std::size_t x, std::size_t y, std::size_t z) {
             return (x - rows[0][0]) + jx * ((y - rows[1][0]) + jy * (z - rows[2][0]));
         };
-        std::vector<float> base, original, exact(rbox.voxels());
+        std::vector<float> original;
         original.reserve(rbox.voxels());
-        double magnitude = 0;
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
-                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
-                    original.push_back(w.region.data()[block_index(x, y, z)]);
-                    magnitude = std::max(magnitude, double(std::abs(original.back())));
-                }
-        const BrickPayload parsed = BrickPayload::parse(payload);
-        residual_base(parsed, factors, rbox, floor, type, base);
-        const float step = residual_step(options_.max_error, type, magnitude + 2 * options_.max_error);
-        const std::vector<std::int32_t> codes = residual_codes(original, base, step, options_.max_error, type);
-        attach_residual(payload, step, rbox, encode_residual(codes, rbox.size, base, floor));
-        apply_residual(base, codes, step, type, exact.data());
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) original.push_back(w.region.data()[block_index(x, y, z)]);
+        const CodedResidual r = code_residual(BrickPayload::parse(payload), factors, rbox, floor, type, options_.max_error, original);
+        attach_residual(payload, r.step, rbox, r.stream);
         std::size_t i = 0;
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
-                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) back.data()[block_index(x, y, z)] = exact[i++];
+                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) back.data()[block_index(x, y, z)] = r.decoded[i++];
     }
 
     // The brick's block at full rank from its stored core, into this thread's workspace.
@@ -1211,10 +1203,7 @@ std::size_t global_bases_rank(const Dims3& dims, std::size_t rank) {
 }
 
 BuildReport build_global(VolumeSource& source, BrickSink& sink, const GlobalBuildOptions& options) {
-    if (!(options.max_error < 0)) {
-        if (!(options.step.step > 0)) throw InvalidArgument("a max error needs the rate–distortion mode (a core step)");
-        (void)residual_step(options.max_error, source.info().dtype);  // throws for a bound or type it cannot hold
-    }
+    check_max_error(options.max_error, options.step.step > 0, source.info().dtype);
     GlobalBuilder builder(source, sink, options);
     // A group of one streams, as one process: the same bytes (DistributedGlobalBuild.*), and
     // the coarse bricks' LOD sums are dropped as their rows complete instead of held until

@@ -204,6 +204,9 @@ TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     o.max_error = 0.01;
     o.psnr = 40;  // the bound sets the error itself
     refused(o);
+    o = {};
+    o.max_error = 1e-12;  // below the float spacing of the values: refused before any build
+    refused(o);
     EXPECT_THROW(compress(ArrayView::contiguous(nullptr, DType::f32, kDims), dir / "old.tamr", {}), InvalidArgument);
     EXPECT_EQ(test::read_bytes(dir / "old.tamr"), "old");
 }
@@ -222,7 +225,9 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
         o.model = model;
         o.max_error = 0;
         const CompressReport r = compress(ArrayView::contiguous(samples.data(), DType::u16, kDims), dir / "b.tamr", o);
-        ASSERT_GE(r.trials.size(), 3u);  // the start, one step each way at least
+        // The start, the walk (one step up and, where that does not shrink the file, one down, or
+        // on until it grows), the two midpoints beside the best.
+        ASSERT_GE(r.trials.size(), 5u);
         for (const StepTrial& t : r.trials) EXPECT_GE(t.bits_per_voxel, r.trials[r.kept].bits_per_voxel);
         EXPECT_EQ(r.level0_rmse, 0.0);
         EXPECT_EQ(8.0 * double(std::filesystem::file_size(dir / "b.tamr")) / double(v.numel()), r.trials[r.kept].bits_per_voxel);

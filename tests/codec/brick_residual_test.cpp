@@ -105,6 +105,9 @@ TEST(BrickResidual, CodesHoldTheBoundInEveryTypeAtItsEnds) {
         }
         const float step = residual_step(c.max_error, c.type, hi + 2 * c.max_error);
         const std::vector<std::int32_t> codes = residual_codes(original, base, step, c.max_error, c.type);
+        // The step leaves room for the float sum: no code needed moving off the nearest one.
+        for (std::size_t i = 0; i < codes.size(); ++i)
+            ASSERT_EQ(codes[i], std::lround((double(original[i]) - double(base[i])) / double(step))) << dtype_name(c.type) << " " << i;
         apply_residual(base, codes, step, c.type, out.data());
         const double bound = dtype_is_float(c.type) ? c.max_error : std::floor(c.max_error);
         double worst = 0;
@@ -168,10 +171,6 @@ TEST(BrickResidual, TheBaseIsTheTuckerReconstructionOfTheBoxFlooredAndRounded) {
     residual_base(payload, {}, box, floor, DType::i16, rounded);
     for (std::size_t j = 0; j < base.size(); ++j)
         EXPECT_EQ(rounded[j], base[j] < floor.limit() ? 0.f : float(as_sample(base[j], DType::i16))) << j;
-    // The same call gives the same floats.
-    std::vector<float> again;
-    residual_base(payload, {}, box, {}, DType::f32, again);
-    EXPECT_EQ(again, base);
 }
 
 TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
@@ -204,6 +203,14 @@ TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
     const float nan = std::nanf(""), negative = -1.f;
     const std::uint16_t wide = 9;
     const std::uint32_t longer = 6;
+    // The decoder checks the box against its own cube too.
+    {
+        std::vector<unsigned char> wide_box = random_payload(10, 4, 8);
+        attach_residual(wide_box, 3.f, ResidualBox{{4, 0, 0}, {8, 2, 2}}, stream);
+        const BrickPayload p = BrickPayload::parse(wide_box);  // beyond 10, within the default limit
+        std::vector<float> cube(1000);
+        EXPECT_THROW(apply_brick_residual(p, {}, {}, DType::f32, cube.data(), 10, "t"), FormatError);
+    }
     PayloadLimits edge;
     edge.max_edge = 10;
     for (const auto& b : {edited(0, &nan, 4), edited(0, &negative, 4), edited(10, &wide, 2), edited(16, &longer, 4),

@@ -57,6 +57,17 @@ double largest_core_magnitude(const TuckerModel<float>& m) {
 
 const double kSteps[] = {0.002, 0.005, 0.01, 0.03, 0.1, 0.3, 1, 3, 10};
 
+// Every exponent a payload may hold (0..96, and the rest of the byte): 2^(-e/4) correctly rounded
+// (from long double), and the very floats glibc's exp2f gave before the table, so files written
+// then decode to the same factors.
+TEST(StepQuantizer, FactorStepsAreTheCorrectlyRoundedPowers) {
+    for (unsigned e = 0; e < 256; ++e) {
+        const float expected = static_cast<float>(std::exp2(-static_cast<long double>(e) / 4));
+        EXPECT_EQ(factor_step(static_cast<std::uint8_t>(e)), expected) << e;
+        if (e <= 96) EXPECT_EQ(factor_step(static_cast<std::uint8_t>(e)), std::exp2(-float(e) / 4.f)) << e;
+    }
+}
+
 TEST(StepQuantizer, ReconstructionErrorIsAboutTheUniformQuantizationErrorAndFallsWithTheStep) {
     for (std::uint64_t seed : {1u, 2u, 3u}) {
         const Tensor<float> brick = smooth_brick(seed);

@@ -49,6 +49,7 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
     r.coded_steps = {0.003, 0.03};
     r.global_coded_steps = {0.003, 0.03};
     r.zfp_tolerances = {1e-3, 1e-2};
+    r.bounded_errors = {0, 0.002, 0.02};  // f32: 0 is skipped
     r.scratch = dir / "scratch";
     const auto points = rd_study(*source, r);
     write_rd(points, dir / "out", "blobs");
@@ -56,7 +57,7 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
     const auto rows = read_csv(dir / "out" / "rd.csv", header);
     EXPECT_EQ(header, "method,param,bits_per_voxel,nnc,rmse,psnr_db,max_error");
     // Without ZFP its two series are left out (the study says so).
-    ASSERT_EQ(rows.size(), 3u + 2 + 2 + 2 + 2 + 3 * 3 + (TAMR_WITH_ZFP ? 4 + 2 : 0));
+    ASSERT_EQ(rows.size(), 3u + 2 + 2 + 2 + 2 + 2 * 2 + 3 * 3 + (TAMR_WITH_ZFP ? 4 + 2 : 0));
     std::map<std::string, std::vector<std::pair<double, double>>> by_method;  // bits -> psnr
     std::map<std::string, std::vector<std::uint64_t>> nncs;
     for (const auto& row : rows) {
@@ -64,8 +65,11 @@ TEST(RdStudy, CsvIsWellFormedAndPsnrRisesWithTheRateForEveryMethod) {
         for (std::size_t c = 2; c < 7; ++c) EXPECT_NO_THROW((void)std::stod(row[c])) << row[c];
         by_method[row[0]].push_back({std::stod(row[2]), std::stod(row[5])});
         nncs[row[0]].push_back(std::stoull(row[3]));
+        // The error-bounded series keep their bound (param) as the largest error.
+        if (row[0].find("-bounded") != std::string::npos) EXPECT_LE(std::stod(row[6]), std::stod(row[1])) << row[0];
     }
-    EXPECT_EQ(by_method.size(), TAMR_WITH_ZFP ? 10u : 8u);
+    EXPECT_EQ(by_method.size(), TAMR_WITH_ZFP ? 12u : 10u);
+    EXPECT_EQ(by_method["tamr-global-bounded"].size(), 2u);
     for (auto& [method, pts] : by_method) {
         std::sort(pts.begin(), pts.end());
         for (std::size_t i = 1; i < pts.size(); ++i) EXPECT_GT(pts[i].second, pts[i - 1].second) << method;

@@ -46,7 +46,7 @@ struct CompressOptions {
     // Rate–distortion mode: at most one of these four.
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
     /// Error-bounded mode (both models): every level-0 voxel decodes within this many sample units
-    /// of the source (integer types: a whole number, 0 lossless; f32: > 0), by a residual on
+    /// of the source (integer types: taken whole, rounded down, 0 lossless; f32: > 0), by a residual on
     /// each brick (brick_residual.hpp). With `step` the Tucker part is coded at that step, else
     /// the step that makes the smallest file is searched for. Not with psnr, rmse or bits_per_voxel.
     double max_error = NAN;

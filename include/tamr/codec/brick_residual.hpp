@@ -12,9 +12,10 @@
 // The base must be the same floats in the encoder and every decoder, whatever BLAS kernel each
 // runs (tamr picks one per CPU): `residual_base` reconstructs the box in plain loops, each
 // output summed in index order (this file is built without fused multiply-add contraction), so
-// a rounding to the sample type never falls differently. Only full-rank float decoding applies
-// a residual: extraction, decode_brick and the Python module; the renderer's 16-bit atlas and
-// the GPU reconstruction show the Tucker part, within E of it.
+// a rounding to the sample type never falls differently (the factor steps it uses come from a
+// table, not libm: factor_step). Only full-rank decoding to float applies a residual
+// (extraction, decode_brick(s), Container::read, the Python module, the CPU renderer); the
+// 16-bit atlas path and the GPU reconstruction show the Tucker part alone.
 
 #include <array>
 #include <cstddef>
@@ -72,6 +73,21 @@ std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, 
 /// corrupt, truncated or longer than its codes.
 void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
                      const BrickFloor& floor, std::vector<std::int32_t>& codes, const std::string& what);
+
+/// For an encoder: the residual of one brick's box against `original` (box order): the step
+/// (residual_step at the box's largest magnitude), the entropy-coded stream to attach
+/// (attach_residual) and the voxels it decodes to. Throws as residual_step and residual_codes.
+struct CodedResidual {
+    float step = 0;
+    std::vector<unsigned char> stream;
+    std::vector<float> decoded;
+};
+CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
+                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original);
+
+/// A builder's check of its bound before any work: none (< 0), or a rate–distortion build
+/// (`coded`) of a type and bound residual_step accepts. Throws InvalidArgument.
+void check_max_error(double max_error, bool coded, DType type);
 
 /// For a decoder: replaces the residual box of a decoded cube (`edge`³ voxels, x fastest) by
 /// base + step·code. Nothing when the payload has no residual. Throws FormatError naming `what`.

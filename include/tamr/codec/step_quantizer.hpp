@@ -39,7 +39,8 @@ void check_step_quantization(const StepQuantization& s);
 /// the codes would trade for bits (docs/decisions.md, "Rate–distortion optimized codes").
 StepQuantization for_samples(StepQuantization s, DType type);
 
-/// The step of a factor column with exponent e: 2^(-e/4).
+/// The step of a factor column with exponent e: 2^(-e/4), correctly rounded to float and
+/// computed without libm (the same floats on every platform).
 float factor_step(std::uint8_t exponent);
 
 /// Quantizes `model` (order 3; with factors: model 1, their columns orthonormal; without:

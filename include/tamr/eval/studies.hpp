@@ -20,7 +20,7 @@ namespace tamr {
 
 /// One point of a rate-distortion curve.
 struct RdPoint {
-    std::string method;  ///< ta, tamr-bricked, tamr-global, haar, d4, cdf97, zfp
+    std::string method;  ///< ta, tamr-bricked, tamr-global, tamr-*-coded, tamr-*-bounded, haar, d4, cdf97, zfp, zfp-accuracy
     std::string param;   ///< rank, rate, ...
     double bits_per_voxel = 0;
     std::uint64_t nnc = 0;  ///< coefficients kept (zfp: its bits / 32, a float-equivalent count)
@@ -39,6 +39,10 @@ struct RdOptions {
     std::vector<double> global_coded_steps{0.0015, 0.003, 0.006, 0.012, 0.024, 0.048, 0.096};
     /// ZFP's error-bounded (fixed-accuracy) mode: tolerances as fractions of the value range.
     std::vector<double> zfp_tolerances{1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3};
+    /// tamr's error-bounded mode, both models, as `tamr compress --max-error E` (its step search
+    /// included): bounds as fractions f of the value range, E = f·range (integer volumes:
+    /// floor(f·range), 0 lossless; float volumes skip 0). Volumes of a type the mode refuses skip it.
+    std::vector<double> bounded_errors{0, 0.002, 0.004, 0.008, 0.016, 0.03, 0.06};
     std::filesystem::path scratch;  ///< where the containers are built (required when ranks are given)
     std::function<void(const std::string&)> progress;  ///< called with each step's name
 };

@@ -40,7 +40,8 @@ void zfp_decompress(const ZfpVolume& volume, float* out);
 /// ZFP in its error-bounded (fixed-accuracy) mode at the coarsest tolerance whose PSNR (over
 /// the volume's range) is at least `psnr`: a bisection on the tolerance in log scale, about 20
 /// compressions; an infinite `psnr` (a lossless tamr file) gets ZFP's reversible (lossless)
-/// mode. Throws InvalidArgument for a constant volume or a NaN PSNR.
+/// mode (for any volume). Throws InvalidArgument for a constant volume at a finite PSNR, or a
+/// PSNR that is NaN or -inf.
 ZfpVolume zfp_at_psnr(TensorView<const float> volume, double psnr);
 
 }  // namespace tamr
