@@ -330,10 +330,12 @@ py::dict report_dict(const tamr::CompressReport& r, const std::filesystem::path&
     d["fits"] = r.build.fits;
     d["level0_rmse"] = coded ? py::object(py::float_(r.level0_rmse)) : py::object(py::none());
     d["level0_psnr"] = coded ? py::object(py::float_(r.level0_psnr)) : py::object(py::none());
+    d["max_error"] = std::isnan(r.max_error) ? py::object(py::none()) : py::object(py::float_(r.max_error));
     py::list trials;
     for (const tamr::StepTrial& t : r.trials)
         trials.append(py::dict(py::arg("step") = t.step, py::arg("rmse") = t.rmse, py::arg("psnr") = psnr(t.rmse),
-                               py::arg("bits_per_voxel") = t.bits_per_voxel));
+                               py::arg("bits_per_voxel") = t.bits_per_voxel,
+                               py::arg("max_error") = std::isnan(t.max_error) ? py::object(py::none()) : py::object(py::float_(t.max_error))));
     d["trials"] = trials;
     d["kept"] = coded ? py::object(py::int_(r.kept)) : py::object(py::none());
     d["target"] = r.target.empty() ? py::object(py::none()) : py::object(py::str(r.target));

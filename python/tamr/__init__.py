@@ -483,8 +483,10 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     Returns {"path", "model", "shape", "dtype", "levels", "rank", "lod_ranks", "quantization",
     "step", "value_range", "file_bytes", "bits_per_voxel", "seconds", "total_seconds",
     "bricks_per_level", "constant_per_level", "times", "fits", "level0_rmse", "level0_psnr"
-    (rate–distortion mode, else None), "trials" (each {"step", "rmse", "psnr",
-    "bits_per_voxel"}), "kept", "target", "target_met", "brick_probes" (a target and
+    (rate–distortion mode, else None), "max_error" (the kept file's error bound: max_error's,
+    or the one a bpv target chose where the error-bounded mode held more in the bits; else
+    None), "trials" (each {"step", "rmse", "psnr", "bits_per_voxel", "max_error"}), "kept",
+    "target", "target_met", "brick_probes" (a target and
     no brick: {"brick", "psnr", "bits_per_voxel"} of the probe's build at each edge not kept, at
     trial 1's step; else empty)}.
     Raises TypeError for an unknown keyword, a source that is neither an array nor a path, or an

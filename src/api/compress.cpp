@@ -288,9 +288,43 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     out.header.range = out.report.range;
     out.seconds = watch.seconds();
     const double voxels = double(out.report.source_voxels);
-    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels};
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels, o.max_error};
     out.file_bytes = file_bytes;
     return out;
+}
+
+// A --bpv target tries the error-bounded family where the plain build's level-0 RMSE is at most
+// this many sample units, with at most kBoundedTrials builds for its step walk.
+constexpr double kBoundedTryRmse = 3;
+constexpr std::size_t kBoundedTrials = 5;
+
+// The error-bounded mode's Tucker step: the file's size against log(step) has one valley (a fine
+// step codes noise into the core, a coarse one leaves structure to the residual). From `start`,
+// walk by factors of 2 while the file shrinks (the other way if the first step up does not),
+// then try the geometric midpoints beside the best; `trial(step)` builds and returns the file's
+// bytes. At most `budget` builds; returns the step of the smallest file (docs/decisions.md,
+// "Residuals for a point-wise error bound").
+template <class Trial>
+double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
+    std::size_t builds = 1;
+    double best = start;
+    std::uint64_t smallest = trial(start);
+    const auto attempt = [&](double step) {
+        ++builds;
+        const std::uint64_t bytes = trial(step);
+        if (bytes >= smallest) return false;
+        smallest = bytes, best = step;
+        return true;
+    };
+    for (const double factor : {2.0, 0.5}) {
+        bool moved = false;
+        while (builds < budget && attempt(best * factor)) moved = true;
+        if (moved) break;  // the other direction is uphill
+    }
+    const double centre = best;
+    for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)})
+        if (builds < budget) attempt(centre * factor);
+    return best;
 }
 
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
@@ -341,11 +375,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         builds.push_back(build_coded(open, o, o.step, output, "compressing", true));
         range = builds[0].report.range;
     } else if (!target) {
-        // Error-bounded without a step: the Tucker step that makes the smallest file. The file's
-        // size against log(step) has one valley (a fine step codes noise into the core, a coarse
-        // one leaves structure to the residual): from 16 residual steps, walk by factors of 2
-        // while the file shrinks, then try the geometric midpoints beside the best
-        // (docs/decisions.md, "Residuals for a point-wise error bound").
+        // Error-bounded without a step: the Tucker step that makes the smallest file, from 16
+        // residual steps.
         range = scanned ? *scanned : shared_value_range(open, o.communicator);
         const auto trial = [&](double step) {
             paths.push_back(shared_temporary_file(output, o.communicator));
@@ -353,23 +384,11 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                                          builds.empty()));
             const StepTrial& t = builds.back().trial;
             say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), t.step, t.bits_per_voxel));
-            return builds.size() - 1;
+            return builds.back().file_bytes;
         };
-        const auto smaller = [&](std::size_t a, std::size_t b) { return builds[a].file_bytes < builds[b].file_bytes; };
-        std::size_t best = trial(16.0 * residual);
-        for (const double factor : {2.0, 0.5}) {
-            while (builds.size() < o.max_trials) {
-                const std::size_t next = trial(builds[best].trial.step * factor);
-                if (!smaller(next, best)) break;
-                best = next;
-            }
-            if (best != 0) break;  // it moved: the other direction is uphill
-        }
-        for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)}) {
-            if (builds.size() >= o.max_trials) break;
-            const std::size_t next = trial(builds[best].trial.step * factor);
-            if (smaller(next, best)) best = next;
-        }
+        const double step = walk_bounded_step(16.0 * residual, o.max_trials, trial);
+        std::size_t best = 0;
+        while (builds[best].trial.step != step) ++best;
         r.kept = best;
         say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", best + 1, builds[best].trial.step,
                            builds[best].trial.bits_per_voxel));
@@ -443,6 +462,68 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         if (!r.target_met)
             say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
                                builds.size()));
+        // A bits/voxel target on an integer volume decoded to within a few sample units: the
+        // error-bounded family may hold more in the same bits (the noise coded voxel by voxel;
+        // docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched: the
+        // Tucker step walked at the largest E that could beat the plain build's RMSE (a bounded
+        // file's RMSE has been 0.11-0.13 (2E + 1): E_max = max(0, (rmse / 0.11 - 1) / 2)), then E bisected
+        // at that step for the smallest that fits the budget, the next smaller one tried at two
+        // finer steps; kept where its RMSE is lower.
+        const DType type = builds[r.kept].header.dtype;
+        const StepTrial plain = builds[r.kept].trial;
+        if (target->kind == RateTarget::Kind::bits_per_voxel && std::isnan(o.max_error) && !dtype_is_float(type) &&
+            residual_supports(type) && plain.rmse <= kBoundedTryRmse) {
+            CompressOptions bounded_options = chosen;
+            const auto bounded_trial = [&](double bound, double step) {
+                bounded_options.max_error = bound;
+                paths.push_back(shared_temporary_file(output, o.communicator));
+                builds.push_back(build_coded(open, bounded_options, step, paths.back(),
+                                             fmt::format("error-bounded trial {} (max error {:g})", builds.size() + 1, bound), false));
+                const StepTrial& t = builds.back().trial;
+                say(o, fmt::format("trial {}: max error {:g}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, t.step,
+                                   search.psnr(t), t.bits_per_voxel));
+                return builds.size() - 1;
+            };
+            const auto fits = [&](std::size_t i) { return builds[i].trial.bits_per_voxel <= target->value; };
+            const auto built = [&](double bound, double step) {
+                for (std::size_t i = 0; i < builds.size(); ++i)
+                    if (builds[i].trial.max_error == bound && builds[i].trial.step == step) return i;
+                return bounded_trial(bound, step);
+            };
+            // Lossless (E = 0) beats any plain build that is not; the largest bound is at least that.
+            const double top = std::max(0.0, std::floor((plain.rmse / 0.11 - 1) / 2));
+            if (plain.rmse > 0) {
+                const double step = walk_bounded_step(16.0 * residual_step(top, type), kBoundedTrials,
+                                                      [&](double s) { return builds[bounded_trial(top, s)].file_bytes; });
+                std::size_t candidate = built(top, step);
+                if (fits(candidate)) {
+                    double lo = 0, hi = top;  // hi fits; the smallest bound that fits, at that step
+                    while (lo < hi) {
+                        const double mid = std::floor((lo + hi) / 2);
+                        const std::size_t i = built(mid, step);
+                        if (fits(i)) hi = mid, candidate = i;
+                        else lo = mid + 1;
+                    }
+                    // A smaller bound's smallest file lies at a finer step (measured: 22.6 at 0, 45
+                    // at 1 and 2, 45-90 at 4 on the LIDC): the next bound down at two finer steps.
+                    for (const double finer : {std::sqrt(0.5), 0.5}) {
+                        if (hi == 0) break;
+                        const std::size_t i = built(hi - 1, step * finer);
+                        if (fits(i)) {
+                            candidate = i;
+                            break;
+                        }
+                    }
+                    if (builds[candidate].trial.rmse < plain.rmse) {
+                        r.kept = candidate;
+                        r.target_met = true;
+                        say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel (plain: {:.2f} dB)",
+                                           candidate + 1, builds[candidate].trial.max_error, search.psnr(builds[candidate].trial),
+                                           builds[candidate].trial.bits_per_voxel, search.psnr(plain)));
+                    }
+                }
+            }
+        }
         if (is_root(o.communicator)) {
             std::filesystem::rename(paths[r.kept], output);
             sync_parent_directory(output);
@@ -456,6 +537,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     r.build = b.report;
     r.seconds = b.seconds;
     r.total_seconds = watch.seconds();
+    r.max_error = b.trial.max_error;
     r.level0_rmse = b.trial.rmse;
     r.level0_psnr = b.trial.rmse > 0 ? 20 * std::log10((range.max - range.min) / b.trial.rmse) : INFINITY;
     r.file_bytes = b.file_bytes;

@@ -154,8 +154,9 @@ void run_compress(CompressArguments& a) {
     display.finish();
     const Octree octree = r.header.octree();
     if (o.coded()) {
-        std::printf("tamr compress: %s -> %s (model %d, coded: step %.5g%s)\n", a.input.c_str(), a.output.c_str(),
+        std::printf("tamr compress: %s -> %s (model %d, coded: step %.5g%s%s)\n", a.input.c_str(), a.output.c_str(),
                     o.model == ModelType::global ? 2 : 1, r.trials[r.kept].step,
+                    std::isnan(r.max_error) ? "" : fmt::format(", max error {:g}", r.max_error).c_str(),
                     r.target.empty() ? "" : (", target " + r.target).c_str());
         print_levels(octree, r.build);
         const std::uint64_t constant = std::accumulate(r.build.constant_per_level.begin(), r.build.constant_per_level.end(), std::uint64_t{0});

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <random>
 
 #include "support/temp_dir.hpp"
 #include "tamr/api/container.hpp"
@@ -234,6 +235,40 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
         const Tensor<float> back = Container::open(dir / "b.tamr").read();
         for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_EQ(back.data()[i], float(samples[i])) << i;
     }
+}
+
+// A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
+// error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
+// on float data it tries none.
+TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
+    test::TempDir dir;
+    Tensor<float> v = blobs_volume(Shape{60, 52, 40}, 5);
+    std::mt19937 rng(3);
+    std::normal_distribution<float> noise(0.f, 4.f);
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i)
+        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    CompressOptions o;
+    o.bits_per_voxel = 2;
+    const Dims3 dims{60, 52, 40};
+    const CompressReport r = compress(ArrayView::contiguous(samples.data(), DType::u8, dims), dir / "b.tamr", o);
+    ASSERT_FALSE(std::isnan(r.max_error));  // the noise made the bounded file the better one here
+    EXPECT_EQ(r.trials[r.kept].max_error, r.max_error);
+    EXPECT_LE(r.trials[r.kept].bits_per_voxel, 2.0);
+    std::size_t bounded = 0;
+    for (const StepTrial& t : r.trials) {
+        bounded += !std::isnan(t.max_error);
+        if (t.bits_per_voxel <= 2.0) EXPECT_GE(t.rmse, r.level0_rmse);
+    }
+    EXPECT_GE(bounded, 2u);
+    // What it wrote holds its bound.
+    const Tensor<float> back = Container::open(dir / "b.tamr").read();
+    for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_LE(std::abs(back.data()[i] - float(samples[i])), r.max_error) << i;
+    // Float volumes: no bounded trial.
+    const Tensor<float> f = volume();
+    const CompressReport plain = compress(ArrayView::contiguous(f.data(), DType::f32, kDims), dir / "f.tamr", o);
+    EXPECT_TRUE(std::isnan(plain.max_error));
+    for (const StepTrial& t : plain.trials) EXPECT_TRUE(std::isnan(t.max_error));
 }
 
 TEST(Compress, HugeFloatValuesAreRefused) {

@@ -45,6 +45,8 @@ struct CompressOptions {
     bool hosvd_init = false;     ///< global: HOSVD start instead of random
     // Rate–distortion mode: at most one of these four.
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
+    /// (A bits_per_voxel target on an integer volume also tries this mode and keeps it where it
+    /// holds more in the bits: CompressReport::max_error says so.)
     /// Error-bounded mode (both models): every level-0 voxel decodes within this many sample units
     /// of the source (integer types: taken whole, rounded down, 0 lossless; f32: > 0), by a residual on
     /// each brick (brick_residual.hpp). With `step` the Tucker part is coded at that step, else
@@ -90,6 +92,9 @@ struct CompressReport {
     std::vector<BrickProbe> probes;
     std::uint64_t file_bytes = 0;
     double level0_rmse = NAN, level0_psnr = NAN;  ///< rate–distortion mode, as extracted at full rank
+    /// The kept file's error bound: max_error's, or the one a bits/voxel target chose where the
+    /// error-bounded family held more in its bits (integer volumes); NaN for a plain file.
+    double max_error = NAN;
 };
 
 /// Opens the source afresh (a rate–distortion search builds several times).

@@ -5,6 +5,7 @@
 // log(step) through the trials nearest the target (secant), inside a bracket once it has one.
 // docs/decisions.md, "Targets".
 
+#include <cmath>
 #include <cstddef>
 #include <optional>
 #include <string>
@@ -25,6 +26,7 @@ struct StepTrial {
     double step = 0;
     double rmse = 0;             ///< level 0 against the source
     double bits_per_voxel = 0;  ///< the whole file
+    double max_error = NAN;     ///< the error-bounded mode's bound (CompressOptions::max_error); NaN for a plain build
 };
 
 class StepSearch {
