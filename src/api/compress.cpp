@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <map>
 #include <optional>
 
 #include "tamr/codec/brick_residual.hpp"
@@ -302,16 +303,16 @@ constexpr std::size_t kBoundedTrials = 5;
 // step codes noise into the core, a coarse one leaves structure to the residual). From `start`,
 // walk by factors of 2 while the file shrinks (the other way if the first step up does not),
 // then try the geometric midpoints beside the best; `trial(step)` builds and returns the file's
-// bytes. At most `budget` builds; returns the step of the smallest file (docs/decisions.md,
+// size (bytes or bits). At most `budget` builds; returns the step of the smallest file (docs/decisions.md,
 // "Residuals for a point-wise error bound").
 template <class Trial>
 double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
     std::size_t builds = 1;
     double best = start;
-    std::uint64_t smallest = trial(start);
+    auto smallest = trial(start);
     const auto attempt = [&](double step) {
         ++builds;
-        const std::uint64_t bytes = trial(step);
+        const auto bytes = trial(step);
         if (bytes >= smallest) return false;
         smallest = bytes, best = step;
         return true;
@@ -325,6 +326,39 @@ double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
     for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)})
         if (builds < budget) attempt(centre * factor);
     return best;
+}
+
+// A bits/voxel target on an integer volume decoded to within a few sample units: the
+// error-bounded family may hold more in the same bits (the noise coded voxel by voxel;
+// docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched:
+// `trial(E, step)` builds one and returns its StepTrial. The Tucker step is walked at the
+// largest E that could beat the plain build's RMSE (bounded files' RMSE has been 0.089-0.13 ·
+// (2E + 1) on the LIDC and the embryo, so E_max = max(0, (rmse / 0.08 - 1) / 2): E = 0,
+// lossless, beats any plain build that is not), then E is bisected at that step for the smallest
+// that fits the budget, and the next smaller bound is tried at two finer steps (its smallest
+// file lies at a finer step). At most kBoundedTrials + ceil(log2(E_max + 1)) + 2 builds; none
+// where the plain RMSE is above kBoundedTryRmse or 0.
+template <class Trial>
+void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial&& trial) {
+    if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
+    const double top = std::max(0.0, std::floor((plain.rmse / 0.08 - 1) / 2));
+    std::map<std::pair<double, double>, double> tried;  // (bound, step) -> bits/voxel, each built once
+    const auto bits = [&](double bound, double at) {
+        auto it = tried.find({bound, at});
+        if (it == tried.end()) it = tried.emplace(std::pair{bound, at}, trial(bound, at).bits_per_voxel).first;
+        return it->second;
+    };
+    const auto fits = [&](double bound, double at) { return bits(bound, at) <= budget; };
+    const double step = walk_bounded_step(16.0 * residual_step(top, type), kBoundedTrials, [&](double at) { return bits(top, at); });
+    if (!fits(top, step)) return;
+    double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
+    while (lo < hi) {
+        const double mid = std::floor((lo + hi) / 2);
+        if (fits(mid, step)) hi = mid;
+        else lo = mid + 1;
+    }
+    for (const double finer : {std::sqrt(0.5), 0.5})
+        if (hi == 0 || fits(hi - 1, step * finer)) break;
 }
 
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
@@ -343,14 +377,13 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
     // The bound and the sample type are checked before anything is built; a float bound also
     // against the float spacing of the largest value (one scan of the source).
-    double residual = 0;
-    std::optional<ValueRange> scanned;
+    double first_residual_step = 0;  // the residual step of the bound: the step walk starts at 16 of them
     if (bounded) {
         const DType type = open_checked(open)->info().dtype;
-        residual = residual_step(o.max_error, type);
+        first_residual_step = residual_step(o.max_error, type);
         if (dtype_is_float(type)) {
-            scanned = shared_value_range(open, o.communicator);
-            (void)residual_step(o.max_error, type, std::max(std::abs(scanned->min), std::abs(scanned->max)) + 2 * o.max_error);
+            const ValueRange values = shared_value_range(open, o.communicator);
+            (void)residual_step(o.max_error, type, std::max(std::abs(values.min), std::abs(values.max)) + 2 * o.max_error);
         }
     }
     Stopwatch watch;
@@ -377,7 +410,6 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } else if (!target) {
         // Error-bounded without a step: the Tucker step that makes the smallest file, from 16
         // residual steps.
-        range = scanned ? *scanned : shared_value_range(open, o.communicator);
         const auto trial = [&](double step) {
             paths.push_back(shared_temporary_file(output, o.communicator));
             builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step),
@@ -386,9 +418,10 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), t.step, t.bits_per_voxel));
             return builds.back().file_bytes;
         };
-        const double step = walk_bounded_step(16.0 * residual, o.max_trials, trial);
+        const double step = walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
         std::size_t best = 0;
         while (builds[best].trial.step != step) ++best;
+        range = builds[best].report.range;  // the build's scan of the source (every rank's in a distributed one)
         r.kept = best;
         say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", best + 1, builds[best].trial.step,
                            builds[best].trial.bits_per_voxel));
@@ -459,20 +492,9 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                                               builds.back().trial.bits_per_voxel));
         r.kept = *best;
         r.target_met = search.meets(builds[r.kept].trial);
-        if (!r.target_met)
-            say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
-                               builds.size()));
-        // A bits/voxel target on an integer volume decoded to within a few sample units: the
-        // error-bounded family may hold more in the same bits (the noise coded voxel by voxel;
-        // docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched: the
-        // Tucker step walked at the largest E that could beat the plain build's RMSE (a bounded
-        // file's RMSE has been 0.11-0.13 (2E + 1): E_max = max(0, (rmse / 0.11 - 1) / 2)), then E bisected
-        // at that step for the smallest that fits the budget, the next smaller one tried at two
-        // finer steps; kept where its RMSE is lower.
         const DType type = builds[r.kept].header.dtype;
-        const StepTrial plain = builds[r.kept].trial;
         if (target->kind == RateTarget::Kind::bits_per_voxel && std::isnan(o.max_error) && !dtype_is_float(type) &&
-            residual_supports(type) && plain.rmse <= kBoundedTryRmse) {
+            residual_supports(type)) {
             CompressOptions bounded_options = chosen;
             const auto bounded_trial = [&](double bound, double step) {
                 bounded_options.max_error = bound;
@@ -482,48 +504,27 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 const StepTrial& t = builds.back().trial;
                 say(o, fmt::format("trial {}: max error {:g}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, t.step,
                                    search.psnr(t), t.bits_per_voxel));
-                return builds.size() - 1;
+                return t;
             };
-            const auto fits = [&](std::size_t i) { return builds[i].trial.bits_per_voxel <= target->value; };
-            const auto built = [&](double bound, double step) {
-                for (std::size_t i = 0; i < builds.size(); ++i)
-                    if (builds[i].trial.max_error == bound && builds[i].trial.step == step) return i;
-                return bounded_trial(bound, step);
+            const std::size_t plain = r.kept;
+            try_bounded_family(builds[plain].trial, target->value, type, bounded_trial);
+            // The lowest error within the budget, the plain search's choice included; of equal
+            // errors (lossless files) the smallest.
+            const auto better = [](const StepTrial& a, const StepTrial& b) {
+                return a.rmse < b.rmse || (a.rmse == b.rmse && a.bits_per_voxel < b.bits_per_voxel);
             };
-            // Lossless (E = 0) beats any plain build that is not; the largest bound is at least that.
-            const double top = std::max(0.0, std::floor((plain.rmse / 0.11 - 1) / 2));
-            if (plain.rmse > 0) {
-                const double step = walk_bounded_step(16.0 * residual_step(top, type), kBoundedTrials,
-                                                      [&](double s) { return builds[bounded_trial(top, s)].file_bytes; });
-                std::size_t candidate = built(top, step);
-                if (fits(candidate)) {
-                    double lo = 0, hi = top;  // hi fits; the smallest bound that fits, at that step
-                    while (lo < hi) {
-                        const double mid = std::floor((lo + hi) / 2);
-                        const std::size_t i = built(mid, step);
-                        if (fits(i)) hi = mid, candidate = i;
-                        else lo = mid + 1;
-                    }
-                    // A smaller bound's smallest file lies at a finer step (measured: 22.6 at 0, 45
-                    // at 1 and 2, 45-90 at 4 on the LIDC): the next bound down at two finer steps.
-                    for (const double finer : {std::sqrt(0.5), 0.5}) {
-                        if (hi == 0) break;
-                        const std::size_t i = built(hi - 1, step * finer);
-                        if (fits(i)) {
-                            candidate = i;
-                            break;
-                        }
-                    }
-                    if (builds[candidate].trial.rmse < plain.rmse) {
-                        r.kept = candidate;
-                        r.target_met = true;
-                        say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel (plain: {:.2f} dB)",
-                                           candidate + 1, builds[candidate].trial.max_error, search.psnr(builds[candidate].trial),
-                                           builds[candidate].trial.bits_per_voxel, search.psnr(plain)));
-                    }
-                }
+            for (std::size_t i = plain + 1; i < builds.size(); ++i)
+                if (builds[i].trial.bits_per_voxel <= target->value && better(builds[i].trial, builds[r.kept].trial)) r.kept = i;
+            if (r.kept != plain) {
+                r.target_met = true;  // within the budget: a bounded file is not held to the plain search's window
+                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel (plain: {:.2f} dB)",
+                                   r.kept + 1, builds[r.kept].trial.max_error, search.psnr(builds[r.kept].trial),
+                                   builds[r.kept].trial.bits_per_voxel, search.psnr(builds[plain].trial)));
             }
         }
+        if (!r.target_met)
+            say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
+                               builds.size()));
         if (is_root(o.communicator)) {
             std::filesystem::rename(paths[r.kept], output);
             sync_parent_directory(output);

@@ -253,22 +253,35 @@ TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
     const Dims3 dims{60, 52, 40};
     const CompressReport r = compress(ArrayView::contiguous(samples.data(), DType::u8, dims), dir / "b.tamr", o);
     ASSERT_FALSE(std::isnan(r.max_error));  // the noise made the bounded file the better one here
+    EXPECT_TRUE(r.target_met);
     EXPECT_EQ(r.trials[r.kept].max_error, r.max_error);
     EXPECT_LE(r.trials[r.kept].bits_per_voxel, 2.0);
+    EXPECT_EQ(8.0 * double(std::filesystem::file_size(dir / "b.tamr")) / double(v.numel()), r.trials[r.kept].bits_per_voxel);
     std::size_t bounded = 0;
     for (const StepTrial& t : r.trials) {
         bounded += !std::isnan(t.max_error);
         if (t.bits_per_voxel <= 2.0) EXPECT_GE(t.rmse, r.level0_rmse);
     }
     EXPECT_GE(bounded, 2u);
+    // No trial file is left beside the output.
+    std::size_t files = 0;
+    for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++files;
+    EXPECT_EQ(files, 1u);
     // What it wrote holds its bound.
     const Tensor<float> back = Container::open(dir / "b.tamr").read();
     for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_LE(std::abs(back.data()[i] - float(samples[i])), r.max_error) << i;
-    // Float volumes: no bounded trial.
+    // Float volumes, and integer ones whose plain file is more than 3 units off: no bounded trial.
     const Tensor<float> f = volume();
     const CompressReport plain = compress(ArrayView::contiguous(f.data(), DType::f32, kDims), dir / "f.tamr", o);
     EXPECT_TRUE(std::isnan(plain.max_error));
     for (const StepTrial& t : plain.trials) EXPECT_TRUE(std::isnan(t.max_error));
+    std::vector<std::uint16_t> wide(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i) wide[i] = std::uint16_t(std::lround(20000 * v.data()[i] + 50 * noise(rng) + 1000));
+    CompressOptions coarse;
+    coarse.bits_per_voxel = 0.5;
+    const CompressReport off = compress(ArrayView::contiguous(wide.data(), DType::u16, dims), dir / "w.tamr", coarse);
+    ASSERT_GT(off.level0_rmse, 3.0);
+    for (const StepTrial& t : off.trials) EXPECT_TRUE(std::isnan(t.max_error));
 }
 
 TEST(Compress, HugeFloatValuesAreRefused) {
