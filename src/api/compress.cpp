@@ -404,6 +404,21 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } cleanup{&paths, is_root(o.communicator)};
     CompressReport r;
     ValueRange range;
+    // A trial build into this writer's own temporary file (the documented
+    // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable); its index.
+    const auto add_trial = [&](const CompressOptions& options, double step, const std::string& label) {
+        paths.push_back(shared_temporary_file(output, o.communicator));
+        builds.push_back(build_coded(open, options, step, paths.back(), label, builds.empty()));
+        return builds.size() - 1;
+    };
+    // The kept trial becomes the output (rank 0 renames it); the output is there when any rank returns.
+    const auto keep_output = [&] {
+        if (is_root(o.communicator)) {
+            std::filesystem::rename(paths[r.kept], output);
+            sync_parent_directory(output);
+        }
+        if (o.communicator) o.communicator->barrier();
+    };
     if (!target && (!bounded || !std::isnan(o.step))) {
         builds.push_back(build_coded(open, o, o.step, output, "compressing", true));
         range = builds[0].report.range;
@@ -411,25 +426,19 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         // Error-bounded without a step: the Tucker step that makes the smallest file, from 16
         // residual steps.
         const auto trial = [&](double step) {
-            paths.push_back(shared_temporary_file(output, o.communicator));
-            builds.push_back(build_coded(open, o, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step),
-                                         builds.empty()));
-            const StepTrial& t = builds.back().trial;
-            say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), t.step, t.bits_per_voxel));
-            return builds.back().file_bytes;
+            const CodedBuild& b = builds[add_trial(o, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step))];
+            say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), b.trial.step, b.trial.bits_per_voxel));
+            return b.file_bytes;
         };
-        const double step = walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
-        std::size_t best = 0;
-        while (builds[best].trial.step != step) ++best;
-        range = builds[best].report.range;  // the build's scan of the source (every rank's in a distributed one)
-        r.kept = best;
-        say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", best + 1, builds[best].trial.step,
-                           builds[best].trial.bits_per_voxel));
-        if (is_root(o.communicator)) {
-            std::filesystem::rename(paths[r.kept], output);
-            sync_parent_directory(output);
-        }
-        if (o.communicator) o.communicator->barrier();
+        (void)walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
+        // The smallest file (the walk's own choice: the first of the smallest).
+        r.kept = std::size_t(std::min_element(builds.begin(), builds.end(), [](const CodedBuild& a, const CodedBuild& b) {
+                                 return a.file_bytes < b.file_bytes;
+                             }) - builds.begin());
+        range = builds[r.kept].report.range;  // the build's scan of the source (every rank's in a distributed one)
+        say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", r.kept + 1, builds[r.kept].trial.step,
+                           builds[r.kept].trial.bits_per_voxel));
+        keep_output();
     } else {
         range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);
@@ -445,9 +454,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
             const std::size_t first_edge = global ? kCodedGlobalEdge : kCodedBrickEdge;
             chosen.brick = first_edge;
-            paths.push_back(shared_temporary_file(output, o.communicator));
-            builds.push_back(build_coded(open, chosen, step, paths.back(),
-                                         fmt::format("trial 1, {}^3 (step {:.4g})", first_edge, step), true));
+            add_trial(chosen, step, fmt::format("trial 1, {}^3 (step {:.4g})", first_edge, step));
             std::string tried = fmt::format("{}^3 {:.2f} dB at {:.4f} bits/voxel", first_edge, search.psnr(builds[0].trial),
                                             builds[0].trial.bits_per_voxel);
             for (const std::size_t edge : global ? kCodedGlobalProbeEdges : kCodedProbeEdges) {
@@ -478,11 +485,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         bool done = !builds.empty() && record();
         while (!done) {
             const double step = search.next_step();
-            // Trials are this writer's own temporary files (the documented
-            // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable).
-            paths.push_back(shared_temporary_file(output, o.communicator));
-            builds.push_back(
-                build_coded(open, chosen, step, paths.back(), fmt::format("trial {} (step {:.4g})", builds.size() + 1, step), builds.empty()));
+            add_trial(chosen, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step));
             done = record();
         }
         const auto best = search.best();
@@ -498,10 +501,9 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             CompressOptions bounded_options = chosen;
             const auto bounded_trial = [&](double bound, double step) {
                 bounded_options.max_error = bound;
-                paths.push_back(shared_temporary_file(output, o.communicator));
-                builds.push_back(build_coded(open, bounded_options, step, paths.back(),
-                                             fmt::format("error-bounded trial {} (max error {:g})", builds.size() + 1, bound), false));
-                const StepTrial& t = builds.back().trial;
+                const StepTrial& t =
+                    builds[add_trial(bounded_options, step, fmt::format("error-bounded trial {} (max error {:g})", builds.size() + 1, bound))]
+                        .trial;
                 say(o, fmt::format("trial {}: max error {:g}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, t.step,
                                    search.psnr(t), t.bits_per_voxel));
                 return t;
@@ -525,11 +527,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         if (!r.target_met)
             say(o, fmt::format("warning: {} not met within its window in {} trials; kept the closest within it", target->to_string(),
                                builds.size()));
-        if (is_root(o.communicator)) {
-            std::filesystem::rename(paths[r.kept], output);
-            sync_parent_directory(output);
-        }
-        if (o.communicator) o.communicator->barrier();  // the output is there when any rank returns
+        keep_output();
     }
     const CodedBuild& b = builds[r.kept];
     for (const CodedBuild& t : builds) r.trials.push_back(t.trial);

@@ -354,11 +354,8 @@ private:
         const bool bounded = options_.max_error >= 0 && id.level == 0;
         // A bounded constant brick holds its mean as the sample type does, so that float reads
         // are within the bound too.
-        const auto constant_allowed = [&] {
-            if (!bounded) return true;
-            mean = float(as_sample(mean, source_.info().dtype));
-            return constant_within_bound(id, brick, mean);
-        };
+        if (bounded) mean = float(as_sample(mean, source_.info().dtype));
+        const auto constant_allowed = [&] { return !bounded || constant_within_bound(id, brick, mean); };
         if (squares / n <= step * step / 12 && constant_allowed()) return false;
         Stopwatch watch;
         // HOEIGS at full rank: the factors only rotate the block, the step decides what is kept.
