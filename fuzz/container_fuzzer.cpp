@@ -83,7 +83,8 @@ void write_coded_seed(const std::string& path) {
                 q.factor_exponents[n][c] = static_cast<std::uint8_t>(20 + c);
                 for (std::size_t row = 0; row < 32; ++row) q.factors[n][row + 32 * c] = int((row * 7 + c * 3) % 11) - 5;
             }
-        // Every other brick with a floor (container version 4), every third a residual (version 5).
+        // Every other brick with a floor (container version 4), every third a residual: coded as
+        // version 5 wrote them (every sixth) or as version 6 does.
         const tamr::BrickFloor floor{id % 2 == 0, -1.f, 2.5f};
         std::vector<unsigned char> payload = tamr::encode_coded(q, 0.5f, {32, 32, 32});
         if (id % 3 == 0) {
@@ -92,8 +93,9 @@ void write_coded_seed(const std::string& path) {
             tamr::residual_base(tamr::BrickPayload::parse(payload), {}, box, floor, tamr::DType::f32, base);
             std::vector<std::int32_t> codes(box.voxels());
             for (std::size_t i = 0; i < codes.size(); ++i) codes[i] = i % 7 == 0 ? int(i % 5) - 2 : 0;
-            const std::vector<unsigned char> stream = tamr::encode_residual(codes, box.size, base, floor);
-            tamr::attach_residual(payload, 0.25f, box, stream);
+            const auto coding = id % 6 == 0 ? tamr::ResidualCoding::v1 : tamr::ResidualCoding::v2;
+            const std::vector<unsigned char> stream = tamr::encode_residual(codes, box.size, base, floor, 0.25f, coding);
+            tamr::attach_residual(payload, 0.25f, box, stream, coding);
         }
         w.add_brick(o.brick(id), payload, 4, {}, floor);
     }
@@ -164,7 +166,7 @@ void write_global_seed(const std::string& path, bool coded = false) {
                 tamr::residual_base(tamr::BrickPayload::parse(payload), factors, box, {}, tamr::DType::f32, values);
                 std::vector<std::int32_t> codes(box.voxels());
                 for (std::size_t i = 0; i < codes.size(); i += 5) codes[i] = int(i % 3) - 1;
-                tamr::attach_residual(payload, 0.125f, box, tamr::encode_residual(codes, box.size, values, {}));
+                tamr::attach_residual(payload, 0.125f, box, tamr::encode_residual(codes, box.size, values, {}, 0.125f));
             }
             w.add_brick(b, payload, rank, {0.5f, 0.25f});
             continue;

@@ -26,7 +26,7 @@ constexpr std::size_t kCodedHeaderSize = 4 + 2 + 1 + 1 + 6 + 6 + 4 + 4 + 12 + 4;
 constexpr std::uint8_t kFlagHotCorner = 1, kFlagZstd = 2;
 // Coded payload flags; its residual section after the body: step 4, box begin u16 x 3, box
 // size u16 x 3, stream size 4, the stream.
-constexpr std::uint8_t kCodedFlagResidual = 1;
+constexpr std::uint8_t kCodedFlagResidual = 1, kCodedFlagResidual2 = 2;  // coded as ResidualCoding::v1 / v2
 constexpr std::size_t kResidualHeaderSize = 4 + 6 + 6 + 4;
 // magic 4, version 2, kind 1, flags 1, factor bits 1, core bits 1, core kind 1, order 1,
 // dims 12, ranks 12, factor min/max 8, core a/b 8, hot corner 4, level 4, blocks 12,
@@ -231,7 +231,8 @@ std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, co
     return out;
 }
 
-void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream) {
+void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream,
+                     ResidualCoding coding) {
     if (payload.size() < kCodedHeaderSize || std::memcmp(payload.data(), kMagic, 4) != 0 ||
         get<std::uint16_t>(payload.data() + 4) != kCodedVersion || payload[7] != 0 ||
         payload.size() != kCodedHeaderSize + get<std::uint32_t>(payload.data() + 40))
@@ -241,7 +242,7 @@ void attach_residual(std::vector<unsigned char>& payload, float step, const Resi
         if (box.size[n] == 0 || std::size_t(box.begin[n]) + box.size[n] > 65535)
             throw InvalidArgument("attach_residual: an empty box or one beyond 65535");
     if (stream.size() > 0xFFFFFFFFu) throw InvalidArgument("attach_residual: stream above 4 GiB");
-    payload[7] |= kCodedFlagResidual;
+    payload[7] |= coding == ResidualCoding::v1 ? kCodedFlagResidual : kCodedFlagResidual2;
     put(payload, step);
     for (auto b : box.begin) put(payload, static_cast<std::uint16_t>(b));
     for (auto n : box.size) put(payload, static_cast<std::uint16_t>(n));
@@ -262,7 +263,8 @@ QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::stri
     const unsigned char* p = bytes.data();
     if (p[6] != 1 && p[6] != 2) fail("unknown payload kind " + std::to_string(p[6]));
     kind = static_cast<PayloadKind>(p[6]);
-    if (p[7] & ~kCodedFlagResidual) fail("unknown payload flags " + std::to_string(p[7]));
+    if ((p[7] & ~(kCodedFlagResidual | kCodedFlagResidual2)) || p[7] == (kCodedFlagResidual | kCodedFlagResidual2))
+        fail("unknown payload flags " + std::to_string(p[7]));
     for (std::size_t n = 0; n < 3; ++n) {
         dims[n] = get<std::uint16_t>(p + 8 + 2 * n);
         ranks[n] = get<std::uint16_t>(p + 14 + 2 * n);
@@ -278,7 +280,7 @@ QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::stri
     const auto body_size = get<std::uint32_t>(p + 40);
     const std::size_t after = bytes.size() - kCodedHeaderSize;
     residual = {};
-    if (p[7] & kCodedFlagResidual) {
+    if (p[7] != 0) {
         if (after < std::size_t(body_size) + kResidualHeaderSize)
             fail("payload of " + std::to_string(bytes.size()) + " bytes is shorter than its body and residual header");
         const unsigned char* r = p + kCodedHeaderSize + body_size;
@@ -296,6 +298,7 @@ QuantizedTucker read_coded(std::span<const unsigned char> bytes, const std::stri
             fail("payload has " + std::to_string(after - body_size - kResidualHeaderSize) + " residual bytes, its header says " +
                  std::to_string(stream));
         residual.step = rstep;
+        residual.coding = p[7] == kCodedFlagResidual ? ResidualCoding::v1 : ResidualCoding::v2;
         residual.bytes = bytes.subspan(kCodedHeaderSize + body_size + kResidualHeaderSize);
     } else if (after != body_size) {
         fail("payload has " + std::to_string(after) + " body bytes, its header says " + std::to_string(body_size));

@@ -149,30 +149,84 @@ void apply_residual(std::span<const float> base, std::span<const std::int32_t> c
 
 namespace {
 
-// Contexts: the magnitude classes (0, 1, 2 and above) of the codes at x-1, y-1 and z-1 summed
-// (0..6), times whether the base snapped to the floor (those are mostly exact). Measured in
-// docs/decisions.md, "Residuals for a point-wise error bound".
-constexpr unsigned kNeighbourSums = 7, kContexts = 2 * kNeighbourSums;
+// Version 1 (container version 5): the magnitude classes (0, 1, 2 and above) of the codes at
+// x-1, y-1 and z-1 summed (0..6), times whether the base snapped to the brick's floor (those are
+// mostly exact); fixed-rate models, an equiprobable sign.
+constexpr unsigned kV1Sums = 7, kV1Contexts = 2 * kV1Sums;
 
-// Calls code = f(i, context) for every voxel of the box in order (f returns voxel i's code), the
-// contexts from the classes of the codes before it.
+// Version 2: log bins of the face neighbours' summed magnitudes × log bins of the base's height
+// above the box's lowest base, in half steps × the floor snap; the sign in the contexts of the
+// face neighbours' signs × whether |q| > 1; fast-start models. Measured in docs/decisions.md,
+// "Residual contexts".
+constexpr unsigned kV2Bins = 12, kV2Contexts = kV2Bins * kV2Bins * 2, kV2SignContexts = 27 * 2;
+
+// 0, 1, 2, 3, then two bins an octave (4-5, 6-7, 8-11, 12-15, 16-23, ...), the last one open.
+constexpr unsigned log_bin(std::uint32_t v) {
+    if (v < 4) return v;
+    const unsigned e = 31u - unsigned(__builtin_clz(v));
+    const unsigned b = 2 * e + ((v >> (e - 1)) & 1u);
+    return b < kV2Bins ? b : kV2Bins - 1;
+}
+
+// log_bin of a sum of three magnitudes of at most 255, looked up (the decoder asks once a voxel).
+constexpr auto kSumBin = [] {
+    std::array<std::uint8_t, 3 * 255 + 1> t{};
+    for (std::uint32_t v = 0; v < t.size(); ++v) t[v] = static_cast<std::uint8_t>(log_bin(v));
+    return t;
+}();
+
+// Calls code = f(i, context, sign_context) for every voxel of the box in order (f returns voxel
+// i's code), the contexts from the codes before it and the base.
 template <class F>
-void visit(const std::array<std::uint32_t, 3>& size, std::span<const float> base, const BrickFloor& floor, F&& f) {
-    const std::size_t nx = size[0], ny = size[1], nz = size[2], plane = nx * ny;
-    thread_local std::vector<std::uint8_t> classes;  // min(|code|, 2) of every voxel visited
-    classes.assign(plane * nz, 0);
+void visit(ResidualCoding coding, const std::array<std::uint32_t, 3>& size, std::span<const float> base, const BrickFloor& floor,
+           float step, F&& f) {
+    const std::size_t nx = size[0], ny = size[1], nz = size[2];
     const float snap = floor.active ? floor.value : std::numeric_limits<float>::quiet_NaN();  // NaN: never equal
+    const bool v1 = coding == ResidualCoding::v1;
+    // The part of each voxel's context that does not depend on the codes, in a pass of its own.
+    thread_local std::vector<std::uint8_t> fixed_part;
+    fixed_part.resize(base.size());
+    if (v1) {
+        for (std::size_t i = 0; i < base.size(); ++i) fixed_part[i] = base[i] == snap ? kV1Sums : 0;
+    } else {
+        const double lowest = base.empty() ? 0.0 : double(*std::min_element(base.begin(), base.end()));
+        const double half_steps = 2.0 / double(step);
+        for (std::size_t i = 0; i < base.size(); ++i) {
+            const double height = (double(base[i]) - lowest) * half_steps;
+            fixed_part[i] = static_cast<std::uint8_t>(log_bin(height < 65535.0 ? unsigned(height) : 65535u) * 2 + (base[i] == snap ? 1 : 0));
+        }
+    }
+    // Magnitudes (min(|code|, 2) for version 1, else min(|code|, 255)) and signs (-1, 0, 1) of the
+    // codes so far, in arrays with a zero plane, row and column before the box: a neighbour outside
+    // it reads 0.
+    const std::size_t px = nx + 1, pplane = px * (ny + 1);
+    thread_local std::vector<std::uint8_t> magnitude_store;
+    thread_local std::vector<std::int8_t> sign_store;
+    magnitude_store.assign(pplane * (nz + 1), 0);
+    sign_store.assign(pplane * (nz + 1), 0);
+    std::uint8_t* const magnitudes = magnitude_store.data();
+    std::int8_t* const signs = sign_store.data();
+    const std::uint8_t* const fixed = fixed_part.data();
+    const std::uint32_t cap = v1 ? 2 : 255;
     std::size_t i = 0;
     for (std::size_t z = 0; z < nz; ++z)
-        for (std::size_t y = 0; y < ny; ++y)
-            for (std::size_t x = 0; x < nx; ++x, ++i) {
-                unsigned sum = 0;
-                if (x > 0) sum += classes[i - 1];
-                if (y > 0) sum += classes[i - nx];
-                if (z > 0) sum += classes[i - plane];
-                const std::int32_t code = f(i, sum + (base[i] == snap ? kNeighbourSums : 0u));
-                classes[i] = static_cast<std::uint8_t>(code == 0 ? 0 : code == 1 || code == -1 ? 1 : 2);
+        for (std::size_t y = 0; y < ny; ++y) {
+            std::size_t at = 1 + px * (y + 1) + pplane * (z + 1);
+            for (std::size_t x = 0; x < nx; ++x, ++i, ++at) {
+                const unsigned sum = unsigned(magnitudes[at - 1]) + magnitudes[at - px] + magnitudes[at - pplane];
+                unsigned context, sign_context = 0;
+                if (v1) {
+                    context = sum + fixed[i];
+                } else {
+                    context = kSumBin[sum] * (2 * kV2Bins) + fixed[i];
+                    sign_context = unsigned(signs[at - 1] + 1) * 9 + unsigned(signs[at - px] + 1) * 3 + unsigned(signs[at - pplane] + 1);
+                }
+                const std::int32_t code = f(i, context, sign_context);
+                const std::uint32_t m = code < 0 ? 0u - std::uint32_t(code) : std::uint32_t(code);
+                magnitudes[at] = static_cast<std::uint8_t>(m < cap ? m : cap);
+                signs[at] = static_cast<std::int8_t>(code > 0 ? 1 : code < 0 ? -1 : 0);
             }
+        }
 }
 
 void check_sizes(const std::array<std::uint32_t, 3>& size, std::span<const float> base) {
@@ -182,26 +236,50 @@ void check_sizes(const std::array<std::uint32_t, 3>& size, std::span<const float
 }  // namespace
 
 std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, const std::array<std::uint32_t, 3>& size,
-                                           std::span<const float> base, const BrickFloor& floor) {
+                                           std::span<const float> base, const BrickFloor& floor, float step, ResidualCoding coding) {
     check_sizes(size, base);
     if (codes.size() != base.size()) throw InvalidArgument("residual: the codes do not fit the box");
-    std::vector<IntegerModel> models(kContexts);
     RangeEncoder encoder;
-    visit(size, base, floor, [&](std::size_t i, unsigned context) {
-        if (std::llabs(codes[i]) > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
-        encode_integer(encoder, models[context], codes[i]);
-        return codes[i];
-    });
+    if (coding == ResidualCoding::v1) {
+        std::vector<IntegerModel> models(kV1Contexts);
+        visit(coding, size, base, floor, step, [&](std::size_t i, unsigned context, unsigned) {
+            if (std::llabs(codes[i]) > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
+            encode_integer(encoder, models[context], codes[i]);
+            return codes[i];
+        });
+    } else {
+        std::vector<FastStartIntegerModel> models(kV2Contexts);
+        std::vector<FastStartBitModel> sign_models(kV2SignContexts);
+        visit(coding, size, base, floor, step, [&](std::size_t i, unsigned context, unsigned sign_context) {
+            const std::uint64_t m = std::uint64_t(std::llabs(codes[i]));
+            if (m > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
+            encode_magnitude(encoder, models[context], m);
+            if (m) encoder.encode(sign_models[sign_context + (m > 1 ? 27 : 0)], codes[i] < 0 ? 1u : 0u);
+            return codes[i];
+        });
+    }
     return encoder.finish();
 }
 
 void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
-                     const BrickFloor& floor, std::vector<std::int32_t>& codes, const std::string& what) {
+                     const BrickFloor& floor, float step, ResidualCoding coding, std::vector<std::int32_t>& codes, const std::string& what) {
     check_sizes(size, base);
     codes.assign(base.size(), 0);
-    std::vector<IntegerModel> models(kContexts);
     RangeDecoder decoder(bytes);
-    visit(size, base, floor, [&](std::size_t i, unsigned context) { return codes[i] = decode_integer(decoder, models[context], what); });
+    if (coding == ResidualCoding::v1) {
+        std::vector<IntegerModel> models(kV1Contexts);
+        visit(coding, size, base, floor, step,
+              [&](std::size_t i, unsigned context, unsigned) { return codes[i] = decode_integer(decoder, models[context], what); });
+    } else {
+        std::vector<FastStartIntegerModel> models(kV2Contexts);
+        std::vector<FastStartBitModel> sign_models(kV2SignContexts);
+        visit(coding, size, base, floor, step, [&](std::size_t i, unsigned context, unsigned sign_context) {
+            const std::uint32_t m = decode_magnitude(decoder, models[context], what);
+            if (m == 0) return codes[i] = 0;
+            const bool negative = decoder.decode(sign_models[sign_context + (m > 1 ? 27 : 0)]) != 0;
+            return codes[i] = negative ? -std::int32_t(m) : std::int32_t(m);
+        });
+    }
     if (!decoder.finished_exactly()) throw FormatError(what + ": residual stream is corrupt or longer than its codes");
 }
 
@@ -215,7 +293,7 @@ CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorV
     std::vector<float> base;
     residual_base(payload, factors, box, floor, type, base);
     const std::vector<std::int32_t> codes = residual_codes(original, base, r.step, max_error, type);
-    r.stream = encode_residual(codes, box.size, base, floor);
+    r.stream = encode_residual(codes, box.size, base, floor, r.step, ResidualCoding::v2);
     r.decoded.resize(base.size());
     apply_residual(base, codes, r.step, type, r.decoded.data());
     return r;
@@ -236,7 +314,7 @@ void apply_brick_residual(const BrickPayload& payload, std::span<const TensorVie
     thread_local std::vector<float> base, exact;
     thread_local std::vector<std::int32_t> codes;
     residual_base(payload, factors, r.box, floor, type, base);
-    decode_residual(r.bytes, r.box.size, base, floor, codes, what);
+    decode_residual(r.bytes, r.box.size, base, floor, r.step, r.coding, codes, what);
     exact.resize(base.size());
     apply_residual(base, codes, r.step, type, exact.data());
     const std::size_t nx = r.box.size[0], ny = r.box.size[1], nz = r.box.size[2];

@@ -11,7 +11,6 @@ namespace tamr {
 namespace {
 constexpr unsigned kProbabilityBits = RangeDecoder::kProbabilityBits;
 constexpr std::uint32_t kOne = RangeDecoder::kProbabilityOne;
-constexpr unsigned kAdaptShift = RangeDecoder::kAdaptShift;
 constexpr std::uint32_t kTop = RangeDecoder::kTop;
 }  // namespace
 
@@ -31,21 +30,24 @@ void RangeEncoder::shift_low() {
     low_ = (low_ & 0x00FFFFFFu) << 8;
 }
 
-void RangeEncoder::encode(BitModel& model, unsigned bit) {
+template <class Model>
+void RangeEncoder::encode_with(Model& model, unsigned bit) {
     const std::uint32_t bound = (range_ >> kProbabilityBits) * model.p;
     if (bit == 0) {
         range_ = bound;
-        model.p = static_cast<std::uint16_t>(model.p + ((kOne - model.p) >> kAdaptShift));
     } else {
         low_ += bound;
         range_ -= bound;
-        model.p = static_cast<std::uint16_t>(model.p - (model.p >> kAdaptShift));
     }
+    detail::adapt(model, bit, kOne);
     while (range_ < kTop) {
         range_ <<= 8;
         shift_low();
     }
 }
+
+void RangeEncoder::encode(BitModel& model, unsigned bit) { encode_with(model, bit); }
+void RangeEncoder::encode(FastStartBitModel& model, unsigned bit) { encode_with(model, bit); }
 
 void RangeEncoder::encode_direct(std::uint32_t value, unsigned bits) {
     assert(bits <= 16 && (value >> bits) == 0);
@@ -70,25 +72,25 @@ RangeDecoder::RangeDecoder(std::span<const unsigned char> bytes) : bytes_(bytes)
     for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next();
 }
 
-void BitCounter::encode(BitModel& model, unsigned bit) {
-    // The encoder's arithmetic: the probability of a 0 is p / 4096, adapted by 1/32 after.
+template <class Model>
+void BitCounter::encode_with(Model& model, unsigned bit) {
+    // The encoder's arithmetic: the probability of a 0 is p / 4096, adapted as the coder does.
     const double p0 = double(model.p) / double(RangeDecoder::kProbabilityOne);
     bits_[bucket_] -= std::log2(bit ? 1.0 - p0 : p0);
-    if (bit == 0)
-        model.p = static_cast<std::uint16_t>(model.p + ((RangeDecoder::kProbabilityOne - model.p) >> RangeDecoder::kAdaptShift));
-    else
-        model.p = static_cast<std::uint16_t>(model.p - (model.p >> RangeDecoder::kAdaptShift));
+    detail::adapt(model, bit, RangeDecoder::kProbabilityOne);
 }
 
-template <class Encoder>
-void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value) {
-    const std::uint64_t magnitude = static_cast<std::uint64_t>(value < 0 ? -value : value);
-    assert(magnitude < (std::uint64_t{1} << (IntegerModel::kMaxExponent + 1)));
+void BitCounter::encode(BitModel& model, unsigned bit) { encode_with(model, bit); }
+void BitCounter::encode(FastStartBitModel& model, unsigned bit) { encode_with(model, bit); }
+
+template <class Encoder, class Bit>
+void encode_magnitude(Encoder& encoder, BasicIntegerModel<Bit>& model, std::uint64_t magnitude) {
+    assert(magnitude < (std::uint64_t{1} << (BasicIntegerModel<Bit>::kMaxExponent + 1)));
     encoder.encode(model.zero, magnitude != 0);
     if (magnitude == 0) return;
     const unsigned exponent = 63u - static_cast<unsigned>(__builtin_clzll(magnitude));
     for (unsigned b = 0; b < exponent; ++b) encoder.encode(model.exponent[b], 1);
-    if (exponent < IntegerModel::kMaxExponent) encoder.encode(model.exponent[exponent], 0);
+    if (exponent < BasicIntegerModel<Bit>::kMaxExponent) encoder.encode(model.exponent[exponent], 0);
     if (exponent > 0) {
         encoder.encode(model.mantissa[exponent], (magnitude >> (exponent - 1)) & 1u);
         for (unsigned rest = exponent - 1; rest > 0;) {
@@ -97,11 +99,21 @@ void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value) {
             encoder.encode_direct(static_cast<std::uint32_t>(magnitude >> rest) & ((1u << chunk) - 1), chunk);
         }
     }
-    encoder.encode_direct(value < 0 ? 1u : 0u, 1);
+}
+
+template <class Encoder, class Bit>
+void encode_integer(Encoder& encoder, BasicIntegerModel<Bit>& model, std::int64_t value) {
+    const std::uint64_t magnitude = static_cast<std::uint64_t>(value < 0 ? -value : value);
+    encode_magnitude(encoder, model, magnitude);
+    if (magnitude != 0) encoder.encode_direct(value < 0 ? 1u : 0u, 1);
 }
 
 template void encode_integer(RangeEncoder&, IntegerModel&, std::int64_t);
 template void encode_integer(BitCounter&, IntegerModel&, std::int64_t);
+template void encode_integer(RangeEncoder&, FastStartIntegerModel&, std::int64_t);
+template void encode_integer(BitCounter&, FastStartIntegerModel&, std::int64_t);
+template void encode_magnitude(RangeEncoder&, FastStartIntegerModel&, std::uint64_t);
+template void encode_magnitude(BitCounter&, FastStartIntegerModel&, std::uint64_t);
 
 void throw_stream_ended(const std::string& what) { throw FormatError(what + ": coded stream ends early"); }
 

@@ -40,8 +40,9 @@ constexpr char kFooter[8] = {'T', 'A', 'M', 'R', 'E', 'N', 'D', '\n'};
 // brick were 2–3.5% of a 1 bit/voxel file); version 4 adds brick floors (entry flag 2, bytes 44
 // and 88, reserved before); version 5 adds coded payloads with a residual section (payload flag
 // 1: the error-bounded mode), which a reader of version 4 would refuse brick by brick, so it
-// refuses the file at once. Versions 1 to 4 still open.
-constexpr std::uint32_t kVersion = 5;
+// refuses the file at once; version 6 codes residuals in richer contexts (payload flag 2), which
+// a reader of version 5 would refuse the same way. Versions 1 to 5 still open.
+constexpr std::uint32_t kVersion = 6;
 constexpr int kIndexZstdLevel = 9;
 constexpr std::size_t kHeaderBytes = kContainerHeaderBytes;
 constexpr std::size_t kEntryBytes = 96;
@@ -527,7 +528,7 @@ std::shared_ptr<const ContainerReader> ContainerReader::open(const std::filesyst
     if (get<std::uint64_t>(map, field::header_checksum) != hash(map, field::header_checksum)) fail("header checksum mismatch: the header is corrupt");
     const auto version = get<std::uint32_t>(map, field::version);
     if (version < 1 || version > kVersion)
-        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 to 5 (a newer tamr wrote it)");
+        fail("container version " + std::to_string(version) + ", this tamr reads versions 1 to " + std::to_string(kVersion) + " (a newer tamr wrote it)");
     if (get<std::uint32_t>(map, field::header_bytes) != kHeaderBytes) fail("unexpected header size");
     if (get<std::uint64_t>(map, field::file_size) != size)
         fail("file has " + std::to_string(size) + " bytes, its header says " + std::to_string(get<std::uint64_t>(map, field::file_size)) +

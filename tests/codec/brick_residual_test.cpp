@@ -1,5 +1,6 @@
-// Residuals (brick_residual.hpp; docs/decisions.md, "Residuals for a point-wise error bound"):
-// the stream round-trips every code exactly and refuses a corrupt one, the codes hold the bound in
+// Residuals (brick_residual.hpp; docs/decisions.md, "Residuals for a point-wise error bound",
+// "Residual contexts"): the stream round-trips every code exactly in both codings and refuses a
+// corrupt one, version 2's contexts pay on correlated codes, the codes hold the bound in
 // every supported type (the type's ends included), the base is the Tucker reconstruction, and a
 // payload carries its residual section through parse and refuses a bad one.
 
@@ -19,11 +20,13 @@ namespace {
 
 using Size = std::array<std::uint32_t, 3>;
 
+constexpr ResidualCoding kCodings[] = {ResidualCoding::v1, ResidualCoding::v2};
+
 std::vector<std::int32_t> round_trip(const std::vector<std::int32_t>& codes, const Size& size, const std::vector<float>& base,
-                                     const BrickFloor& floor) {
-    const std::vector<unsigned char> bytes = encode_residual(codes, size, base, floor);
+                                     const BrickFloor& floor, ResidualCoding coding, float step = 3.f) {
+    const std::vector<unsigned char> bytes = encode_residual(codes, size, base, floor, step, coding);
     std::vector<std::int32_t> back;
-    decode_residual(bytes, size, base, floor, back, "test");
+    decode_residual(bytes, size, base, floor, step, coding, back, "test");
     return back;
 }
 
@@ -32,7 +35,7 @@ TEST(BrickResidual, TheStreamRoundTripsEveryCodeExactly) {
     const Size size{7, 5, 3};
     const std::size_t n = 7 * 5 * 3;
     std::vector<float> base(n);
-    for (float& b : base) b = float(rng() % 3);  // some at the floor's value 0
+    for (float& b : base) b = float(rng() % 3) * float(1 + rng() % 500);  // some at the floor's value 0, heights of every bin
     const BrickFloor floor{true, 0.f, 0.5f};
     std::vector<std::vector<std::int32_t>> cases;
     cases.emplace_back(n, 0);                                   // all zeros
@@ -46,16 +49,40 @@ TEST(BrickResidual, TheStreamRoundTripsEveryCodeExactly) {
     }
     cases.push_back(random);
     cases.push_back(mixed);
-    for (const auto& codes : cases) {
-        EXPECT_EQ(round_trip(codes, size, base, floor), codes);
-        EXPECT_EQ(round_trip(codes, size, base, BrickFloor{}), codes);
-    }
-    // One voxel.
-    EXPECT_EQ(round_trip({-7}, {1, 1, 1}, {2.f}, floor), std::vector<std::int32_t>{-7});
-    // Zeros cost a small fraction of a bit each.
-    const std::vector<float> flat(8000, 1.f);
-    EXPECT_LT(encode_residual(std::vector<std::int32_t>(8000, 0), {20, 20, 20}, flat, floor).size(), 8000u / 8 / 20);
-    EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n - 1), size, base, floor), InvalidArgument);
+    for (const ResidualCoding coding : kCodings)
+        for (const auto& codes : cases) {
+            EXPECT_EQ(round_trip(codes, size, base, floor, coding), codes);
+            EXPECT_EQ(round_trip(codes, size, base, BrickFloor{}, coding, 1e-3f), codes);
+            // One voxel.
+            EXPECT_EQ(round_trip({-7}, {1, 1, 1}, {2.f}, floor, coding), std::vector<std::int32_t>{-7});
+            // Zeros cost a small fraction of a bit each.
+            const std::vector<float> flat(8000, 1.f);
+            EXPECT_LT(encode_residual(std::vector<std::int32_t>(8000, 0), {20, 20, 20}, flat, floor, 1.f, coding).size(), 8000u / 8 / 20);
+            EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n - 1), size, base, floor, 1.f, coding), InvalidArgument);
+        }
+}
+
+// The codes of a Tucker part's residual are correlated in space (signs in blobs) and larger where
+// the base is high (a CT's body against its air). Version 2's contexts see both; version 1's did not.
+TEST(BrickResidual, VersionTwoContextsPayOnSpatiallyCorrelatedCodes) {
+    std::mt19937 rng(21);
+    const Size size{32, 32, 32};
+    const std::size_t n = 32 * 32 * 32;
+    std::vector<float> base(n);
+    std::vector<std::int32_t> codes(n);
+    std::normal_distribution<double> noise(0, 1);
+    for (std::size_t z = 0, i = 0; z < 32; ++z)
+        for (std::size_t y = 0; y < 32; ++y)
+            for (std::size_t x = 0; x < 32; ++x, ++i) {
+                const bool body = (x - 16.0) * (x - 16.0) + (y - 16.0) * (y - 16.0) < 150;
+                base[i] = body ? 120.f : 0.f;
+                const double blob = std::sin(0.4 * double(x)) * std::cos(0.3 * double(y) + 0.2 * double(z));  // smooth, signed
+                codes[i] = body ? std::int32_t(std::lround(1.5 * blob + 0.6 * noise(rng))) : 0;
+            }
+    const std::size_t v1 = encode_residual(codes, size, base, {}, 3.f, ResidualCoding::v1).size();
+    const std::size_t v2 = encode_residual(codes, size, base, {}, 3.f, ResidualCoding::v2).size();
+    EXPECT_LT(double(v2), 0.85 * double(v1)) << v1 << " " << v2;
+    EXPECT_EQ(round_trip(codes, size, base, {}, ResidualCoding::v2), codes);
 }
 
 TEST(BrickResidual, ACorruptOrTruncatedStreamIsRefused) {
@@ -64,23 +91,25 @@ TEST(BrickResidual, ACorruptOrTruncatedStreamIsRefused) {
     std::vector<float> base(729, 1.f);
     std::vector<std::int32_t> codes(729);
     for (auto& c : codes) c = int(rng() % 7) - 3;
-    const std::vector<unsigned char> bytes = encode_residual(codes, size, base, {});
-    std::vector<std::int32_t> back;
-    std::vector<unsigned char> shorter(bytes.begin(), bytes.end() - 1), longer = bytes;
-    longer.push_back(0x5a);
-    EXPECT_THROW(decode_residual(shorter, size, base, {}, back, "t"), FormatError);
-    EXPECT_THROW(decode_residual(longer, size, base, {}, back, "t"), FormatError);
-    EXPECT_THROW(decode_residual({}, size, base, {}, back, "t"), FormatError);
-    // A flipped byte before the coder's last few (its flush, which may not matter) either fails
-    // or decodes other codes; none reads past the bytes (the sanitizer builds check that). The
-    // container's checksum covers every byte of a payload.
-    for (std::size_t i = 0; i + 4 < bytes.size(); ++i) {
-        std::vector<unsigned char> flipped = bytes;
-        flipped[i] ^= 0x41;
-        try {
-            decode_residual(flipped, size, base, {}, back, "t");
-            EXPECT_NE(back, codes) << i;
-        } catch (const FormatError&) {
+    for (const ResidualCoding coding : kCodings) {
+        const std::vector<unsigned char> bytes = encode_residual(codes, size, base, {}, 1.f, coding);
+        std::vector<std::int32_t> back;
+        std::vector<unsigned char> shorter(bytes.begin(), bytes.end() - 1), longer = bytes;
+        longer.push_back(0x5a);
+        EXPECT_THROW(decode_residual(shorter, size, base, {}, 1.f, coding, back, "t"), FormatError);
+        EXPECT_THROW(decode_residual(longer, size, base, {}, 1.f, coding, back, "t"), FormatError);
+        EXPECT_THROW(decode_residual({}, size, base, {}, 1.f, coding, back, "t"), FormatError);
+        // A flipped byte before the coder's last few (its flush, which may not matter) either
+        // fails or decodes other codes; none reads past the bytes (the sanitizer builds check
+        // that). The container's checksum covers every byte of a payload.
+        for (std::size_t i = 0; i + 4 < bytes.size(); ++i) {
+            std::vector<unsigned char> flipped = bytes;
+            flipped[i] ^= 0x41;
+            try {
+                decode_residual(flipped, size, base, {}, 1.f, coding, back, "t");
+                EXPECT_NE(back, codes) << i;
+            } catch (const FormatError&) {
+            }
         }
     }
 }
@@ -178,10 +207,21 @@ TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
     const std::size_t plain = bytes.size();
     const std::vector<unsigned char> stream{1, 2, 3, 4, 5};
     const ResidualBox box{{2, 2, 2}, {6, 6, 5}};
+    {
+        // Version 1 (payload flag bit 0, as container version 5 wrote it) is read as such.
+        std::vector<unsigned char> v1 = bytes;
+        attach_residual(v1, 3.f, box, stream, ResidualCoding::v1);
+        EXPECT_EQ(v1[7], 1);
+        EXPECT_EQ(BrickPayload::parse(v1).residual().coding, ResidualCoding::v1);
+        v1[7] = 3;  // both codings at once
+        EXPECT_THROW(BrickPayload::parse(v1), FormatError);
+    }
     attach_residual(bytes, 3.f, box, stream);
     {
         const BrickPayload p = BrickPayload::parse(bytes);
         ASSERT_TRUE(p.has_residual());
+        EXPECT_EQ(bytes[7], 2);
+        EXPECT_EQ(p.residual().coding, ResidualCoding::v2);
         EXPECT_EQ(p.residual().step, 3.f);
         EXPECT_EQ(p.residual().box, box);
         EXPECT_EQ(std::vector<unsigned char>(p.residual().bytes.begin(), p.residual().bytes.end()), stream);

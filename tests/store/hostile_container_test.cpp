@@ -207,18 +207,18 @@ TEST(ContainerWriter, AnExistingFileIsNeverOpenedAsTheTemporaryFile) {
     EXPECT_EQ(ContainerReader::open(dir / "k.tamr")->entry(0).constant, 3.f);
 }
 
-TEST(ContainerVersions, TheIndexIsStoredCompressedAndVersionsFourToTwoStillOpen) {
-    // Version 5 (residuals; 4: brick floors) stores the index zstd-compressed as version 3 does;
-    // the same container as version 4, 3, and as version 2 with its 96-byte entries as they are (the bases
+TEST(ContainerVersions, TheIndexIsStoredCompressedAndVersionsFiveToTwoStillOpen) {
+    // Version 6 (residuals in richer contexts; 5: residuals; 4: brick floors) stores the index
+    // zstd-compressed as version 3 does; the same container as version 5, 4, 3, and as version 2 with its 96-byte entries as they are (the bases
     // after them move), opens with the same entries and voxels.
     test::TempDir dir;
     for (const auto& reader : {bricked(dir), global(dir)}) {
         test::ContainerBytes c{test::read_bytes(reader->name())};
         const auto count = reader->brick_count();
-        EXPECT_EQ(c.get<std::uint32_t>(Bytes::kVersion), 5u);
+        EXPECT_EQ(c.get<std::uint32_t>(Bytes::kVersion), 6u);
         EXPECT_LT(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes / 3) << reader->name();
         ASSERT_EQ(c.brick_count(), count);
-        for (const std::uint32_t version : {4u, 3u, 2u}) {
+        for (const std::uint32_t version : {5u, 4u, 3u, 2u}) {
             c.put(Bytes::kVersion, version);
             c.reseal();
             if (version == 2) EXPECT_EQ(c.get<std::uint64_t>(Bytes::kIndexBytes), count * Bytes::kEntryBytes);

@@ -56,18 +56,21 @@ std::vector<unsigned char> encode_core(const Tensor<float>& core, const std::arr
 std::vector<unsigned char> encode_coded(const QuantizedTucker& q, float step, const std::array<std::uint32_t, 3>& brick_dims,
                                         const BaseReference& base = {});
 
-/// A coded payload's residual (version 2, flag 1; docs/format.md, "Residual section"): its step,
-/// the box of the stored cube it covers and its entropy-coded codes (brick_residual.hpp).
+/// A coded payload's residual (payload version 2, flag bit 0 or 1; docs/format.md, "Residual
+/// section"): its step, the box of the stored cube it covers, how its codes are coded (the flag
+/// bit) and the entropy-coded codes (brick_residual.hpp).
 struct ResidualSection {
     float step = 0;
     ResidualBox box;
+    ResidualCoding coding = ResidualCoding::v2;
     std::span<const unsigned char> bytes;
 };
 /// Appends a residual section to a coded payload that has none. Throws InvalidArgument for
 /// another payload, an empty box or one beyond 65535, or a step that is not finite and positive.
 /// The box is in the decoded cube's coordinates (parse checks it against PayloadLimits::max_edge,
 /// the decoder against the cube).
-void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream);
+void attach_residual(std::vector<unsigned char>& payload, float step, const ResidualBox& box, std::span<const unsigned char> stream,
+                     ResidualCoding coding = ResidualCoding::v2);
 
 /// Where a coded payload's bytes go: its fixed header, and its entropy-coded body split by
 /// what each decision codes (CodedBits).

@@ -6,8 +6,9 @@
 // the decoded voxel base + step·q where base is the Tucker reconstruction as its sample type
 // holds it. Every decoded inner voxel then lies within the bound E of the original (integer types:
 // step 2E + 1, E = 0 is lossless; float types: step just under 2E). The codes are entropy coded with the
-// coefficients' adaptive binary coder, in contexts of the three causal neighbours' magnitudes
-// and whether the base snapped to the brick's floor.
+// coefficients' adaptive binary coder: version 2 in contexts of the causal neighbours' magnitudes,
+// the base's height in the box and whether it snapped to the brick's floor, the sign in those of
+// the neighbours' signs (the residual of a Tucker part is spatially correlated).
 //
 // The base must be the same floats in the encoder and every decoder, whatever BLAS kernel each
 // runs (tamr picks one per CPU): `residual_base` reconstructs the box in plain loops, each
@@ -40,6 +41,10 @@ struct ResidualBox {
     bool operator==(const ResidualBox&) const = default;
 };
 
+/// How a residual's codes are entropy coded (docs/format.md, "Residual section"): version 1, as
+/// container version 5 wrote them (payload flag bit 0), or version 2, what tamr writes (bit 1).
+enum class ResidualCoding : std::uint8_t { v1 = 1, v2 = 2 };
+
 /// The sample types a residual can bound: those a float holds exactly (u8, i8, u16, i16) and f32.
 bool residual_supports(DType type);
 /// The residual step for a bound of `max_error` sample units: 2E + 1 for integer types (E is
@@ -65,14 +70,16 @@ std::vector<std::int32_t> residual_codes(std::span<const float> original, std::s
 /// out[i] = base[i] + step·codes[i], clamped to the type's range (integer types; exact there).
 void apply_residual(std::span<const float> base, std::span<const std::int32_t> codes, float step, DType type, float* out);
 
-/// The entropy-coded stream of the codes of a box of `size` (contexts from `base` and `floor`,
-/// which the decoder has before it decodes).
+/// The entropy-coded stream of the codes of a box of `size` (contexts from `base`, `floor` and
+/// the residual `step`, which the decoder has before it decodes).
 std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, const std::array<std::uint32_t, 3>& size,
-                                           std::span<const float> base, const BrickFloor& floor);
+                                           std::span<const float> base, const BrickFloor& floor, float step,
+                                           ResidualCoding coding = ResidualCoding::v2);
 /// Decodes what encode_residual wrote. Throws FormatError naming `what` when the stream is
 /// corrupt, truncated or longer than its codes.
 void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
-                     const BrickFloor& floor, std::vector<std::int32_t>& codes, const std::string& what);
+                     const BrickFloor& floor, float step, ResidualCoding coding, std::vector<std::int32_t>& codes,
+                     const std::string& what);
 
 /// For an encoder: the residual of one brick's box against `original` (box order): the step
 /// (residual_step at the box's largest magnitude), the entropy-coded stream to attach

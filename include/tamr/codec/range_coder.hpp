@@ -18,16 +18,48 @@ struct BitModel {
     std::uint16_t p = 2048;
 };
 
+/// A BitModel that adapts fast while it is young: by 1/4 of the distance for its first 6
+/// decisions, then 1/8, 1/16 and from the 18th on BitModel's 1/32 (docs/decisions.md, "Residual
+/// contexts"). For contexts that see few decisions per stream, where the fixed rate is slow to
+/// leave the first guess.
+struct FastStartBitModel {
+    std::uint16_t p = 2048;
+    std::uint8_t seen = 0;  ///< decisions coded, up to 18
+};
+
+namespace detail {
+inline unsigned adapt_shift(const BitModel&) { return 5; }  // RangeDecoder::kAdaptShift
+inline unsigned adapt_shift(const FastStartBitModel& m) {
+    constexpr std::uint8_t kShifts[19] = {2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 4, 4, 4, 4, 4, 4, 5};  // 2 + seen / 6
+    return kShifts[m.seen];
+}
+inline void note_decision(BitModel&) {}
+inline void note_decision(FastStartBitModel& m) { m.seen = static_cast<std::uint8_t>(m.seen + (m.seen < 18 ? 1 : 0)); }
+/// Moves `model` toward the bit it just coded: the same arithmetic in every encoder and decoder.
+template <class Model>
+void adapt(Model& model, unsigned bit, std::uint32_t one) {
+    const unsigned shift = adapt_shift(model);
+    if (bit == 0)
+        model.p = static_cast<std::uint16_t>(model.p + ((one - model.p) >> shift));
+    else
+        model.p = static_cast<std::uint16_t>(model.p - (model.p >> shift));
+    note_decision(model);
+}
+}  // namespace detail
+
 class RangeEncoder {
 public:
     /// Codes `bit` (0 or 1) with the probability of `model`, then adapts it.
     void encode(BitModel& model, unsigned bit);
+    void encode(FastStartBitModel& model, unsigned bit);
     /// Codes the low `bits` bits of `value` (at most 16) as one equiprobable symbol.
     void encode_direct(std::uint32_t value, unsigned bits);
     /// Flushes and hands over the bytes; the encoder is empty afterwards.
     std::vector<unsigned char> finish();
 
 private:
+    template <class Model>
+    void encode_with(Model& model, unsigned bit);
     void shift_low();
     std::uint64_t low_ = 0;
     std::uint32_t range_ = 0xFFFFFFFFu;
@@ -44,10 +76,13 @@ public:
     static constexpr std::size_t kBuckets = 4;
     void into(std::size_t bucket) { bucket_ = bucket < kBuckets ? bucket : kBuckets - 1; }
     void encode(BitModel& model, unsigned bit);
+    void encode(FastStartBitModel& model, unsigned bit);
     void encode_direct(std::uint32_t, unsigned bits) { bits_[bucket_] += double(bits); }
     const std::array<double, kBuckets>& bits() const { return bits_; }
 
 private:
+    template <class Model>
+    void encode_with(Model& model, unsigned bit);
     std::array<double, kBuckets> bits_{};
     std::size_t bucket_ = 0;
 };
@@ -58,19 +93,19 @@ class RangeDecoder {
 public:
     explicit RangeDecoder(std::span<const unsigned char> bytes);
     /// Inline: the decoders' inner loop runs one of these per coded bit.
-    unsigned decode(BitModel& model) {
+    template <class Model>
+    unsigned decode(Model& model) {
         const std::uint32_t bound = (range_ >> kProbabilityBits) * model.p;
         unsigned bit;
         if (code_ < bound) {
             range_ = bound;
-            model.p = static_cast<std::uint16_t>(model.p + ((kProbabilityOne - model.p) >> kAdaptShift));
             bit = 0;
         } else {
             code_ -= bound;
             range_ -= bound;
-            model.p = static_cast<std::uint16_t>(model.p - (model.p >> kAdaptShift));
             bit = 1;
         }
+        detail::adapt(model, bit, kProbabilityOne);
         normalize();
         return bit;
     }
@@ -126,17 +161,24 @@ private:
 /// unary (Elias-gamma style) and the first bit below the leading one; the other mantissa bits
 /// go as equiprobable symbols of at most 16 bits (most significant chunk first), the sign as one
 /// equiprobable bit.
-struct IntegerModel {
+template <class Bit>
+struct BasicIntegerModel {
     static constexpr unsigned kMaxExponent = 30;  ///< magnitudes below 2^31
-    BitModel zero;
-    std::array<BitModel, kMaxExponent + 1> exponent;
-    std::array<BitModel, kMaxExponent + 1> mantissa;
+    Bit zero;
+    std::array<Bit, kMaxExponent + 1> exponent;
+    std::array<Bit, kMaxExponent + 1> mantissa;
 };
+using IntegerModel = BasicIntegerModel<BitModel>;
+/// The integer models of contexts that see few numbers per stream (residual codes).
+using FastStartIntegerModel = BasicIntegerModel<FastStartBitModel>;
 
 /// Codes a signed integer with |v| < 2^31 in `model` (Encoder: RangeEncoder, or BitCounter
 /// to count what it would cost).
-template <class Encoder>
-void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value);
+template <class Encoder, class Bit>
+void encode_integer(Encoder& encoder, BasicIntegerModel<Bit>& model, std::int64_t value);
+/// encode_integer without the sign: a magnitude below 2^31.
+template <class Encoder, class Bit>
+void encode_magnitude(Encoder& encoder, BasicIntegerModel<Bit>& model, std::uint64_t magnitude);
 
 /// Throws FormatError "<what>: coded stream ends early" (out of line: keeps decode_integer small).
 [[noreturn]] void throw_stream_ended(const std::string& what);
@@ -144,13 +186,15 @@ void encode_integer(Encoder& encoder, IntegerModel& model, std::int64_t value);
 /// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
 /// one: a first byte other than the encoder's 0). No stream, however corrupt, loops longer
 /// than kMaxExponent steps.
-inline std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, const std::string& what) {
+/// Decodes what encode_magnitude wrote; throws as decode_integer.
+template <class Bit>
+std::uint32_t decode_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
     if (decoder.decode(model.zero) == 0) return 0;
     unsigned exponent = 0;
     // The unary exponent stops at kMaxExponent, so no stream, however corrupt, loops longer.
     while (exponent < IntegerModel::kMaxExponent && decoder.decode(model.exponent[exponent])) ++exponent;
     if (decoder.overran()) throw_stream_ended(what);
-    std::uint64_t magnitude = 1;
+    std::uint32_t magnitude = 1;
     if (exponent > 0) {
         magnitude = (magnitude << 1) | decoder.decode(model.mantissa[exponent]);
         for (unsigned rest = exponent - 1; rest > 0;) {
@@ -159,6 +203,16 @@ inline std::int32_t decode_integer(RangeDecoder& decoder, IntegerModel& model, c
             magnitude = (magnitude << chunk) | decoder.decode_direct(chunk);
         }
     }
+    return magnitude;
+}
+
+/// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
+/// one: a first byte other than the encoder's 0). No stream, however corrupt, loops longer
+/// than kMaxExponent steps.
+template <class Bit>
+std::int32_t decode_integer(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
+    const std::uint32_t magnitude = decode_magnitude(decoder, model, what);
+    if (magnitude == 0) return 0;
     const bool negative = decoder.decode_direct_bit() != 0;
     const auto m = static_cast<std::int64_t>(magnitude);
     return static_cast<std::int32_t>(negative ? -m : m);
