@@ -305,6 +305,11 @@ void check_max_error(double max_error, bool coded, DType type) {
     (void)residual_step(max_error, type);  // NaN, a bound or a type it cannot hold
 }
 
+bool residual_applies(const BrickPayload& payload, std::size_t rank) {
+    const auto& r = payload.ranks();
+    return payload.has_residual() && (rank == 0 || rank >= *std::max_element(r.begin(), r.end()));
+}
+
 void apply_brick_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const BrickFloor& floor,
                           DType type, float* cube, std::size_t edge, const std::string& what) {
     if (!payload.has_residual()) return;

@@ -54,11 +54,6 @@ void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size
     to.model1(decoder, payload, std::min<std::size_t>(rank, *std::max_element(ranks.begin(), ranks.end())), e.floor);
 }
 
-// Whether rank k (0: the stored rank) is the payload's full rank, where its residual applies.
-bool full_rank(const BrickPayload& p, std::size_t k) {
-    return k == 0 || k >= *std::max_element(p.ranks().begin(), p.ranks().end());
-}
-
 // Float voxels: at full rank with the payload's residual (brick_residual.hpp), which makes the
 // inner voxels those the encoder bounded.
 struct ToFloat {
@@ -80,26 +75,40 @@ struct ToFloat {
         residual(p, k, f, floor);
     }
     void residual(const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>> f, const BrickFloor& floor) {
-        if (p.has_residual() && full_rank(p, k))
+        if (residual_applies(p, k))
             apply_brick_residual(p, f, floor, reader.header().dtype, out, edge(), reader.name() + " brick " + std::to_string(node));
     }
 };
 
+// 16-bit codes over the volume's range (a renderer's atlas). A brick whose residual applies goes
+// through float voxels with it (as ToFloat), so the atlas shows what extraction writes; the others
+// convert as they are reconstructed.
 struct ToU16 {
     std::uint16_t* out;
-    std::size_t voxels;
+    const ContainerReader& reader;
+    std::uint64_t node;
     float lo, scale;
+    std::size_t voxels() const { return ToFloat{nullptr, reader, node}.voxels(); }
     void constant(float v) {
         std::uint16_t code;
         to_u16(&v, 1, lo, scale, &code);
-        std::fill(out, out + voxels, code);
+        std::fill(out, out + voxels(), code);
     }
     void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
-        d.decode_u16(p, k, lo, scale, out, floor);
+        if (!residual_applies(p, k)) return d.decode_u16(p, k, lo, scale, out, floor);
+        ToFloat{scratch(), reader, node}.model1(d, p, k, floor);
+        to_u16(scratch(), voxels(), lo, scale, out);
     }
     void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
                 const BrickFloor& floor) {
-        d.decode_u16(p, k, f, lo, scale, out, floor);
+        if (!residual_applies(p, k)) return d.decode_u16(p, k, f, lo, scale, out, floor);
+        ToFloat{scratch(), reader, node}.model2(d, p, k, f, floor);
+        to_u16(scratch(), voxels(), lo, scale, out);
+    }
+    float* scratch() const {
+        thread_local std::vector<float> cube;
+        cube.resize(voxels());
+        return cube.data();
     }
 };
 
@@ -148,7 +157,7 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
     const float scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
     ScopedBlasThreads single(1);
     default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
-        decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, voxels, float(lo), scale});
+        decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, reader, nodes[i], float(lo), scale});
     });
 }
 

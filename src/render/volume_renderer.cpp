@@ -13,6 +13,7 @@
 #include <unordered_set>
 
 #include "raycast_pass.hpp"
+#include "tamr/codec/brick_residual.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/core/timer.hpp"
@@ -66,10 +67,10 @@ struct Loaded {
     std::exception_ptr error;
     bool constant = false;
     float value = 0;                        // a constant brick's value
-    std::optional<BrickPayload> payload;    // GPU path
-    std::vector<std::uint16_t> voxels;      // CPU path
-    std::uint16_t min = 0, max = 0;         // CPU path: the decoded range
-    double decode_ms = 0;                   // CPU path: this brick's decode
+    std::optional<BrickPayload> payload;    // GPU path (without a residual that applies)
+    std::vector<std::uint16_t> voxels;      // CPU path, and bricks with a residual on the GPU path
+    std::uint16_t min = 0, max = 0;         // with voxels: the decoded range
+    double decode_ms = 0;                   // with voxels: this brick's decode
 };
 
 // Aprons from the neighbours (docs/decisions.md, "Stitched aprons"). A slot holds its brick with
@@ -138,7 +139,10 @@ struct VolumeRenderer::Impl {
             limits.shells = out.job.rank;
             out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node), limits));
             check_payload_fits_entry(*reader, out.job.node, *out.payload);
-            return;
+            // A residual (the error-bounded mode) is decoded voxel by voxel on the CPU: the GPU
+            // reconstructs the Tucker part alone, so such a brick's voxels are uploaded instead.
+            if (!residual_applies(*out.payload, out.job.rank)) return;
+            out.payload.reset();
         }
         const std::size_t s = reader->octree().brick_size();
         out.voxels.resize(s * s * s);
@@ -307,7 +311,7 @@ unsigned VolumeRenderer::render_to_texture(const RenderSettings& settings, const
         if (l.constant) {
             m.atlas->fill(*slot, to_code(l.value, range));
             m.slot_min[*slot] = m.slot_max[*slot] = m.own_min[*slot] = m.own_max[*slot] = to_code(l.value, range);
-        } else if (m.gpu) {
+        } else if (l.payload) {
             try {
                 m.gpu->add(l.job.node, *l.payload, l.job.rank, *slot);
             } catch (...) {

@@ -77,12 +77,13 @@ std::unique_ptr<Container> model1(const std::string& scheme, bool lossless = fal
 }
 
 // A coded (rate–distortion) model-1 container of the blobs, 16^3 bricks.
-std::unique_ptr<Container> coded_model1(double step, const std::string& name) {
+std::unique_ptr<Container> coded_model1(double step, const std::string& name, double max_error = -1) {
     auto c = std::make_unique<Container>();
     BrickedBuildOptions b;
     b.inner = 12;
     b.border = 2;
     b.step.step = step;
+    b.max_error = max_error;
     c->reader = test::build_container(c->dir, blobs_volume(Shape{40, 36, 30}, 3), b, name);
     return c;
 }
@@ -392,6 +393,44 @@ TEST(VolumeRenderer, StitchedApronsMakeCodedBricksSeamless) {
             EXPECT_LT(d.mean, 0.02) << render_mode_name(mode) << " path " << int(path);
             EXPECT_LE(d.worst, 2.0) << render_mode_name(mode) << " path " << int(path);
         }
+    }
+}
+
+// The error-bounded mode's residuals are decoded voxel by voxel on the CPU; the GPU reconstructs
+// the Tucker part alone. So on the GPU path a bounded brick at full rank is uploaded as voxels,
+// and both paths show level 0 as extraction writes it (residuals applied), not the far coarser
+// Tucker part its core step gives.
+TEST(VolumeRenderer, BoundedBricksShowTheirResidualOnBothPaths) {
+    REQUIRE_GL();
+    const auto bounded = coded_model1(0.08, "bounded.tamr", 0.002);
+    const ContainerReader& r = *bounded->reader;
+    LodOptions lod;
+    lod.by = LodOptions::By::level;
+    lod.level = 0;
+    const auto ray_cast = [&](const ContainerReader& from, const RenderSettings& s) {
+        Tensor<float> v = extract_region(from, ExtractRequest{0, 0, {}});
+        const auto& range = r.header().range;
+        for (std::size_t i = 0; i < v.numel(); ++i) v.data()[i] = std::clamp(float((v.data()[i] - range.min) / (range.max - range.min)), 0.f, 1.f);
+        GlRaycaster gl(*test::gl_context());
+        gl.upload(v.view(), r.header().spacing);
+        return gl.render(s);
+    };
+    RenderSettings s = view();
+    s.mode = RenderMode::mip;
+    const Image want = ray_cast(r, s);
+    EXPECT_GT(want.coverage(), 0.2);
+    // What the Tucker part alone shows (the same step without a bound) is visibly another image.
+    const auto tucker = coded_model1(0.08, "tucker.tamr");
+    EXPECT_GT(difference(ray_cast(*tucker->reader, s), want).mean, 0.2);
+    for (const UploadPath path : {UploadPath::cpu, UploadPath::gpu}) {
+        VolumeRendererOptions o;
+        o.upload = path;
+        VolumeRenderer renderer(*test::gl_context(), bounded->reader, o);
+        const Image got = renderer.render(s, lod);
+        EXPECT_TRUE(renderer.stats().converged);
+        const auto d = difference(got, want);
+        EXPECT_LT(d.mean, 0.02) << "path " << int(path);
+        EXPECT_LE(d.worst, 2.0) << "path " << int(path);
     }
 }
 

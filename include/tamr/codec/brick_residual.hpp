@@ -14,9 +14,10 @@
 // runs (tamr picks one per CPU): `residual_base` reconstructs the box in plain loops, each
 // output summed in index order (this file is built without fused multiply-add contraction), so
 // a rounding to the sample type never falls differently (the factor steps it uses come from a
-// table, not libm: factor_step). Only full-rank decoding to float applies a residual
-// (extraction, decode_brick(s), Container::read, the Python module, the CPU renderer); the
-// 16-bit atlas path and the GPU reconstruction show the Tucker part alone.
+// table, not libm: factor_step). Only full-rank decoding applies a residual (residual_applies):
+// extraction, decode_brick(s) to float and to the renderer's 16-bit codes, Container::read, the
+// Python module, the CPU renderer. The GPU reconstruction computes the Tucker part alone, so the
+// GL renderer's loader uploads a bounded brick at full rank as CPU-decoded voxels.
 
 #include <array>
 #include <cstddef>
@@ -95,6 +96,10 @@ CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorV
 /// A builder's check of its bound before any work: none (< 0), or a rate–distortion build
 /// (`coded`) of a type and bound residual_step accepts. Throws InvalidArgument.
 void check_max_error(double max_error, bool coded, DType type);
+
+/// Whether a decode of `payload` at `rank` (0: the stored rank) applies its residual: it has one
+/// and the rank is its full rank.
+bool residual_applies(const BrickPayload& payload, std::size_t rank);
 
 /// For a decoder: replaces the residual box of a decoded cube (`edge`³ voxels, x fastest) by
 /// base + step·code. Nothing when the payload has no residual. Throws FormatError naming `what`.

@@ -6,7 +6,8 @@
 //     decoded to 16 bits) without the frame waiting for them;
 //  3. within a per-frame budget, finished bricks enter the GPU brick cache (brick_atlas.hpp):
 //     reconstructed on the GPU from their quantized coefficients (gpu_reconstruct.hpp), or
-//     written as decoded on the CPU (the comparison path);
+//     written as decoded on the CPU (the comparison path, and on the GPU path every brick whose
+//     residual applies: the error-bounded mode's voxel-by-voxel codes are decoded on the CPU);
 //  4. the page table maps every cell of the finest brick grid to the atlas slot and level of
 //     the brick that covers it — the wanted one when resident, else its nearest resident
 //     ancestor, so the image refines as bricks stream in;
