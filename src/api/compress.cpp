@@ -297,7 +297,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
 // A --bpv target tries the error-bounded family where the plain build's level-0 RMSE is at most
 // this many sample units, with at most kBoundedTrials builds for its step walk.
 constexpr double kBoundedTryRmse = 3;
-constexpr std::size_t kBoundedTrials = 5;
+constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
 
 // The error-bounded mode's Tucker step: the file's size against log(step) has one valley (a fine
 // step codes noise into the core, a coarse one leaves structure to the residual). From `start`,
@@ -335,9 +335,9 @@ double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
 // largest E that could beat the plain build's RMSE (bounded files' RMSE has been 0.089-0.13 ·
 // (2E + 1) on the LIDC and the embryo, so E_max = max(0, (rmse / 0.08 - 1) / 2): E = 0,
 // lossless, beats any plain build that is not), then E is bisected at that step for the smallest
-// that fits the budget, and the next smaller bound is tried at two finer steps (its smallest
-// file lies at a finer step). At most kBoundedTrials + ceil(log2(E_max + 1)) + 2 builds; none
-// where the plain RMSE is above kBoundedTryRmse or 0.
+// that fits the budget, and the step of the next smaller bound is walked from there (its
+// smallest file may lie at another step). At most kBoundedTrials + ceil(log2(E_max + 1)) +
+// kBoundedNextTrials builds; none where the plain RMSE is above kBoundedTryRmse or 0.
 template <class Trial>
 void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial&& trial) {
     if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
@@ -357,8 +357,9 @@ void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial
         if (fits(mid, step)) hi = mid;
         else lo = mid + 1;
     }
-    for (const double finer : {std::sqrt(0.5), 0.5})
-        if (hi == 0 || fits(hi - 1, step * finer)) break;
+    // The next bound down at its own best step nearby (on the LIDC at 0.5 bits/voxel, E = 5
+    // fits at twice the step E = 15's walk found, not at that step or finer ones).
+    if (hi > 0) walk_bounded_step(step, kBoundedNextTrials, [&](double at) { return bits(hi - 1, at); });
 }
 
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
