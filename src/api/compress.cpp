@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "tamr/codec/brick_residual.hpp"
+#include "tamr/codec/step_search.hpp"
 #include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/core/temporary_file.hpp"
@@ -298,35 +299,6 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
 // this many sample units, with at most kBoundedTrials builds for its step walk.
 constexpr double kBoundedTryRmse = 3;
 constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
-
-// The error-bounded mode's Tucker step: the file's size against log(step) has one valley (a fine
-// step codes noise into the core, a coarse one leaves structure to the residual). From `start`,
-// walk by factors of 2 while the file shrinks (the other way if the first step up does not),
-// then try the geometric midpoints beside the best; `trial(step)` builds and returns the file's
-// size (bytes or bits). At most `budget` builds; returns the step of the smallest file (docs/decisions.md,
-// "Residuals for a point-wise error bound").
-template <class Trial>
-double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
-    std::size_t builds = 1;
-    double best = start;
-    auto smallest = trial(start);
-    const auto attempt = [&](double step) {
-        ++builds;
-        const auto bytes = trial(step);
-        if (bytes >= smallest) return false;
-        smallest = bytes, best = step;
-        return true;
-    };
-    for (const double factor : {2.0, 0.5}) {
-        bool moved = false;
-        while (builds < budget && attempt(best * factor)) moved = true;
-        if (moved) break;  // the other direction is uphill
-    }
-    const double centre = best;
-    for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)})
-        if (builds < budget) attempt(centre * factor);
-    return best;
-}
 
 // A bits/voxel target on an integer volume decoded to within a few sample units: the
 // error-bounded family may hold more in the same bits (the noise coded voxel by voxel;

@@ -161,5 +161,29 @@ TEST(StepSearch, TargetsThatAreNotFiniteOrNotPositiveAreRejected) {
     EXPECT_NO_THROW(StepSearch({RateTarget::Kind::rmse, 1}, 0));
 }
 
+// The error-bounded mode's step walk: a size with two valleys in log(step) and a hump where
+// the walk starts (as the vorticity's at 3% of its range) is walked into the deeper valley on
+// either side, within its budget.
+TEST(BoundedStepWalk, FindsTheDeeperOfTwoValleysFromTheHumpWithinItsBudget) {
+    for (const double deep : {-5.0, 5.0}) {  // log2 of the deeper valley's step, either side of the start at 1
+        const auto size = [&](double step) {
+            const double x = std::log2(step);
+            return std::min(1.0 + 0.05 * (x - deep) * (x - deep), 1.2 + 0.05 * (x + deep) * (x + deep));
+        };
+        std::vector<double> built;
+        const double best = walk_bounded_step(1.0, 8, [&](double step) {
+            built.push_back(step);
+            return size(step);
+        });
+        EXPECT_LE(built.size(), 8u);
+        EXPECT_NEAR(std::log2(best), deep, 0.51) << deep;
+        for (const double s : built) EXPECT_LE(size(best), size(s)) << "the smallest file built is the one returned";
+    }
+    // One build of budget: the start, nothing else.
+    std::size_t builds = 0;
+    EXPECT_EQ(walk_bounded_step(3.0, 1, [&](double) { return ++builds; }), 3.0);
+    EXPECT_EQ(builds, 1u);
+}
+
 }  // namespace
 }  // namespace tamr

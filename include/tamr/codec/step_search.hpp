@@ -61,4 +61,36 @@ private:
     std::vector<StepTrial> trials_;
 };
 
+/// The error-bounded mode's Tucker step: a fine step codes noise into the core, a coarse one
+/// leaves structure to the residual, and the file's size against log(step) can have two valleys
+/// with a hump between them (the vorticity at a bound of 3% of its range: the Tucker part
+/// carrying the volume at 5e-5, the residual alone from 3e-3, 0.56 bits/voxel at 4e-4 between).
+/// So from `start` it brackets by factors of 4 both ways, walks on by 4 toward the better side,
+/// then tries 2 and 1/2 beside the best, then the geometric midpoints; `trial(step)` builds and
+/// returns the file's size (bytes or bits). At most `budget` builds; returns the step of the
+/// smallest file (docs/decisions.md, "Residuals for a point-wise error bound").
+template <class Trial>
+double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
+    std::size_t builds = 0;
+    double best = start;
+    decltype(trial(start)) smallest{};
+    const auto attempt = [&](double step) {
+        if (builds >= budget) return false;
+        const auto size = trial(step);
+        if (builds++ > 0 && size >= smallest) return false;
+        smallest = size, best = step;
+        return true;
+    };
+    attempt(start);
+    const bool up = attempt(start * 4), down = attempt(start / 4);
+    if (up || down)
+        while (attempt(best * (best > start ? 4.0 : 0.25))) {
+        }
+    const double centre = best;
+    for (const double factor : {2.0, 0.5}) attempt(centre * factor);
+    const double refined = best;
+    for (const double factor : {std::sqrt(2.0), std::sqrt(0.5)}) attempt(refined * factor);
+    return best;
+}
+
 }  // namespace tamr
