@@ -243,6 +243,17 @@ struct CodedBuild {
     std::uint64_t file_bytes = 0;
 };
 
+// The error-bounded mode's cap on the coarser levels' step (BrickedBuildOptions::coarse_step_cap),
+// in residual steps: level 0 may be coded at a step where its Tucker part is nothing (the
+// residual then codes it: the LIDC lossless 10% smaller so), but the coarser levels have no
+// residual and must still show the volume (docs/decisions.md, "Residuals for a point-wise error
+// bound").
+constexpr double kBoundedCoarseSteps = 16;
+
+double bounded_coarse_step(double max_error, const VolumeSource& source) {
+    return kBoundedCoarseSteps * double(residual_step(max_error, source.info().dtype));
+}
+
 // `first`: the first build of a search, which says whether it is tiled.
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
                        const std::string& label, bool first) {
@@ -265,14 +276,14 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.bases.weighted = o.weighted_blocks;
         model2.step = {step, o.factor_scale, o.deadzone, o.rdo};
         model2.level_step_growth = o.level_growth;
-        if (!std::isnan(o.max_error)) model2.max_error = o.max_error;
+        if (!std::isnan(o.max_error)) model2.max_error = o.max_error, model2.coarse_step_cap = bounded_coarse_step(o.max_error, *source);
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
         bricked.inner = (o.brick ? o.brick : kCodedBrickEdge) - 2 * bricked.border;
         bricked.step = {step, o.factor_scale, o.deadzone, o.rdo};
         bricked.level_step_growth = o.level_growth;
-        if (!std::isnan(o.max_error)) bricked.max_error = o.max_error;
+        if (!std::isnan(o.max_error)) bricked.max_error = o.max_error, bricked.coarse_step_cap = bounded_coarse_step(o.max_error, *source);
         bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);
     }
     CodedBuild out;

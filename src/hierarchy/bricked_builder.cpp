@@ -347,6 +347,7 @@ private:
         mean = float(sum / n);
         for (float v : block.values()) squares += (double(v) - mean) * (double(v) - mean);
         StepQuantization quantization = options_.step;
+        if (id.level > 0 && options_.coarse_step_cap > 0) quantization.step = std::min(quantization.step, options_.coarse_step_cap);
         quantization.step *= std::pow(options_.level_step_growth, double(id.level));
         quantization = for_samples(quantization, source_.info().dtype);
         const double step = quantization.step;
@@ -621,6 +622,8 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
     if (coded) check_step_quantization(o.step);
     if (coded && !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
         throw InvalidArgument("level step growth " + std::to_string(o.level_step_growth) + " outside [1, 16]");
+    if (!(o.coarse_step_cap >= 0) || !std::isfinite(o.coarse_step_cap))
+        throw InvalidArgument("coarse step cap " + std::to_string(o.coarse_step_cap) + " is neither 0 (none) nor finite and positive");
     if (!coded && (o.rank < 1 || o.rank > octree.brick_size()))
         throw InvalidArgument("rank " + std::to_string(o.rank) + " outside [1, " + std::to_string(octree.brick_size()) +
                               "] (the brick size)");

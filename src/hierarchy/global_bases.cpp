@@ -216,7 +216,7 @@ void GlobalBases::quantize(const Octree& octree) {
     make_decode_factors(octree);
 }
 
-void GlobalBases::quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale) {
+void GlobalBases::quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale, double coarse_cap) {
     if (!inner_rows_) throw Error("global bases: coded bases need inner-row bases");
     if (!(step > 0) || !std::isfinite(step) || !(level_growth >= 1) || !(factor_scale > 0))
         throw InvalidArgument("global bases: coded bases need a finite step > 0");
@@ -227,8 +227,9 @@ void GlobalBases::quantize_coded(const Octree& octree, double step, double level
             for (RowBlock& b : mode) {
                 const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
                 if (b.weights.size() != cols) throw Error("global bases: coded bases need the weights of their build");
+                const double at = level > 0 && coarse_cap > 0 ? std::min(step, coarse_cap) : step;
                 const double level_step =
-                    kCodedStepScale * factor_scale * step * std::pow(level_growth, double(level)) * std::ldexp(1.0, int(level));
+                    kCodedStepScale * factor_scale * at * std::pow(level_growth, double(level)) * std::ldexp(1.0, int(level));
                 b.steps.assign(cols, 0);
                 b.codes.assign(rows * cols, 0);
                 for (std::size_t j = 0; j < cols; ++j) {

@@ -88,6 +88,8 @@ public:
         if (std::isnan(o.step.step) || o.step.step < 0 || !std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
             throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor finite and positive");
         if (o.step.step > 0) check_step_quantization(o.step);
+        if (!(o.coarse_step_cap >= 0) || !std::isfinite(o.coarse_step_cap))
+            throw InvalidArgument("coarse step cap " + std::to_string(o.coarse_step_cap) + " is neither 0 (none) nor finite and positive");
         if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");
         for (std::size_t i = 0; i < o.lod_ranks.size(); ++i) {
             if (o.lod_ranks[i] < 1 || o.lod_ranks[i] > o.rank)
@@ -363,7 +365,8 @@ private:
         GlobalBases bases = GlobalBases::build(octree_, hooi.factors, hooi.energies, o);
         // The rate–distortion mode codes the bases at a step per column: quantized before any
         // core is projected onto them, so cores and LOD errors are those of the bases decoded.
-        if (options_.step.step > 0) bases.quantize_coded(octree_, options_.step.step, options_.level_step_growth, options_.step.factor_scale);
+        if (options_.step.step > 0) bases.quantize_coded(octree_, options_.step.step, options_.level_step_growth, options_.step.factor_scale,
+                                                          options_.coarse_step_cap);
         return bases;
     }
 
@@ -863,6 +866,7 @@ private:
         float value = *mn;
         const bool coded = options_.step.step > 0;
         StepQuantization quantization = options_.step;
+        if (level > 0 && options_.coarse_step_cap > 0) quantization.step = std::min(quantization.step, options_.coarse_step_cap);
         quantization.step *= std::pow(options_.level_step_growth, double(level));
         quantization = for_samples(quantization, source_.info().dtype);
         // The rate–distortion mode projects the decomposed (inner) rows only, on bases

@@ -179,6 +179,14 @@ TEST(BoundedStepWalk, FindsTheDeeperOfTwoValleysFromTheHumpWithinItsBudget) {
         EXPECT_NEAR(std::log2(best), deep, 0.51) << deep;
         for (const double s : built) EXPECT_LE(size(best), size(s)) << "the smallest file built is the one returned";
     }
+    // A plateau far above the start (the Tucker part gone, the residual alone) that beats the
+    // valley near it is found, from beyond the hump between them.
+    const auto plateau = [](double step) {
+        const double x = std::log2(step);
+        return x > 10 ? 1.0 : std::min(1.1 + 0.01 * (x - 2) * (x - 2), 1.3);
+    };
+    const double far = walk_bounded_step(1.0, 8, plateau);
+    EXPECT_EQ(plateau(far), 1.0) << far;
     // One build of budget: the start, nothing else.
     std::size_t builds = 0;
     EXPECT_EQ(walk_bounded_step(3.0, 1, [&](double) { return ++builds; }), 3.0);

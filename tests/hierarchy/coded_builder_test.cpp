@@ -503,6 +503,63 @@ TEST(CodedBuilder, ResidualsHoldTheBoundAtFullRankInEveryTypeAndBothModels) {
     EXPECT_THROW(build_global(*source, writer, global), InvalidArgument);
 }
 
+// At a step so coarse that level 0's Tucker part is nothing (the residual codes it; the smallest
+// bounded file may lie there), the coarser levels, which have no residual, keep the capped step
+// (coarse_step_cap) and still show the volume; without the cap every brick there is constant.
+TEST(CodedBuilder, TheCoarseStepCapKeepsTheCoarserLevelsOfAResidualOnlyLevelZero) {
+    test::TempDir dir;
+    std::mt19937 rng(4);
+    std::normal_distribution<float> noise(0.f, 2.f);
+    Tensor<float> volume = source_volume();
+    for (float& v : volume.values()) v = std::clamp(20.f + 200.f * v + noise(rng), 0.f, 255.f);
+    write_raw(dir / "u8.raw", volume.view(), DType::u8);
+    OpenOptions open;
+    open.dims = Dims3{volume.dim(0), volume.dim(1), volume.dim(2)};
+    open.dtype = DType::u8;
+    auto source = open_volume((dir / "u8.raw").string(), open);
+    for (const bool global : {false, true}) {
+        double level1_rmse[2] = {0, 0};
+        for (const double cap : {0.0, 8.0}) {
+            BrickedBuildOptions model1;
+            model1.inner = 12;
+            model1.border = 2;
+            GlobalBuildOptions model2;
+            model2.inner = 16;
+            model2.border = 2;
+            model2.rank = global_bases_rank(source->dims(), 20);
+            model2.lod_ranks = default_lod_ranks(model2.rank);
+            model1.step.step = model2.step.step = 1e6;
+            model1.max_error = model2.max_error = 1;
+            model1.coarse_step_cap = model2.coarse_step_cap = cap;
+            const auto path = dir / (std::string(global ? "m2" : "m1") + (cap > 0 ? "cap" : "") + ".tamr");
+            {
+                ContainerWriter writer(path, global ? container_header(source->info(), model2) : container_header(source->info(), model1));
+                global ? build_global(*source, writer, model2) : build_bricked(*source, writer, model1);
+                writer.finish();
+            }
+            const auto reader = ContainerReader::open(path);
+            std::size_t coarse_coded = 0;
+            for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
+                coarse_coded += reader->octree().brick(n).level > 0 && !reader->entry(n).is_constant();
+            EXPECT_EQ(coarse_coded > 0, cap > 0) << global << " " << cap;
+            // Level 1 against the source averaged over 2^3 (clamped at the far edges).
+            const Tensor<float> level1 = extract_region(*reader, ExtractRequest{1, 0, {}});
+            double sum = 0;
+            for (std::size_t z = 0; z < level1.dim(2); ++z)
+                for (std::size_t y = 0; y < level1.dim(1); ++y)
+                    for (std::size_t x = 0; x < level1.dim(0); ++x) {
+                        double mean = 0;
+                        for (std::size_t d = 0; d < 8; ++d)
+                            mean += std::round(volume(std::min(2 * x + (d & 1), volume.dim(0) - 1), std::min(2 * y + (d >> 1 & 1), volume.dim(1) - 1),
+                                                      std::min(2 * z + (d >> 2), volume.dim(2) - 1)));
+                        sum += std::pow(double(level1(x, y, z)) - mean / 8, 2);
+                    }
+            level1_rmse[cap > 0] = std::sqrt(sum / double(level1.numel()));
+        }
+        EXPECT_LT(level1_rmse[1], 0.5 * level1_rmse[0]) << global << ": " << level1_rmse[1] << " against " << level1_rmse[0];
+    }
+}
+
 TEST(CodedBuilder, BadStepsAreRejected) {
     test::TempDir dir;
     auto source = test::raw_source(dir, source_volume());

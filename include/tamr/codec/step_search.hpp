@@ -64,8 +64,11 @@ private:
 /// The error-bounded mode's Tucker step: a fine step codes noise into the core, a coarse one
 /// leaves structure to the residual, and the file's size against log(step) can have two valleys
 /// with a hump between them (the vorticity at a bound of 3% of its range: the Tucker part
-/// carrying the volume at 5e-5, the residual alone from 3e-3, 0.56 bits/voxel at 4e-4 between).
-/// So from `start` it brackets by factors of 4 both ways, walks on by 4 toward the better side,
+/// carrying the volume at 5e-5, the residual alone from 3e-3, 0.56 bits/voxel at 4e-4 between),
+/// and a plateau where the step is so coarse that the Tucker part is nothing (the LIDC lossless:
+/// 1.073 bits/voxel from step 8192 on, 1.190 at the valley near 90, 1.27 at 512 between). So
+/// from `start` it brackets by factors of 4 both ways, walks on by 4 toward the better side,
+/// probes the plateau at 4096 · start (walking back down by 4 from there when it is better),
 /// then tries 2 and 1/2 beside the best, then the geometric midpoints; `trial(step)` builds and
 /// returns the file's size (bytes or bits). At most `budget` builds; returns the step of the
 /// smallest file (docs/decisions.md, "Residuals for a point-wise error bound").
@@ -81,11 +84,14 @@ double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
         smallest = size, best = step;
         return true;
     };
+    const auto walk = [&](double factor) {
+        while (attempt(best * factor)) {
+        }
+    };
     attempt(start);
     const bool up = attempt(start * 4), down = attempt(start / 4);
-    if (up || down)
-        while (attempt(best * (best > start ? 4.0 : 0.25))) {
-        }
+    if (up || down) walk(best > start ? 4.0 : 0.25);
+    if (attempt(start * 4096)) walk(0.25);
     const double centre = best;
     for (const double factor : {2.0, 0.5}) attempt(centre * factor);
     const double refined = best;

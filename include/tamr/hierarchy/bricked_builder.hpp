@@ -48,6 +48,12 @@ struct BrickedBuildOptions {
     /// stand in for level 0 at a distance (their error against the source is mostly the
     /// averaging), so a coarser step there buys level 0 bytes (docs/decisions.md, "Coarse levels").
     double level_step_growth = 2;
+    /// Rate–distortion mode, > 0: levels 1 and coarser are quantized at min(step, this) ·
+    /// growth^L. The error-bounded mode's smallest file may lie at a step so coarse that level
+    /// 0's Tucker part is nothing and its residual codes the volume; the coarser levels, which
+    /// have no residual, keep a step that still shows them (docs/decisions.md, "Residuals for a
+    /// point-wise error bound"). 0: step.
+    double coarse_step_cap = 0;
     /// Rate–distortion mode, >= 0: every level-0 voxel decodes (at full rank) within this many
     /// sample units of the source; each coded brick of level 0 carries a residual
     /// (brick_residual.hpp), and a brick is constant only where its mean holds the bound. For

@@ -82,7 +82,8 @@ public:
     /// to within their steps: cores are projected by least squares (the pseudo-inverse). Needs
     /// bases built with inner_rows (their weights). docs/decisions.md, "Model-2 bases coded at
     /// their columns' steps".
-    void quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale = 1);
+    /// `coarse_cap` > 0: levels 1 and coarser at min(step, coarse_cap) (GlobalBuildOptions::coarse_step_cap).
+    void quantize_coded(const Octree& octree, double step, double level_growth, double factor_scale = 1, double coarse_cap = 0);
     bool quantized() const { return quantized_; }
     /// Section version 5: quantize_coded's steps, the codes entropy coded.
     bool coded() const { return coded_; }

@@ -57,6 +57,9 @@ struct GlobalBuildOptions {
     /// follow, and it is entropy coded; `quantization` and `payload` are then unused.
     StepQuantization step;
     double level_step_growth = 2;
+    /// Rate–distortion mode, > 0: levels 1 and coarser (their cores and bases) at min(step,
+    /// this) · growth^L (as BrickedBuildOptions::coarse_step_cap). 0: step.
+    double coarse_step_cap = 0;
     /// Rate–distortion mode, >= 0: the error bound of BrickedBuildOptions::max_error, by a
     /// residual on each coded level-0 brick. < 0: none.
     double max_error = -1;
