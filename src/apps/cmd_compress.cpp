@@ -242,7 +242,7 @@ void add_compress_command(CLI::App& app) {
                     "the smallest file is searched for unless --step gives it");
     cmd->add_option("--max-trials", o->max_trials,
                     "Rate–distortion mode: builds tried to meet a target, or to find --max-error's step (a --bpv target's "
-                    "error-bounded trials on integer volumes come on top: at most 7 + log2 of the bound)")
+                    "error-bounded trials on integer volumes come on top: at most 8 + log2 of the bound)")
         ->check(CLI::Range(1, 20))
         ->capture_default_str();
     cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")
