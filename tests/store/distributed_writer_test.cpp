@@ -8,6 +8,7 @@
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/codec/brick_payload.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/volume/open_volume.hpp"
@@ -28,6 +29,15 @@ BrickedBuildOptions coded() {
     BrickedBuildOptions o;
     o.inner = 20;  // five rows at level 0
     o.step.step = 0.01;
+    return o;
+}
+
+// The error-bounded mode: residuals on level 0, the coarser levels at the capped step.
+BrickedBuildOptions bounded() {
+    BrickedBuildOptions o = coded();
+    o.step.step = 0.05;
+    o.max_error = 0.004;
+    o.coarse_step_cap = 0.02;
     return o;
 }
 
@@ -105,7 +115,7 @@ TEST(TiledBuild, TheBudgetChoosesTheLargestTileThatFits) {
 }
 
 TEST(TiledBuild, EqualsTheUntiledContainerByteForByteAlsoDistributed) {
-    for (const BrickedBuildOptions& options : {fixed_rank(), coded()}) {
+    for (const BrickedBuildOptions& options : {fixed_rank(), coded(), bounded()}) {
         test::TempDir dir;
         BuildReport untiled;
         {
@@ -113,6 +123,13 @@ TEST(TiledBuild, EqualsTheUntiledContainerByteForByteAlsoDistributed) {
             ContainerWriter writer(dir / "untiled.tamr", container_header(source->info(), options));
             untiled = build_bricked(*source, writer, options);
             writer.finish();
+        }
+        if (options.max_error >= 0) {  // the bounded build does carry residuals
+            const auto reader = ContainerReader::open(dir / "untiled.tamr");
+            std::size_t residuals = 0;
+            for (std::uint64_t n = 0; n < reader->brick_count(); ++n)
+                if (!reader->entry(n).is_constant()) residuals += BrickPayload::parse(reader->payload(n)).has_residual();
+            EXPECT_GT(residuals, 0u);
         }
         for (const int ranks : {1, 3}) {
             const auto out = dir / ("tiled" + std::to_string(ranks) + ".tamr");
