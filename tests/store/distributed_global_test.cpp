@@ -12,6 +12,7 @@
 
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
+#include "tamr/codec/brick_payload.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/extract.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
@@ -40,6 +41,15 @@ GlobalBuildOptions coded() {
     o.rank = 20;
     o.lod_ranks = {8, 20};
     o.step.step = 0.004;
+    return o;
+}
+
+// The error-bounded mode: residuals on level 0, the coarser levels at the capped step.
+GlobalBuildOptions bounded() {
+    GlobalBuildOptions o = coded();
+    o.step.step = 0.02;
+    o.max_error = 0.002;
+    o.coarse_step_cap = 0.008;
     return o;
 }
 
@@ -264,7 +274,7 @@ TEST(TiledGlobalBuild, IsReproducibleAndWithinRoundOffOfTheUntiledBuild) {
 // the coarse levels' sums over units.
 TEST(TiledGlobalBuild, GivenTheSameBasesEqualsTheUntiledBuildVoxelForVoxel) {
     auto source = open_volume(kWide);
-    for (const GlobalBuildOptions& options : {fixed_rank(), coded()}) {
+    for (const GlobalBuildOptions& options : {fixed_rank(), coded(), bounded()}) {
         const Octree octree(source->dims(), options.inner, options.border);
         test::TempDir dir;
         const BuildReport untiled = build_to(kWide, dir / "untiled.tamr", options);
@@ -279,9 +289,13 @@ TEST(TiledGlobalBuild, GivenTheSameBasesEqualsTheUntiledBuildVoxelForVoxel) {
             for (std::size_t i = 0; i + 1 < r.fits.size(); ++i) EXPECT_EQ(r.fits[i], untiled.fits[i]);
             EXPECT_NEAR(r.fits.back(), untiled.fits.back(), 1e-7);  // float projections, other blocks
             const auto a = ContainerReader::open(dir / "untiled.tamr"), b = ContainerReader::open(dir / "a.tamr");
-            for (std::uint64_t i = 0; i < a->brick_count(); ++i)
+            std::size_t residuals = 0;
+            for (std::uint64_t i = 0; i < a->brick_count(); ++i) {
                 for (std::size_t k = 0; k < 2; ++k)
                     EXPECT_NEAR(a->entry(i).lod_errors[k], b->entry(i).lod_errors[k], 1e-7) << "tile " << tile << ", brick " << i;
+                if (!b->entry(i).is_constant()) residuals += BrickPayload::parse(b->payload(i)).has_residual();
+            }
+            EXPECT_EQ(residuals > 0, options.max_error >= 0) << "tile " << tile;  // the bounded build does carry residuals
         }
     }
 }
