@@ -340,8 +340,8 @@ void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial
         if (fits(mid, step)) hi = mid;
         else lo = mid + 1;
     }
-    // The next bound down at its own best step nearby (on the LIDC at 0.5 bits/voxel, E = 5
-    // fits at twice the step E = 15's walk found, not at that step or finer ones).
+    // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5 bits/voxel,
+    // E = 5 fitted at 4 times the step the bisection used, not at that step or finer ones).
     if (hi > 0) walk_bounded_step(step, kBoundedNextTrials, [&](double at) { return bits(hi - 1, at); });
 }
 

@@ -248,7 +248,8 @@ void add_compress_command(CLI::App& app) {
     cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")
         ->check(CLI::Range(0.01, 100.0))
         ->capture_default_str();
-    cmd->add_option("--level-growth", o->level_growth, "Rate–distortion tuning: level L is quantized at step x this^L")
+    cmd->add_option("--level-growth", o->level_growth, "Rate–distortion tuning: level L is quantized at step x this^L (with --max-error, levels 1 and coarser at "
+                    "min(step, 16 residual steps) x this^L)")
         ->check(CLI::Range(1.0, 16.0))
         ->capture_default_str();
     cmd->add_option("--deadzone", o->deadzone, "Rate–distortion tuning: core codes round |x|/step - this")

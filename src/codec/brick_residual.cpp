@@ -160,6 +160,9 @@ constexpr unsigned kV1Sums = 7, kV1Contexts = 2 * kV1Sums;
 // "Residual contexts".
 constexpr unsigned kV2Bins = 12, kV2Contexts = kV2Bins * kV2Bins * 2, kV2SignContexts = 27 * 2;
 
+// A non-zero code's sign model: its neighbours' signs, and whether |code| > 1.
+unsigned sign_model(unsigned sign_context, std::uint64_t magnitude) { return sign_context + (magnitude > 1 ? 27 : 0); }
+
 // 0, 1, 2, 3, then two bins an octave (4-5, 6-7, 8-11, 12-15, 16-23, ...), the last one open.
 constexpr unsigned log_bin(std::uint32_t v) {
     if (v < 4) return v;
@@ -229,15 +232,16 @@ void visit(ResidualCoding coding, const std::array<std::uint32_t, 3>& size, std:
         }
 }
 
-void check_sizes(const std::array<std::uint32_t, 3>& size, std::span<const float> base) {
+void check_sizes(const std::array<std::uint32_t, 3>& size, std::span<const float> base, float step) {
     if (std::size_t(size[0]) * size[1] * size[2] != base.size()) throw InvalidArgument("residual: the base does not fit the box");
+    if (!(step > 0) || !std::isfinite(step)) throw InvalidArgument("residual: the step is not finite and positive");
 }
 
 }  // namespace
 
 std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, const std::array<std::uint32_t, 3>& size,
                                            std::span<const float> base, const BrickFloor& floor, float step, ResidualCoding coding) {
-    check_sizes(size, base);
+    check_sizes(size, base, step);
     if (codes.size() != base.size()) throw InvalidArgument("residual: the codes do not fit the box");
     RangeEncoder encoder;
     if (coding == ResidualCoding::v1) {
@@ -254,7 +258,7 @@ std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, 
             const std::uint64_t m = std::uint64_t(std::llabs(codes[i]));
             if (m > kMaxCoefficientCode) throw InvalidArgument("residual: a code above 2^30");
             encode_magnitude(encoder, models[context], m);
-            if (m) encoder.encode(sign_models[sign_context + (m > 1 ? 27 : 0)], codes[i] < 0 ? 1u : 0u);
+            if (m) encoder.encode(sign_models[sign_model(sign_context, m)], codes[i] < 0 ? 1u : 0u);
             return codes[i];
         });
     }
@@ -263,7 +267,7 @@ std::vector<unsigned char> encode_residual(std::span<const std::int32_t> codes, 
 
 void decode_residual(std::span<const unsigned char> bytes, const std::array<std::uint32_t, 3>& size, std::span<const float> base,
                      const BrickFloor& floor, float step, ResidualCoding coding, std::vector<std::int32_t>& codes, const std::string& what) {
-    check_sizes(size, base);
+    check_sizes(size, base, step);
     codes.assign(base.size(), 0);
     RangeDecoder decoder(bytes);
     if (coding == ResidualCoding::v1) {
@@ -276,7 +280,7 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
         visit(coding, size, base, floor, step, [&](std::size_t i, unsigned context, unsigned sign_context) {
             const std::uint32_t m = decode_magnitude(decoder, models[context], what);
             if (m == 0) return codes[i] = 0;
-            const bool negative = decoder.decode(sign_models[sign_context + (m > 1 ? 27 : 0)]) != 0;
+            const bool negative = decoder.decode(sign_models[sign_model(sign_context, m)]) != 0;
             return codes[i] = negative ? -std::int32_t(m) : std::int32_t(m);
         });
     }
@@ -293,7 +297,7 @@ CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorV
     std::vector<float> base;
     residual_base(payload, factors, box, floor, type, base);
     const std::vector<std::int32_t> codes = residual_codes(original, base, r.step, max_error, type);
-    r.stream = encode_residual(codes, box.size, base, floor, r.step, ResidualCoding::v2);
+    r.stream = encode_residual(codes, box.size, base, floor, r.step, r.coding);
     r.decoded.resize(base.size());
     apply_residual(base, codes, r.step, type, r.decoded.data());
     return r;

@@ -110,8 +110,6 @@ void encode_integer(Encoder& encoder, BasicIntegerModel<Bit>& model, std::int64_
 
 template void encode_integer(RangeEncoder&, IntegerModel&, std::int64_t);
 template void encode_integer(BitCounter&, IntegerModel&, std::int64_t);
-template void encode_integer(RangeEncoder&, FastStartIntegerModel&, std::int64_t);
-template void encode_integer(BitCounter&, FastStartIntegerModel&, std::int64_t);
 template void encode_magnitude(RangeEncoder&, FastStartIntegerModel&, std::uint64_t);
 template void encode_magnitude(BitCounter&, FastStartIntegerModel&, std::uint64_t);
 

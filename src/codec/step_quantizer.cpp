@@ -201,4 +201,9 @@ TuckerModel<float> dequantize(const QuantizedTucker& q, float step) {
     return m;
 }
 
+double coded_level_step(double step, double coarse_cap, double growth, std::size_t level) {
+    const double at = level > 0 && coarse_cap > 0 ? std::min(step, coarse_cap) : step;
+    return at * std::pow(growth, double(level));
+}
+
 }  // namespace tamr

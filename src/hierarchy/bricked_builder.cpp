@@ -347,8 +347,7 @@ private:
         mean = float(sum / n);
         for (float v : block.values()) squares += (double(v) - mean) * (double(v) - mean);
         StepQuantization quantization = options_.step;
-        if (id.level > 0 && options_.coarse_step_cap > 0) quantization.step = std::min(quantization.step, options_.coarse_step_cap);
-        quantization.step *= std::pow(options_.level_step_growth, double(id.level));
+        quantization.step = coded_level_step(quantization.step, options_.coarse_step_cap, options_.level_step_growth, id.level);
         quantization = for_samples(quantization, source_.info().dtype);
         const double step = quantization.step;
         // With an error bound a brick is constant only where its mean holds the bound.
@@ -444,7 +443,7 @@ private:
             for (std::size_t y = 0; y < rbox.size[1]; ++y)
                 for (std::size_t x = 0; x < rbox.size[0]; ++x) original.push_back(brick(x + border, y + border, z + border));
         const CodedResidual r = code_residual(parsed, {}, rbox, floor, source_.info().dtype, options_.max_error, original);
-        attach_residual(payload, r.step, rbox, r.stream);
+        attach_residual(payload, r.step, rbox, r.stream, r.coding);
         std::size_t i = 0;
         for (std::size_t z = 0; z < rbox.size[2]; ++z)
             for (std::size_t y = 0; y < rbox.size[1]; ++y)

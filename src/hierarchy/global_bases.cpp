@@ -227,9 +227,8 @@ void GlobalBases::quantize_coded(const Octree& octree, double step, double level
             for (RowBlock& b : mode) {
                 const std::size_t rows = b.basis.dim(0), cols = b.basis.dim(1);
                 if (b.weights.size() != cols) throw Error("global bases: coded bases need the weights of their build");
-                const double at = level > 0 && coarse_cap > 0 ? std::min(step, coarse_cap) : step;
                 const double level_step =
-                    kCodedStepScale * factor_scale * at * std::pow(level_growth, double(level)) * std::ldexp(1.0, int(level));
+                    kCodedStepScale * factor_scale * coded_level_step(step, coarse_cap, level_growth, level) * std::ldexp(1.0, int(level));
                 b.steps.assign(cols, 0);
                 b.codes.assign(rows * cols, 0);
                 for (std::size_t j = 0; j < cols; ++j) {

@@ -866,8 +866,7 @@ private:
         float value = *mn;
         const bool coded = options_.step.step > 0;
         StepQuantization quantization = options_.step;
-        if (level > 0 && options_.coarse_step_cap > 0) quantization.step = std::min(quantization.step, options_.coarse_step_cap);
-        quantization.step *= std::pow(options_.level_step_growth, double(level));
+        quantization.step = coded_level_step(quantization.step, options_.coarse_step_cap, options_.level_step_growth, level);
         quantization = for_samples(quantization, source_.info().dtype);
         // The rate–distortion mode projects the decomposed (inner) rows only, on bases
         // orthonormal over them (GlobalBasesOptions::inner_rows; docs/decisions.md, "Coded
@@ -1054,7 +1053,7 @@ private:
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
                 for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) original.push_back(w.region.data()[block_index(x, y, z)]);
         const CodedResidual r = code_residual(BrickPayload::parse(payload), factors, rbox, floor, type, options_.max_error, original);
-        attach_residual(payload, r.step, rbox, r.stream);
+        attach_residual(payload, r.step, rbox, r.stream, r.coding);
         std::size_t i = 0;
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)

@@ -231,5 +231,54 @@ TEST(RangeCoder, GarbageAfterTheStreamIsNotFinishedExactly) {
     }
 }
 
+// The core's integers as every container so far wrote them: cad9211's encoder's stream for these
+// values (a local build of that commit's coder), reproduced and read back by today's (the
+// fast-start models added beside BitModel must leave it alone).
+TEST(RangeCoder, IntegerStreamsAreThoseEarlierVersionsWrote) {
+    std::uint32_t s = 777;
+    const auto next = [&] {
+        s = s * 1664525u + 1013904223u;
+        return s >> 8;
+    };
+    std::vector<std::int64_t> values(200);
+    for (auto& v : values) {
+        const std::uint32_t r = next();
+        v = r % 3 == 0 ? 0 : (r % 11 == 0 ? std::int64_t(r % 100000) - 50000 : std::int64_t(r % 9) - 4);
+    }
+    const std::vector<unsigned char> golden{
+        0x00, 0xcc, 0xd6, 0xe1, 0x73, 0xe2, 0x13, 0xf2, 0x9c, 0x5a, 0x9a, 0x8c, 0x4a, 0x36, 0xeb, 0xa4,
+        0x7a, 0xfd, 0x1f, 0xbf, 0xec, 0x83, 0x82, 0x7e, 0x5f, 0x7f, 0xd1, 0x75, 0x50, 0xb1, 0x0f, 0x91,
+        0xc8, 0xfe, 0x33, 0x43, 0xda, 0xc3, 0xac, 0xde, 0x35, 0x11, 0xf6, 0xe7, 0x4d, 0xcb, 0x80, 0x11,
+        0xed, 0xc2, 0x8d, 0x3a, 0x5c, 0xff, 0x3a, 0xcd, 0x7e, 0xad, 0x15, 0x96, 0x58, 0x68, 0xbe, 0x91,
+        0x24, 0x93, 0x6d, 0x00, 0x48, 0x42, 0x69, 0x0a, 0xc8, 0x0a, 0x4c, 0xba, 0xff, 0x89, 0x4f, 0x62,
+        0xa8, 0xd8, 0x24, 0xec, 0x2a, 0x9c, 0x66, 0x04, 0xda, 0x26, 0x75, 0xc1, 0x45, 0x06, 0x36, 0xb7,
+        0xb0, 0x9f, 0x4d, 0xc7, 0x03, 0x0a, 0x11, 0x83, 0xdb, 0xbb, 0x30, 0x31, 0x00};
+    std::vector<IntegerModel> models(3);
+    RangeEncoder encoder;
+    for (std::size_t k = 0; k < values.size(); ++k) encode_integer(encoder, models[k % 3], values[k]);
+    EXPECT_EQ(encoder.finish(), golden);
+    std::vector<IntegerModel> read(3);
+    RangeDecoder decoder(golden);
+    for (std::size_t k = 0; k < values.size(); ++k) ASSERT_EQ(decode_integer(decoder, read[k % 3], "golden"), values[k]) << k;
+    EXPECT_TRUE(decoder.finished_exactly());
+}
+
+// Fast-start models move by 1/4 of the distance for their first 6 decisions, then 1/8, 1/16,
+// and 1/32 (BitModel's rate) from the 19th on.
+TEST(RangeCoder, FastStartModelsFollowTheirSchedule) {
+    FastStartBitModel fast;
+    BitModel slow;
+    RangeEncoder encoder;
+    std::uint32_t p = fast.p;
+    for (unsigned k = 0; k < 30; ++k) {
+        const unsigned shift = k < 6 ? 2 : k < 12 ? 3 : k < 18 ? 4 : 5;
+        p = p + ((RangeDecoder::kProbabilityOne - p) >> shift);
+        encoder.encode(fast, 0);
+        ASSERT_EQ(fast.p, p) << k;
+    }
+    encoder.encode(slow, 0);
+    EXPECT_EQ(slow.p, 2048 + (2048 >> 5));
+}
+
 }  // namespace
 }  // namespace tamr

@@ -87,6 +87,7 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
 /// (attach_residual) and the voxels it decodes to. Throws as residual_step and residual_codes.
 struct CodedResidual {
     float step = 0;
+    ResidualCoding coding = ResidualCoding::v2;  ///< how `stream` is coded: attach it so
     std::vector<unsigned char> stream;
     std::vector<float> decoded;
 };

@@ -19,7 +19,7 @@ struct BitModel {
 };
 
 /// A BitModel that adapts fast while it is young: by 1/4 of the distance for its first 6
-/// decisions, then 1/8, 1/16 and from the 18th on BitModel's 1/32 (docs/decisions.md, "Residual
+/// decisions, then 1/8, 1/16 and from the 19th on BitModel's 1/32 (docs/decisions.md, "Residual
 /// contexts"). For contexts that see few decisions per stream, where the fixed rate is slow to
 /// leave the first guess.
 struct FastStartBitModel {
@@ -28,7 +28,7 @@ struct FastStartBitModel {
 };
 
 namespace detail {
-inline unsigned adapt_shift(const BitModel&) { return 5; }  // RangeDecoder::kAdaptShift
+inline unsigned adapt_shift(const BitModel&) { return 5; }  // RangeDecoder::kAdaptShift (asserted below it)
 inline unsigned adapt_shift(const FastStartBitModel& m) {
     constexpr std::uint8_t kShifts[19] = {2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 4, 4, 4, 4, 4, 4, 5};  // 2 + seen / 6
     return kShifts[m.seen];
@@ -137,6 +137,7 @@ public:
 
     static constexpr unsigned kProbabilityBits = 12, kAdaptShift = 5;
     static constexpr std::uint32_t kProbabilityOne = 1u << kProbabilityBits, kTop = 1u << 24;
+    static_assert(kAdaptShift == 5, "detail::adapt_shift(BitModel) holds the same rate");
 
 private:
     void normalize() {
@@ -183,9 +184,6 @@ void encode_magnitude(Encoder& encoder, BasicIntegerModel<Bit>& model, std::uint
 /// Throws FormatError "<what>: coded stream ends early" (out of line: keeps decode_integer small).
 [[noreturn]] void throw_stream_ended(const std::string& what);
 
-/// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
-/// one: a first byte other than the encoder's 0). No stream, however corrupt, loops longer
-/// than kMaxExponent steps.
 /// Decodes what encode_magnitude wrote; throws as decode_integer.
 template <class Bit>
 std::uint32_t decode_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {

@@ -39,6 +39,10 @@ void check_step_quantization(const StepQuantization& s);
 /// the codes would trade for bits (docs/decisions.md, "Rate–distortion optimized codes").
 StepQuantization for_samples(StepQuantization s, DType type);
 
+/// The step of octree level `level` in the rate–distortion mode: step · growth^level, levels 1
+/// and coarser at min(step, coarse_cap) when coarse_cap > 0 (BrickedBuildOptions::coarse_step_cap).
+double coded_level_step(double step, double coarse_cap, double growth, std::size_t level);
+
 /// The step of a factor column with exponent e: 2^(-e/4), correctly rounded to float and
 /// computed without libm (the same floats on every platform).
 float factor_step(std::uint8_t exponent);

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace tamr {
@@ -69,18 +70,23 @@ private:
 /// 1.073 bits/voxel from step 8192 on, 1.190 at the valley near 90, 1.27 at 512 between). So
 /// from `start` it brackets by factors of 4 both ways, walks on by 4 toward the better side,
 /// probes the plateau at 4096 · start (walking back down by 4 from there when it is better),
-/// then tries 2 and 1/2 beside the best, then the geometric midpoints; `trial(step)` builds and
-/// returns the file's size (bytes or bits). At most `budget` builds; returns the step of the
-/// smallest file (docs/decisions.md, "Residuals for a point-wise error bound").
+/// then tries 2 and 1/2 beside the best, then the geometric midpoints, as far as the budget
+/// goes; `trial(step)` builds and returns the file's size (bytes or bits). At most `budget`
+/// builds, none at a step built before; returns the step of the smallest file
+/// (docs/decisions.md, "Residuals for a point-wise error bound").
 template <class Trial>
 double walk_bounded_step(double start, std::size_t budget, Trial&& trial) {
-    std::size_t builds = 0;
+    using Size = decltype(trial(start));
+    std::vector<std::pair<double, Size>> built;
     double best = start;
-    decltype(trial(start)) smallest{};
+    Size smallest{};
     const auto attempt = [&](double step) {
-        if (builds >= budget) return false;
-        const auto size = trial(step);
-        if (builds++ > 0 && size >= smallest) return false;
+        for (const auto& [at, size] : built)
+            if (at == step) return false;  // its size is known, and was not below the best then
+        if (built.size() >= budget) return false;
+        const Size size = trial(step);
+        built.emplace_back(step, size);
+        if (built.size() > 1 && size >= smallest) return false;
         smallest = size, best = step;
         return true;
     };

@@ -53,7 +53,7 @@ struct GlobalBuildOptions {
     GlobalHooiOptions hooi;
     GlobalBasesOptions bases;
     /// Rate–distortion mode when step.step > 0 (as BrickedBuildOptions::step): every core is
-    /// quantized at this one step (level L: step · level_step_growth^L), its ranks per mode
+    /// quantized at this one step (level L: step · level_step_growth^L, or coarse_step_cap's), its ranks per mode
     /// follow, and it is entropy coded; `quantization` and `payload` are then unused.
     StepQuantization step;
     double level_step_growth = 2;
