@@ -85,30 +85,29 @@ struct ToFloat {
 // convert as they are reconstructed.
 struct ToU16 {
     std::uint16_t* out;
-    const ContainerReader& reader;
-    std::uint64_t node;
+    ToFloat exact;  // its `out`: this thread's scratch cube, for bricks whose residual applies
     float lo, scale;
-    std::size_t voxels() const { return ToFloat{nullptr, reader, node}.voxels(); }
     void constant(float v) {
         std::uint16_t code;
         to_u16(&v, 1, lo, scale, &code);
-        std::fill(out, out + voxels(), code);
+        std::fill(out, out + exact.voxels(), code);
     }
     void model1(BrickDecoder& d, const BrickPayload& p, std::size_t k, const BrickFloor& floor) {
         if (!residual_applies(p, k)) return d.decode_u16(p, k, lo, scale, out, floor);
-        ToFloat{scratch(), reader, node}.model1(d, p, k, floor);
-        to_u16(scratch(), voxels(), lo, scale, out);
+        through_float([&] { exact.model1(d, p, k, floor); });
     }
     void model2(BrickDecoder& d, const BrickPayload& p, std::size_t k, std::span<const TensorView<const float>, 3> f,
                 const BrickFloor& floor) {
         if (!residual_applies(p, k)) return d.decode_u16(p, k, f, lo, scale, out, floor);
-        ToFloat{scratch(), reader, node}.model2(d, p, k, f, floor);
-        to_u16(scratch(), voxels(), lo, scale, out);
+        through_float([&] { exact.model2(d, p, k, f, floor); });
     }
-    float* scratch() const {
+    template <class Decode>
+    void through_float(Decode&& decode) {
         thread_local std::vector<float> cube;
-        cube.resize(voxels());
-        return cube.data();
+        cube.resize(exact.voxels());
+        exact.out = cube.data();
+        decode();
+        to_u16(cube.data(), cube.size(), lo, scale, out);
     }
 };
 
@@ -157,7 +156,7 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
     const float scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
     ScopedBlasThreads single(1);
     default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
-        decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, reader, nodes[i], float(lo), scale});
+        decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, ToFloat{nullptr, reader, nodes[i]}, float(lo), scale});
     });
 }
 

@@ -49,17 +49,19 @@ TEST(BrickResidual, TheStreamRoundTripsEveryCodeExactly) {
     }
     cases.push_back(random);
     cases.push_back(mixed);
-    for (const ResidualCoding coding : kCodings)
+    for (const ResidualCoding coding : kCodings) {
         for (const auto& codes : cases) {
             EXPECT_EQ(round_trip(codes, size, base, floor, coding), codes);
             EXPECT_EQ(round_trip(codes, size, base, BrickFloor{}, coding, 1e-3f), codes);
-            // One voxel.
-            EXPECT_EQ(round_trip({-7}, {1, 1, 1}, {2.f}, floor, coding), std::vector<std::int32_t>{-7});
-            // Zeros cost a small fraction of a bit each.
-            const std::vector<float> flat(8000, 1.f);
-            EXPECT_LT(encode_residual(std::vector<std::int32_t>(8000, 0), {20, 20, 20}, flat, floor, 1.f, coding).size(), 8000u / 8 / 20);
-            EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n - 1), size, base, floor, 1.f, coding), InvalidArgument);
         }
+        // One voxel.
+        EXPECT_EQ(round_trip({-7}, {1, 1, 1}, {2.f}, floor, coding), std::vector<std::int32_t>{-7});
+        // Zeros cost a small fraction of a bit each.
+        const std::vector<float> flat(8000, 1.f);
+        EXPECT_LT(encode_residual(std::vector<std::int32_t>(8000, 0), {20, 20, 20}, flat, floor, 1.f, coding).size(), 8000u / 8 / 20);
+        EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n - 1), size, base, floor, 1.f, coding), InvalidArgument);
+        EXPECT_THROW(encode_residual(std::vector<std::int32_t>(n), size, base, floor, 0.f, coding), InvalidArgument);  // no step
+    }
 }
 
 // Version 1 as container version 5 wrote it: the stream of cad9211's encoder for these codes
