@@ -306,33 +306,57 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     return out;
 }
 
-// A --bpv target tries the error-bounded family where the plain build's level-0 RMSE is at most
-// this many sample units, with at most kBoundedTrials builds for its step walk.
+// A target tries the error-bounded family where the plain build's level-0 RMSE (--bpv) or the
+// target's RMSE (--psnr, --rmse) is at most this many sample units, with at most
+// kBoundedTrials builds for its step walk.
 constexpr double kBoundedTryRmse = 3;
 constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
 
+// The error-bounded family's builds for one target: `trial(E, step)` builds one and returns its
+// StepTrial; each (E, step) is built once. A bounded file's RMSE has been 0.089-0.13 · (2E + 1)
+// on the LIDC and the embryo, so no bound above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse`
+// (largest_bound).
+template <class Trial>
+class BoundedFamily {
+public:
+    BoundedFamily(DType type, Trial& trial) : type_(type), trial_(trial) {}
+
+    static double largest_bound(double rmse) { return std::max(0.0, std::floor((rmse / 0.08 - 1) / 2)); }
+
+    const StepTrial& at(double bound, double step) {
+        auto it = tried_.find({bound, step});
+        if (it == tried_.end()) it = tried_.emplace(std::pair{bound, step}, trial_(bound, step)).first;
+        return it->second;
+    }
+    /// The Tucker step of the smallest file at `bound`, walked from 16 of its residual steps.
+    double walk(double bound, std::size_t budget) {
+        return walk_from(bound, 16.0 * residual_step(bound, type_), budget);
+    }
+    double walk_from(double bound, double start, std::size_t budget) {
+        return walk_bounded_step(start, budget, [&](double step) { return at(bound, step).bits_per_voxel; });
+    }
+
+private:
+    DType type_;
+    Trial& trial_;
+    std::map<std::pair<double, double>, StepTrial> tried_;
+};
+
 // A bits/voxel target on an integer volume decoded to within a few sample units: the
 // error-bounded family may hold more in the same bits (the noise coded voxel by voxel;
-// docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched:
-// `trial(E, step)` builds one and returns its StepTrial. The Tucker step is walked at the
-// largest E that could beat the plain build's RMSE (bounded files' RMSE has been 0.089-0.13 ·
-// (2E + 1) on the LIDC and the embryo, so E_max = max(0, (rmse / 0.08 - 1) / 2): E = 0,
-// lossless, beats any plain build that is not), then E is bisected at that step for the smallest
-// that fits the budget, and the step of the next smaller bound is walked from there (its
-// smallest file may lie at another step). At most kBoundedTrials + ceil(log2(E_max + 1)) +
-// kBoundedNextTrials builds; none where the plain RMSE is above kBoundedTryRmse or 0.
+// docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched: the Tucker
+// step is walked at the largest E that could beat the plain build's RMSE (E = 0, lossless, beats
+// any plain build that is not), then E is bisected at that step for the smallest that fits the
+// budget, and the step of the next smaller bound is walked from there (its smallest file may lie
+// at another step). At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds;
+// none where the plain RMSE is above kBoundedTryRmse or 0.
 template <class Trial>
-void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial&& trial) {
+void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, Trial&& trial) {
     if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
-    const double top = std::max(0.0, std::floor((plain.rmse / 0.08 - 1) / 2));
-    std::map<std::pair<double, double>, double> tried;  // (bound, step) -> bits/voxel, each built once
-    const auto bits = [&](double bound, double at) {
-        auto it = tried.find({bound, at});
-        if (it == tried.end()) it = tried.emplace(std::pair{bound, at}, trial(bound, at).bits_per_voxel).first;
-        return it->second;
-    };
-    const auto fits = [&](double bound, double at) { return bits(bound, at) <= budget; };
-    const double step = walk_bounded_step(16.0 * residual_step(top, type), kBoundedTrials, [&](double at) { return bits(top, at); });
+    BoundedFamily family(type, trial);
+    const double top = family.largest_bound(plain.rmse);
+    const auto fits = [&](double bound, double at) { return family.at(bound, at).bits_per_voxel <= budget; };
+    const double step = family.walk(top, kBoundedTrials);
     if (!fits(top, step)) return;
     double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
     while (lo < hi) {
@@ -342,7 +366,31 @@ void try_bounded_family(const StepTrial& plain, double budget, DType type, Trial
     }
     // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5 bits/voxel,
     // E = 5 fitted at 4 times the step the bisection used, not at that step or finer ones).
-    if (hi > 0) walk_bounded_step(step, kBoundedNextTrials, [&](double at) { return bits(hi - 1, at); });
+    if (hi > 0) family.walk_from(hi - 1, step, kBoundedNextTrials);
+}
+
+// An RMSE cap (--rmse E, or --psnr P's range · 10^(-P/20)) on an integer volume, at most
+// kBoundedTryRmse units: the smallest bounded file within it may be smaller than the plain
+// search's (docs/decisions.md, "--psnr and --rmse try the error-bounded mode"). The Tucker step
+// is walked at the largest bound that could be within the cap, then the largest bound within it
+// at that step is bisected for (E = 0, lossless, always is), and its own step walked from there.
+// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds.
+template <class Trial>
+void try_bounded_within_rmse(double cap, DType type, Trial&& trial) {
+    if (!(cap > 0) || cap > kBoundedTryRmse) return;
+    BoundedFamily family(type, trial);
+    const double top = family.largest_bound(cap);
+    const auto fits = [&](double bound, double at) { return family.at(bound, at).rmse <= cap; };
+    const double step = family.walk(top, kBoundedTrials);
+    double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
+    if (fits(top, step)) lo = top;
+    else hi = top;
+    while (hi - lo > 1) {
+        const double mid = std::floor((lo + hi) / 2);
+        if (fits(mid, step)) lo = mid;
+        else hi = mid;
+    }
+    if (lo != top) family.walk_from(lo, step, kBoundedNextTrials);
 }
 
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
@@ -480,8 +528,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         r.kept = *best;
         r.target_met = search.meets(builds[r.kept].trial);
         const DType type = builds[r.kept].header.dtype;
-        if (target->kind == RateTarget::Kind::bits_per_voxel && std::isnan(o.max_error) && !dtype_is_float(type) &&
-            residual_supports(type)) {
+        if (std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
             CompressOptions bounded_options = chosen;
             const auto bounded_trial = [&](double bound, double step) {
                 bounded_options.max_error = bound;
@@ -493,19 +540,28 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 return t;
             };
             const std::size_t plain = r.kept;
-            try_bounded_family(builds[plain].trial, target->value, type, bounded_trial);
-            // The lowest error within the budget, the plain search's choice included; of equal
-            // errors (lossless files) the smallest.
-            const auto better = [](const StepTrial& a, const StepTrial& b) {
+            const bool size_target = target->kind == RateTarget::Kind::bits_per_voxel;
+            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, bounded_trial);
+            else try_bounded_within_rmse(search.rmse_cap(), type, bounded_trial);
+            // Within the constraint, the plain search's choice included: for a size, the lowest
+            // error (of equal errors, as lossless files have, the smallest); for an error, the
+            // smallest file.
+            const auto better = [&](const StepTrial& a, const StepTrial& b) {
+                if (!size_target) return a.bits_per_voxel < b.bits_per_voxel;
                 return a.rmse < b.rmse || (a.rmse == b.rmse && a.bits_per_voxel < b.bits_per_voxel);
             };
             for (std::size_t i = plain + 1; i < builds.size(); ++i)
-                if (builds[i].trial.bits_per_voxel <= target->value && better(builds[i].trial, builds[r.kept].trial)) r.kept = i;
+                if (search.within(builds[i].trial) && better(builds[i].trial, builds[r.kept].trial)) r.kept = i;
             if (r.kept != plain) {
-                r.target_met = true;  // within the budget: a bounded file is not held to the plain search's window
-                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel (plain: {:.2f} dB)",
-                                   r.kept + 1, builds[r.kept].trial.max_error, search.psnr(builds[r.kept].trial),
-                                   builds[r.kept].trial.bits_per_voxel, search.psnr(builds[plain].trial)));
+                // Within the constraint and better than the plain file at it: a bounded file is not
+                // held to the plain search's window (its error moves in steps of the bound).
+                const StepTrial& kept = builds[r.kept].trial;
+                r.target_met = true;
+                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel{} (plain: {:.2f} dB at "
+                                   "{:.4f})",
+                                   r.kept + 1, kept.max_error, search.psnr(kept), kept.bits_per_voxel,
+                                   search.meets(kept) ? "" : ", outside the plain search's window", search.psnr(builds[plain].trial),
+                                   builds[plain].trial.bits_per_voxel));
             }
         }
         if (!r.target_met)

@@ -63,6 +63,15 @@ bool StepSearch::within(const StepTrial& t) const {
     return t.bits_per_voxel <= target_.value;
 }
 
+double StepSearch::rmse_cap() const {
+    switch (target_.kind) {
+        case RateTarget::Kind::psnr: return range_ * std::pow(10.0, -target_.value / 20);
+        case RateTarget::Kind::rmse: return target_.value;
+        case RateTarget::Kind::bits_per_voxel: break;
+    }
+    return INFINITY;
+}
+
 double StepSearch::next_step() const {
     const double goal = aim();
     if (trials_.empty()) {

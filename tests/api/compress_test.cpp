@@ -240,14 +240,21 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
 // A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
 // error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
 // on float data it tries none.
+// A CT's body with noise of 4 units over exact air, 8-bit, 60 x 52 x 40 voxels.
+std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng) {
+    std::normal_distribution<float> noise(0.f, 4.f);
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i)
+        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    return samples;
+}
+
 TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
     test::TempDir dir;
     Tensor<float> v = blobs_volume(Shape{60, 52, 40}, 5);
     std::mt19937 rng(3);
     std::normal_distribution<float> noise(0.f, 4.f);
-    std::vector<std::uint8_t> samples(v.numel());
-    for (std::size_t i = 0; i < v.numel(); ++i)
-        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    const std::vector<std::uint8_t> samples = noisy_body(v, rng);
     CompressOptions o;
     o.bits_per_voxel = 2;
     const Dims3 dims{60, 52, 40};
@@ -281,6 +288,56 @@ TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
     coarse.bits_per_voxel = 0.5;
     const CompressReport off = compress(ArrayView::contiguous(wide.data(), DType::u16, dims), dir / "w.tamr", coarse);
     ASSERT_GT(off.level0_rmse, 3.0);
+    for (const StepTrial& t : off.trials) EXPECT_TRUE(std::isnan(t.max_error));
+}
+
+// A PSNR or RMSE target on the same data also tries the error-bounded family and keeps the
+// smallest file within the constraint, bounded or not, even above the plain search's window;
+// where the target's RMSE is more than 3 units it tries none.
+TEST(Compress, AnErrorTargetKeepsTheSmallestFileWithinItBoundedOrNot) {
+    test::TempDir dir;
+    const Tensor<float> v = blobs_volume(Shape{60, 52, 40}, 5);
+    std::mt19937 rng(3);
+    const std::vector<std::uint8_t> samples = noisy_body(v, rng);
+    const Dims3 dims{60, 52, 40};
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, dims);
+    for (const bool by_rmse : {false, true}) {
+        CompressOptions o;
+        if (by_rmse) o.rmse = 1.5;
+        else o.psnr = 45;  // an RMSE of 255 · 10^(-45/20) = 1.43
+        const double cap = by_rmse ? 1.5 : 255 * std::pow(10.0, -45.0 / 20);
+        const CompressReport r = compress(view, dir / "e.tamr", o);
+        ASSERT_FALSE(std::isnan(r.max_error)) << by_rmse;  // the noise made a bounded file the smaller one
+        EXPECT_TRUE(r.target_met);
+        EXPECT_LE(r.level0_rmse, cap);
+        const double kept_bits = r.trials[r.kept].bits_per_voxel;
+        EXPECT_EQ(8.0 * double(std::filesystem::file_size(dir / "e.tamr")) / double(v.numel()), kept_bits);
+        std::size_t plain_within = 0, bounded = 0;
+        for (std::size_t i = 0; i < r.trials.size(); ++i) {
+            const StepTrial& t = r.trials[i];
+            bounded += !std::isnan(t.max_error);
+            if (t.rmse > cap) continue;
+            plain_within += std::isnan(t.max_error);
+            if (i != r.kept) EXPECT_GE(t.bits_per_voxel, kept_bits) << by_rmse << " trial " << i;
+        }
+        EXPECT_GE(plain_within, 1u);  // the plain search met the target too, in more bits
+        EXPECT_GE(bounded, 3u);
+        const Tensor<float> back = Container::open(dir / "e.tamr").read();
+        double squared = 0;
+        for (std::size_t i = 0; i < v.numel(); ++i) {
+            const double d = double(back.data()[i]) - double(samples[i]);
+            ASSERT_LE(std::abs(d), r.max_error) << i;
+            squared += d * d;
+        }
+        EXPECT_NEAR(std::sqrt(squared / double(v.numel())), r.level0_rmse, 1e-6);
+        std::size_t files = 0;
+        for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++files;
+        EXPECT_EQ(files, 1u);
+    }
+    CompressOptions loose;
+    loose.rmse = 3.5;
+    const CompressReport off = compress(view, dir / "o.tamr", loose);
+    EXPECT_TRUE(std::isnan(off.max_error));
     for (const StepTrial& t : off.trials) EXPECT_TRUE(std::isnan(t.max_error));
 }
 

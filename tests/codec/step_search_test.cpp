@@ -81,6 +81,26 @@ TEST(StepSearch, MeetsIsTheTargetsWindow) {
     EXPECT_FALSE(bits.meets({1, 9, 1.975}));  // 1.25% below: bits left unused
 }
 
+// within() is the window's one edge, and rmse_cap() the RMSE at that edge (the error-bounded
+// family's search aims at it).
+TEST(StepSearch, WithinIsTheConstraintsEdgeAndRmseCapItsRmse) {
+    StepSearch psnr({RateTarget::Kind::psnr, 40}, 100, 8);
+    EXPECT_NEAR(psnr.rmse_cap(), 1.0, 1e-12);
+    EXPECT_TRUE(psnr.within({1, 1.0, 9}));
+    EXPECT_TRUE(psnr.within({1, 0.2, 9}));  // 54 dB: within, not in the window
+    EXPECT_FALSE(psnr.meets({1, 0.2, 9}));
+    EXPECT_TRUE(psnr.within({1, 0, 9}));    // lossless
+    EXPECT_FALSE(psnr.within({1, 1.001, 9}));
+    StepSearch rmse({RateTarget::Kind::rmse, 0.5}, 100, 8);
+    EXPECT_EQ(rmse.rmse_cap(), 0.5);
+    EXPECT_TRUE(rmse.within({1, 0.1, 9}));
+    EXPECT_FALSE(rmse.within({1, 0.51, 9}));
+    StepSearch bits({RateTarget::Kind::bits_per_voxel, 2}, 100, 8);
+    EXPECT_TRUE(std::isinf(bits.rmse_cap()));
+    EXPECT_TRUE(bits.within({1, 9, 0.5}));
+    EXPECT_FALSE(bits.within({1, 0, 2.01}));
+}
+
 TEST(StepSearch, AnUnreachableTargetGivesNoTrialOrOneWithinTheConstraint) {
     // The error never falls below 1 (a floor): a 0.5 rmse or a 60 dB target cannot be met and
     // no trial is within them.

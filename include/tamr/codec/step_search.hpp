@@ -49,13 +49,18 @@ public:
     /// PSNR of a trial in dB (20 log10(range / rmse)).
     double psnr(const StepTrial& t) const;
     /// True when the trial meets the target's window: PSNR in [P, P + 1], RMSE in
-    /// [E · 10^(-1/20), E], bits in [0.97 B, B].
+    /// [E · 10^(-1/20), E], bits in [0.99 B, B].
     bool meets(const StepTrial& t) const;
+    /// True when the trial is on the allowed side of the constraint: PSNR >= P, RMSE <= E,
+    /// bits <= B (the window's one edge).
+    bool within(const StepTrial& t) const;
+    /// The largest level-0 RMSE within the constraint: E, range · 10^(-P/20); infinite for a
+    /// bits/voxel target.
+    double rmse_cap() const;
 
 private:
     double metric(const StepTrial& t) const;  // log of what the target constrains
     double aim() const;                       // log of the value aimed at, inside the window
-    bool within(const StepTrial& t) const;    // on the allowed side of the constraint
     RateTarget target_;
     double range_;
     std::size_t max_trials_;
