@@ -541,6 +541,7 @@ PYBIND11_MODULE(_tamr, m) {
         .def_readwrite("bits_per_voxel", &tamr::CompressOptions::bits_per_voxel)
         .def_readwrite("step", &tamr::CompressOptions::step)
         .def_readwrite("max_error", &tamr::CompressOptions::max_error)
+        .def_readwrite("try_error_bounded", &tamr::CompressOptions::try_error_bounded)
         .def_readwrite("factor_scale", &tamr::CompressOptions::factor_scale)
         .def_readwrite("deadzone", &tamr::CompressOptions::deadzone)
         .def_readwrite("rdo", &tamr::CompressOptions::rdo)

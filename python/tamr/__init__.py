@@ -445,9 +445,9 @@ def _slice_box(key, shape):
 
 def compress(source, path, model="bricked", *, rank=None, brick=None, border=None, lod_ranks=None,
              block_order="weighted", quant=None, zstd=False, threads=None, iterations=None, seed=1,
-             init="random", psnr=None, rmse=None, bpv=None, step=None, max_error=None, max_trials=8, factor_scale=1.0,
-             deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None, nonfinite="error", dims=None,
-             dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
+             init="random", psnr=None, rmse=None, bpv=None, step=None, max_error=None, try_error_bounded=True,
+             max_trials=8, factor_scale=1.0, deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None,
+             nonfinite="error", dims=None, dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
     """Compresses a volume into the container `path`, as `tamr compress`; returns a report dict.
 
     source: a 3-D numpy array of shape (z, y, x) of uint8 int8 uint16 int16 uint32 int32
@@ -462,7 +462,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         block_order ("weighted" or "plain"), quant ("U:16lin B:8log+"), zstd (bool), threads
         (1..1024: tamr's worker pool and BLAS during this call; default all cores), iterations
         (1..50), seed, init ("random" or "hosvd"); the rate–distortion mode: one of psnr (dB),
-        rmse (source units), bpv (bits per voxel), step, with max_trials (1..20), factor_scale
+        rmse (source units), bpv (bits per voxel), step (psnr, rmse and bpv also try the error-bounded
+        mode on integer volumes and keep its file where it is smaller or, for bpv, better;
+        try_error_bounded=False: plain files only), with max_trials (1..20), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
         rate–distortion optimized core codes; 0 rounds only).
     max_error: the error-bounded mode: every level-0 voxel read at full rank within this many
@@ -484,8 +486,8 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     "step", "value_range", "file_bytes", "bits_per_voxel", "seconds", "total_seconds",
     "bricks_per_level", "constant_per_level", "times", "fits", "level0_rmse", "level0_psnr"
     (rate–distortion mode, else None), "max_error" (the kept file's error bound: max_error's,
-    or the one a bpv target chose where the error-bounded mode held more in the bits; else
-    None), "trials" (each {"step", "rmse", "psnr", "bits_per_voxel", "max_error"}), "kept",
+    or the one a target chose where the error-bounded mode held more in the bits or was
+    smaller; else None), "trials" (each {"step", "rmse", "psnr", "bits_per_voxel", "max_error"}), "kept",
     "target", "target_met", "brick_probes" (a target and
     no brick: {"brick", "psnr", "bits_per_voxel"} of the probe's build at each edge not kept, at
     trial 1's step; else empty)}.
@@ -532,6 +534,7 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         o.step = _real(step, "step")
     if max_error is not None:
         o.max_error = _real(max_error, "max_error")
+    o.try_error_bounded = bool(try_error_bounded)
     o.max_trials = _integer(max_trials, "max_trials", 1, 20)
     o.factor_scale = _real(factor_scale, "factor_scale", 0.01, 100.0)
     o.deadzone = _real(deadzone, "deadzone", 0.0, 0.49)

@@ -23,7 +23,9 @@ def test_round_trip_meets_the_target_in_both_memory_orders(tmp_path, dtype):
         source = np.asarray(v, order=order)
         assert source.flags[f"{order}_CONTIGUOUS"] and not (order == "F" and source.flags.c_contiguous)
         path = tmp_path / f"{order}.tamr"
-        report = tamr.compress(source, path, psnr=PSNR)
+        # Plain files only: an 8-bit volume's lossless file is smaller than its 70 dB one (below).
+        report = tamr.compress(source, path, psnr=PSNR, try_error_bounded=False)
+        assert all(t["max_error"] is None for t in report["trials"])
         c = tamr.open(path)
         out = c.read()
         assert out.shape == SHAPE and out.dtype == np.dtype(dtype) and out.flags.c_contiguous
@@ -72,6 +74,27 @@ def test_the_error_bounded_mode_holds_its_bound(tmp_path, dtype, model):
         assert report["trials"][report["kept"]]["bits_per_voxel"] == min(t["bits_per_voxel"] for t in report["trials"])
     with pytest.raises(tamr.InvalidArgument):
         tamr.compress(v, tmp_path / "b.tamr", model=model, max_error=1.0, psnr=40)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32], ids=lambda t: np.dtype(t).name)
+def test_an_error_target_keeps_an_error_bounded_file_where_it_is_smaller(tmp_path, dtype):
+    # 70 dB of an 8-bit range is an RMSE of 0.08: the lossless file (max error 0) is within it
+    # and smaller than the plain search's; float volumes try no bounded file.
+    v = smooth_volume(dtype)
+    plain = tamr.compress(v, tmp_path / "p.tamr", psnr=PSNR, try_error_bounded=False)
+    report = tamr.compress(v, tmp_path / "b.tamr", psnr=PSNR)
+    out = tamr.open(tmp_path / "b.tamr").read()
+    if dtype == np.uint8:
+        assert report["max_error"] == 0.0
+        assert np.array_equal(out, v)
+        assert report["file_bytes"] < plain["file_bytes"]
+        assert sum(t["max_error"] is not None for t in report["trials"]) >= 1
+    else:
+        assert report["max_error"] is None and all(t["max_error"] is None for t in report["trials"])
+        assert report["file_bytes"] == plain["file_bytes"]
+        assert PSNR <= psnr(out, v) <= PSNR + 1
+    with pytest.raises(tamr.InvalidArgument):
+        tamr.compress(v, tmp_path / "x.tamr", rank=8, try_error_bounded=False)  # no target
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64], ids=lambda t: np.dtype(t).name)

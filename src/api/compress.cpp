@@ -407,6 +407,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     const bool bounded = !std::isnan(o.max_error);
     if (bounded && target)
         throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
+    if (!o.try_error_bounded && !target) throw InvalidArgument("--no-residual is for --psnr, --rmse or --bpv");
     // The bound and the sample type are checked before anything is built; a float bound also
     // against the float spacing of the largest value (one scan of the source).
     double first_residual_step = 0;  // the residual step of the bound: the step walk starts at 16 of them
@@ -528,7 +529,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         r.kept = *best;
         r.target_met = search.meets(builds[r.kept].trial);
         const DType type = builds[r.kept].header.dtype;
-        if (std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
+        if (o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
             CompressOptions bounded_options = chosen;
             const auto bounded_trial = [&](double bound, double step) {
                 bounded_options.max_error = bound;
@@ -597,6 +598,7 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
     if (o.coded()) return compress_coded(open, output, o);
     if (o.factor_scale != 1 || o.deadzone != kCodedDeadzone || o.level_growth != 2 || o.rdo != kCodedRdo)
         throw InvalidArgument("--factor-scale, --deadzone, --rdo and --level-growth need --psnr, --rmse, --bpv or --step");
+    if (!o.try_error_bounded) throw InvalidArgument("--no-residual is for --psnr, --rmse or --bpv");
     return o.model == ModelType::global ? compress_global(open, output, o) : compress_bricked(open, output, o);
 }
 

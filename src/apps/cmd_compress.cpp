@@ -230,9 +230,12 @@ void add_compress_command(CLI::App& app) {
                     "matrices)")
         ->capture_default_str();
     cmd->add_option("--psnr", o->psnr,
-                    "Rate–distortion mode: the smallest file whose level 0 has this PSNR in dB (lands in [P, P+1]); "
-                    "ranks per brick and mode follow, coefficients entropy coded");
-    cmd->add_option("--rmse", o->rmse, "Rate–distortion mode: level-0 RMSE at most this, in the input's units");
+                    "Rate–distortion mode: the smallest file whose level 0 has this PSNR in dB (lands in [P, P+1], or above "
+                    "it where an error-bounded file is smaller: integer volumes, an RMSE of at most 3 units); ranks per "
+                    "brick and mode follow, coefficients entropy coded");
+    cmd->add_option("--rmse", o->rmse,
+                    "Rate–distortion mode: level-0 RMSE at most this, in the input's units (in [E/1.122, E], or below where an "
+                    "error-bounded file is smaller, as --psnr)");
     cmd->add_option("--bpv", o->bits_per_voxel,
                     "Rate–distortion mode: the best PSNR in at most this many bits per voxel (8 x file bytes / voxels)");
     cmd->add_option("--step", o->step, "Rate–distortion mode at one given core quantization step (the input's units)");
@@ -240,8 +243,11 @@ void add_compress_command(CLI::App& app) {
                     "Error-bounded mode: every level-0 voxel within this many sample units of the input, by a "
                     "residual per brick; integer volumes take it whole (rounded down), 0 is lossless; the Tucker step that makes "
                     "the smallest file is searched for unless --step gives it");
+    cmd->add_flag("!--no-residual", o->try_error_bounded,
+                  "Rate–distortion mode: --psnr, --rmse and --bpv build plain files only, not the error-bounded family "
+                  "(every level-0 brick keeps its Tucker part: rank truncation and GPU reconstruction reach it all)");
     cmd->add_option("--max-trials", o->max_trials,
-                    "Rate–distortion mode: builds tried to meet a target, or to find --max-error's step (a --bpv target's "
+                    "Rate–distortion mode: builds tried to meet a target, or to find --max-error's step (a target's "
                     "error-bounded trials on integer volumes come on top: at most 8 + log2 of the bound)")
         ->check(CLI::Range(1, 20))
         ->capture_default_str();

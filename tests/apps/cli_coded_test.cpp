@@ -241,7 +241,8 @@ TEST_F(CliCoded, TargetsDoNotMixWithRanksQuantizationOrEachOther) {
     const std::string base = "-q compress " + at("v.raw") + raw_options(DType::u8) + " -o " + at("c.tamr");
     for (const char* extra : {" --psnr 40 --rank 8", " --psnr 40 --quant \"U:16lin B:8log+\"", " --bpv 1 --rank 4", " --rmse 2 --zstd",
                               " --psnr 40 --rmse 2", " --psnr 40 --step 1", " --step 0", " --step -1", " --bpv 0", " --rmse -3",
-                              " --psnr 40 --model global --quant \"B:8log+\"", " --psnr 40 --model global --zstd"}) {
+                              " --psnr 40 --model global --quant \"B:8log+\"", " --psnr 40 --model global --zstd",
+                              " --rank 8 --no-residual", " --step 4 --no-residual", " --max-error 1 --no-residual"}) {
         const Outcome r = tamr(base + extra);
         EXPECT_NE(r.status, 0) << extra;
         EXPECT_LT(r.status, 128) << extra << "\n" << r.err;

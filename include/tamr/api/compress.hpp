@@ -45,8 +45,12 @@ struct CompressOptions {
     bool hosvd_init = false;     ///< global: HOSVD start instead of random
     // Rate–distortion mode: at most one of these four.
     double psnr = NAN, rmse = NAN, bits_per_voxel = NAN, step = NAN;
-    /// (A bits_per_voxel target on an integer volume also tries this mode and keeps it where it
-    /// holds more in the bits: CompressReport::max_error says so.)
+    /// (A target on an integer volume also tries the error-bounded mode below where it may pay
+    /// and keeps its file where it holds more in the bits, or is smaller within the error;
+    /// CompressReport::max_error says so. try_error_bounded = false builds plain files only:
+    /// every level-0 brick then keeps its Tucker part, which rank truncation and the GPU's
+    /// reconstruction reach.)
+    bool try_error_bounded = true;
     /// Error-bounded mode (both models): every level-0 voxel decodes within this many sample units
     /// of the source (integer types: taken whole, rounded down, 0 lossless; f32: > 0), by a residual on
     /// each brick (brick_residual.hpp). With `step` the Tucker part is coded at that step, else
