@@ -328,6 +328,8 @@ public:
         if (it == tried_.end()) it = tried_.emplace(std::pair{bound, step}, trial_(bound, step)).first;
         return it->second;
     }
+    /// A build of (bound, step) made elsewhere (the brick probe's) stands for it from now on.
+    void replace(double bound, double step, const StepTrial& t) { tried_[{bound, step}] = t; }
     /// The Tucker step of the smallest file at `bound`, walked from 16 of its residual steps.
     double walk(double bound, std::size_t budget) {
         return walk_from(bound, 16.0 * residual_step(bound, type_), budget);
@@ -350,13 +352,16 @@ private:
 // budget, and the step of the next smaller bound is walked from there (its smallest file may lie
 // at another step). At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds;
 // none where the plain RMSE is above kBoundedTryRmse or 0.
-template <class Trial>
-void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, Trial&& trial) {
+// `probe(E, step)` may try other brick edges there and keep the best for the builds after it
+// (returning its StepTrial), or return nothing.
+template <class Trial, class Probe>
+void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, Trial&& trial, Probe&& probe) {
     if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
     BoundedFamily family(type, trial);
     const double top = family.largest_bound(plain.rmse);
     const auto fits = [&](double bound, double at) { return family.at(bound, at).bits_per_voxel <= budget; };
     const double step = family.walk(top, kBoundedTrials);
+    if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
     if (!fits(top, step)) return;
     double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
     while (lo < hi) {
@@ -374,14 +379,15 @@ void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, 
 // search's (docs/decisions.md, "--psnr and --rmse try the error-bounded mode"). The Tucker step
 // is walked at the largest bound that could be within the cap, then the largest bound within it
 // at that step is bisected for (E = 0, lossless, always is), and its own step walked from there.
-// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds.
-template <class Trial>
-void try_bounded_within_rmse(double cap, DType type, Trial&& trial) {
+// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds, and the probe's.
+template <class Trial, class Probe>
+void try_bounded_within_rmse(double cap, DType type, Trial&& trial, Probe&& probe) {
     if (!(cap > 0) || cap > kBoundedTryRmse) return;
     BoundedFamily family(type, trial);
     const double top = family.largest_bound(cap);
     const auto fits = [&](double bound, double at) { return family.at(bound, at).rmse <= cap; };
     const double step = family.walk(top, kBoundedTrials);
+    if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
     double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
     if (fits(top, step)) lo = top;
     else hi = top;
@@ -391,6 +397,36 @@ void try_bounded_within_rmse(double cap, DType type, Trial&& trial) {
         else hi = mid;
     }
     if (lo != top) family.walk_from(lo, step, kBoundedNextTrials);
+}
+
+// The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
+std::size_t brick_edge(const ContainerHeader& h) { return h.model == ModelType::global ? h.inner : h.inner + 2 * h.border; }
+
+// The error-bounded mode's brick probe: an error-bounded file is smallest at other edges than a
+// plain one (the residual-coded LIDC and embryo at 64^3, 1-10% below model 1's 44^3 and model 2's
+// 24^3; the cranium, whose Tucker part carries most, at 44^3 and 24^3; docs/decisions.md,
+// "Brick probe of the error-bounded mode"). `options` was built at `step` with its edge (0: the
+// model's coded default) into a file of `bits` bits/voxel; `build(options, label)` builds the
+// model's other probe edges at that step and returns each CodedBuild. The edge of the smallest
+// file is left in `options.brick`; returns its StepTrial where another edge made it.
+template <class Build>
+std::optional<StepTrial> bounded_brick_probe(CompressOptions& options, bool global, double step, double bits, Build&& build) {
+    const std::size_t first = options.brick ? options.brick : global ? kCodedGlobalEdge : kCodedBrickEdge;
+    std::array<std::size_t, 3> edges{global ? kCodedGlobalEdge : kCodedBrickEdge};
+    std::copy_n((global ? kCodedGlobalProbeEdges : kCodedProbeEdges).begin(), 2, edges.begin() + 1);
+    std::optional<StepTrial> best;
+    std::size_t kept = first;
+    for (const std::size_t edge : edges) {
+        if (edge == first) continue;
+        CompressOptions other = options;
+        other.brick = edge;
+        const StepTrial t = build(other, fmt::format("error-bounded brick probe, {}^3 (step {:.4g})", edge, step)).trial;
+        say(options, fmt::format("error-bounded brick probe, max error {:g}, step {:.5g}: {}^3 {:.4f} bits/voxel (best before: {:.4f})",
+                                 options.max_error, step, edge, t.bits_per_voxel, bits));
+        if (t.bits_per_voxel < bits) best = t, bits = t.bits_per_voxel, kept = edge;
+    }
+    options.brick = kept;
+    return best;
 }
 
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
@@ -463,14 +499,24 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), b.trial.step, b.trial.bits_per_voxel));
             return b.file_bytes;
         };
-        (void)walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
-        // The smallest file (the walk's own choice: the first of the smallest).
+        const double step = walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
+        // No edge given: the other edges at the walk's step (bounded_brick_probe).
+        if (!o.brick) {
+            CompressOptions probed = o;
+            const auto smallest = [](const CodedBuild& a, const CodedBuild& b) { return a.file_bytes < b.file_bytes; };
+            const double bits = std::min_element(builds.begin(), builds.end(), smallest)->trial.bits_per_voxel;  // the walk's, at `step`
+            (void)bounded_brick_probe(probed, global, step, bits,
+                                      [&](const CompressOptions& other, const std::string& label) -> const CodedBuild& {
+                                          return builds[add_trial(other, step, label)];
+                                      });
+        }
+        // The smallest file (the walk's own choice, or a probe's: the first of the smallest).
         r.kept = std::size_t(std::min_element(builds.begin(), builds.end(), [](const CodedBuild& a, const CodedBuild& b) {
                                  return a.file_bytes < b.file_bytes;
                              }) - builds.begin());
         range = builds[r.kept].report.range;  // the build's scan of the source (every rank's in a distributed one)
-        say(o, fmt::format("kept trial {}: step {:.5g}, {:.4f} bits/voxel", r.kept + 1, builds[r.kept].trial.step,
-                           builds[r.kept].trial.bits_per_voxel));
+        say(o, fmt::format("kept trial {}: {}^3 bricks, step {:.5g}, {:.4f} bits/voxel", r.kept + 1, brick_edge(builds[r.kept].header),
+                           builds[r.kept].trial.step, builds[r.kept].trial.bits_per_voxel));
         keep_output();
     } else {
         range = shared_value_range(open, o.communicator);
@@ -542,8 +588,18 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             };
             const std::size_t plain = r.kept;
             const bool size_target = target->kind == RateTarget::Kind::bits_per_voxel;
-            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, bounded_trial);
-            else try_bounded_within_rmse(search.rmse_cap(), type, bounded_trial);
+            // No edge given: the family's own brick probe at its first walk's step (its best edge
+            // need not be the plain search's).
+            const auto probe = [&](double bound, double step, double bits) -> std::optional<StepTrial> {
+                if (o.brick) return std::nullopt;
+                bounded_options.max_error = bound;
+                return bounded_brick_probe(bounded_options, global, step, bits,
+                                           [&](const CompressOptions& other, const std::string& label) -> const CodedBuild& {
+                                               return builds[add_trial(other, step, label)];
+                                           });
+            };
+            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, bounded_trial, probe);
+            else try_bounded_within_rmse(search.rmse_cap(), type, bounded_trial, probe);
             // Within the constraint, the plain search's choice included: for a size, the lowest
             // error (of equal errors, as lossless files have, the smallest); for an error, the
             // smallest file.
@@ -558,11 +614,11 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 // held to the plain search's window (its error moves in steps of the bound).
                 const StepTrial& kept = builds[r.kept].trial;
                 r.target_met = true;
-                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}: {:.2f} dB at {:.4f} bits/voxel{} (plain: {:.2f} dB at "
-                                   "{:.4f})",
-                                   r.kept + 1, kept.max_error, search.psnr(kept), kept.bits_per_voxel,
-                                   search.meets(kept) ? "" : ", outside the plain search's window", search.psnr(builds[plain].trial),
-                                   builds[plain].trial.bits_per_voxel));
+                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}, {}^3 bricks: {:.2f} dB at {:.4f} bits/voxel{} (plain: "
+                                   "{:.2f} dB at {:.4f})",
+                                   r.kept + 1, kept.max_error, brick_edge(builds[r.kept].header), search.psnr(kept), kept.bits_per_voxel,
+                                   size_target || search.meets(kept) ? "" : ", outside the plain search's window",
+                                   search.psnr(builds[plain].trial), builds[plain].trial.bits_per_voxel));
             }
         }
         if (!r.target_met)

@@ -209,9 +209,11 @@ void add_compress_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--brick", o->brick,
                     "bricked: stored brick edge, inner + 2 x 2 border (default 32; 44 with --step; with --psnr, --rmse or --bpv "
-                    "44, 64 or 32, whichever trades bits for error best at the first trial's step); "
-                    "global: inner brick edge B (default 64; 24 with --step; with --psnr, --rmse or --bpv 24, 64 or 32, "
-                    "as for bricked)")
+                    "44, 64 or 32, whichever trades bits for error best at the first trial's step, and the error-bounded "
+                    "trials' own choice of the three, the smallest file at their first bound's step; with --max-error alone "
+                    "the smallest file's of the three at the step walk's best step); "
+                    "global: inner brick edge B (default 64; 24 with --step; with --psnr, --rmse, --bpv or --max-error 24, 64 "
+                    "or 32, as for bricked)")
         ->check(CLI::Range(8, 4096));
     cmd->add_option("--rank", o->rank, "Rank per mode of every brick (default 16 bricked, 32 global)")->check(CLI::Range(1, 4096));
     cmd->add_option("--border", a->border,

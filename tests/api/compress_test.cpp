@@ -14,6 +14,7 @@
 #include "tamr/api/container.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/eval/metrics.hpp"
+#include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/hierarchy/global_builder.hpp"
 #include "tamr/volume/raw.hpp"
 #include "tamr/volume/synthetic.hpp"
@@ -240,6 +241,40 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
 // A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
 // error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
 // on float data it tries none.
+// Without --brick the error-bounded mode also builds the model's other probe edges at the step
+// walk's best step, and keeps the smallest file of all: never larger than the default edge's
+// walk alone, which --brick gives without a probe.
+TEST(Compress, TheErrorBoundedModesBrickProbeKeepsTheSmallestEdge) {
+    test::TempDir dir;
+    Tensor<float> v = blobs_volume(Shape{90, 80, 70}, 5);
+    std::mt19937 rng(5);
+    std::normal_distribution<float> noise(0.f, 2.f);
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i)
+        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
+    for (const ModelType model : {ModelType::bricked, ModelType::global}) {
+        const bool global = model == ModelType::global;
+        CompressOptions o;
+        o.model = model;
+        o.max_error = 1;
+        o.max_trials = 4;
+        const CompressReport probed = compress(view, dir / "p.tamr", o);
+        o.brick = global ? kCodedGlobalEdge : kCodedBrickEdge;
+        const CompressReport fixed = compress(view, dir / "f.tamr", o);
+        ASSERT_EQ(fixed.trials.size(), 4u);
+        ASSERT_EQ(probed.trials.size(), 6u);  // the walk's 4 and two edges
+        for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(probed.trials[i].bits_per_voxel, fixed.trials[i].bits_per_voxel) << i;
+        for (const StepTrial& t : probed.trials) EXPECT_GE(t.bits_per_voxel, probed.trials[probed.kept].bits_per_voxel);
+        EXPECT_EQ(probed.trials[4].step, probed.trials[5].step);
+        EXPECT_LE(probed.file_bytes, fixed.file_bytes);
+        const std::size_t edge = global ? probed.header.inner : probed.header.inner + 2 * probed.header.border;
+        EXPECT_EQ(edge == (global ? kCodedGlobalEdge : kCodedBrickEdge), probed.kept < 4) << edge;
+        const Tensor<float> back = Container::open(dir / "p.tamr").read();
+        for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_LE(std::abs(back.data()[i] - float(samples[i])), 1.f) << i;
+    }
+}
+
 // A CT's body with noise of 4 units over exact air, 8-bit, 60 x 52 x 40 voxels.
 std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng) {
     std::normal_distribution<float> noise(0.f, 4.f);

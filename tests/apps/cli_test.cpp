@@ -277,9 +277,11 @@ TEST_F(CliTest, MaxErrorZeroIsLosslessAndBadBoundsAreClearErrors) {
     for (float& v : samples.values()) v = std::round(3000 * v);
     write_raw(raw, samples.view(), DType::u16);
     const std::string input = raw.string() + " --dims 60,33,29 --type u16";
-    const Result c = tamr("compress " + input + " -o " + out.string() + " --max-error 0");
+    // 32^3 bricks: two levels (the brick probe's 64^3 would hold this volume in one brick).
+    const Result c = tamr("compress " + input + " -o " + out.string() + " --max-error 0 --brick 32");
     ASSERT_EQ(c.status, 0) << c.err;
     EXPECT_NE(c.err.find("kept trial"), std::string::npos) << c.err;
+    EXPECT_EQ(c.err.find("brick probe"), std::string::npos) << c.err;  // an edge given: no probe
     EXPECT_NE(c.out.find("PSNR inf dB, rmse 0"), std::string::npos) << c.out;
     ASSERT_EQ(tamr("-q extract " + out.string() + " -o " + back.string()).status, 0);
     EXPECT_EQ(test::read_bytes(back), test::read_bytes(raw));

@@ -31,7 +31,7 @@ struct CompressProgress {
 /// `tamr compress`'s options (its --help says more); 0 and NaN mean "the default".
 struct CompressOptions {
     ModelType model = ModelType::bricked;
-    std::size_t brick = 0;  ///< bricked: stored edge (default 32; coded: kCodedBrickEdge = 44, or one of kCodedProbeEdges = 64, 32 where a target's brick probe prefers it); global: inner edge (default 64; coded: kCodedGlobalEdge = 24, or one of kCodedGlobalProbeEdges = 64, 32 as the probe prefers)
+    std::size_t brick = 0;  ///< bricked: stored edge (default 32; coded: kCodedBrickEdge = 44, or one of kCodedProbeEdges = 64, 32 where a target's brick probe prefers it, or the error-bounded mode's probe makes its smallest file there); global: inner edge (default 64; coded: kCodedGlobalEdge = 24, or one of kCodedGlobalProbeEdges = 64, 32 as the probe prefers)
     std::size_t rank = 0;   ///< per mode (default 16 bricked, 32 global)
     std::size_t border = 0; ///< global: neighbour overlap; 0 = 6 (2 in the rate–distortion mode)
     bool border_given = false;  ///< border is the caller's, even 0
