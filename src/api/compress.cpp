@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <map>
+#include <tuple>
 #include <optional>
 
 #include "tamr/codec/brick_residual.hpp"
@@ -255,8 +256,9 @@ double bounded_coarse_step(double max_error, const VolumeSource& source) {
 }
 
 // `first`: the first build of a search, which says whether it is tiled.
+// `finer_lambda`: the builders' (mixed bounds), NaN for none.
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
-                       const std::string& label, bool first) {
+                       const std::string& label, bool first, double finer_lambda = NAN) {
     auto source = open_checked(open);
     const bool global = o.model == ModelType::global;
     BrickedBuildOptions bricked;
@@ -277,6 +279,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.step = {step, o.factor_scale, o.deadzone, o.rdo};
         model2.level_step_growth = o.level_growth;
         if (!std::isnan(o.max_error)) model2.max_error = o.max_error, model2.coarse_step_cap = bounded_coarse_step(o.max_error, *source);
+        model2.finer_lambda = finer_lambda;
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
@@ -284,6 +287,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         bricked.step = {step, o.factor_scale, o.deadzone, o.rdo};
         bricked.level_step_growth = o.level_growth;
         if (!std::isnan(o.max_error)) bricked.max_error = o.max_error, bricked.coarse_step_cap = bounded_coarse_step(o.max_error, *source);
+        bricked.finer_lambda = finer_lambda;
         bricked.memory = window_budget(o.memory, source->dims(), bricked.inner, bricked.border);
     }
     CodedBuild out;
@@ -312,8 +316,8 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
 constexpr double kBoundedTryRmse = 3;
 constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
 
-// The error-bounded family's builds for one target: `trial(E, step)` builds one and returns its
-// StepTrial; each (E, step) is built once. A bounded file's RMSE has been 0.089-0.13 · (2E + 1)
+// The error-bounded family's builds for one target: `trial(E, step, λ)` builds one and returns
+// its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere); each is built once. A bounded file's RMSE has been 0.089-0.13 · (2E + 1)
 // on the LIDC and the embryo, so no bound above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse`
 // (largest_bound).
 template <class Trial>
@@ -323,17 +327,67 @@ public:
 
     static double largest_bound(double rmse) { return std::max(0.0, std::floor((rmse / 0.08 - 1) / 2)); }
 
-    const StepTrial& at(double bound, double step) {
-        auto it = tried_.find({bound, step});
-        if (it == tried_.end()) it = tried_.emplace(std::pair{bound, step}, trial_(bound, step)).first;
+    const StepTrial& at(double bound, double step, double lambda = INFINITY) {
+        const std::tuple key{bound, step, lambda};
+        auto it = tried_.find(key);
+        if (it == tried_.end()) it = tried_.emplace(key, trial_(bound, step, lambda)).first;
         return it->second;
     }
     /// A build of (bound, step) made elsewhere (the brick probe's) stands for it from now on.
-    void replace(double bound, double step, const StepTrial& t) { tried_[{bound, step}] = t; }
-    /// The Tucker step of the smallest file at `bound`, walked from 16 of its residual steps.
-    double walk(double bound, std::size_t budget) {
-        return walk_from(bound, 16.0 * residual_step(bound, type_), budget);
+    void replace(double bound, double step, const StepTrial& t) { tried_[{bound, step, INFINITY}] = t; }
+    /// Mixed bounds (docs/decisions.md, "Mixed bounds"): at `step`, each level-0 brick at `bound`
+    /// or one less, whichever costs less in squared error + λ · bits (the builders'
+    /// finer_lambda). `metric(trial)` is what the target constrains (bits or RMSE), kept at
+    /// most `limit`. One build at the slope between the two bounds' files reports what the finer
+    /// bound saves and costs in each brick (`trades()`: the last build's
+    /// BuildReport::finer_trades); the bricks are taken in order of their slope until the limit,
+    /// and λ set between the last taken and the first not, for a second build; where that misses
+    /// the limit (the coarser levels, built from level 0, move a little) one brick fewer, for a
+    /// third. The bricks' slopes crowd together (the LIDC at E = 1: from 1.07 to 0.83
+    /// bits/voxel between λ = 0.30 and 0.36), so a search on λ alone took many builds.
+    template <class Metric, class Trades>
+    void mix(double bound, double step, double voxels, double limit, Metric&& metric, Trades&& trades) {
+        const StepTrial coarse = at(bound, step), fine = at(bound - 1, step);
+        const double slope = (coarse.rmse * coarse.rmse - fine.rmse * fine.rmse) / (fine.bits_per_voxel - coarse.bits_per_voxel);
+        if (!(slope > 0) || !std::isfinite(slope) || !(limit > 0)) return;
+        (void)at(bound, step, slope);
+        std::vector<std::array<double, 2>> bricks = trades();  // (squared error saved, bits spent)
+        if (bricks.empty()) return;
+        const auto slope_of = [](const std::array<double, 2>& t) { return t[1] > 0 ? t[0] / t[1] : t[0] >= 0 ? INFINITY : -INFINITY; };
+        std::sort(bricks.begin(), bricks.end(), [&](const auto& x, const auto& y) { return slope_of(x) > slope_of(y); });
+        // The bricks taken, by prefix: where the metric's prediction is within the limit.
+        const bool size = metric(coarse) < metric(fine);  // the metric grows as bricks are taken
+        double bits = coarse.bits_per_voxel * voxels, squared = coarse.rmse * coarse.rmse * voxels;
+        const auto predicted = [&] { return size ? bits / voxels : std::sqrt(std::max(0.0, squared) / voxels); };
+        std::size_t taken = 0;
+        const double margin = size ? 0.998 : 0.995;  // aimed inside the limit
+        if (size) {
+            while (taken < bricks.size() && slope_of(bricks[taken]) > 0 && (bits + bricks[taken][1]) / voxels <= margin * limit)
+                bits += bricks[taken][1], squared -= bricks[taken][0], ++taken;
+        } else {
+            while (taken < bricks.size() && slope_of(bricks[taken]) > 0 && predicted() > margin * limit)
+                bits += bricks[taken][1], squared -= bricks[taken][0], ++taken;
+            if (predicted() > margin * limit) return;  // not even every brick finer
+        }
+        // λ between the slopes of brick `taken - 1` (finer) and `taken` (not); NaN: none.
+        const auto lambda_for = [&](std::size_t n) -> double {
+            const double above = n > 0 ? slope_of(bricks[n - 1]) : INFINITY;
+            const double below = n < bricks.size() ? std::max(slope_of(bricks[n]), 0.0) : 0.0;
+            if (!(above > 0)) return NAN;
+            if (std::isinf(above)) return below > 0 ? below * 2 : 1.0;
+            return below > 0 ? std::sqrt(above * below) : above / 2;
+        };
+        for (int attempt = 0; attempt < 2 && taken > 0 && taken <= bricks.size(); ++attempt) {
+            const double lambda = lambda_for(taken);
+            if (!(lambda > 0) || !std::isfinite(lambda)) return;
+            if (metric(at(bound, step, lambda)) <= limit) return;
+            if (size) --taken;
+            else ++taken;
+        }
     }
+
+    /// The Tucker step of the smallest file at `bound`, walked from 16 of its residual steps.
+    double walk(double bound, std::size_t budget) { return walk_from(bound, 16.0 * residual_step(bound, type_), budget); }
     double walk_from(double bound, double start, std::size_t budget) {
         return walk_bounded_step(start, budget, [&](double step) { return at(bound, step).bits_per_voxel; });
     }
@@ -341,7 +395,7 @@ public:
 private:
     DType type_;
     Trial& trial_;
-    std::map<std::pair<double, double>, StepTrial> tried_;
+    std::map<std::tuple<double, double, double>, StepTrial> tried_;
 };
 
 // A bits/voxel target on an integer volume decoded to within a few sample units: the
@@ -350,12 +404,13 @@ private:
 // step is walked at the largest E that could beat the plain build's RMSE (E = 0, lossless, beats
 // any plain build that is not), then E is bisected at that step for the smallest that fits the
 // budget, and the step of the next smaller bound is walked from there (its smallest file may lie
-// at another step). At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds;
-// none where the plain RMSE is above kBoundedTryRmse or 0.
+// at another step), or the two mixed. At most kBoundedTrials + ceil(log2(E_max + 1)) +
+// kBoundedNextTrials + 3 builds; none where the plain RMSE is above kBoundedTryRmse or 0.
 // `probe(E, step)` may try other brick edges there and keep the best for the builds after it
 // (returning its StepTrial), or return nothing.
-template <class Trial, class Probe>
-void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, Trial&& trial, Probe&& probe) {
+template <class Trial, class Probe, class Trades>
+void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, double voxels, Trial&& trial, Probe&& probe,
+                             Trades&& trades) {
     if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
     BoundedFamily family(type, trial);
     const double top = family.largest_bound(plain.rmse);
@@ -370,8 +425,11 @@ void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, 
         else lo = mid + 1;
     }
     // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5 bits/voxel,
-    // E = 5 fitted at 4 times the step the bisection used, not at that step or finer ones).
-    if (hi > 0) family.walk_from(hi - 1, step, kBoundedNextTrials);
+    // E = 5 fitted at 4 times the step the bisection used, not at that step or finer ones); where
+    // it does not fit there either, the two bounds mixed at the bisection's step to fill the budget.
+    if (hi == 0) return;
+    const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
+    if (!fits(hi - 1, next)) family.mix(hi, step, voxels, budget, [](const StepTrial& t) { return t.bits_per_voxel; }, trades);
 }
 
 // An RMSE cap (--rmse E, or --psnr P's range · 10^(-P/20)) on an integer volume, at most
@@ -379,9 +437,10 @@ void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, 
 // search's (docs/decisions.md, "--psnr and --rmse try the error-bounded mode"). The Tucker step
 // is walked at the largest bound that could be within the cap, then the largest bound within it
 // at that step is bisected for (E = 0, lossless, always is), and its own step walked from there.
-// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials builds, and the probe's.
-template <class Trial, class Probe>
-void try_bounded_within_rmse(double cap, DType type, Trial&& trial, Probe&& probe) {
+// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials + 3 builds, and
+// the probe's.
+template <class Trial, class Probe, class Trades>
+void try_bounded_within_rmse(double cap, DType type, double voxels, Trial&& trial, Probe&& probe, Trades&& trades) {
     if (!(cap > 0) || cap > kBoundedTryRmse) return;
     BoundedFamily family(type, trial);
     const double top = family.largest_bound(cap);
@@ -396,7 +455,11 @@ void try_bounded_within_rmse(double cap, DType type, Trial&& trial, Probe&& prob
         if (fits(mid, step)) lo = mid;
         else hi = mid;
     }
-    if (lo != top) family.walk_from(lo, step, kBoundedNextTrials);
+    if (lo == top) return;
+    family.walk_from(lo, step, kBoundedNextTrials);
+    // The bound above it mixed with it at the bisection's step: the smallest file within the cap
+    // lies between the two (docs/decisions.md, "Mixed bounds").
+    family.mix(lo + 1, step, voxels, cap, [](const StepTrial& t) { return t.rmse; }, trades);
 }
 
 // The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
@@ -475,9 +538,9 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     ValueRange range;
     // A trial build into this writer's own temporary file (the documented
     // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable); its index.
-    const auto add_trial = [&](const CompressOptions& options, double step, const std::string& label) {
+    const auto add_trial = [&](const CompressOptions& options, double step, const std::string& label, double finer_lambda = NAN) {
         paths.push_back(shared_temporary_file(output, o.communicator));
-        builds.push_back(build_coded(open, options, step, paths.back(), label, builds.empty()));
+        builds.push_back(build_coded(open, options, step, paths.back(), label, builds.empty(), finer_lambda));
         return builds.size() - 1;
     };
     // The kept trial becomes the output (rank 0 renames it); the output is there when any rank returns.
@@ -577,13 +640,16 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         const DType type = builds[r.kept].header.dtype;
         if (o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
             CompressOptions bounded_options = chosen;
-            const auto bounded_trial = [&](double bound, double step) {
+            const auto bounded_trial = [&](double bound, double step, double lambda) {
                 bounded_options.max_error = bound;
-                const StepTrial& t =
-                    builds[add_trial(bounded_options, step, fmt::format("error-bounded trial {} (max error {:g})", builds.size() + 1, bound))]
-                        .trial;
-                say(o, fmt::format("trial {}: max error {:g}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, t.step,
-                                   search.psnr(t), t.bits_per_voxel));
+                const bool mixed = std::isfinite(lambda);
+                const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
+                const StepTrial& t = builds[add_trial(bounded_options, step,
+                                                      fmt::format("error-bounded trial {} (max error {:g}{})", builds.size() + 1, bound, mix),
+                                                      mixed ? lambda : NAN)]
+                                         .trial;
+                say(o, fmt::format("trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, mix,
+                                   t.step, search.psnr(t), t.bits_per_voxel));
                 return t;
             };
             const std::size_t plain = r.kept;
@@ -598,8 +664,14 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                                                return builds[add_trial(other, step, label)];
                                            });
             };
-            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, bounded_trial, probe);
-            else try_bounded_within_rmse(search.rmse_cap(), type, bounded_trial, probe);
+            // The last build's trades for mixed bounds; none in a distributed build, whose
+            // ranks hold only their own bricks' (the mix is then not tried).
+            const auto trades = [&] {
+                return o.communicator ? std::vector<std::array<double, 2>>{} : builds.back().report.finer_trades;
+            };
+            const double voxels = double(builds[plain].report.source_voxels);
+            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, voxels, bounded_trial, probe, trades);
+            else try_bounded_within_rmse(search.rmse_cap(), type, voxels, bounded_trial, probe, trades);
             // Within the constraint, the plain search's choice included: for a size, the lowest
             // error (of equal errors, as lossless files have, the smallest); for an error, the
             // smallest file.

@@ -288,19 +288,36 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
 }
 
 CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
-                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original) {
+                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original,
+                            double finer_lambda) {
     if (original.size() != box.voxels()) throw InvalidArgument("code_residual: the original does not fit the box");
     double magnitude = 0;
     for (const float v : original) magnitude = std::max(magnitude, double(std::abs(v)));
-    CodedResidual r;
-    r.step = residual_step(max_error, type, magnitude + 2 * max_error);
     std::vector<float> base;
     residual_base(payload, factors, box, floor, type, base);
-    const std::vector<std::int32_t> codes = residual_codes(original, base, r.step, max_error, type);
-    r.stream = encode_residual(codes, box.size, base, floor, r.step, r.coding);
-    r.decoded.resize(base.size());
-    apply_residual(base, codes, r.step, type, r.decoded.data());
-    return r;
+    const auto code = [&](double bound) {
+        CodedResidual r;
+        r.bound = dtype_is_float(type) ? bound : std::floor(bound);
+        r.step = residual_step(bound, type, magnitude + 2 * bound);
+        const std::vector<std::int32_t> codes = residual_codes(original, base, r.step, bound, type);
+        r.stream = encode_residual(codes, box.size, base, floor, r.step, r.coding);
+        r.decoded.resize(base.size());
+        apply_residual(base, codes, r.step, type, r.decoded.data());
+        return r;
+    };
+    CodedResidual r = code(max_error);
+    if (!(finer_lambda >= 0) || !std::isfinite(finer_lambda) || dtype_is_float(type) || r.bound < 1) return r;
+    // Mixed bounds: the finer bound where its error saved is worth its bits at this slope.
+    CodedResidual finer = code(r.bound - 1);
+    const auto squared = [&](const CodedResidual& c) {
+        double sum = 0;
+        for (std::size_t i = 0; i < original.size(); ++i) sum += (double(c.decoded[i]) - original[i]) * (double(c.decoded[i]) - original[i]);
+        return sum;
+    };
+    const double saved = squared(r) - squared(finer), bits = 8.0 * (double(finer.stream.size()) - double(r.stream.size()));
+    CodedResidual& kept = saved > finer_lambda * bits ? finer : r;
+    kept.finer_saved = saved, kept.finer_bits = bits;
+    return std::move(kept);
 }
 
 void check_max_error(double max_error, bool coded, DType type) {

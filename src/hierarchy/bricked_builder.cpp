@@ -433,7 +433,7 @@ private:
     // payload, and the decoded inner voxels (within the bound) written into `back`, so that the
     // reported error and the parent level see what extraction will write.
     void add_residual(const Box& box, const Tensor<float>& brick, const BrickPayload& parsed, const BrickFloor& floor,
-                      std::vector<unsigned char>& payload, Tensor<float>& back) const {
+                      std::vector<unsigned char>& payload, Tensor<float>& back) {
         const auto border = static_cast<std::uint32_t>(options_.border);
         ResidualBox rbox;
         for (std::size_t a = 0; a < 3; ++a) rbox.begin[a] = border, rbox.size[a] = static_cast<std::uint32_t>(box.size()[a]);
@@ -442,8 +442,12 @@ private:
         for (std::size_t z = 0; z < rbox.size[2]; ++z)
             for (std::size_t y = 0; y < rbox.size[1]; ++y)
                 for (std::size_t x = 0; x < rbox.size[0]; ++x) original.push_back(brick(x + border, y + border, z + border));
-        const CodedResidual r = code_residual(parsed, {}, rbox, floor, source_.info().dtype, options_.max_error, original);
+        const CodedResidual r = code_residual(parsed, {}, rbox, floor, source_.info().dtype, options_.max_error, original, options_.finer_lambda);
         attach_residual(payload, r.step, rbox, r.stream, r.coding);
+        if (std::isfinite(options_.finer_lambda)) {
+            std::lock_guard lock(trades_mutex_);
+            report_.finer_trades.push_back({r.finer_saved, r.finer_bits});
+        }
         std::size_t i = 0;
         for (std::size_t z = 0; z < rbox.size[2]; ++z)
             for (std::size_t y = 0; y < rbox.size[1]; ++y)
@@ -608,6 +612,7 @@ private:
     std::atomic<std::uint64_t> bricks_done_{0};
     std::uint64_t bytes_read_ = 0;
     std::mutex progress_mutex_;
+    mutable std::mutex trades_mutex_;
     BuildReport report_;
 };
 

@@ -1052,8 +1052,13 @@ private:
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
                 for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) original.push_back(w.region.data()[block_index(x, y, z)]);
-        const CodedResidual r = code_residual(BrickPayload::parse(payload), factors, rbox, floor, type, options_.max_error, original);
+        const CodedResidual r =
+            code_residual(BrickPayload::parse(payload), factors, rbox, floor, type, options_.max_error, original, options_.finer_lambda);
         attach_residual(payload, r.step, rbox, r.stream, r.coding);
+        if (std::isfinite(options_.finer_lambda)) {
+            std::lock_guard lock(trades_mutex_);
+            report_.finer_trades.push_back({r.finer_saved, r.finer_bits});
+        }
         std::size_t i = 0;
         for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
             for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
@@ -1159,7 +1164,7 @@ private:
     std::unique_ptr<SliceFile> top_;           // run_tiled(): level K, written by the units
     std::vector<float> parent_;                // a slice being averaged
     std::map<std::uint64_t, LodSums> pending_;
-    std::mutex lod_mutex_, progress_mutex_;
+    std::mutex lod_mutex_, progress_mutex_, trades_mutex_;
     std::vector<std::atomic<std::uint64_t>> constants_;
     std::vector<double> row_errors_;  // level 0's squared error by row
     detail::Range own_{0, 0};          // run_levels(): the fine slices this rank owns

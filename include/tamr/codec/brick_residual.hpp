@@ -20,6 +20,7 @@
 // GL renderer's loader uploads a bounded brick at full rank as CPU-decoded voxels.
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -87,12 +88,21 @@ void decode_residual(std::span<const unsigned char> bytes, const std::array<std:
 /// (attach_residual) and the voxels it decodes to. Throws as residual_step and residual_codes.
 struct CodedResidual {
     float step = 0;
+    double bound = 0;  ///< the bound the codes hold: max_error's (whole for integer types), or one less
+    /// With finer_lambda: what the bound one less saves in squared error and costs in stream
+    /// bits against max_error's, whichever was kept (0 without).
+    double finer_saved = 0, finer_bits = 0;
     ResidualCoding coding = ResidualCoding::v2;  ///< how `stream` is coded: attach it so
     std::vector<unsigned char> stream;
     std::vector<float> decoded;
 };
+/// `finer_lambda` finite and >= 0, an integer type and a bound E >= 1: the box is also coded at
+/// E - 1, and of the two the one of the smaller squared error + finer_lambda · stream bits is
+/// returned (a per-brick choice of bound that lets a target mix two: docs/decisions.md,
+/// "Mixed bounds"). `bound` says which; every voxel is within E either way.
 CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
-                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original);
+                            const BrickFloor& floor, DType type, double max_error, std::span<const float> original,
+                            double finer_lambda = NAN);
 
 /// A builder's check of its bound before any work: none (< 0), or a rate–distortion build
 /// (`coded`) of a type and bound residual_step accepts. Throws InvalidArgument.

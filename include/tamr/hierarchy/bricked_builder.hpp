@@ -8,6 +8,7 @@
 // every level can be split over the ranks of an MPI job (docs/cluster.md).
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <filesystem>
 #include <functional>
@@ -59,6 +60,10 @@ struct BrickedBuildOptions {
     /// (brick_residual.hpp), and a brick is constant only where its mean holds the bound. For
     /// integer sample types the bound is whole (0: lossless). < 0: no bound.
     double max_error = -1;
+    /// With max_error: each level-0 brick of an integer type keeps the bound or one less,
+    /// whichever costs less in squared error + this · bits (code_residual's finer_lambda; a
+    /// target's mixed bounds). NaN: max_error everywhere.
+    double finer_lambda = NAN;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
     /// distributed build, of this rank's bricks.
     std::function<void(std::uint64_t, std::uint64_t, std::uint64_t)> progress;
@@ -116,6 +121,10 @@ struct BuildReport {
     double level0_squared_error = 0;
     /// Sum over bricks of the largest per-mode rank stored (constant bricks count 0).
     std::uint64_t rank_sum = 0;
+    /// With finer_lambda (mixed bounds), one process: per coded level-0 brick, the squared error
+    /// the bound one less saves and the bits it costs (CodedResidual::finer_saved, finer_bits),
+    /// in no particular order; empty otherwise (a distributed build does not gather them).
+    std::vector<std::array<double, 2>> finer_trades;
 };
 
 /// Builds every brick of the octree of `source` into `sink`, streaming the source once.

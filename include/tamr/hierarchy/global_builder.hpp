@@ -15,6 +15,7 @@
 //   ||A - B_K x Q||^2 = ||A||^2 - 2 <A x Q^T, B_K> + <B_K, B_K x (Q^T Q)>,
 // where A x Q^T is an R^3 sum over slabs (docs/decisions.md, "LOD errors"). Memory depends on
 // X * Y and the brick size, not on Z.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -63,6 +64,8 @@ struct GlobalBuildOptions {
     /// Rate–distortion mode, >= 0: the error bound of BrickedBuildOptions::max_error, by a
     /// residual on each coded level-0 brick. < 0: none.
     double max_error = -1;
+    /// With max_error: BrickedBuildOptions::finer_lambda.
+    double finer_lambda = NAN;
     /// Ranks whose LOD error every brick records, ascending, each in [1, rank], at most 8.
     std::vector<std::uint32_t> lod_ranks = kDefaultLodRanks;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
