@@ -335,7 +335,9 @@ py::dict report_dict(const tamr::CompressReport& r, const std::filesystem::path&
     for (const tamr::StepTrial& t : r.trials)
         trials.append(py::dict(py::arg("step") = t.step, py::arg("rmse") = t.rmse, py::arg("psnr") = psnr(t.rmse),
                                py::arg("bits_per_voxel") = t.bits_per_voxel,
-                               py::arg("max_error") = std::isnan(t.max_error) ? py::object(py::none()) : py::object(py::float_(t.max_error))));
+                               py::arg("max_error") = std::isnan(t.max_error) ? py::object(py::none()) : py::object(py::float_(t.max_error)),
+                               py::arg("finer_lambda") =
+                                   std::isnan(t.finer_lambda) ? py::object(py::none()) : py::object(py::float_(t.finer_lambda))));
     d["trials"] = trials;
     d["kept"] = coded ? py::object(py::int_(r.kept)) : py::object(py::none());
     d["target"] = r.target.empty() ? py::object(py::none()) : py::object(py::str(r.target));

@@ -487,7 +487,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     "bricks_per_level", "constant_per_level", "times", "fits", "level0_rmse", "level0_psnr"
     (rate–distortion mode, else None), "max_error" (the kept file's error bound: max_error's,
     or the one a target chose where the error-bounded mode held more in the bits or was
-    smaller; else None), "trials" (each {"step", "rmse", "psnr", "bits_per_voxel", "max_error"}), "kept",
+    smaller; else None), "trials" (each {"step", "rmse", "psnr", "bits_per_voxel", "max_error",
+    "finer_lambda" (mixed bounds: each brick at max_error or one less by this slope, else
+    None)}), "kept",
     "target", "target_met", "brick_probes" (a target and
     no brick: {"brick", "psnr", "bits_per_voxel"} of the probe's build at each edge not kept, at
     trial 1's step; else empty)}.

@@ -305,7 +305,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     out.header.range = out.report.range;
     out.seconds = watch.seconds();
     const double voxels = double(out.report.source_voxels);
-    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels, o.max_error};
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels, o.max_error, finer_lambda};
     out.file_bytes = file_bytes;
     return out;
 }

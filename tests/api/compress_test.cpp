@@ -376,6 +376,51 @@ TEST(Compress, AnErrorTargetKeepsTheSmallestFileWithinItBoundedOrNot) {
     for (const StepTrial& t : off.trials) EXPECT_TRUE(std::isnan(t.max_error));
 }
 
+// Mixed bounds: a target's bounded family tries a bound and one less brick by brick; the mixed
+// file kept is within the target and better than the unmixed bounded files there (for a size,
+// a lower error; for an error, a smaller file), and holds the larger bound everywhere.
+TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
+    test::TempDir dir;
+    const Tensor<float> v = blobs_volume(Shape{90, 80, 70}, 5);
+    std::mt19937 rng(11);
+    std::normal_distribution<float> noise(0.f, 3.f);
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i)
+        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
+    for (const bool by_size : {true, false}) {
+        CompressOptions o;
+        o.brick = 32;  // 36 level-0 bricks to mix
+        if (by_size) o.bits_per_voxel = 2.0;
+        else o.psnr = 51;
+        const double cap = 255 * std::pow(10.0, -51.0 / 20);
+        const CompressReport r = compress(view, dir / "m.tamr", o);
+        const StepTrial& kept = r.trials[r.kept];
+        ASSERT_FALSE(std::isnan(kept.finer_lambda)) << by_size;  // the mix was the best within the target
+        EXPECT_TRUE(r.target_met);
+        if (by_size) EXPECT_LE(kept.bits_per_voxel, 2.0);
+        else EXPECT_LE(kept.rmse, cap);
+        std::size_t mixed = 0;
+        for (const StepTrial& t : r.trials) {
+            mixed += !std::isnan(t.finer_lambda);
+            const bool within = by_size ? t.bits_per_voxel <= 2.0 : t.rmse <= cap;
+            if (!within || std::isnan(t.max_error) || !std::isnan(t.finer_lambda)) continue;
+            if (by_size) EXPECT_LT(kept.rmse, t.rmse);
+            else EXPECT_LT(kept.bits_per_voxel, t.bits_per_voxel);
+        }
+        EXPECT_GE(mixed, 2u);
+        EXPECT_LE(mixed, 3u);  // one build for the trades, one or two at the chosen slope
+        const Tensor<float> back = Container::open(dir / "m.tamr").read();
+        double squared = 0, largest = 0;
+        for (std::size_t i = 0; i < v.numel(); ++i) {
+            const double d = std::abs(double(back.data()[i]) - double(samples[i]));
+            squared += d * d, largest = std::max(largest, d);
+        }
+        EXPECT_LE(largest, r.max_error);
+        EXPECT_NEAR(std::sqrt(squared / double(v.numel())), kept.rmse, 1e-6);
+    }
+}
+
 TEST(Compress, HugeFloatValuesAreRefused) {
     test::TempDir dir;
     std::vector<float> data(16 * 16 * 16, 1.f);

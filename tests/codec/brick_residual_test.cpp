@@ -241,6 +241,47 @@ TEST(BrickResidual, TheBaseIsTheTuckerReconstructionOfTheBoxFlooredAndRounded) {
         EXPECT_EQ(rounded[j], base[j] < floor.limit() ? 0.f : float(as_sample(base[j], DType::i16))) << j;
 }
 
+// Mixed bounds: with finer_lambda the box is coded at E and E - 1, the trade between the two is
+// reported whichever is kept, and E - 1 is kept exactly where its saved squared error exceeds
+// finer_lambda times its extra bits.
+TEST(BrickResidual, AFinerLambdaKeepsTheFinerBoundWhereItsErrorIsWorthItsBits) {
+    const std::vector<unsigned char> bytes = random_payload(12, 5, 3);
+    const BrickPayload payload = BrickPayload::parse(bytes);
+    const ResidualBox box{{1, 1, 1}, {10, 10, 10}};
+    std::vector<float> base;
+    residual_base(payload, {}, box, {}, DType::i16, base);
+    std::mt19937 rng(7);
+    std::normal_distribution<double> noise(0, 6);
+    std::vector<float> original(base.size());
+    for (std::size_t i = 0; i < base.size(); ++i) original[i] = float(std::clamp(std::round(base[i] + noise(rng)), -32768.0, 32767.0));
+    const auto squared = [&](const CodedResidual& r) {
+        double sum = 0;
+        for (std::size_t i = 0; i < original.size(); ++i) sum += (double(r.decoded[i]) - original[i]) * (double(r.decoded[i]) - original[i]);
+        return sum;
+    };
+    const CodedResidual at3 = code_residual(payload, {}, box, {}, DType::i16, 3, original);
+    const CodedResidual at2 = code_residual(payload, {}, box, {}, DType::i16, 2, original);
+    EXPECT_EQ(at3.bound, 3.0);
+    EXPECT_EQ(at3.finer_saved, 0.0);  // no lambda: no trade
+    const double saved = squared(at3) - squared(at2), bits = 8.0 * (double(at2.stream.size()) - double(at3.stream.size()));
+    ASSERT_GT(saved, 0.0);
+    ASSERT_GT(bits, 0.0);
+    const double slope = saved / bits;
+    for (const double lambda : {0.0, slope * 0.9, slope * 1.1, 1e30}) {
+        const CodedResidual r = code_residual(payload, {}, box, {}, DType::i16, 3, original, lambda);
+        EXPECT_DOUBLE_EQ(r.finer_saved, saved) << lambda;
+        EXPECT_DOUBLE_EQ(r.finer_bits, bits) << lambda;
+        const CodedResidual& expected = lambda < slope ? at2 : at3;
+        EXPECT_EQ(r.bound, expected.bound) << lambda;
+        EXPECT_EQ(r.step, expected.step) << lambda;
+        EXPECT_EQ(r.stream, expected.stream) << lambda;
+        for (std::size_t i = 0; i < original.size(); ++i) ASSERT_LE(std::abs(double(r.decoded[i]) - original[i]), r.bound) << i;
+    }
+    // A bound of 0 (lossless) or a float type has no finer bound to mix with.
+    EXPECT_EQ(code_residual(payload, {}, box, {}, DType::i16, 0, original, 0.0).bound, 0.0);
+    EXPECT_EQ(code_residual(payload, {}, box, {}, DType::i16, 0, original, 0.0).finer_bits, 0.0);
+}
+
 TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
     std::vector<unsigned char> bytes = random_payload(10, 4, 8);
     const std::size_t plain = bytes.size();

@@ -28,6 +28,9 @@ struct StepTrial {
     double rmse = 0;             ///< level 0 against the source
     double bits_per_voxel = 0;  ///< the whole file
     double max_error = NAN;     ///< the error-bounded mode's bound (CompressOptions::max_error); NaN for a plain build
+    /// Mixed bounds: each level-0 brick at max_error or one less by this slope (the builders'
+    /// finer_lambda); NaN for one bound everywhere.
+    double finer_lambda = NAN;
 };
 
 class StepSearch {
