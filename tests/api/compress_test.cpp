@@ -241,6 +241,15 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
 // A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
 // error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
 // on float data it tries none.
+// A CT's body of blobs `v` with noise of `sigma` units over exact air, 8-bit.
+std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng, float sigma = 4) {
+    std::normal_distribution<float> noise(0.f, sigma);
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i)
+        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    return samples;
+}
+
 // Without --brick the error-bounded mode also builds the model's other probe edges at the step
 // walk's best step, and keeps the smallest file of all: never larger than the default edge's
 // walk alone, which --brick gives without a probe.
@@ -248,10 +257,7 @@ TEST(Compress, TheErrorBoundedModesBrickProbeKeepsTheSmallestEdge) {
     test::TempDir dir;
     Tensor<float> v = blobs_volume(Shape{90, 80, 70}, 5);
     std::mt19937 rng(5);
-    std::normal_distribution<float> noise(0.f, 2.f);
-    std::vector<std::uint8_t> samples(v.numel());
-    for (std::size_t i = 0; i < v.numel(); ++i)
-        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    const std::vector<std::uint8_t> samples = noisy_body(v, rng, 2);
     const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
     for (const ModelType model : {ModelType::bricked, ModelType::global}) {
         const bool global = model == ModelType::global;
@@ -273,15 +279,6 @@ TEST(Compress, TheErrorBoundedModesBrickProbeKeepsTheSmallestEdge) {
         const Tensor<float> back = Container::open(dir / "p.tamr").read();
         for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_LE(std::abs(back.data()[i] - float(samples[i])), 1.f) << i;
     }
-}
-
-// A CT's body with noise of 4 units over exact air, 8-bit, 60 x 52 x 40 voxels.
-std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng) {
-    std::normal_distribution<float> noise(0.f, 4.f);
-    std::vector<std::uint8_t> samples(v.numel());
-    for (std::size_t i = 0; i < v.numel(); ++i)
-        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
-    return samples;
 }
 
 TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
@@ -383,10 +380,7 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
     test::TempDir dir;
     const Tensor<float> v = blobs_volume(Shape{90, 80, 70}, 5);
     std::mt19937 rng(11);
-    std::normal_distribution<float> noise(0.f, 3.f);
-    std::vector<std::uint8_t> samples(v.numel());
-    for (std::size_t i = 0; i < v.numel(); ++i)
-        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
+    const std::vector<std::uint8_t> samples = noisy_body(v, rng, 3);
     const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
     for (const bool by_size : {true, false}) {
         CompressOptions o;
