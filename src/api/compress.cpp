@@ -316,6 +316,54 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
 constexpr double kBoundedTryRmse = 3;
 constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
 
+// What a target asks of the error-bounded family: a size (bits/voxel at most `limit`, the
+// lowest error wanted) or an error (RMSE at most `limit`, the smallest file wanted); `within`
+// is the search's own test of a trial (StepSearch::within); `mix`: whether mixed bounds may be
+// tried (not in a distributed build, whose ranks hold only their own bricks' trades).
+struct BoundedGoal {
+    bool size = false;
+    double limit = 0;
+    std::function<bool(const StepTrial&)> within;
+    bool mix = true;
+};
+
+// A file mixed bounds can make: at λ, its predicted bits and squared error (over the volume).
+struct MixedState {
+    double lambda = 0, bits = 0, squared = 0;
+};
+
+// Every file a λ can make, from the file at the coarser bound everywhere (its bits and squared
+// error) and each brick's trade (squared error saved, bits spent by the finer bound;
+// CodedResidual): a brick takes the finer bound where saved > λ · bits, so as λ falls a brick
+// of positive saved and bits turns finer at its slope saved / bits, one of negative both turns
+// back, one of bits <= 0 and saved > 0 (or bits < 0 and saved >= 0) is finer at every λ > 0, and
+// the rest never. One state per gap between distinct slopes, λ its geometric middle (so no
+// brick sits on its edge); sorted first, so that the sums do not depend on the bricks' order.
+std::vector<MixedState> mixed_states(std::vector<std::array<double, 2>> bricks, double bits, double squared) {
+    std::sort(bricks.begin(), bricks.end());
+    struct Event {
+        double slope, bits, squared;  // what crossing below the slope adds
+    };
+    std::vector<Event> events;
+    for (const auto& [saved, spent] : bricks) {
+        if (spent < 0 || (spent == 0 && saved > 0)) bits += spent, squared -= saved;  // finer at the largest λ
+        if (spent > 0 && saved > 0) events.push_back({saved / spent, spent, -saved});
+        if (spent < 0 && saved < 0) events.push_back({saved / spent, -spent, saved});
+    }
+    std::sort(events.begin(), events.end(), [](const Event& a, const Event& b) {
+        return a.slope != b.slope ? a.slope > b.slope : a.bits != b.bits ? a.bits < b.bits : a.squared < b.squared;
+    });
+    std::vector<MixedState> states;
+    states.push_back({events.empty() ? 1.0 : 2 * events.front().slope, bits, squared});
+    for (std::size_t i = 0; i < events.size();) {
+        const double slope = events[i].slope;
+        for (; i < events.size() && events[i].slope == slope; ++i) bits += events[i].bits, squared += events[i].squared;
+        const double next = i < events.size() ? events[i].slope : 0;
+        states.push_back({next > 0 ? std::sqrt(slope * next) : slope / 2, bits, squared});
+    }
+    return states;
+}
+
 // The error-bounded family's builds for one target: `trial(E, step, λ)` builds one and returns
 // its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere); each is built once. A bounded file's RMSE has been 0.089-0.13 · (2E + 1)
 // on the LIDC and the embryo, so no bound above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse`
@@ -337,52 +385,35 @@ public:
     void replace(double bound, double step, const StepTrial& t) { tried_[{bound, step, INFINITY}] = t; }
     /// Mixed bounds (docs/decisions.md, "Mixed bounds"): at `step`, each level-0 brick at `bound`
     /// or one less, whichever costs less in squared error + λ · bits (the builders'
-    /// finer_lambda). `metric(trial)` is what the target constrains (bits or RMSE), kept at
-    /// most `limit`. One build at the slope between the two bounds' files reports what the finer
-    /// bound saves and costs in each brick (`trades()`: the last build's
-    /// BuildReport::finer_trades); the bricks are taken in order of their slope until the limit,
-    /// and λ set between the last taken and the first not, for a second build; where that misses
-    /// the limit (the coarser levels, built from level 0, move a little) one brick fewer, for a
-    /// third. The bricks' slopes crowd together (the LIDC at E = 1: from 1.07 to 0.83
+    /// finer_lambda), for the goal. One build at the slope between the two bounds' files reports
+    /// what the finer bound saves and costs in each brick (`trades()`: the last build's
+    /// BuildReport::finer_trades); from them every file a λ can make is predicted (mixed_states),
+    /// the best within the goal (aimed a little inside it) is built, and where the build misses
+    /// the goal (the coarser levels, built from level 0, move a little) the aim is moved in by as
+    /// much for a third. The bricks' slopes crowd together (the LIDC at E = 1: from 1.07 to 0.83
     /// bits/voxel between λ = 0.30 and 0.36), so a search on λ alone took many builds.
-    template <class Metric, class Trades>
-    void mix(double bound, double step, double voxels, double limit, Metric&& metric, Trades&& trades) {
+    template <class Trades>
+    void mix(double bound, double step, double voxels, const BoundedGoal& goal, Trades&& trades) {
         const StepTrial coarse = at(bound, step), fine = at(bound - 1, step);
         const double slope = (coarse.rmse * coarse.rmse - fine.rmse * fine.rmse) / (fine.bits_per_voxel - coarse.bits_per_voxel);
-        if (!(slope > 0) || !std::isfinite(slope) || !(limit > 0)) return;
-        (void)at(bound, step, slope);
-        std::vector<std::array<double, 2>> bricks = trades();  // (squared error saved, bits spent)
-        if (bricks.empty()) return;
-        const auto slope_of = [](const std::array<double, 2>& t) { return t[1] > 0 ? t[0] / t[1] : t[0] >= 0 ? INFINITY : -INFINITY; };
-        std::sort(bricks.begin(), bricks.end(), [&](const auto& x, const auto& y) { return slope_of(x) > slope_of(y); });
-        // The bricks taken, by prefix: where the metric's prediction is within the limit.
-        const bool size = metric(coarse) < metric(fine);  // the metric grows as bricks are taken
-        double bits = coarse.bits_per_voxel * voxels, squared = coarse.rmse * coarse.rmse * voxels;
-        const auto predicted = [&] { return size ? bits / voxels : std::sqrt(std::max(0.0, squared) / voxels); };
-        std::size_t taken = 0;
-        const double margin = size ? 0.998 : 0.995;  // aimed inside the limit
-        if (size) {
-            while (taken < bricks.size() && slope_of(bricks[taken]) > 0 && (bits + bricks[taken][1]) / voxels <= margin * limit)
-                bits += bricks[taken][1], squared -= bricks[taken][0], ++taken;
-        } else {
-            while (taken < bricks.size() && slope_of(bricks[taken]) > 0 && predicted() > margin * limit)
-                bits += bricks[taken][1], squared -= bricks[taken][0], ++taken;
-            if (predicted() > margin * limit) return;  // not even every brick finer
-        }
-        // λ between the slopes of brick `taken - 1` (finer) and `taken` (not); NaN: none.
-        const auto lambda_for = [&](std::size_t n) -> double {
-            const double above = n > 0 ? slope_of(bricks[n - 1]) : INFINITY;
-            const double below = n < bricks.size() ? std::max(slope_of(bricks[n]), 0.0) : 0.0;
-            if (!(above > 0)) return NAN;
-            if (std::isinf(above)) return below > 0 ? below * 2 : 1.0;
-            return below > 0 ? std::sqrt(above * below) : above / 2;
-        };
-        for (int attempt = 0; attempt < 2 && taken > 0 && taken <= bricks.size(); ++attempt) {
-            const double lambda = lambda_for(taken);
-            if (!(lambda > 0) || !std::isfinite(lambda)) return;
-            if (metric(at(bound, step, lambda)) <= limit) return;
-            if (size) --taken;
-            else ++taken;
+        if (!(slope > 0) || !std::isfinite(slope)) return;
+        (void)at(bound, step, slope);  // a candidate itself, and the trades' report
+        const std::vector<MixedState> states = mixed_states(trades(), coarse.bits_per_voxel * voxels, coarse.rmse * coarse.rmse * voxels);
+        double aim = goal.size ? 0.998 : 0.995;  // inside the goal's limit
+        double tried = NAN;
+        for (int attempt = 0; attempt < 2; ++attempt) {
+            const MixedState* best = nullptr;
+            for (const MixedState& m : states) {
+                const bool inside = goal.size ? m.bits <= aim * goal.limit * voxels : m.squared <= std::pow(aim * goal.limit, 2) * voxels;
+                if (!inside) continue;
+                if (!best || (goal.size ? m.squared < best->squared : m.bits < best->bits)) best = &m;
+            }
+            if (!best || best->lambda == tried || best->lambda == slope) return;
+            tried = best->lambda;
+            const StepTrial& t = at(bound, step, best->lambda);
+            if (goal.within(t)) return;
+            const double actual = goal.size ? t.bits_per_voxel : t.rmse;
+            aim *= goal.limit / actual;  // the miss, taken off the aim
         }
     }
 
@@ -398,55 +429,38 @@ private:
     std::map<std::tuple<double, double, double>, StepTrial> tried_;
 };
 
-// A bits/voxel target on an integer volume decoded to within a few sample units: the
-// error-bounded family may hold more in the same bits (the noise coded voxel by voxel;
-// docs/decisions.md, "--bpv tries the error-bounded mode"). Its bound E is searched: the Tucker
-// step is walked at the largest E that could beat the plain build's RMSE (E = 0, lossless, beats
-// any plain build that is not), then E is bisected at that step for the smallest that fits the
-// budget, and the step of the next smaller bound is walked from there (its smallest file may lie
-// at another step), or the two mixed. At most kBoundedTrials + ceil(log2(E_max + 1)) +
-// kBoundedNextTrials + 3 builds; none where the plain RMSE is above kBoundedTryRmse or 0.
-// `probe(E, step)` may try other brick edges there and keep the best for the builds after it
-// (returning its StepTrial), or return nothing.
+// The error-bounded family for a target (docs/decisions.md, "--bpv tries the error-bounded
+// mode", "--psnr and --rmse try the error-bounded mode", "Mixed bounds"); `trial(E, step, λ)`
+// builds one. The Tucker step is walked (kBoundedTrials builds) at `top`, the largest bound
+// that could meet the goal; `probe(E, step, bits)` may try other brick edges there and keep the
+// best for the builds after it (returning its StepTrial). Then at that step E is bisected: for
+// a size the smallest bound within it (E = 0, lossless, where it fits), the next bound down
+// walked from there (kBoundedNextTrials, the first at that step) in case it fits at another
+// step, else the two mixed; for an error the largest bound within it (E = 0 always is, built
+// only where it is the answer), its step walked, and it mixed with the bound above. At most
+// kBoundedTrials + ceil(log2(top + 1)) + kBoundedNextTrials + 3 builds and the probe's.
 template <class Trial, class Probe, class Trades>
-void try_bounded_within_bits(const StepTrial& plain, double budget, DType type, double voxels, Trial&& trial, Probe&& probe,
-                             Trades&& trades) {
-    if (!(plain.rmse > 0) || plain.rmse > kBoundedTryRmse) return;
+void try_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Probe&& probe,
+                        Trades&& trades) {
     BoundedFamily family(type, trial);
-    const double top = family.largest_bound(plain.rmse);
-    const auto fits = [&](double bound, double at) { return family.at(bound, at).bits_per_voxel <= budget; };
+    const auto fits = [&](double bound, double at) { return goal.within(family.at(bound, at)); };
     const double step = family.walk(top, kBoundedTrials);
     if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
-    if (!fits(top, step)) return;
-    double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
-    while (lo < hi) {
-        const double mid = std::floor((lo + hi) / 2);
-        if (fits(mid, step)) hi = mid;
-        else lo = mid + 1;
+    if (goal.size) {
+        if (!fits(top, step)) return;
+        double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
+        while (lo < hi) {
+            const double mid = std::floor((lo + hi) / 2);
+            if (fits(mid, step)) hi = mid;
+            else lo = mid + 1;
+        }
+        // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5
+        // bits/voxel, E = 5 fitted at 4 times the step the bisection used).
+        if (hi == 0) return;
+        const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
+        if (!fits(hi - 1, next) && goal.mix) family.mix(hi, step, voxels, goal, trades);
+        return;
     }
-    // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5 bits/voxel,
-    // E = 5 fitted at 4 times the step the bisection used, not at that step or finer ones); where
-    // it does not fit there either, the two bounds mixed at the bisection's step to fill the budget.
-    if (hi == 0) return;
-    const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
-    if (!fits(hi - 1, next)) family.mix(hi, step, voxels, budget, [](const StepTrial& t) { return t.bits_per_voxel; }, trades);
-}
-
-// An RMSE cap (--rmse E, or --psnr P's range · 10^(-P/20)) on an integer volume, at most
-// kBoundedTryRmse units: the smallest bounded file within it may be smaller than the plain
-// search's (docs/decisions.md, "--psnr and --rmse try the error-bounded mode"). The Tucker step
-// is walked at the largest bound that could be within the cap, then the largest bound within it
-// at that step is bisected for (E = 0, lossless, always is), and its own step walked from there.
-// At most kBoundedTrials + ceil(log2(E_max + 1)) + kBoundedNextTrials + 3 builds, and
-// the probe's.
-template <class Trial, class Probe, class Trades>
-void try_bounded_within_rmse(double cap, DType type, double voxels, Trial&& trial, Probe&& probe, Trades&& trades) {
-    if (!(cap > 0) || cap > kBoundedTryRmse) return;
-    BoundedFamily family(type, trial);
-    const double top = family.largest_bound(cap);
-    const auto fits = [&](double bound, double at) { return family.at(bound, at).rmse <= cap; };
-    const double step = family.walk(top, kBoundedTrials);
-    if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
     double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
     if (fits(top, step)) lo = top;
     else hi = top;
@@ -457,9 +471,7 @@ void try_bounded_within_rmse(double cap, DType type, double voxels, Trial&& tria
     }
     if (lo == top) return;
     family.walk_from(lo, step, kBoundedNextTrials);
-    // The bound above it mixed with it at the bisection's step: the smallest file within the cap
-    // lies between the two (docs/decisions.md, "Mixed bounds").
-    family.mix(lo + 1, step, voxels, cap, [](const StepTrial& t) { return t.rmse; }, trades);
+    if (goal.mix) family.mix(lo + 1, step, voxels, goal, trades);
 }
 
 // The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
@@ -557,26 +569,35 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } else if (!target) {
         // Error-bounded without a step: the Tucker step that makes the smallest file, from 16
         // residual steps.
+        // Only the smallest file so far stays on disk (the first of the smallest, the walk's choice).
+        const auto consider = [&](std::size_t i) {
+            if (i == 0) return;  // r.kept starts at 0
+            const bool smaller = builds[i].file_bytes < builds[r.kept].file_bytes;
+            const std::size_t drop = smaller ? r.kept : i;
+            if (smaller) r.kept = i;
+            if (is_root(o.communicator)) {
+                std::error_code ignored;
+                std::filesystem::remove(paths[drop], ignored);
+            }
+        };
         const auto trial = [&](double step) {
-            const CodedBuild& b = builds[add_trial(o, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step))];
-            say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", builds.size(), b.trial.step, b.trial.bits_per_voxel));
-            return b.file_bytes;
+            const std::size_t i = add_trial(o, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step));
+            say(o, fmt::format("trial {}: step {:.5g}: {:.4f} bits/voxel", i + 1, builds[i].trial.step, builds[i].trial.bits_per_voxel));
+            consider(i);
+            return builds[i].file_bytes;
         };
         const double step = walk_bounded_step(16.0 * first_residual_step, o.max_trials, trial);
         // No edge given: the other edges at the walk's step (bounded_brick_probe).
         if (!o.brick) {
             CompressOptions probed = o;
-            const auto smallest = [](const CodedBuild& a, const CodedBuild& b) { return a.file_bytes < b.file_bytes; };
-            const double bits = std::min_element(builds.begin(), builds.end(), smallest)->trial.bits_per_voxel;  // the walk's, at `step`
-            (void)bounded_brick_probe(probed, global, step, bits,
+            (void)bounded_brick_probe(probed, global, step, builds[r.kept].trial.bits_per_voxel,  // the walk's, at `step`
                                       [&](const CompressOptions& other, const std::string& label) -> const CodedBuild& {
-                                          return builds[add_trial(other, step, label)];
+                                          const std::size_t i = add_trial(other, step, label);
+                                          consider(i);
+                                          return builds[i];
                                       });
         }
-        // The smallest file (the walk's own choice, or a probe's: the first of the smallest).
-        r.kept = std::size_t(std::min_element(builds.begin(), builds.end(), [](const CodedBuild& a, const CodedBuild& b) {
-                                 return a.file_bytes < b.file_bytes;
-                             }) - builds.begin());
+        // r.kept: the smallest file (the walk's own choice, or a probe's: the first of the smallest).
         range = builds[r.kept].report.range;  // the build's scan of the source (every rank's in a distributed one)
         say(o, fmt::format("kept trial {}: {}^3 bricks, step {:.5g}, {:.4f} bits/voxel", r.kept + 1, brick_edge(builds[r.kept].header),
                            builds[r.kept].trial.step, builds[r.kept].trial.bits_per_voxel));
@@ -639,39 +660,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         r.target_met = search.meets(builds[r.kept].trial);
         const DType type = builds[r.kept].header.dtype;
         if (o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
-            CompressOptions bounded_options = chosen;
-            const auto bounded_trial = [&](double bound, double step, double lambda) {
-                bounded_options.max_error = bound;
-                const bool mixed = std::isfinite(lambda);
-                const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
-                const StepTrial& t = builds[add_trial(bounded_options, step,
-                                                      fmt::format("error-bounded trial {} (max error {:g}{})", builds.size() + 1, bound, mix),
-                                                      mixed ? lambda : NAN)]
-                                         .trial;
-                say(o, fmt::format("trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", builds.size(), bound, mix,
-                                   t.step, search.psnr(t), t.bits_per_voxel));
-                return t;
-            };
             const std::size_t plain = r.kept;
             const bool size_target = target->kind == RateTarget::Kind::bits_per_voxel;
-            // No edge given: the family's own brick probe at its first walk's step (its best edge
-            // need not be the plain search's).
-            const auto probe = [&](double bound, double step, double bits) -> std::optional<StepTrial> {
-                if (o.brick) return std::nullopt;
-                bounded_options.max_error = bound;
-                return bounded_brick_probe(bounded_options, global, step, bits,
-                                           [&](const CompressOptions& other, const std::string& label) -> const CodedBuild& {
-                                               return builds[add_trial(other, step, label)];
-                                           });
-            };
-            // The last build's trades for mixed bounds; none in a distributed build, whose
-            // ranks hold only their own bricks' (the mix is then not tried).
-            const auto trades = [&] {
-                return o.communicator ? std::vector<std::array<double, 2>>{} : builds.back().report.finer_trades;
-            };
-            const double voxels = double(builds[plain].report.source_voxels);
-            if (size_target) try_bounded_within_bits(builds[plain].trial, target->value, type, voxels, bounded_trial, probe, trades);
-            else try_bounded_within_rmse(search.rmse_cap(), type, voxels, bounded_trial, probe, trades);
             // Within the constraint, the plain search's choice included: for a size, the lowest
             // error (of equal errors, as lossless files have, the smallest); for an error, the
             // smallest file.
@@ -679,16 +669,65 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 if (!size_target) return a.bits_per_voxel < b.bits_per_voxel;
                 return a.rmse < b.rmse || (a.rmse == b.rmse && a.bits_per_voxel < b.bits_per_voxel);
             };
-            for (std::size_t i = plain + 1; i < builds.size(); ++i)
-                if (search.within(builds[i].trial) && better(builds[i].trial, builds[r.kept].trial)) r.kept = i;
+            // Each bounded build is kept on disk only while it is the best within the constraint
+            // so far (the family makes up to about 20): a file that cannot be kept goes at once.
+            const auto consider = [&](std::size_t i) {
+                const bool best = search.within(builds[i].trial) && better(builds[i].trial, builds[r.kept].trial);
+                const std::size_t drop = best ? (r.kept == plain ? builds.size() : r.kept) : i;
+                if (best) r.kept = i;
+                if (drop < builds.size() && is_root(o.communicator)) {
+                    std::error_code ignored;
+                    std::filesystem::remove(paths[drop], ignored);
+                }
+            };
+            CompressOptions bounded_options = chosen;
+            const auto bounded_trial = [&](double bound, double step, double lambda) {
+                bounded_options.max_error = bound;
+                const bool mixed = std::isfinite(lambda);
+                const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
+                const std::size_t i = add_trial(bounded_options, step,
+                                                fmt::format("error-bounded trial {} (max error {:g}{})", builds.size() + 1, bound, mix),
+                                                mixed ? lambda : NAN);
+                const StepTrial t = builds[i].trial;
+                say(o, fmt::format("trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", i + 1, bound, mix, t.step,
+                                   search.psnr(t), t.bits_per_voxel));
+                consider(i);
+                return t;
+            };
+            // No edge given: the family's own brick probe at its first walk's step (its best edge
+            // need not be the plain search's).
+            const auto probe = [&](double bound, double step, double bits) -> std::optional<StepTrial> {
+                if (o.brick) return std::nullopt;
+                bounded_options.max_error = bound;
+                return bounded_brick_probe(bounded_options, global, step, bits,
+                                           [&](const CompressOptions& other, const std::string& label) -> const CodedBuild& {
+                                               const std::size_t i = add_trial(other, step, label);
+                                               consider(i);
+                                               return builds[i];
+                                           });
+            };
+            // The last build's trades for mixed bounds.
+            const auto trades = [&] { return builds.back().report.finer_trades; };
+            BoundedGoal goal;
+            goal.size = size_target;
+            goal.limit = size_target ? target->value : search.rmse_cap();
+            goal.within = [&](const StepTrial& t) { return search.within(t); };
+            goal.mix = !o.communicator;
+            // Where it may pay: a plain file within a few sample units of the source (a size), or
+            // a cap of at most that many (an error); the largest bound that could meet the goal.
+            const double rmse = size_target ? builds[plain].trial.rmse : goal.limit;
+            if (rmse > 0 && rmse <= kBoundedTryRmse)
+                try_bounded_family(goal, BoundedFamily<decltype(bounded_trial)>::largest_bound(rmse), type,
+                                   double(builds[plain].report.source_voxels), bounded_trial, probe, trades);
             if (r.kept != plain) {
                 // Within the constraint and better than the plain file at it: a bounded file is not
                 // held to the plain search's window (its error moves in steps of the bound).
                 const StepTrial& kept = builds[r.kept].trial;
                 r.target_met = true;
-                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}, {}^3 bricks: {:.2f} dB at {:.4f} bits/voxel{} (plain: "
-                                   "{:.2f} dB at {:.4f})",
-                                   r.kept + 1, kept.max_error, brick_edge(builds[r.kept].header), search.psnr(kept), kept.bits_per_voxel,
+                say(o, fmt::format("kept the error-bounded trial {}: max error {:g}{}, {}^3 bricks: {:.2f} dB at {:.4f} bits/voxel{} "
+                                   "(plain: {:.2f} dB at {:.4f})",
+                                   r.kept + 1, kept.max_error, std::isnan(kept.finer_lambda) ? "" : fmt::format(" (or {:g} by brick)", kept.max_error - 1),
+                                   brick_edge(builds[r.kept].header), search.psnr(kept), kept.bits_per_voxel,
                                    size_target || search.meets(kept) ? "" : ", outside the plain search's window",
                                    search.psnr(builds[plain].trial), builds[plain].trial.bits_per_voxel));
             }

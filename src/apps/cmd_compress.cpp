@@ -249,8 +249,9 @@ void add_compress_command(CLI::App& app) {
                   "Rate–distortion mode: --psnr, --rmse and --bpv build plain files only, not the error-bounded family "
                   "(every level-0 brick keeps its Tucker part: rank truncation and GPU reconstruction reach it all)");
     cmd->add_option("--max-trials", o->max_trials,
-                    "Rate–distortion mode: builds tried to meet a target, or to find --max-error's step (a target's "
-                    "error-bounded trials on integer volumes come on top: at most 8 + log2 of the bound)")
+                    "Rate–distortion mode: builds tried to meet a target, or to find --max-error's step (2 brick-probe builds "
+                    "come on top without --brick; a target's error-bounded trials on integer volumes too: at most 13 + "
+                    "log2 of the bound)")
         ->check(CLI::Range(1, 20))
         ->capture_default_str();
     cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")

@@ -612,7 +612,7 @@ private:
     std::atomic<std::uint64_t> bricks_done_{0};
     std::uint64_t bytes_read_ = 0;
     std::mutex progress_mutex_;
-    mutable std::mutex trades_mutex_;
+    std::mutex trades_mutex_;
     BuildReport report_;
 };
 

@@ -238,9 +238,6 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
     }
 }
 
-// A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
-// error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
-// on float data it tries none.
 // A CT's body of blobs `v` with noise of `sigma` units over exact air, 8-bit.
 std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng, float sigma = 4) {
     std::normal_distribution<float> noise(0.f, sigma);
@@ -281,6 +278,9 @@ TEST(Compress, TheErrorBoundedModesBrickProbeKeepsTheSmallestEdge) {
     }
 }
 
+// A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
+// error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
+// on float data it tries none.
 TEST(Compress, ABitsPerVoxelTargetKeepsTheErrorBoundedFileWhereItHoldsMore) {
     test::TempDir dir;
     Tensor<float> v = blobs_volume(Shape{60, 52, 40}, 5);
@@ -382,9 +382,11 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
     std::mt19937 rng(11);
     const std::vector<std::uint8_t> samples = noisy_body(v, rng, 3);
     const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
-    for (const bool by_size : {true, false}) {
+    for (const auto& [model, by_size] : {std::pair{ModelType::bricked, true}, std::pair{ModelType::bricked, false},
+                                         std::pair{ModelType::global, true}, std::pair{ModelType::global, false}}) {
         CompressOptions o;
-        o.brick = 32;  // 36 level-0 bricks to mix
+        o.model = model;
+        o.brick = model == ModelType::global ? 24 : 32;  // 36 and 48 level-0 bricks to mix
         if (by_size) o.bits_per_voxel = 2.0;
         else o.psnr = 51;
         const double cap = 255 * std::pow(10.0, -51.0 / 20);

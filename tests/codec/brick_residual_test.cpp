@@ -280,6 +280,13 @@ TEST(BrickResidual, AFinerLambdaKeepsTheFinerBoundWhereItsErrorIsWorthItsBits) {
     // A bound of 0 (lossless) or a float type has no finer bound to mix with.
     EXPECT_EQ(code_residual(payload, {}, box, {}, DType::i16, 0, original, 0.0).bound, 0.0);
     EXPECT_EQ(code_residual(payload, {}, box, {}, DType::i16, 0, original, 0.0).finer_bits, 0.0);
+    std::vector<float> base32, original32;
+    residual_base(payload, {}, box, {}, DType::f32, base32);
+    for (const float b : base32) original32.push_back(b + float(noise(rng)));
+    const CodedResidual f = code_residual(payload, {}, box, {}, DType::f32, 3, original32, 0.0);
+    EXPECT_EQ(f.bound, 3.0);
+    EXPECT_EQ(f.finer_bits, 0.0);
+    EXPECT_EQ(f.finer_saved, 0.0);
 }
 
 TEST(BrickResidual, APayloadCarriesItsSectionAndRefusesABadOne) {
