@@ -144,6 +144,26 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
 }
 #endif
 
+// The 8-bit LIDC chest CT: --psnr 50 keeps a mixed-bound error-bounded file (docs/decisions.md,
+// "Mixed bounds") that lands in [50, 51] as extracted, every voxel within its bound, in well under
+// the bits of the plain search's file (--no-residual).
+TEST_F(CliCoded, APsnrTargetOnTheSharedLidcCtLandsInItsWindowWithMixedBounds) {
+    const std::filesystem::path lidc = std::filesystem::path(TAMR_SHARED_DATA) / "lidc2_chest_ct_256x256x133_uint8.nrrd";
+    if (!std::filesystem::exists(lidc)) GTEST_SKIP() << lidc << " is absent";
+    const Tensor<float> source = open_volume(lidc.string())->read_all();
+    const Outcome p = tamr("compress " + lidc.string() + " -o " + at("b.tamr") + " --psnr 50");
+    ASSERT_EQ(p.status, 0) << p.err;
+    EXPECT_NE(p.err.find("kept the error-bounded trial"), std::string::npos) << p.err;
+    EXPECT_NE(p.err.find("by brick"), std::string::npos) << p.err;  // two bounds mixed
+    const double psnr = extracted_psnr(at("b.tamr"), source, DType::u8);
+    EXPECT_GE(psnr, 50);
+    EXPECT_LE(psnr, 51);
+    const Outcome plain = tamr("-q compress " + lidc.string() + " -o " + at("p.tamr") + " --psnr 50 --no-residual");
+    ASSERT_EQ(plain.status, 0) << plain.err;
+    EXPECT_GE(extracted_psnr(at("p.tamr"), source, DType::u8), 50);
+    EXPECT_LT(double(std::filesystem::file_size(dir_ / "b.tamr")), 0.6 * double(std::filesystem::file_size(dir_ / "p.tamr")));
+}
+
 TEST_F(CliCoded, EveryRankOfACodedContainerExtractsAndErrorsDoNotGrowWithIt) {
     const Tensor<float> source = write_volume("v.raw", DType::i16);
     const Outcome c = tamr("-q compress " + at("v.raw") + raw_options(DType::i16) + " --brick 32 -o " + at("c.tamr") + " --step 20");
