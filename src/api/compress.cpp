@@ -365,9 +365,9 @@ std::vector<MixedState> mixed_states(std::vector<std::array<double, 2>> bricks, 
 }
 
 // The error-bounded family's builds for one target: `trial(E, step, λ)` builds one and returns
-// its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere); each is built once. A bounded file's RMSE has been 0.089-0.13 · (2E + 1)
-// on the LIDC and the embryo, so no bound above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse`
-// (largest_bound).
+// its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere); each is built once.
+// A bounded file's RMSE has been 0.089-0.13 · (2E + 1) on the LIDC and the embryo, so no bound
+// above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse` (largest_bound).
 template <class Trial>
 class BoundedFamily {
 public:
