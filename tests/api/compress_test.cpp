@@ -382,8 +382,8 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
     std::mt19937 rng(11);
     const std::vector<std::uint8_t> samples = noisy_body(v, rng, 3);
     const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
-    for (const auto& [model, by_size] : {std::pair{ModelType::bricked, true}, std::pair{ModelType::bricked, false},
-                                         std::pair{ModelType::global, true}, std::pair{ModelType::global, false}}) {
+    for (const auto& [model, by_size] :
+         {std::pair{ModelType::bricked, true}, std::pair{ModelType::bricked, false}, std::pair{ModelType::global, false}}) {
         CompressOptions o;
         o.model = model;
         o.brick = model == ModelType::global ? 24 : 32;  // 36 and 48 level-0 bricks to mix

@@ -144,21 +144,24 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
 }
 #endif
 
-// The 8-bit LIDC chest CT: --psnr 50 keeps a mixed-bound error-bounded file (docs/decisions.md,
-// "Mixed bounds") that lands in [50, 51] as extracted, every voxel within its bound, in well under
-// the bits of the plain search's file (--no-residual).
+// The 8-bit LIDC chest CT (160 x 160 x 48 voxels of its body, so that the sanitizer build runs it
+// in well under a minute): --psnr 50 keeps a mixed-bound error-bounded file (docs/decisions.md,
+// "Mixed bounds") that lands in [50, 51] as extracted, in well under the bits of the plain
+// search's file (--no-residual).
 TEST_F(CliCoded, APsnrTargetOnTheSharedLidcCtLandsInItsWindowWithMixedBounds) {
-    const std::filesystem::path lidc = std::filesystem::path(TAMR_SHARED_DATA) / "lidc2_chest_ct_256x256x133_uint8.nrrd";
-    if (!std::filesystem::exists(lidc)) GTEST_SKIP() << lidc << " is absent";
-    const Tensor<float> source = open_volume(lidc.string())->read_all();
-    const Outcome p = tamr("compress " + lidc.string() + " -o " + at("b.tamr") + " --psnr 50");
+    const std::filesystem::path shared = std::filesystem::path(TAMR_SHARED_DATA) / "lidc2_chest_ct_256x256x133_uint8.nrrd";
+    if (!std::filesystem::exists(shared)) GTEST_SKIP() << shared << " is absent";
+    const std::string lidc = at("lidc.nrrd");
+    ASSERT_EQ(tamr("-q convert " + shared.string() + " " + lidc + " --box 48,48,40,208,208,88").status, 0);
+    const Tensor<float> source = open_volume(lidc)->read_all();
+    const Outcome p = tamr("compress " + lidc + " -o " + at("b.tamr") + " --psnr 50 --brick 32");
     ASSERT_EQ(p.status, 0) << p.err;
     EXPECT_NE(p.err.find("kept the error-bounded trial"), std::string::npos) << p.err;
     EXPECT_NE(p.err.find("by brick"), std::string::npos) << p.err;  // two bounds mixed
     const double psnr = extracted_psnr(at("b.tamr"), source, DType::u8);
     EXPECT_GE(psnr, 50);
     EXPECT_LE(psnr, 51);
-    const Outcome plain = tamr("-q compress " + lidc.string() + " -o " + at("p.tamr") + " --psnr 50 --no-residual");
+    const Outcome plain = tamr("-q compress " + lidc + " -o " + at("p.tamr") + " --psnr 50 --brick 32 --no-residual");
     ASSERT_EQ(plain.status, 0) << plain.err;
     EXPECT_GE(extracted_psnr(at("p.tamr"), source, DType::u8), 50);
     EXPECT_LT(double(std::filesystem::file_size(dir_ / "b.tamr")), 0.6 * double(std::filesystem::file_size(dir_ / "p.tamr")));
