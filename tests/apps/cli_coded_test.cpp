@@ -147,7 +147,9 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
 // The 8-bit LIDC chest CT (160 x 160 x 48 voxels of its body, so that the sanitizer build runs it
 // in well under a minute): --psnr 50 keeps a mixed-bound error-bounded file (docs/decisions.md,
 // "Mixed bounds") that lands in [50, 51] as extracted, in well under the bits of the plain
-// search's file (--no-residual).
+// search's file (--no-residual). The shared NRRD is gzip-compressed: built only where tamr reads
+// it (TAMR_WITH_ZLIB).
+#if TAMR_WITH_ZLIB
 TEST_F(CliCoded, APsnrTargetOnTheSharedLidcCtLandsInItsWindowWithMixedBounds) {
     const std::filesystem::path shared = std::filesystem::path(TAMR_SHARED_DATA) / "lidc2_chest_ct_256x256x133_uint8.nrrd";
     if (!std::filesystem::exists(shared)) GTEST_SKIP() << shared << " is absent";
@@ -166,6 +168,7 @@ TEST_F(CliCoded, APsnrTargetOnTheSharedLidcCtLandsInItsWindowWithMixedBounds) {
     EXPECT_GE(extracted_psnr(at("p.tamr"), source, DType::u8), 50);
     EXPECT_LT(double(std::filesystem::file_size(dir_ / "b.tamr")), 0.6 * double(std::filesystem::file_size(dir_ / "p.tamr")));
 }
+#endif
 
 TEST_F(CliCoded, EveryRankOfACodedContainerExtractsAndErrorsDoNotGrowWithIt) {
     const Tensor<float> source = write_volume("v.raw", DType::i16);
