@@ -27,6 +27,9 @@ using Outcome = test::CliOutcome;
 class CliCoded : public ::testing::Test {
 protected:
     Outcome tamr(const std::string& args) { return test::run_tamr(dir_.path(), args, 120); }
+    // The searches on the shared volumes: about 60 s each under the sanitizers on this machine
+    // kind and twice that on a loaded CI runner, so their guard against a hang is wider.
+    Outcome tamr_heavy(const std::string& args) { return test::run_tamr(dir_.path(), args, 900); }
     std::string at(const std::string& name) const { return (dir_ / name).string(); }
 
     // Blobs scaled to the type's range and rounded: a u8 (0..255) or i16 (-2000..30000) volume
@@ -116,8 +119,9 @@ TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
 
 // The targets on a real volume, the cranium CT of ../shared/data (skipped where it is absent):
 // --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both
-// models. Four searches on 7 M voxels: the heaviest test of this suite (~8 s here). The shared
-// NRRD is gzip-compressed: built only where tamr reads it (TAMR_WITH_ZLIB).
+// models. Four searches on 7 M voxels: the heaviest test of this suite (16 s in release here,
+// 213 s under the sanitizers). The shared NRRD is gzip-compressed: built only where tamr reads it
+// (TAMR_WITH_ZLIB).
 #if TAMR_WITH_ZLIB
 TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
     const std::filesystem::path cranium = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
@@ -125,7 +129,7 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
     const Tensor<float> source = open_volume(cranium.string())->read_all();
     const double voxels = double(source.numel());
     for (const std::string model : {"", " --model global"}) {
-        const Outcome p = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --psnr 50" + model);
+        const Outcome p = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --psnr 50" + model);
         ASSERT_EQ(p.status, 0) << p.err;
         const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
         EXPECT_GE(psnr, 50) << model;
@@ -135,7 +139,7 @@ TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
         const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
         ASSERT_EQ(info.status, 0) << info.err;
         EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 28) << model;
-        const Outcome b = tamr("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
+        const Outcome b = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
         ASSERT_EQ(b.status, 0) << b.err;
         const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;
         EXPECT_LE(bits, 1.0) << model;
@@ -156,14 +160,14 @@ TEST_F(CliCoded, APsnrTargetOnTheSharedLidcCtLandsInItsWindowWithMixedBounds) {
     const std::string lidc = at("lidc.nrrd");
     ASSERT_EQ(tamr("-q convert " + shared.string() + " " + lidc + " --box 48,48,40,208,208,88").status, 0);
     const Tensor<float> source = open_volume(lidc)->read_all();
-    const Outcome p = tamr("compress " + lidc + " -o " + at("b.tamr") + " --psnr 50 --brick 32");
+    const Outcome p = tamr_heavy("compress " + lidc + " -o " + at("b.tamr") + " --psnr 50 --brick 32");
     ASSERT_EQ(p.status, 0) << p.err;
     EXPECT_NE(p.err.find("kept the error-bounded trial"), std::string::npos) << p.err;
     EXPECT_NE(p.err.find("by brick"), std::string::npos) << p.err;  // two bounds mixed
     const double psnr = extracted_psnr(at("b.tamr"), source, DType::u8);
     EXPECT_GE(psnr, 50);
     EXPECT_LE(psnr, 51);
-    const Outcome plain = tamr("-q compress " + lidc + " -o " + at("p.tamr") + " --psnr 50 --brick 32 --no-residual");
+    const Outcome plain = tamr_heavy("-q compress " + lidc + " -o " + at("p.tamr") + " --psnr 50 --brick 32 --no-residual");
     ASSERT_EQ(plain.status, 0) << plain.err;
     EXPECT_GE(extracted_psnr(at("p.tamr"), source, DType::u8), 50);
     EXPECT_LT(double(std::filesystem::file_size(dir_ / "b.tamr")), 0.6 * double(std::filesystem::file_size(dir_ / "p.tamr")));
