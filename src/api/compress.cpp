@@ -310,6 +310,16 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     return out;
 }
 
+// The finest step a target's search may build on bricks of up to `edge`³ stored voxels: a core
+// coefficient is at most its brick's Frobenius norm (orthonormal factors; a model-2 brick's rows
+// of the global bases and their mipmaps have a spectral norm of at most 1), at most
+// max |x| · edge^(3/2), and its code must stay below kMaxCoefficientCode: with a factor 2 to
+// spare, step >= max |x| · edge^(3/2) / 2^29. (The LIDC's 8 bits: 2.8e-4, about 130 dB.)
+double finest_step(const ValueRange& range, std::size_t edge) {
+    const double peak = std::max(std::fabs(range.min), std::fabs(range.max));
+    return std::max(peak, 1e-30) * std::pow(double(edge), 1.5) / double(std::int64_t{1} << 29);
+}
+
 // A target tries the error-bounded family where the plain build's level-0 RMSE (--bpv) or the
 // target's RMSE (--psnr, --rmse) is at most this many sample units, with at most
 // kBoundedTrials builds for its step walk.
@@ -605,6 +615,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } else {
         range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);
+        search.set_min_step(finest_step(range, o.brick ? o.brick + (global ? 4 : 0) : 64 + 4));
         CompressOptions chosen = o;
         std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
         Cleanup probe_cleanup{&probes, is_root(o.communicator)};
@@ -651,16 +662,26 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             add_trial(chosen, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step));
             done = record();
         }
+        // Where no plain trial is within the constraint (an error below what the finest step
+        // reaches), the error-bounded family may still be (E = 0 is lossless); else the
+        // closest trial is named.
+        const auto unreached = [&] {
+            for (const StepTrial& t : search.trials())
+                if (t.step == search.min_step())
+                    return InvalidArgument(fmt::format("{} is out of reach: the finest step tamr codes ({:.3g}) gives {:.2f} dB at {:.4f} bits/voxel",
+                                                       target->to_string(), t.step, search.psnr(t), t.bits_per_voxel));
+            return InvalidArgument(fmt::format("{} not reached in {} trials (the closest: {:.2f} dB at {:.4f} bits/voxel)",
+                                               target->to_string(), builds.size(), search.psnr(builds.back().trial),
+                                               builds.back().trial.bits_per_voxel));
+        };
         const auto best = search.best();
-        if (!best)
-            throw InvalidArgument(fmt::format("{} not reached in {} trials (the closest: {:.2f} dB at {:.4f} bits/voxel)",
-                                              target->to_string(), builds.size(), search.psnr(builds.back().trial),
-                                              builds.back().trial.bits_per_voxel));
-        r.kept = *best;
-        r.target_met = search.meets(builds[r.kept].trial);
+        r.kept = best ? *best : builds.size() - 1;
+        r.target_met = best && search.meets(builds[r.kept].trial);
         const DType type = builds[r.kept].header.dtype;
-        if (o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type)) {
-            const std::size_t plain = r.kept;
+        const bool bounded_family = o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type);
+        if (!best && !(bounded_family && target->kind != RateTarget::Kind::bits_per_voxel)) throw unreached();
+        if (bounded_family) {
+            const std::size_t plain = r.kept;  // within the constraint where `best`
             const bool size_target = target->kind == RateTarget::Kind::bits_per_voxel;
             // Within the constraint, the plain search's choice included: for a size, the lowest
             // error (of equal errors, as lossless files have, the smallest); for an error, the
@@ -672,7 +693,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             // Each bounded build is kept on disk only while it is the best within the constraint
             // so far (the family makes up to about 20): a file that cannot be kept goes at once.
             const auto consider = [&](std::size_t i) {
-                const bool best = search.within(builds[i].trial) && better(builds[i].trial, builds[r.kept].trial);
+                const StepTrial& kept = builds[r.kept].trial;
+                const bool best = search.within(builds[i].trial) && (!search.within(kept) || better(builds[i].trial, kept));
                 const std::size_t drop = best ? (r.kept == plain ? builds.size() : r.kept) : i;
                 if (best) r.kept = i;
                 if (drop < builds.size() && is_root(o.communicator)) {
@@ -716,9 +738,10 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             // Where it may pay: a plain file within a few sample units of the source (a size), or
             // a cap of at most that many (an error); the largest bound that could meet the goal.
             const double rmse = size_target ? builds[plain].trial.rmse : goal.limit;
-            if (rmse > 0 && rmse <= kBoundedTryRmse)
+            if (rmse <= kBoundedTryRmse)  // a lossless plain file too: a bounded lossless one is smaller
                 try_bounded_family(goal, BoundedFamily<decltype(bounded_trial)>::largest_bound(rmse), type,
                                    double(builds[plain].report.source_voxels), bounded_trial, probe, trades);
+            if (r.kept == plain && !best) throw unreached();
             if (r.kept != plain) {
                 // Within the constraint and better than the plain file at it: a bounded file is not
                 // held to the plain search's window (its error moves in steps of the bound).

@@ -80,7 +80,7 @@ double StepSearch::next_step() const {
         double rmse = std::exp(goal);
         if (target_.kind == RateTarget::Kind::bits_per_voxel)
             rmse = range_ * std::pow(10.0, -(48 + 8 * std::log2(target_.value)) / 20);
-        return std::max(rmse, 1e-30) * 2.5;
+        return std::max(std::max(rmse, 1e-30) * 2.5, min_step_);
     }
     // The bracket: the largest step that falls short of the aim and the smallest beyond it.
     // Errors grow with the step, sizes shrink.
@@ -106,7 +106,14 @@ double StepSearch::next_step() const {
         const double lo = std::log(below), hi = std::log(above);
         if (!(log_step > lo && log_step < hi)) log_step = 0.5 * (lo + hi);
     }
-    return std::exp(log_step);
+    return std::max(std::exp(log_step), min_step_);
+}
+
+bool StepSearch::exhausted() const {
+    if (trials_.size() >= max_trials_) return true;
+    if (trials_.empty()) return false;
+    const double next = next_step();
+    return std::any_of(trials_.begin(), trials_.end(), [&](const StepTrial& t) { return t.step == next; });
 }
 
 bool StepSearch::record(const StepTrial& trial) {

@@ -417,6 +417,58 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
     }
 }
 
+// Targets finer than the finest step tamr codes (a coefficient's code would pass the coder's
+// limit): on integer samples the error-bounded family's lossless file meets them (an error) or
+// is the best within them (a size), and beats the plain file at the finest step; on float
+// samples an error target is refused with what the finest step reaches.
+TEST(Compress, TargetsBeyondTheFinestStepAreLosslessOnIntegersAndClearlyRefusedOnFloats) {
+    test::TempDir dir;
+    const Tensor<float> v = volume();
+    double lo = INFINITY, hi = -INFINITY;
+    for (float x : v.values()) lo = std::min(lo, double(x)), hi = std::max(hi, double(x));
+    std::vector<std::uint8_t> samples(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i) samples[i] = std::uint8_t(std::lround(255 * (v.data()[i] - lo) / (hi - lo)));
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, kDims);
+    for (const bool size : {false, true}) {
+        CompressOptions o;
+        if (size) o.bits_per_voxel = 40;  // more than any file of these 8-bit samples takes
+        else o.psnr = 150;                // an RMSE of 8e-6 units
+        const CompressReport r = compress(view, dir / "l.tamr", o);
+        EXPECT_EQ(r.level0_rmse, 0.0) << size;
+        EXPECT_EQ(r.max_error, 0.0) << size;
+        EXPECT_TRUE(r.target_met) << size;
+        for (const StepTrial& t : r.trials)
+            if (std::isnan(t.max_error)) EXPECT_GT(t.bits_per_voxel, r.trials[r.kept].bits_per_voxel) << size;
+        const Tensor<float> back = Container::open(dir / "l.tamr").read();
+        for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_EQ(back.data()[i], float(samples[i])) << i;
+    }
+    const auto refused = [&](const ArrayView& array, CompressOptions o, const std::string& name) {
+        try {
+            compress(array, dir / name, o);
+            ADD_FAILURE() << name << ": not refused";
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find("out of reach: the finest step"), std::string::npos) << e.what();
+        }
+        EXPECT_FALSE(std::filesystem::exists(dir / name));
+    };
+    // Without the family the plain file at the finest step meets it: integer output rounds to
+    // the samples there.
+    CompressOptions plain;
+    plain.psnr = 150;
+    plain.try_error_bounded = false;
+    const CompressReport p = compress(view, dir / "p.tamr", plain);
+    EXPECT_TRUE(std::isnan(p.max_error));
+    EXPECT_EQ(p.level0_rmse, 0.0);
+    for (const StepTrial& t : p.trials)
+        if (t.rmse == 0) EXPECT_GE(t.bits_per_voxel, p.trials[p.kept].bits_per_voxel);  // the smallest lossless one
+    CompressOptions fine;
+    fine.rmse = 1e-12;
+    refused(ArrayView::contiguous(v.data(), DType::f32, kDims), fine, "f.tamr");
+    fine.rmse = NAN;
+    fine.psnr = 250;
+    refused(ArrayView::contiguous(v.data(), DType::f32, kDims), fine, "f.tamr");
+}
+
 TEST(Compress, HugeFloatValuesAreRefused) {
     test::TempDir dir;
     std::vector<float> data(16 * 16 * 16, 1.f);

@@ -107,7 +107,8 @@ TEST(StepSearch, AnUnreachableTargetGivesNoTrialOrOneWithinTheConstraint) {
     const auto floored = [](double s) { return StepTrial{s, std::max(1.0, 0.3 * s), 2.0 / std::sqrt(s)}; };
     for (const RateTarget& target : {RateTarget{RateTarget::Kind::rmse, 0.5}, RateTarget{RateTarget::Kind::psnr, 60}}) {
         StepSearch search(target, 255, 8);
-        EXPECT_EQ(run(search, floored), 8u) << target.to_string();
+        EXPECT_LE(run(search, floored), 8u) << target.to_string();  // or ends where it would build a step again
+        EXPECT_TRUE(search.exhausted()) << target.to_string();
         EXPECT_FALSE(search.best().has_value()) << target.to_string();
     }
     // Sizes never fall below 3 bits: 1 bit/voxel is out of reach.
@@ -159,6 +160,29 @@ TEST(StepSearch, ExhaustedAfterMaxTrials) {
         search.record({double(i + 1), 10, 1});
     }
     EXPECT_TRUE(search.exhausted());
+}
+
+// With a finest step the search never asks for a finer one, and a target that needs one
+// exhausts it at once, before max_trials; targets reached above the floor are unaffected.
+TEST(StepSearch, TheFinestStepBoundsTheSearchAndEndsItWhereTheTargetNeedsAFinerOne) {
+    const PowerModel m{0.3, 1.0, 2.0, 0.5};  // rmse = 0.3 step: 0.03 needs step 0.1
+    StepSearch search({RateTarget::Kind::rmse, 0.03}, 255, 8);
+    search.set_min_step(1.0);
+    std::size_t trials = 0;
+    while (true) {
+        const double step = search.next_step();
+        EXPECT_GE(step, 1.0);
+        ++trials;
+        if (search.record(m.at(step)) || search.exhausted()) break;
+    }
+    EXPECT_LT(trials, 8u);
+    EXPECT_EQ(search.trials().back().step, 1.0);
+    EXPECT_FALSE(search.best().has_value());
+    StepSearch reached({RateTarget::Kind::rmse, 3.0}, 255, 8);
+    reached.set_min_step(1.0);
+    run(reached, [&](double s) { return m.at(s); });
+    ASSERT_TRUE(reached.best().has_value());
+    EXPECT_TRUE(reached.meets(reached.trials()[*reached.best()]));
 }
 
 TEST(StepSearch, TargetsThatAreNotFiniteOrNotPositiveAreRejected) {

@@ -39,12 +39,17 @@ public:
     /// target that is not finite and positive (a PSNR may be any finite number).
     StepSearch(RateTarget target, double value_range, std::size_t max_trials = 8);
 
+    /// The finest step the search may build (0: none): below it a coefficient's code would
+    /// pass the coder's limit (kMaxCoefficientCode). next_step() never goes below it.
+    void set_min_step(double step) { min_step_ = step; }
+    double min_step() const { return min_step_; }
     /// The step to build next.
     double next_step() const;
     /// Adds a finished trial; true when it meets the target (stop there).
     bool record(const StepTrial& trial);
-    /// True when no more trials are allowed.
-    bool exhausted() const { return trials_.size() >= max_trials_; }
+    /// True when no more trials are allowed, or when the next step is one already built (the
+    /// search needs a finer step than min_step(): the target is out of its reach).
+    bool exhausted() const;
     /// The trial to keep: one that meets the target, else the best one within its constraint
     /// (PSNR >= P, RMSE <= E, bits <= B); none when no trial is within it.
     std::optional<std::size_t> best() const;
@@ -67,6 +72,7 @@ private:
     RateTarget target_;
     double range_;
     std::size_t max_trials_;
+    double min_step_ = 0;
     std::vector<StepTrial> trials_;
 };
 
