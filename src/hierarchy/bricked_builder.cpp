@@ -624,6 +624,8 @@ void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
     if (std::isnan(o.step.step) || o.step.step < 0)
         throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor positive");
     if (coded) check_step_quantization(o.step);
+    if (!std::isnan(o.finer_lambda) && !(o.finer_lambda >= 0))
+        throw InvalidArgument("finer lambda " + std::to_string(o.finer_lambda) + ": need NaN (one bound) or a slope >= 0");
     if (coded && !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
         throw InvalidArgument("level step growth " + std::to_string(o.level_step_growth) + " outside [1, 16]");
     if (!(o.coarse_step_cap >= 0) || !std::isfinite(o.coarse_step_cap))

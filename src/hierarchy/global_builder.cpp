@@ -88,6 +88,8 @@ public:
         if (std::isnan(o.step.step) || o.step.step < 0 || !std::isfinite(o.step.step) || !(o.level_step_growth >= 1 && o.level_step_growth <= 16))
             throw InvalidArgument("quantization step " + std::to_string(o.step.step) + " is neither 0 (fixed ranks) nor finite and positive");
         if (o.step.step > 0) check_step_quantization(o.step);
+        if (!std::isnan(o.finer_lambda) && !(o.finer_lambda >= 0))
+            throw InvalidArgument("finer lambda " + std::to_string(o.finer_lambda) + ": need NaN (one bound) or a slope >= 0");
         if (!(o.coarse_step_cap >= 0) || !std::isfinite(o.coarse_step_cap))
             throw InvalidArgument("coarse step cap " + std::to_string(o.coarse_step_cap) + " is neither 0 (none) nor finite and positive");
         if (o.lod_ranks.size() > kMaxLodRanks) throw InvalidArgument("more than 8 LOD ranks");

@@ -602,6 +602,34 @@ TEST(CodedBuilder, BadStepsAreRejected) {
             EXPECT_NE(std::string(e.what()).find("rdo"), std::string::npos) << e.what();
         }
     }
+    // Mixed bounds' slope: NaN (one bound) or >= 0; a negative one is refused in both models.
+    for (const double lambda : {-1.0, -std::numeric_limits<double>::infinity()}) {
+        BrickedBuildOptions bricked;
+        bricked.step.step = 0.01;
+        bricked.max_error = 2;
+        bricked.finer_lambda = lambda;
+        try {
+            ContainerWriter w(dir / "bad3.tamr", h);
+            build_bricked(*source, w, bricked);
+            ADD_FAILURE() << "model 1 took finer lambda " << lambda;
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find("finer lambda"), std::string::npos) << e.what();
+        }
+        GlobalBuildOptions global;
+        global.inner = 16;
+        global.border = 2;
+        global.rank = 16;
+        global.step.step = 0.01;
+        global.max_error = 2;
+        global.finer_lambda = lambda;
+        try {
+            ContainerWriter w(dir / "bad4.tamr", h);
+            build_global(*source, w, global);
+            ADD_FAILURE() << "model 2 took finer lambda " << lambda;
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find("finer lambda"), std::string::npos) << e.what();
+        }
+    }
 }
 
 }  // namespace

@@ -62,7 +62,7 @@ struct BrickedBuildOptions {
     double max_error = -1;
     /// With max_error: each level-0 brick of an integer type keeps the bound or one less,
     /// whichever costs less in squared error + this · bits (code_residual's finer_lambda; a
-    /// target's mixed bounds). NaN: max_error everywhere.
+    /// target's mixed bounds). NaN: max_error everywhere; a negative slope is refused.
     double finer_lambda = NAN;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
     /// distributed build, of this rank's bricks.
