@@ -328,13 +328,11 @@ constexpr std::size_t kBoundedTrials = 5, kBoundedNextTrials = 3;
 
 // What a target asks of the error-bounded family: a size (bits/voxel at most `limit`, the
 // lowest error wanted) or an error (RMSE at most `limit`, the smallest file wanted); `within`
-// is the search's own test of a trial (StepSearch::within); `mix`: whether mixed bounds may be
-// tried (not in a distributed build, whose ranks hold only their own bricks' trades).
+// is the search's own test of a trial (StepSearch::within).
 struct BoundedGoal {
     bool size = false;
     double limit = 0;
     std::function<bool(const StepTrial&)> within;
-    bool mix = true;
 };
 
 // A file mixed bounds can make: at λ, its predicted bits and squared error (over the volume).
@@ -468,7 +466,7 @@ void try_bounded_family(const BoundedGoal& goal, double top, DType type, double 
         // bits/voxel, E = 5 fitted at 4 times the step the bisection used).
         if (hi == 0) return;
         const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
-        if (!fits(hi - 1, next) && goal.mix) family.mix(hi, step, voxels, goal, trades);
+        if (!fits(hi - 1, next)) family.mix(hi, step, voxels, goal, trades);
         return;
     }
     double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
@@ -481,7 +479,7 @@ void try_bounded_family(const BoundedGoal& goal, double top, DType type, double 
     }
     if (lo == top) return;
     family.walk_from(lo, step, kBoundedNextTrials);
-    if (goal.mix) family.mix(lo + 1, step, voxels, goal, trades);
+    family.mix(lo + 1, step, voxels, goal, trades);
 }
 
 // The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
@@ -734,7 +732,6 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             goal.size = size_target;
             goal.limit = size_target ? target->value : search.rmse_cap();
             goal.within = [&](const StepTrial& t) { return search.within(t); };
-            goal.mix = !o.communicator;
             // Where it may pay: a plain file within a few sample units of the source (a size), or
             // a cap of at most that many (an error); the largest bound that could meet the goal.
             const double rmse = size_target ? builds[plain].trial.rmse : goal.limit;

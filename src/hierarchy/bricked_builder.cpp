@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cassert>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -235,6 +236,7 @@ public:
         const std::size_t per_row = std::size_t(octree_.grid(0)[0]) * octree_.grid(0)[1];
         for (std::size_t i = 0; i < level0_errors_.size(); ++i) row_errors_[a0 + i / per_row] += level0_errors_[i];
         comm.sum(row_errors_);
+        if (std::isfinite(options_.finer_lambda)) gather_finer_trades(comm, report_.finer_trades);
         finish_report(total);
         return report_;
     }
@@ -617,6 +619,19 @@ private:
 };
 
 }  // namespace
+
+void gather_finer_trades(Communicator& comm, std::vector<std::array<double, 2>>& trades) {
+    if (comm.size() == 1) return;
+    constexpr std::size_t kTrade = sizeof(std::array<double, 2>);
+    std::vector<unsigned char> all;
+    const std::vector<std::vector<unsigned char>> parts =
+        comm.gather(std::span(reinterpret_cast<const unsigned char*>(trades.data()), trades.size() * kTrade), 0);
+    for (const auto& part : parts) all.insert(all.end(), part.begin(), part.end());
+    comm.broadcast(all, 0);
+    if (all.size() % kTrade) throw Error("finer trades: a rank sent a partial trade");
+    trades.resize(all.size() / kTrade);
+    std::memcpy(trades.data(), all.data(), all.size());
+}
 
 void check_bricked_options(const Dims3& dims, const BrickedBuildOptions& o) {
     const Octree octree(dims, o.inner, o.border);

@@ -623,6 +623,7 @@ private:
         if (comm) {
             comm->sum(counts);
             comm->sum(row_errors_);  // each row has one owner: exact
+            if (std::isfinite(options_.finer_lambda)) gather_finer_trades(*comm, report_.finer_trades);
             sum_in_rank_order(*comm, std::span(global_core_.data(), global_core_.numel()));
         }
         report_.fits.push_back(tucker_fit(squared_norm_, squared_norm<double>(global_core_.view())));

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <random>
 #include <string>
 
 #include "support/row_recorder.hpp"
@@ -19,6 +20,8 @@
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/distributed_writer.hpp"
 #include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
@@ -151,6 +154,49 @@ TEST_P(DistributedGlobal, IsReproducibleForItsSizeAndWithinRoundOffOfOneProcess)
 
 // More ranks than level-0 rows (6) at 7: some ranks build nothing at some levels.
 INSTANTIATE_TEST_SUITE_P(Ranks, DistributedGlobal, ::testing::Values(2, 3, 7));
+
+// Mixed bounds on 8-bit samples (a body of blobs with noise over exact air): every rank gathers
+// every rank's trades, as many as one process reports, the same on every rank.
+TEST(DistributedGlobalBuild, EveryRankHasEveryRanksMixedBoundTrades) {
+    test::TempDir dir;
+    const Dims3 dims{61, 45, 95};
+    Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
+    std::mt19937 rng(7);
+    std::normal_distribution<float> noise(0.f, 3.f);
+    for (float& x : v.values()) x = x < 0.35f ? 0.f : std::clamp(std::round(40 + 150 * x + noise(rng)), 0.f, 255.f);
+    write_raw(dir / "v.raw", v.view(), DType::u8);
+    OpenOptions open;
+    open.dims = dims;
+    open.dtype = DType::u8;
+    GlobalBuildOptions o = coded();
+    o.step.step = 80;  // 16 residual steps of E = 2
+    o.max_error = 2;
+    o.coarse_step_cap = 20;
+    o.finer_lambda = 1;
+    std::size_t single = 0;
+    {
+        auto s = open_volume((dir / "v.raw").string(), open);
+        ContainerWriter writer(dir / "one.tamr", container_header(s->info(), o));
+        single = build_global(*s, writer, o).finer_trades.size();
+        writer.finish();
+    }
+    ASSERT_GE(single, 4u);
+    std::vector<BuildReport> reports(3);
+    run_local_group(3, [&](Communicator& comm) {
+        auto s = open_volume((dir / "v.raw").string(), open);
+        const ContainerHeader header = container_header(s->info(), o);
+        DistributedContainerWriter writer(dir / "many.tamr", header, comm, global_row_order(header.octree()));
+        GlobalBuildOptions mine = o;
+        mine.communicator = &comm;
+        reports[std::size_t(comm.rank())] = build_global(*s, writer, mine);
+        writer.finish();
+    });
+    for (BuildReport& r : reports) std::sort(r.finer_trades.begin(), r.finer_trades.end());
+    for (const BuildReport& r : reports) {
+        EXPECT_EQ(r.finer_trades.size(), single);
+        EXPECT_EQ(r.finer_trades, reports[0].finer_trades);
+    }
+}
 
 TEST(DistributedGlobalBuild, TheLodErrorsAreThoseOfOneProcess) {
     test::TempDir dir;

@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <random>
+
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
@@ -12,6 +16,8 @@
 #include "tamr/hierarchy/bricked_builder.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/volume/open_volume.hpp"
+#include "tamr/volume/raw.hpp"
+#include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
@@ -89,6 +95,64 @@ TEST_P(DistributedBuild, EqualsTheSingleProcessContainerByteForByte) {
 
 // More ranks than rows at level 0 (4): some ranks build nothing at some levels.
 INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6));
+
+// Mixed bounds (docs/decisions.md, "Mixed bounds") on 8-bit samples, a body of blobs with noise
+// of 3 units over exact air: every rank gathers every rank's trades (the single-process build's
+// in another order), each brick's choice is its own, so the container equals the single-process
+// one byte for byte, at a slope where some bricks take the finer bound and some do not.
+TEST(DistributedBuild, MixedBoundsEqualTheSingleProcessBuild) {
+    test::TempDir dir;
+    const Dims3 dims{61, 45, 95};
+    Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
+    std::mt19937 rng(7);
+    std::normal_distribution<float> noise(0.f, 3.f);
+    for (float& x : v.values()) x = x < 0.35f ? 0.f : std::clamp(std::round(40 + 150 * x + noise(rng)), 0.f, 255.f);
+    write_raw(dir / "v.raw", v.view(), DType::u8);
+    OpenOptions open;
+    open.dims = dims;
+    open.dtype = DType::u8;
+    const auto source = [&] { return open_volume((dir / "v.raw").string(), open); };
+    BrickedBuildOptions o = coded();
+    o.step.step = 80;  // 16 residual steps of E = 2, as the error-bounded family starts
+    o.max_error = 2;
+    o.coarse_step_cap = 20;
+    o.finer_lambda = 1;
+    const auto single = [&](const std::filesystem::path& out) {
+        auto s = source();
+        ContainerWriter writer(out, container_header(s->info(), o));
+        BuildReport r = build_bricked(*s, writer, o);
+        writer.finish();
+        return r;
+    };
+    // The trades do not depend on the slope: the median one splits the bricks.
+    std::vector<double> slopes;
+    for (const auto& [saved, bits] : single(dir / "probe.tamr").finer_trades)
+        if (saved > 0 && bits > 0) slopes.push_back(saved / bits);
+    ASSERT_GE(slopes.size(), 4u);
+    std::nth_element(slopes.begin(), slopes.begin() + std::ptrdiff_t(slopes.size() / 2), slopes.end());
+    o.finer_lambda = slopes[slopes.size() / 2];
+    BuildReport one = single(dir / "one.tamr");
+    std::sort(one.finer_trades.begin(), one.finer_trades.end());
+    for (const int ranks : {2, 3}) {
+        const auto out = dir / ("many" + std::to_string(ranks) + ".tamr");
+        std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
+        run_local_group(ranks, [&](Communicator& comm) {
+            auto s = source();
+            const ContainerHeader header = container_header(s->info(), o);
+            DistributedContainerWriter writer(out, header, comm, bricked_row_order(header.octree()));
+            BrickedBuildOptions mine = o;
+            mine.communicator = &comm;
+            reports[std::size_t(comm.rank())] = build_bricked(*s, writer, mine);
+            writer.finish();
+        });
+        EXPECT_EQ(test::read_bytes(out), test::read_bytes(dir / "one.tamr")) << ranks << " ranks";
+        for (BuildReport& r : reports) {
+            std::sort(r.finer_trades.begin(), r.finer_trades.end());
+            EXPECT_EQ(r.finer_trades, one.finer_trades) << ranks << " ranks";
+            EXPECT_EQ(r.level0_squared_error, one.level0_squared_error) << ranks << " ranks";
+        }
+    }
+}
 
 // Memory bounded in X and Y: a budget below the whole plane's windows gives square tiles of
 // brick columns; 2 x 2 tiles over a 6 x 5 grid leave partial tiles on both edges.

@@ -121,11 +121,15 @@ struct BuildReport {
     double level0_squared_error = 0;
     /// Sum over bricks of the largest per-mode rank stored (constant bricks count 0).
     std::uint64_t rank_sum = 0;
-    /// With finer_lambda (mixed bounds), one process: per coded level-0 brick, the squared error
-    /// the bound one less saves and the bits it costs (CodedResidual::finer_saved, finer_bits),
-    /// in no particular order; empty otherwise (a distributed build does not gather them).
+    /// With finer_lambda (mixed bounds): per coded level-0 brick, the squared error the bound
+    /// one less saves and the bits it costs (CodedResidual::finer_saved, finer_bits), in no
+    /// particular order; empty otherwise. A distributed build gathers every rank's on every
+    /// rank (gather_finer_trades).
     std::vector<std::array<double, 2>> finer_trades;
 };
+
+/// Every rank's `trades` on every rank, rank 0's first, then rank 1's, and so on.
+void gather_finer_trades(Communicator& comm, std::vector<std::array<double, 2>>& trades);
 
 /// Builds every brick of the octree of `source` into `sink`, streaming the source once.
 /// Throws InvalidArgument on bad options, and whatever the source or sink throw.
