@@ -2,7 +2,8 @@
 # Distributed builds under a real mpirun (issue 18, docs/cluster.md), run by ctest as
 # mpi.MpirunBuildsTheSingleProcessContainer: model 1 at -np 1, 2 and 3 (oversubscribed on a
 # 2-core machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR
-# target, each compared byte for byte with the single-process build; model 2 at -np 1 (byte
+# target, and a target that mixes error bounds on an 8-bit volume, each compared byte for byte
+# with the single-process build; model 2 at -np 1 (byte
 # for byte), 2 (reproducible, voxels within the stated bound; also in tiles) and 3 (coded); a rank killed
 # mid-build fails the job and leaves the old output; commands that are not distributed refuse
 # several ranks.
@@ -33,6 +34,15 @@ done
 cmp "$work/one-coded.tamr" "$work/coded.tamr" || fail "--psnr 38 -np 3: the container differs from the single-process one"
 echo "--psnr 38 -np 3: byte for byte the single-process container"
 "$tamr" extract "$work/coded.tamr" -o "$work/coded.raw" -q >/dev/null || fail "the distributed container does not extract"
+# Mixed bounds (an 8-bit volume whose --psnr 40 keeps two error bounds brick by brick): the ranks
+# gather each other's trades, so the distributed search mixes as one process does.
+"$tamr" synth dental --size 96,96,96 --type u8 -o "$work/d8.nrrd" -q >/dev/null
+"$tamr" compress "$work/d8.nrrd" -o "$work/d8-one.tamr" --psnr 40 --brick 32 2>"$work/d8-one.txt" >/dev/null
+grep -q "by brick" "$work/d8-one.txt" || fail "--psnr 40 on the 8-bit dental volume kept no mixed bounds: $(cat "$work/d8-one.txt")"
+"$mpirun" "${flags[@]}" -np 2 "$tamr" compress "$work/d8.nrrd" -o "$work/d8-two.tamr" --psnr 40 --brick 32 --threads 1 \
+  >/dev/null 2>"$work/d8-two.txt" || { cat "$work/d8-two.txt" >&2; fail "mpirun -np 2 compress --psnr 40 (mixed bounds)"; }
+cmp "$work/d8-one.tamr" "$work/d8-two.tamr" || fail "mixed bounds -np 2: the container differs from the single-process one"
+echo "mixed bounds -np 2: byte for byte the single-process container"
 # No temporary file left next to the outputs.
 ls "$work" | grep -q partial && fail "a temporary file was left: $(ls "$work")"
 
