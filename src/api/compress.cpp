@@ -668,6 +668,11 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 if (t.step == search.min_step())
                     return InvalidArgument(fmt::format("{} is out of reach: the finest step tamr codes ({:.3g}) gives {:.2f} dB at {:.4f} bits/voxel",
                                                        target->to_string(), t.step, search.psnr(t), t.bits_per_voxel));
+            // Stopped before its budget: the next step was one built before (the file or the error
+            // stopped moving: a constant volume, or its header and index alone above the budget).
+            if (search.trials().size() < o.max_trials)
+                return InvalidArgument(fmt::format("{} is out of reach: other steps change nothing (the closest: {:.2f} dB at {:.4f} bits/voxel)",
+                                                   target->to_string(), search.psnr(builds.back().trial), builds.back().trial.bits_per_voxel));
             return InvalidArgument(fmt::format("{} not reached in {} trials (the closest: {:.2f} dB at {:.4f} bits/voxel)",
                                                target->to_string(), builds.size(), search.psnr(builds.back().trial),
                                                builds.back().trial.bits_per_voxel));

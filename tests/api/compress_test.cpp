@@ -420,7 +420,8 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
 // Targets finer than the finest step tamr codes (a coefficient's code would pass the coder's
 // limit): on integer samples the error-bounded family's lossless file meets them (an error) or
 // is the best within them (a size), and beats the plain file at the finest step; on float
-// samples an error target is refused with what the finest step reaches.
+// samples an error target is refused with what the finest step reaches. A size below the
+// smallest file is refused too.
 TEST(Compress, TargetsBeyondTheFinestStepAreLosslessOnIntegersAndClearlyRefusedOnFloats) {
     test::TempDir dir;
     const Tensor<float> v = volume();
@@ -442,15 +443,21 @@ TEST(Compress, TargetsBeyondTheFinestStepAreLosslessOnIntegersAndClearlyRefusedO
         const Tensor<float> back = Container::open(dir / "l.tamr").read();
         for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_EQ(back.data()[i], float(samples[i])) << i;
     }
-    const auto refused = [&](const ArrayView& array, CompressOptions o, const std::string& name) {
+    const auto refused = [&](const ArrayView& array, CompressOptions o, const std::string& name,
+                             const std::string& why = "out of reach: the finest step") {
         try {
             compress(array, dir / name, o);
             ADD_FAILURE() << name << ": not refused";
         } catch (const InvalidArgument& e) {
-            EXPECT_NE(std::string(e.what()).find("out of reach: the finest step"), std::string::npos) << e.what();
+            EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
         }
         EXPECT_FALSE(std::filesystem::exists(dir / name));
     };
+    // A budget below the file of constant bricks (its header and index): the search stops at
+    // once where coarser steps change nothing, before its 8 trials, and says so.
+    CompressOptions tiny;
+    tiny.bits_per_voxel = 1e-4;
+    refused(view, tiny, "t.tamr", "out of reach: other steps change nothing");
     // Without the family the plain file at the finest step meets it: integer output rounds to
     // the samples there.
     CompressOptions plain;
