@@ -14,6 +14,7 @@
 #include "tamr/core/error.hpp"
 #include "tamr/codec/brick_payload.hpp"
 #include "tamr/hierarchy/bricked_builder.hpp"
+#include "tamr/hierarchy/octree.hpp"
 #include "tamr/store/build_header.hpp"
 #include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
@@ -99,7 +100,8 @@ INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6))
 // Mixed bounds (docs/decisions.md, "Mixed bounds") on 8-bit samples, a body of blobs with noise
 // of 3 units over exact air: every rank gathers every rank's trades (the single-process build's
 // in another order), each brick's choice is its own, so the container equals the single-process
-// one byte for byte, at a slope where some bricks take the finer bound and some do not.
+// one byte for byte, at a slope where some bricks take the finer bound and some do not; tiles
+// (memory bounded in x and y) change nothing either.
 TEST(DistributedBuild, MixedBoundsEqualTheSingleProcessBuild) {
     test::TempDir dir;
     const Dims3 dims{61, 45, 95};
@@ -133,23 +135,29 @@ TEST(DistributedBuild, MixedBoundsEqualTheSingleProcessBuild) {
     o.finer_lambda = slopes[slopes.size() / 2];
     BuildReport one = single(dir / "one.tamr");
     std::sort(one.finer_trades.begin(), one.finer_trades.end());
-    for (const int ranks : {2, 3}) {
-        const auto out = dir / ("many" + std::to_string(ranks) + ".tamr");
+    // Also in tiles of 2 x 2 brick columns (memory bounded in x and y), alone and distributed.
+    const std::size_t edge = 2 * o.inner + 2 * o.border;
+    BrickedBuildOptions bounded_memory = o;
+    bounded_memory.memory = bricked_window_bytes(edge, edge, o) + 1;
+    ASSERT_EQ(bricked_tile_bricks(Octree(dims, o.inner, o.border), bounded_memory), 2u);
+    for (const auto& [ranks, tiles] : {std::pair{2, false}, std::pair{3, false}, std::pair{1, true}, std::pair{3, true}}) {
+        const auto out = dir / ("many" + std::to_string(ranks) + (tiles ? "t" : "") + ".tamr");
         std::vector<BuildReport> reports(static_cast<std::size_t>(ranks));
         run_local_group(ranks, [&](Communicator& comm) {
             auto s = source();
             const ContainerHeader header = container_header(s->info(), o);
             DistributedContainerWriter writer(out, header, comm, bricked_row_order(header.octree()));
             BrickedBuildOptions mine = o;
-            mine.communicator = &comm;
+            if (ranks > 1) mine.communicator = &comm;
+            if (tiles) mine.memory = bounded_memory.memory;
             reports[std::size_t(comm.rank())] = build_bricked(*s, writer, mine);
             writer.finish();
         });
-        EXPECT_EQ(test::read_bytes(out), test::read_bytes(dir / "one.tamr")) << ranks << " ranks";
+        EXPECT_EQ(test::read_bytes(out), test::read_bytes(dir / "one.tamr")) << ranks << " ranks, tiled " << tiles;
         for (BuildReport& r : reports) {
             std::sort(r.finer_trades.begin(), r.finer_trades.end());
-            EXPECT_EQ(r.finer_trades, one.finer_trades) << ranks << " ranks";
-            EXPECT_EQ(r.level0_squared_error, one.level0_squared_error) << ranks << " ranks";
+            EXPECT_EQ(r.finer_trades, one.finer_trades) << ranks << " ranks, tiled " << tiles;
+            EXPECT_EQ(r.level0_squared_error, one.level0_squared_error) << ranks << " ranks, tiled " << tiles;
         }
     }
 }
