@@ -19,16 +19,26 @@ namespace {
 // Validates a node's entry and payload and hands them to the matching decoder call:
 // to.constant(value), to.model1(decoder, payload, k, floor) or to.model2(decoder, payload, rank,
 // bases, floor); the floor (the entry's, often inactive) is applied to every decoded voxel.
+// decode_parsed: the same for a payload parsed (and checked against its entry) already.
+template <class To>
+void decode_parsed(const ContainerReader& reader, std::uint64_t node_id, const BrickPayload& payload, std::size_t rank, To&& to);
+
 template <class To>
 void decode_node(const ContainerReader& reader, std::uint64_t node_id, std::size_t rank, To&& to) {
     const BrickEntry& e = reader.entry(node_id);
-    const std::size_t size = reader.octree().brick_size();
     if (e.is_constant()) return to.constant(e.constant);
     PayloadLimits limits;
-    limits.max_edge = static_cast<std::uint32_t>(size);
+    limits.max_edge = static_cast<std::uint32_t>(reader.octree().brick_size());
     limits.shells = rank;
     const BrickPayload payload = BrickPayload::parse(reader.payload(node_id), reader.name() + " brick " + std::to_string(node_id), limits);
     check_payload_fits_entry(reader, node_id, payload);
+    decode_parsed(reader, node_id, payload, rank, to);
+}
+
+template <class To>
+void decode_parsed(const ContainerReader& reader, std::uint64_t node_id, const BrickPayload& payload, std::size_t rank, To&& to) {
+    const BrickEntry& e = reader.entry(node_id);
+    const std::size_t size = reader.octree().brick_size();
     const auto& dims = payload.dims();
     const auto& ranks = payload.ranks();
     // One decoder per thread: its work buffers are reused from brick to brick.
@@ -158,6 +168,16 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
     default_thread_pool().parallel_for(nodes.size(), [&](std::size_t i) {
         decode_node(reader, nodes[i], rank, ToU16{out.data() + i * voxels, ToFloat{nullptr, reader, nodes[i]}, float(lo), scale});
     });
+}
+
+void decode_parsed_brick(const ContainerReader& reader, std::uint64_t node_id, const BrickPayload& payload, std::size_t rank,
+                         std::span<std::uint16_t> out) {
+    check_batch(reader, std::span(&node_id, 1), rank, out.size());
+    if (reader.entry(node_id).is_constant()) throw InvalidArgument("decode_parsed_brick: brick " + std::to_string(node_id) + " is constant");
+    const double lo = reader.header().range.min, hi = reader.header().range.max;
+    const float scale = hi > lo ? float(65535.0 / (hi - lo)) : 0.f;
+    ScopedBlasThreads single(1);  // as decode_bricks: the caller's threads decode bricks side by side
+    decode_parsed(reader, node_id, payload, rank, ToU16{out.data(), ToFloat{nullptr, reader, node_id}, float(lo), scale});
 }
 
 namespace {

@@ -140,14 +140,19 @@ struct VolumeRenderer::Impl {
             out.payload.emplace(BrickPayload::parse(reader->payload(out.job.node), reader->name() + " brick " + std::to_string(out.job.node), limits));
             check_payload_fits_entry(*reader, out.job.node, *out.payload);
             // A residual (the error-bounded mode) is decoded voxel by voxel on the CPU: the GPU
-            // reconstructs the Tucker part alone, so such a brick's voxels are uploaded instead.
+            // reconstructs the Tucker part alone, so such a brick's voxels are uploaded instead,
+            // decoded from the payload parsed here (its entropy decoding not done twice).
             if (!residual_applies(*out.payload, out.job.rank)) return;
-            out.payload.reset();
         }
         const std::size_t s = reader->octree().brick_size();
         out.voxels.resize(s * s * s);
         Stopwatch watch;
-        decode_bricks(*reader, std::span(&out.job.node, 1), out.job.rank, std::span(out.voxels));
+        if (out.payload) {
+            decode_parsed_brick(*reader, out.job.node, *out.payload, out.job.rank, std::span(out.voxels));
+            out.payload.reset();
+        } else {
+            decode_bricks(*reader, std::span(&out.job.node, 1), out.job.rank, std::span(out.voxels));
+        }
         out.decode_ms = watch.seconds() * 1e3;
         const auto [lo, hi] = std::minmax_element(out.voxels.begin(), out.voxels.end());
         out.min = *lo, out.max = *hi;

@@ -10,6 +10,7 @@
 
 #include "support/planted.hpp"
 #include "support/raw_source.hpp"
+#include "tamr/codec/brick_payload.hpp"
 #include "tamr/core/error.hpp"
 #include "tamr/decode/brick_cache.hpp"
 #include "tamr/decode/extract.hpp"
@@ -104,6 +105,61 @@ TEST_P(DecodeBatch, EqualsTheReferenceAtEveryRankAndInSixteenBits) {
     EXPECT_THROW(decode_bricks(*r, missing, 0, std::span<float>(small)), InvalidArgument);
     const std::uint64_t one[] = {0};
     EXPECT_THROW(decode_bricks(*r, one, 7, std::span<float>(small)), InvalidArgument);
+}
+
+// A renderer's loader parses a payload for the GPU, and decodes a brick whose residual applies
+// from that parse (decode_parsed_brick): the same 16-bit voxels as decode_bricks, at every rank,
+// in both models' error-bounded containers; a constant brick or a short output is refused.
+TEST(DecodeParsedBrick, EqualsDecodeBricksForBoundedBricksOfBothModels) {
+    test::TempDir dir;
+    auto source = test::raw_source(dir, blobs_volume(Shape{45, 38, 33}, 4));
+    for (const bool global : {false, true}) {
+        const auto path = dir / (global ? "g.tamr" : "b.tamr");
+        if (global) {
+            GlobalBuildOptions b;
+            b.inner = 16;
+            b.rank = 20;
+            b.lod_ranks = {8, 20};
+            b.step.step = 0.05;
+            b.max_error = 0.004;
+            b.coarse_step_cap = 0.02;
+            ContainerWriter w(path, container_header(source->info(), b));
+            build_global(*source, w, b);
+            w.finish();
+        } else {
+            BrickedBuildOptions b;
+            b.inner = 12;
+            b.step.step = 0.05;
+            b.max_error = 0.004;
+            b.coarse_step_cap = 0.02;
+            ContainerWriter w(path, container_header(source->info(), b));
+            build_bricked(*source, w, b);
+            w.finish();
+        }
+        const auto r = ContainerReader::open(path);
+        const std::size_t s = r->octree().brick_size(), voxels = s * s * s;
+        std::vector<std::uint16_t> want(voxels), got(voxels);
+        std::size_t residuals = 0;
+        for (std::uint64_t node = 0; node < r->brick_count(); ++node) {
+            if (r->entry(node).is_constant()) {
+                EXPECT_THROW(decode_parsed_brick(*r, node, BrickPayload{}, 0, std::span(got)), InvalidArgument);
+                continue;
+            }
+            for (const std::size_t k : {std::size_t{0}, std::size_t{2}}) {
+                PayloadLimits limits;
+                limits.max_edge = static_cast<std::uint32_t>(s);
+                limits.shells = k;
+                const BrickPayload payload = BrickPayload::parse(r->payload(node), "brick", limits);
+                residuals += k == 0 && payload.has_residual();
+                decode_bricks(*r, std::span(&node, 1), k, std::span(want));
+                decode_parsed_brick(*r, node, payload, k, std::span(got));
+                ASSERT_EQ(got, want) << global << " brick " << node << " rank " << k;
+                std::vector<std::uint16_t> small(voxels - 1);
+                EXPECT_THROW(decode_parsed_brick(*r, node, payload, k, std::span(small)), InvalidArgument);
+            }
+        }
+        EXPECT_GT(residuals, 0u) << global;
+    }
 }
 
 TEST_P(DecodeBatch, ManyThreadsExtractingThroughOneSmallCacheAgreeWithOneThread) {

@@ -13,6 +13,8 @@
 
 namespace tamr {
 
+class BrickPayload;
+
 struct ExtractRequest {
     std::size_t level = 0;
     std::size_t rank = 0;  ///< 0: the stored rank; otherwise 1..stored (Sec. 3.5 truncation)
@@ -32,6 +34,12 @@ void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t>
 /// renderer's texture atlas holds.
 void decode_bricks(const ContainerReader& reader, std::span<const std::uint64_t> nodes, std::size_t rank,
                    std::span<std::uint16_t> out);
+/// One brick as decode_bricks' 16-bit form, from its payload already parsed by the caller
+/// (BrickPayload::parse of reader.payload(node_id) with limits of the brick edge and `rank`, and
+/// check_payload_fits_entry): a renderer's loader that parsed it for the GPU does not parse it
+/// again. Throws InvalidArgument for a constant brick or an `out` of another size.
+void decode_parsed_brick(const ContainerReader& reader, std::uint64_t node_id, const BrickPayload& payload, std::size_t rank,
+                         std::span<std::uint16_t> out);
 
 /// Calls `slab(z0, depth, data)` for consecutive slabs of the box (x fastest, box.size()[0] *
 /// box.size()[1] * depth floats), in order. Throws InvalidArgument for a level, rank or box
