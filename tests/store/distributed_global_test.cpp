@@ -8,9 +8,9 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <random>
 #include <string>
 
+#include "support/noisy_ct.hpp"
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/codec/brick_payload.hpp"
@@ -21,7 +21,6 @@
 #include "tamr/store/distributed_writer.hpp"
 #include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
-#include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
@@ -160,11 +159,7 @@ INSTANTIATE_TEST_SUITE_P(Ranks, DistributedGlobal, ::testing::Values(2, 3, 7));
 TEST(DistributedGlobalBuild, EveryRankHasEveryRanksMixedBoundTrades) {
     test::TempDir dir;
     const Dims3 dims{61, 45, 95};
-    Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
-    std::mt19937 rng(7);
-    std::normal_distribution<float> noise(0.f, 3.f);
-    for (float& x : v.values()) x = x < 0.35f ? 0.f : std::clamp(std::round(40 + 150 * x + noise(rng)), 0.f, 255.f);
-    write_raw(dir / "v.raw", v.view(), DType::u8);
+    write_raw(dir / "v.raw", test::noisy_ct_body(Shape{dims[0], dims[1], dims[2]}).view(), DType::u8);
     OpenOptions open;
     open.dims = dims;
     open.dtype = DType::u8;

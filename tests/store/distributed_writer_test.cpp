@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <random>
 
+#include "support/noisy_ct.hpp"
 #include "support/row_recorder.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/core/error.hpp"
@@ -18,7 +18,6 @@
 #include "tamr/store/build_header.hpp"
 #include "tamr/volume/open_volume.hpp"
 #include "tamr/volume/raw.hpp"
-#include "tamr/volume/synthetic.hpp"
 
 namespace tamr {
 namespace {
@@ -105,11 +104,7 @@ INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6))
 TEST(DistributedBuild, MixedBoundsEqualTheSingleProcessBuild) {
     test::TempDir dir;
     const Dims3 dims{61, 45, 95};
-    Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
-    std::mt19937 rng(7);
-    std::normal_distribution<float> noise(0.f, 3.f);
-    for (float& x : v.values()) x = x < 0.35f ? 0.f : std::clamp(std::round(40 + 150 * x + noise(rng)), 0.f, 255.f);
-    write_raw(dir / "v.raw", v.view(), DType::u8);
+    write_raw(dir / "v.raw", test::noisy_ct_body(Shape{dims[0], dims[1], dims[2]}).view(), DType::u8);
     OpenOptions open;
     open.dims = dims;
     open.dtype = DType::u8;
