@@ -613,7 +613,10 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } else {
         range = shared_value_range(open, o.communicator);
         StepSearch search(*target, range.max - range.min, o.max_trials);
-        search.set_min_step(finest_step(range, o.brick ? o.brick + (global ? 4 : 0) : 64 + 4));
+        // The largest stored edge a trial may build: --brick (model 2: inner, + 2 borders) or the
+        // probes' largest, 64.
+        const std::size_t largest_edge = (o.brick ? o.brick : 64) + (global ? 2 * (o.border_given ? o.border : 2) : 0);
+        search.set_min_step(finest_step(range, largest_edge));
         CompressOptions chosen = o;
         std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
         Cleanup probe_cleanup{&probes, is_root(o.communicator)};
