@@ -244,15 +244,21 @@ struct CodedBuild {
     std::uint64_t file_bytes = 0;
 };
 
-// The error-bounded mode's cap on the coarser levels' step (BrickedBuildOptions::coarse_step_cap),
-// in residual steps: level 0 may be coded at a step where its Tucker part is nothing (the
-// residual then codes it: the LIDC lossless 10% smaller so), but the coarser levels have no
-// residual and must still show the volume (docs/decisions.md, "Residuals for a point-wise error
-// bound").
-constexpr double kBoundedCoarseSteps = 16;
+// The error-bounded mode's cap on the coarser levels' step (BrickedBuildOptions::coarse_step_cap):
+// level 0 may be coded at a step where its Tucker part is nothing (the residual then codes it:
+// the LIDC lossless 10% smaller so), but the coarser levels have no residual and must still show
+// the volume (docs/decisions.md, "Residuals for a point-wise error bound", "Coarse levels of
+// bounded files"). Integer volumes: 16 sample units (the lossless bound's 16 residual steps), or
+// one residual step of a bound of 8 or more; f32: 16 residual steps. Scaled with the bound alone (16
+// residual steps at every E), the LIDC's level 1 fell to constant bricks from E = 1 on (20.9 dB
+// against the averaged source, 33.6 now).
+constexpr double kBoundedCoarseSteps = 16, kBoundedCoarseBoundSteps = 1;
 
 double bounded_coarse_step(double max_error, const VolumeSource& source) {
-    return kBoundedCoarseSteps * double(residual_step(max_error, source.info().dtype));
+    const DType type = source.info().dtype;
+    const double step = residual_step(max_error, type);
+    if (dtype_is_float(type)) return kBoundedCoarseSteps * step;
+    return std::max(kBoundedCoarseSteps * double(residual_step(0, type)), kBoundedCoarseBoundSteps * step);
 }
 
 // `first`: the first build of a search, which says whether it is tiled.

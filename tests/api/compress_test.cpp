@@ -278,6 +278,44 @@ TEST(Compress, TheErrorBoundedModesBrickProbeKeepsTheSmallestEdge) {
     }
 }
 
+// The coarser levels of an integer volume's bounded file (they have no residual) are capped at a
+// step of 16 sample units whatever the bound up to 7 (docs/decisions.md, "Coarse levels of
+// bounded files"): at the plateau step, where level 0's Tucker part is nothing, level 1 of max
+// error 3 codes as much as that of max error 0, and is not mostly constant bricks.
+TEST(Compress, ABoundedFilesCoarseLevelsDoNotCoarsenWithItsBound) {
+    test::TempDir dir;
+    const Tensor<float> v = blobs_volume(Shape{90, 80, 70}, 5);
+    std::mt19937 rng(5);
+    const std::vector<std::uint8_t> samples = noisy_body(v, rng, 3);
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, Dims3{90, 80, 70});
+    std::vector<double> level1_bytes;
+    for (const double bound : {0.0, 3.0}) {
+        CompressOptions o;
+        o.max_error = bound;
+        o.step = 4096;
+        o.brick = 32;
+        const auto path = dir / ("e" + std::to_string(int(bound)) + ".tamr");
+        compress(view, path, o);
+        const auto reader = ContainerReader::open(path);
+        std::size_t bricks = 0, coded = 0;
+        double bytes = 0;
+        for (std::uint64_t n = 0; n < reader->brick_count(); ++n) {
+            if (reader->octree().brick(n).level != 1) continue;
+            ++bricks;
+            if (reader->entry(n).is_constant()) continue;
+            ++coded;
+            bytes += double(reader->payload(n).size());
+        }
+        std::printf("max error %g: level 1 %zu of %zu bricks coded, %.0f bytes\n", bound, coded, bricks, bytes);
+        EXPECT_GE(2 * coded, bricks) << "max error " << bound << ": level 1 mostly constant bricks";
+        level1_bytes.push_back(bytes);
+    }
+    // The same cap: level 1 codes about as much at either bound (it is built from level 0's
+    // decoded voxels, which differ by the bound).
+    EXPECT_GT(level1_bytes[1], 0.8 * level1_bytes[0]);
+    EXPECT_LT(level1_bytes[1], 1.25 * level1_bytes[0]);
+}
+
 // A bits/voxel target on noisy 8-bit data (a CT's body over exact air) also tries the
 // error-bounded family and keeps the trial of the lowest error within the budget, bounded or not;
 // on float data it tries none.
