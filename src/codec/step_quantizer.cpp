@@ -202,8 +202,8 @@ TuckerModel<float> dequantize(const QuantizedTucker& q, float step) {
 }
 
 double coded_level_step(double step, double coarse_cap, double growth, std::size_t level) {
-    const double at = level > 0 && coarse_cap > 0 ? std::min(step, coarse_cap) : step;
-    return at * std::pow(growth, double(level));
+    const double plain = step * std::pow(growth, double(level));
+    return level > 0 && coarse_cap > 0 ? std::min(plain, coarse_cap * growth) : plain;
 }
 
 }  // namespace tamr

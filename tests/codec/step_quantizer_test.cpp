@@ -284,5 +284,18 @@ TEST(StepQuantizer, IntegerSamplesBelowOneUnitOfStepAreOnlyRounded) {
     EXPECT_EQ(for_samples(s, DType::u8).step, 0.5);
 }
 
+// Level steps: step · growth^level; with a coarse cap (the error-bounded mode) levels 1 and
+// coarser at most cap · growth, the same at every coarser level.
+TEST(StepQuantizer, CoarseLevelStepsGrowByLevelUpToTheCapTimesOneGrowth) {
+    for (std::size_t level = 0; level < 5; ++level)
+        EXPECT_DOUBLE_EQ(coded_level_step(3, 0, 2, level), 3 * std::pow(2.0, double(level))) << level;
+    EXPECT_DOUBLE_EQ(coded_level_step(4096, 16, 2, 0), 4096);  // level 0 keeps its own step
+    for (std::size_t level = 1; level < 5; ++level) EXPECT_DOUBLE_EQ(coded_level_step(4096, 16, 2, level), 32) << level;
+    // A level-0 step below the cap grows until it meets cap · growth.
+    EXPECT_DOUBLE_EQ(coded_level_step(5, 16, 2, 1), 10);
+    EXPECT_DOUBLE_EQ(coded_level_step(5, 16, 2, 2), 20);
+    EXPECT_DOUBLE_EQ(coded_level_step(5, 16, 2, 3), 32);
+}
+
 }  // namespace
 }  // namespace tamr

@@ -39,8 +39,11 @@ void check_step_quantization(const StepQuantization& s);
 /// the codes would trade for bits (docs/decisions.md, "Rate–distortion optimized codes").
 StepQuantization for_samples(StepQuantization s, DType type);
 
-/// The step of octree level `level` in the rate–distortion mode: step · growth^level, levels 1
-/// and coarser at min(step, coarse_cap) when coarse_cap > 0 (BrickedBuildOptions::coarse_step_cap).
+/// The step of octree level `level` in the rate–distortion mode: step · growth^level; with
+/// coarse_cap > 0 (BrickedBuildOptions::coarse_step_cap, the error-bounded mode), levels 1 and
+/// coarser at most coarse_cap · growth, no further growth (docs/decisions.md, "Coarse levels of
+/// bounded files": before, min(step, coarse_cap) · growth^level left the embryo's level 2 at
+/// 19.8 dB).
 double coded_level_step(double step, double coarse_cap, double growth, std::size_t level);
 
 /// The step of a factor column with exponent e: 2^(-e/4), correctly rounded to float and
