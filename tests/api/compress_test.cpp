@@ -127,7 +127,7 @@ CompressReport search(const Tensor<float>& v, const Dims3& dims, ModelType model
 // step, and the search goes on with the edge of the largest PSNR - 6.5 log2(bits)
 // (docs/decisions.md, "Brick probe"); the other builds leave no file behind. A given edge has
 // no probe. The dental volume's tilted texture prefers 64^3 (measured at 96^3, --bpv 2: merit
-// 39.1 against 38.1 at 44^3); the cranium CT keeps 44^3 (CliCoded.TargetsAreMetOnTheSharedCraniumCt).
+// 39.1 against 38.1 at 44^3); the cranium CT keeps 44^3 (CliCodedCranium.TargetsAreMetOnTheSharedCraniumCt).
 TEST(Compress, TheBrickProbeKeepsTheEdgeOfTheBetterTradeOff) {
     const Dims3 dims{96, 96, 96};
     const Tensor<float> v = make_dental_source(dims)->read_all();

@@ -118,34 +118,39 @@ TEST_F(CliCoded, BitsPerVoxelTargetBoundsTheFileSize) {
 }
 
 // The targets on a real volume, the cranium CT of ../shared/data (skipped where it is absent):
-// --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in both
-// models. Four searches on 7 M voxels: the heaviest test of this suite (16 s in release here,
-// 213 s under the sanitizers). The shared NRRD is gzip-compressed: built only where tamr reads it
+// --psnr 50 extracts (int16) at [50, 51] dB, --bpv 1 lands in [0.99, 1] bits/voxel, in each
+// model. Two searches on 7 M voxels per model, the heaviest tests of this suite (each model 12 s
+// in release here, about 4 minutes under the sanitizers): one test per model, so that they run
+// side by side. The shared NRRD is gzip-compressed: built only where tamr reads it
 // (TAMR_WITH_ZLIB).
 #if TAMR_WITH_ZLIB
-TEST_F(CliCoded, TargetsAreMetOnTheSharedCraniumCt) {
+class CliCodedCranium : public CliCoded, public ::testing::WithParamInterface<std::string> {};
+
+TEST_P(CliCodedCranium, TargetsAreMetOnTheSharedCraniumCt) {
     const std::filesystem::path cranium = std::filesystem::path(TAMR_SHARED_DATA) / "cranium_ct_256x256x108_int16.nrrd";
     if (!std::filesystem::exists(cranium)) GTEST_SKIP() << cranium << " is absent";
     const Tensor<float> source = open_volume(cranium.string())->read_all();
     const double voxels = double(source.numel());
-    for (const std::string model : {"", " --model global"}) {
-        const Outcome p = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --psnr 50" + model);
-        ASSERT_EQ(p.status, 0) << p.err;
-        const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
-        EXPECT_GE(psnr, 50) << model;
-        EXPECT_LE(psnr, 51) << model;
-        // The brick probes keep 44^3 for model 1 on this CT (--psnr 50: merit 53.3 against 52.5 at 64^3)
-        // and 24 inner + 2 x 2 border for model 2 (docs/decisions.md, "Model-2 coded bricks of 24³").
-        const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
-        ASSERT_EQ(info.status, 0) << info.err;
-        EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 28) << model;
-        const Outcome b = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
-        ASSERT_EQ(b.status, 0) << b.err;
-        const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;
-        EXPECT_LE(bits, 1.0) << model;
-        EXPECT_GE(bits, 0.99) << model;
-    }
+    const std::string model = GetParam();
+    const Outcome p = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --psnr 50" + model);
+    ASSERT_EQ(p.status, 0) << p.err;
+    const double psnr = extracted_psnr(at("c.tamr"), source, DType::i16);
+    EXPECT_GE(psnr, 50) << model;
+    EXPECT_LE(psnr, 51) << model;
+    // The brick probes keep 44^3 for model 1 on this CT (--psnr 50: merit 53.3 against 52.5 at 64^3)
+    // and 24 inner + 2 x 2 border for model 2 (docs/decisions.md, "Model-2 coded bricks of 24³").
+    const Outcome info = tamr("-q info " + at("c.tamr") + " --json");
+    ASSERT_EQ(info.status, 0) << info.err;
+    EXPECT_EQ(nlohmann::json::parse(info.out)["brick_size"].get<int>(), model.empty() ? 44 : 28) << model;
+    const Outcome b = tamr_heavy("-q compress " + cranium.string() + " -o " + at("c.tamr") + " --bpv 1" + model);
+    ASSERT_EQ(b.status, 0) << b.err;
+    const double bits = 8.0 * double(std::filesystem::file_size(dir_ / "c.tamr")) / voxels;
+    EXPECT_LE(bits, 1.0) << model;
+    EXPECT_GE(bits, 0.99) << model;
 }
+
+INSTANTIATE_TEST_SUITE_P(Models, CliCodedCranium, ::testing::Values(std::string(), std::string(" --model global")),
+                         [](const ::testing::TestParamInfo<std::string>& i) { return i.param.empty() ? "ModelOne" : "ModelTwo"; });
 #endif
 
 // The 8-bit LIDC chest CT (160 x 160 x 48 voxels of its body, so that the sanitizer build runs it
