@@ -320,7 +320,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
 // coefficient is at most its brick's Frobenius norm (orthonormal factors; a model-2 brick's rows
 // of the global bases and their mipmaps have a spectral norm of at most 1), at most
 // max |x| · edge^(3/2), and its code must stay below kMaxCoefficientCode: with a factor 2 to
-// spare, step >= max |x| · edge^(3/2) / 2^29. (The LIDC's 8 bits: 2.8e-4, about 130 dB.)
+// spare, step >= max |x| · edge^(3/2) / 2^29. (The LIDC's 8 bits at 64³: 2.4e-4.)
 double finest_step(const ValueRange& range, std::size_t edge) {
     const double peak = std::max(std::fabs(range.min), std::fabs(range.max));
     return std::max(peak, 1e-30) * std::pow(double(edge), 1.5) / double(std::int64_t{1} << 29);

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <random>
 
+#include "support/noisy_ct.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/api/container.hpp"
 #include "tamr/core/error.hpp"
@@ -238,14 +239,7 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
     }
 }
 
-// A CT's body of blobs `v` with noise of `sigma` units over exact air, 8-bit.
-std::vector<std::uint8_t> noisy_body(const Tensor<float>& v, std::mt19937& rng, float sigma = 4) {
-    std::normal_distribution<float> noise(0.f, sigma);
-    std::vector<std::uint8_t> samples(v.numel());
-    for (std::size_t i = 0; i < v.numel(); ++i)
-        samples[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + noise(rng)), 0L, 255L));
-    return samples;
-}
+using test::noisy_body;  // support/noisy_ct.hpp: a CT's body of blobs with noise over exact air, 8-bit
 
 // Without --brick the error-bounded mode also builds the model's other probe edges at the step
 // walk's best step, and keeps the smallest file of all: never larger than the default edge's

@@ -159,10 +159,7 @@ INSTANTIATE_TEST_SUITE_P(Ranks, DistributedGlobal, ::testing::Values(2, 3, 7));
 TEST(DistributedGlobalBuild, EveryRankHasEveryRanksMixedBoundTrades) {
     test::TempDir dir;
     const Dims3 dims{61, 45, 95};
-    write_raw(dir / "v.raw", test::noisy_ct_body(Shape{dims[0], dims[1], dims[2]}).view(), DType::u8);
-    OpenOptions open;
-    open.dims = dims;
-    open.dtype = DType::u8;
+    const OpenOptions open = test::write_noisy_ct_raw(dir, dims);
     GlobalBuildOptions o = coded();
     o.step.step = 80;  // 16 residual steps of E = 2
     o.max_error = 2;

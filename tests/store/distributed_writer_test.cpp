@@ -104,10 +104,7 @@ INSTANTIATE_TEST_SUITE_P(Ranks, DistributedBuild, ::testing::Values(1, 2, 3, 6))
 TEST(DistributedBuild, MixedBoundsEqualTheSingleProcessBuild) {
     test::TempDir dir;
     const Dims3 dims{61, 45, 95};
-    write_raw(dir / "v.raw", test::noisy_ct_body(Shape{dims[0], dims[1], dims[2]}).view(), DType::u8);
-    OpenOptions open;
-    open.dims = dims;
-    open.dtype = DType::u8;
+    const OpenOptions open = test::write_noisy_ct_raw(dir, dims);
     const auto source = [&] { return open_volume((dir / "v.raw").string(), open); };
     BrickedBuildOptions o = coded();
     o.step.step = 80;  // 16 residual steps of E = 2, as the error-bounded family starts
