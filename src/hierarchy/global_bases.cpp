@@ -31,7 +31,7 @@ constexpr int kMostCodedStep = 96;  // the finest coded step, 2^(-96/4)
 // Damping of the border rows' least-squares extension, relative to the block's largest singular
 // value: s / (s^2 + lambda^2) instead of 1 / s (docs/decisions.md, "Model-2 border rows on their
 // own scale").
-constexpr double kExtensionDamping = 1e-4;
+constexpr double kExtensionDamping = 1e-4, kExtensionFloor = 1e-3;
 
 // The smallest e in [kMinExponent, kMaxExponent] with max_abs <= 2^e: a version-4 value is
 // c / 32767 * 2^e, so the largest of its group takes at least half the 16-bit range.
@@ -116,6 +116,13 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
             if (level > 0) level_factor[n] = mipmap_rows(level_factor[n]);  // Alg. 9, line 5
             const Tensor<double>& u = level_factor[n];
             const std::size_t cols = u.dim(1);
+            // The weighted factor's Frobenius norm: the damping's floor (below).
+            double norm = 0;
+            for (std::size_t j = 0; j < cols; ++j) {
+                const double w2 = options.weighted ? std::max(0.0, energies[n][j]) : 1.0;
+                for (std::size_t r = 0; r < u.dim(0); ++r) norm += w2 * u(r, j) * u(r, j);
+            }
+            norm = std::sqrt(norm);
             for (std::size_t i = 0; i < octree.grid(level)[n]; ++i) {
                 const auto [begin, end] = block_rows(octree, level, n, i);
                 const std::size_t rows = end - begin;
@@ -127,7 +134,10 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                 // Alg. 9, line 9: the block's left singular vectors re-span its columns. With
                 // inner_rows, those of its decomposed rows [a, b) only; a border row r then gets
                 // m(r, :) V S^-1, the least-squares extension (m's rows [a, b) are U S V^T),
-                // damped: s / (s^2 + lambda^2), so a column of tiny s does not blow up.
+                // damped: s / (s^2 + lambda^2), so a column of tiny s does not blow up. lambda is
+                // relative to the block's largest s, and to no less than kExtensionFloor of the
+                // whole factor's norm: a block of empty decomposed rows (all-zero slices beside
+                // a full border: s0 ~ 1e-36) extended its border rows to beyond float's range.
                 std::size_t a = begin, b = end;
                 if (options.inner_rows) {
                     const auto d = decomposed_rows(octree, level, n, i);
@@ -138,7 +148,7 @@ GlobalBases GlobalBases::build(const Octree& octree, std::span<const Tensor<doub
                     for (std::size_t r = a; r < b; ++r) fit(r - a, j) = m(r - begin, j);
                 const Svd<double> svd = tamr::svd<double>(fit.view());
                 const std::size_t keep = std::min(b - a, cols);
-                const double lambda = kExtensionDamping * (svd.s.empty() ? 0.0 : svd.s[0]);
+                const double lambda = kExtensionDamping * std::max(svd.s.empty() ? 0.0 : svd.s[0], kExtensionFloor * norm);
                 RowBlock block;
                 block.weights.assign(svd.s.begin(), svd.s.begin() + std::ptrdiff_t(keep));
                 block.first = static_cast<std::uint32_t>(begin);

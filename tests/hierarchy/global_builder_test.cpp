@@ -224,6 +224,38 @@ TEST(GlobalBases, RowBlocksAreOrthonormalAndCoverTheirBricksWithBorders) {
     EXPECT_THROW(GlobalBases::parse(nan, octree, 8), FormatError);
 }
 
+// A row block whose decomposed rows are (nearly) empty: the global factor's rows there ~1e-38
+// of the others', as float rounding left them where a 256 x 256 x 1285 stack of CTs was all air
+// (32^3 bricks: the block's largest singular value 5e-36). Damped relative to that value alone,
+// the border rows' least-squares extension (m V S^-1) passed float's range and the build failed
+// with "a non-finite basis value"; the damping's floor, relative to the whole factor, bounds it
+// (docs/decisions.md, "Model-2 border rows on their own scale").
+TEST(GlobalBases, ABlockOfEmptyDecomposedRowsExtendsItsBorderRowsWithinBounds) {
+    const Octree& octree = kBasesOctree;
+    std::array<Tensor<double>, 3> f;
+    std::array<std::vector<double>, 3> e;
+    for (std::size_t n = 0; n < 3; ++n) {
+        f[n] = random_orthonormal<double>(octree.dims()[n], 8, 7 + n);
+        e[n] = {8, 7, 6, 5, 4, 3, 2, 1};
+    }
+    GlobalBasesOptions options;
+    options.inner_rows = true;
+    const auto rows = GlobalBases::decomposed_rows(octree, 0, 2, 1);
+    for (std::size_t r = rows[0]; r < rows[1]; ++r)
+        for (std::size_t j = 0; j < 8; ++j) f[2](r, j) *= 1e-38;
+    GlobalBases bases = GlobalBases::build(octree, f, e, options);
+    const RowBlock& block = bases.block(0, 2, 1);
+    ASSERT_LT(block.weights[0], 1e-30);  // the case: the block's own s0 is nothing
+    EXPECT_GT(block.decomposed[0], 0u);  // and it has border rows to extend
+    for (std::size_t l = 0; l < octree.level_count(); ++l)
+        for (std::size_t n = 0; n < 3; ++n)
+            for (std::size_t i = 0; i < octree.grid(l)[n]; ++i)
+                for (const float v : bases.block(l, n, i).basis.values()) ASSERT_LT(std::fabs(v), 1e7) << l << " " << n << " " << i;
+    GlobalBases coded = bases;
+    EXPECT_NO_THROW(coded.quantize_coded(octree, 0.01, 2, 1, INFINITY));
+    EXPECT_NO_THROW(bases.quantize(octree));
+}
+
 TEST(GlobalBases, SixteenBitBasesTakeHalfTheBytesAndRoundTripExactly) {
     const Octree& octree = kBasesOctree;
     const GlobalBases plain = test_bases();
