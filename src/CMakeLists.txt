@@ -37,7 +37,7 @@ tamr_add_module(image
 
 set(volume_sources volume/volume_info.cpp volume/volume_source.cpp volume/volume_sink.cpp volume/raw.cpp
     volume/nrrd.cpp volume/nifti.cpp volume/metaimage.cpp volume/open_volume.cpp volume/synthetic.cpp
-    volume/block_average.cpp volume/array_source.cpp volume/unsupported_formats.cpp)
+    volume/block_average.cpp volume/array_source.cpp volume/slab_sample.cpp volume/unsupported_formats.cpp)
 if(TAMR_WITH_TIFF)
   list(APPEND volume_sources volume/tiff.cpp)
 endif()

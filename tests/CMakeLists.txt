@@ -39,7 +39,7 @@ tamr_add_test_suite(tamr_codec_tests
 # message of each one that is not).
 set(volume_test_sources volume/raw_test.cpp volume/source_test.cpp volume/nrrd_test.cpp volume/nifti_test.cpp
     volume/metaimage_test.cpp volume/synthetic_test.cpp volume/hostile_input_test.cpp
-    volume/block_average_test.cpp volume/array_source_test.cpp)
+    volume/block_average_test.cpp volume/array_source_test.cpp volume/slab_sample_test.cpp)
 set(volume_test_libs tamr::volume)
 if(TAMR_WITH_ZLIB)
   # The shared volumes are gzip-compressed NRRDs.

@@ -347,6 +347,13 @@ py::dict report_dict(const tamr::CompressReport& r, const std::filesystem::path&
     for (const auto& p : r.probes)
         probes.append(py::dict(py::arg("brick") = p.edge, py::arg("psnr") = p.psnr, py::arg("bits_per_voxel") = p.bits_per_voxel));
     d["brick_probes"] = probes;
+    // A target's trials on a sample of the slabs (CompressOptions::trial_sample), else empty.
+    py::list sample;
+    for (const tamr::StepTrial& t : r.sample_trials)
+        sample.append(py::dict(py::arg("step") = t.step, py::arg("rmse") = t.rmse, py::arg("psnr") = psnr(t.rmse),
+                               py::arg("bits_per_voxel") = t.bits_per_voxel));
+    d["sample_trials"] = sample;
+    d["sample_stride"] = r.sample_stride;
     return d;
 }
 
@@ -549,6 +556,7 @@ PYBIND11_MODULE(_tamr, m) {
         .def_readwrite("rdo", &tamr::CompressOptions::rdo)
         .def_readwrite("level_growth", &tamr::CompressOptions::level_growth)
         .def_readwrite("max_trials", &tamr::CompressOptions::max_trials)
+        .def_readwrite("trial_sample", &tamr::CompressOptions::trial_sample)
         .def_readwrite("memory", &tamr::CompressOptions::memory);
 
     py::class_<tamr::OpenOptions>(m, "OpenOptions")

@@ -446,7 +446,7 @@ def _slice_box(key, shape):
 def compress(source, path, model="bricked", *, rank=None, brick=None, border=None, lod_ranks=None,
              block_order="weighted", quant=None, zstd=False, threads=None, iterations=None, seed=1,
              init="random", psnr=None, rmse=None, bpv=None, step=None, max_error=None, try_error_bounded=True,
-             max_trials=8, factor_scale=1.0, deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None,
+             max_trials=8, trial_sample=0, factor_scale=1.0, deadzone=0.1, level_growth=2.0, rdo=1.0, memory=None, spacing=None,
              nonfinite="error", dims=None, dtype=None, header_bytes=0, big_endian=False, progress=None, message=None):
     """Compresses a volume into the container `path`, as `tamr compress`; returns a report dict.
 
@@ -464,7 +464,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         (1..50), seed, init ("random" or "hosvd"); the rate–distortion mode: one of psnr (dB),
         rmse (source units), bpv (bits per voxel), step (psnr, rmse and bpv also try the error-bounded
         mode on integer volumes and keep its file where it is smaller or, for bpv, better;
-        try_error_bounded=False: plain files only), with max_trials (1..20), factor_scale
+        try_error_bounded=False: plain files only), with max_trials (1..20), trial_sample (0..64:
+        a target's brick probe and step search first on 1 in this many 64-slice slabs; 0 chooses
+        from the volume, 1 builds every trial whole), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
         rate–distortion optimized core codes; 0 rounds only).
     max_error: the error-bounded mode: every level-0 voxel read at full rank within this many
@@ -492,7 +494,9 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
     None)}), "kept",
     "target", "target_met", "brick_probes" (a target and
     no brick: {"brick", "psnr", "bits_per_voxel"} of the probe's build at each edge not kept, at
-    trial 1's step; else empty)}.
+    trial 1's step; else empty), "sample_stride" and "sample_trials" (each {"step", "rmse",
+    "psnr", "bits_per_voxel"} of a build on the sample of 1 in sample_stride slabs; empty where
+    the search built whole volumes only)}.
     Raises TypeError for an unknown keyword, a source that is neither an array nor a path, or an
     array dtype outside tamr's set; ValueError (tamr.InvalidArgument) for options out of range or
     in conflict, an array that is not 3-D or not in native byte order, a target not reached.
@@ -538,6 +542,7 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         o.max_error = _real(max_error, "max_error")
     o.try_error_bounded = bool(try_error_bounded)
     o.max_trials = _integer(max_trials, "max_trials", 1, 20)
+    o.trial_sample = _integer(trial_sample, "trial_sample", 0, 64)
     o.factor_scale = _real(factor_scale, "factor_scale", 0.01, 100.0)
     o.deadzone = _real(deadzone, "deadzone", 0.0, 0.49)
     o.level_growth = _real(level_growth, "level_growth", 1.0, 16.0)

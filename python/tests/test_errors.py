@@ -75,6 +75,7 @@ def test_bad_compress_arguments(tmp_path, volume):
         (volume, {"psnr": float("nan")}), (volume, {"psnr": 40, "rmse": 3}), (volume, {"psnr": 40, "rank": 8}),
         (volume, {"block_order": "sorted"}), (volume, {"init": "zero"}), (volume, {"threads": 0}),
         (volume, {"max_trials": 21}), (volume, {"lod_ranks": [4]}),  # LOD ranks are model 2's
+        (volume, {"psnr": 40, "trial_sample": 65}), (volume, {"trial_sample": 2}),  # a target's only
         (volume, {"step": 1, "rdo": -1}), (volume, {"rdo": 0}),  # rdo tunes the rate–distortion mode only
         (volume, {"quant": "X:9"}), (volume, {"spacing": (1, 0, 1)}), (volume, {"spacing": (1, 1)}),
         (volume, {"dims": (40, 36, 30)}), (volume, {"nonfinite": "ignore"}),

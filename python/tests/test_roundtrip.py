@@ -47,6 +47,15 @@ def test_round_trip_meets_the_target_in_both_memory_orders(tmp_path, dtype):
     assert np.array_equal(reads["C"], reads["F"])
 
 
+def test_a_target_searched_on_a_sample_of_the_slabs_is_met(tmp_path):
+    v = (np.random.default_rng(3).normal(size=(256, 24, 20)).cumsum(axis=0) * 4 + 100).astype(np.float32)
+    report = tamr.compress(v, tmp_path / "s.tamr", psnr=45, trial_sample=2)
+    assert report["sample_stride"] == 2 and len(report["sample_trials"]) >= 3
+    assert all(t["bits_per_voxel"] > 0 for t in report["sample_trials"])
+    assert report["brick_probes"] == []
+    assert 45 <= psnr(tamr.open(tmp_path / "s.tamr").read(), v) <= 46
+
+
 def test_rate_distortion_optimized_codes_trade_error_for_bytes(tmp_path):
     # At one step, rdo moves core codes toward zero where the bits saved outweigh the error: a
     # smaller file at about the same error (measured here: 0.27 dB better, as the mode slices it

@@ -18,6 +18,7 @@
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/distributed_writer.hpp"
 #include "tamr/tensor/blas.hpp"
+#include "tamr/volume/slab_sample.hpp"
 
 namespace tamr {
 
@@ -518,6 +519,10 @@ std::optional<StepTrial> bounded_brick_probe(CompressOptions& options, bool glob
     return best;
 }
 
+// The brick probe's trade-off of a trial: PSNR - 6.5 dB per doubling of bits (the
+// rate–distortion slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
+double probe_merit(const StepSearch& search, const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); }
+
 CompressReport compress_coded(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
     const bool global = o.model == ModelType::global;
     if (o.rank && !global)
@@ -533,6 +538,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     if (bounded && target)
         throw InvalidArgument("--max-error bounds the error itself: give it alone (the smallest file is searched for) or with --step");
     if (!o.try_error_bounded && !target) throw InvalidArgument("--no-residual is for --psnr, --rmse or --bpv");
+    if (o.trial_sample && !target) throw InvalidArgument("--trial-sample is for --psnr, --rmse or --bpv");
     // The bound and the sample type are checked before anything is built; a float bound also
     // against the float spacing of the largest value (one scan of the source).
     double first_residual_step = 0;  // the residual step of the bound: the step walk starts at 16 of them
@@ -626,13 +632,58 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         CompressOptions chosen = o;
         std::vector<std::filesystem::path> probes;  // removed when this function leaves, as the trials are
         Cleanup probe_cleanup{&probes, is_root(o.communicator)};
-        if (!o.brick) {
+        // A large volume: the brick probe and the step search on a sample of its slabs first,
+        // then the whole volume from the step the sample points to (docs/decisions.md, "Trials
+        // on a sample of the slabs").
+        r.sample_stride = o.trial_sample ? o.trial_sample : auto_trial_sample(open_checked(open)->dims());
+        if (r.sample_stride > 1) {
+            const SourceFactory sampled = [&] { return sample_slabs(open(), kTrialSampleSlab, r.sample_stride); };
+            StepSearch pre(*target, range.max - range.min, o.max_trials);
+            pre.set_min_step(search.min_step());
+            std::vector<std::filesystem::path> kept_none;  // a sample's file goes when it is measured
+            Cleanup sample_cleanup{&kept_none, is_root(o.communicator)};
+            const auto sample_trial = [&](const CompressOptions& options, double step, const std::string& label) {
+                kept_none.push_back(shared_temporary_file(output, o.communicator));
+                const StepTrial t = build_coded(sampled, options, step, kept_none.back(), "sample " + label, false).trial;
+                if (is_root(o.communicator)) {
+                    std::error_code ignored;
+                    std::filesystem::remove(kept_none.back(), ignored);
+                }
+                r.sample_trials.push_back(t);
+                return t;
+            };
+            if (!o.brick) {
+                const double step = pre.next_step();
+                std::optional<StepTrial> best;
+                std::string tried;
+                for (const std::size_t edge : global ? std::array{kCodedGlobalEdge, kCodedGlobalProbeEdges[0], kCodedGlobalProbeEdges[1]}
+                                                     : std::array{kCodedBrickEdge, kCodedProbeEdges[0], kCodedProbeEdges[1]}) {
+                    CompressOptions other = chosen;
+                    other.brick = edge;
+                    const StepTrial t = sample_trial(other, step, fmt::format("brick probe, {}^3 (step {:.4g})", edge, step));
+                    tried += fmt::format("{}{}^3 {:.2f} dB at {:.4f}", tried.empty() ? "" : ", ", edge, pre.psnr(t), t.bits_per_voxel);
+                    if (!best || probe_merit(pre, t) > probe_merit(pre, *best)) best = t, chosen.brick = edge;
+                }
+                pre.record(*best);
+                say(o, fmt::format("sample trial 1, brick probe at step {:.5g}: {}: bricks of {}^3", step, tried, chosen.brick));
+            }
+            for (bool done = !pre.trials().empty() && (pre.meets(pre.trials().back()) || pre.exhausted()); !done;) {
+                const double step = pre.next_step();
+                const StepTrial t = sample_trial(chosen, step, fmt::format("trial {} (step {:.4g})", pre.trials().size() + 1, step));
+                say(o, fmt::format("sample trial {}: step {:.5g}: {:.2f} dB PSNR, rmse {:.5g}, {:.4f} bits/voxel", pre.trials().size() + 1,
+                                   t.step, pre.psnr(t), t.rmse, t.bits_per_voxel));
+                done = pre.record(t) || pre.exhausted();
+            }
+            search.set_prior(pre.trials());
+            say(o, fmt::format("{} sample builds on 1 in {} of the {}-slice slabs; the whole volume from step {:.5g}", r.sample_trials.size(),
+                               r.sample_stride, kTrialSampleSlab, search.next_step()));
+        }
+        if (!o.brick && r.sample_stride == 1) {
             // The brick probe: trial 1 at every edge and the same step; the search goes on with
-            // the edge of the best trade-off, PSNR - 6.5 dB per doubling of bits (the
-            // rate–distortion slope measured near 1 bit/voxel). docs/decisions.md, "Brick probe".
+            // the edge of the best trade-off (probe_merit).
             // Model 1's edges are stored edges, model 2's inner ones (as --brick).
             const double step = search.next_step();
-            const auto merit = [&](const StepTrial& t) { return search.psnr(t) - 6.5 * std::log2(t.bits_per_voxel); };
+            const auto merit = [&](const StepTrial& t) { return probe_merit(search, t); };
             const std::size_t first_edge = global ? kCodedGlobalEdge : kCodedBrickEdge;
             chosen.brick = first_edge;
             add_trial(chosen, step, fmt::format("trial 1, {}^3 (step {:.4g})", first_edge, step));
@@ -787,6 +838,12 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
 
 }  // namespace
 
+std::size_t auto_trial_sample(const Dims3& dims) {
+    const std::size_t slabs = (dims[2] + kTrialSampleSlab - 1) / kTrialSampleSlab;
+    if (double(dims[0]) * double(dims[1]) * double(dims[2]) < double(std::uint64_t{1} << 26) || slabs < 8) return 1;
+    return std::min<std::size_t>(8, slabs / 2);
+}
+
 CompressReport compress(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
     if (o.model != ModelType::bricked && o.model != ModelType::global) throw InvalidArgument("compress: unknown model");
     if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
@@ -800,6 +857,7 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
     if (o.factor_scale != 1 || o.deadzone != kCodedDeadzone || o.level_growth != 2 || o.rdo != kCodedRdo)
         throw InvalidArgument("--factor-scale, --deadzone, --rdo and --level-growth need --psnr, --rmse, --bpv or --step");
     if (!o.try_error_bounded) throw InvalidArgument("--no-residual is for --psnr, --rmse or --bpv");
+    if (o.trial_sample) throw InvalidArgument("--trial-sample is for --psnr, --rmse or --bpv");
     return o.model == ModelType::global ? compress_global(open, output, o) : compress_bricked(open, output, o);
 }
 

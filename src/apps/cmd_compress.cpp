@@ -163,9 +163,12 @@ void run_compress(CompressArguments& a) {
         const double coded_bricks = std::max(1.0, double(octree.total_bricks() - constant));
         std::printf("  level 0: PSNR %.2f dB, rmse %.5g (as extracted, full rank); %.4f bits/voxel; mean max-rank %.1f over coded bricks\n",
                     r.level0_psnr, r.level0_rmse, r.trials[r.kept].bits_per_voxel, double(r.build.rank_sum) / coded_bricks);
-        if (r.trials.size() > 1 || !r.probes.empty())
-            std::printf("  %zu trial builds%s, %.2f s in all\n", r.trials.size(),
+        if (r.trials.size() > 1 || !r.probes.empty() || !r.sample_trials.empty())
+            std::printf("  %zu trial builds%s%s, %.2f s in all\n", r.trials.size(),
                         r.probes.empty() ? "" : fmt::format(" and {} brick probes", r.probes.size()).c_str(),
+                        r.sample_trials.empty() ? ""
+                                                : fmt::format(" after {} on a sample (1 in {} of the {}-slice slabs)", r.sample_trials.size(),
+                                                              r.sample_stride, kTrialSampleSlab).c_str(),
                         r.total_seconds);
         print_summary(r);
         if (o.model == ModelType::global)
@@ -253,6 +256,12 @@ void add_compress_command(CLI::App& app) {
                     "come on top without --brick; a target's error-bounded trials on integer volumes too: at most 13 + "
                     "log2 of the bound)")
         ->check(CLI::Range(1, 20))
+        ->capture_default_str();
+    cmd->add_option("--trial-sample", o->trial_sample,
+                    "Rate–distortion mode: a target's brick probe and step search first build 1 in this many 64-slice slabs, "
+                    "then the whole volume from the step they point to (0: chosen from the volume: 1 in 2 to 1 in 8 from 2^26 "
+                    "voxels and 512 slices on, else none; 1: every trial whole)")
+        ->check(CLI::Range(0, 64))
         ->capture_default_str();
     cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")
         ->check(CLI::Range(0.01, 100.0))

@@ -74,6 +74,10 @@ double StepSearch::rmse_cap() const {
 
 double StepSearch::next_step() const {
     const double goal = aim();
+    const double sign = target_.kind == RateTarget::Kind::bits_per_voxel ? -1 : 1;
+    const double typical = sign * (target_.kind == RateTarget::Kind::bits_per_voxel ? 0.7 : 1.0);
+    // The sample's own bracket is left out: its step nearest the aim may be the bracket's edge.
+    if (trials_.empty() && !prior_.empty()) return std::max(step_after(prior_, typical, false), min_step_);
     if (trials_.empty()) {
         // Uniform quantization of every coefficient: RMSE about step / sqrt(12) where codes are
         // dense, less where most fall to zero; sizes start from a guess of 48 dB at 1 bit/voxel.
@@ -82,27 +86,47 @@ double StepSearch::next_step() const {
             rmse = range_ * std::pow(10.0, -(48 + 8 * std::log2(target_.value)) / 20);
         return std::max(std::max(rmse, 1e-30) * 2.5, min_step_);
     }
+    // One trial of its own: the sample's slope near the aim, where it has two trials.
+    double slope = typical;
+    if (trials_.size() == 1) {
+        const double s = secant_slope(prior_);
+        if (!std::isnan(s)) slope = s;
+    }
+    return std::max(step_after(trials_, slope, true), min_step_);
+}
+
+std::vector<StepTrial> StepSearch::nearest(std::vector<StepTrial> trials) const {
+    const double goal = aim();
+    std::sort(trials.begin(), trials.end(),
+              [&](const StepTrial& a, const StepTrial& b) { return std::fabs(metric(a) - goal) < std::fabs(metric(b) - goal); });
+    return trials;
+}
+
+double StepSearch::secant_slope(const std::vector<StepTrial>& trials) const {
+    const std::vector<StepTrial> near = nearest(trials);
+    if (near.size() < 2 || near[0].step == near[1].step) return NAN;
+    const double sign = target_.kind == RateTarget::Kind::bits_per_voxel ? -1 : 1;
+    const double s = (metric(near[0]) - metric(near[1])) / (std::log(near[0].step) - std::log(near[1].step));
+    return std::isfinite(s) && sign * s > 0.1 ? sign * std::min(std::fabs(s), 4.0) : NAN;
+}
+
+double StepSearch::step_after(const std::vector<StepTrial>& trials, double slope, bool bracket) const {
+    const double goal = aim();
     // The bracket: the largest step that falls short of the aim and the smallest beyond it.
     // Errors grow with the step, sizes shrink.
     const double sign = target_.kind == RateTarget::Kind::bits_per_voxel ? -1 : 1;
     double below = 0, above = INFINITY;  // steps whose metric is below / above the aim (in error terms)
-    for (const StepTrial& t : trials_) {
+    for (const StepTrial& t : trials) {
         if (sign * (metric(t) - goal) < 0) below = std::max(below, t.step);
         else above = std::min(above, t.step);
     }
-    // The secant through the two trials nearest the aim; one trial: the typical slope.
-    std::vector<StepTrial> near = trials_;
-    std::sort(near.begin(), near.end(),
-              [&](const StepTrial& a, const StepTrial& b) { return std::fabs(metric(a) - goal) < std::fabs(metric(b) - goal); });
-    double slope = sign * (target_.kind == RateTarget::Kind::bits_per_voxel ? 0.7 : 1.0);
-    if (near.size() >= 2 && near[0].step != near[1].step) {
-        const double s = (metric(near[0]) - metric(near[1])) / (std::log(near[0].step) - std::log(near[1].step));
-        if (std::isfinite(s) && sign * s > 0.1) slope = sign * std::min(std::fabs(s), 4.0);
-    }
+    // The secant through the two trials nearest the aim; one trial: `slope`.
+    const std::vector<StepTrial> near = nearest(trials);
+    if (const double s = secant_slope(trials); !std::isnan(s)) slope = s;
     double log_step = std::log(near[0].step) + (goal - metric(near[0])) / slope;
     // At most a factor 8 per trial, and inside the bracket (else its geometric middle).
     log_step = std::clamp(log_step, std::log(near[0].step) - std::log(8.0), std::log(near[0].step) + std::log(8.0));
-    if (below > 0 && above < INFINITY) {
+    if (bracket && below > 0 && above < INFINITY) {
         const double lo = std::log(below), hi = std::log(above);
         if (!(log_step > lo && log_step < hi)) log_step = 0.5 * (lo + hi);
     }

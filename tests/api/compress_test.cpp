@@ -164,6 +164,54 @@ TEST(Compress, ModelTwosBrickProbeKeepsTheInnerEdgeOfTheBestTradeOff) {
     }
 }
 
+// A target's search on a sample of the slabs (docs/decisions.md, "Trials on a sample of the
+// slabs"): the brick probe and the step search on 1 in 2 of the 64-slice slabs, then the whole
+// volume from the step they point to. The target is met by a whole build (the kept file is the
+// one a --step build at its step and edge writes), no probe of the whole volume is built, and
+// no sample's file stays.
+TEST(Compress, ATargetSearchedOnASampleOfTheSlabsIsMetByAWholeBuild) {
+    const Dims3 dims{40, 36, 256};
+    const Tensor<float> v = make_procedural_source(dims)->read_all();
+    for (const ModelType model : {ModelType::bricked, ModelType::global}) {
+        test::TempDir dir;
+        CompressOptions o;
+        o.model = model;
+        o.psnr = 40;
+        o.trial_sample = 2;
+        std::vector<std::string> messages;
+        o.message = [&](const std::string& m) { messages.push_back(m); };
+        const auto array = ArrayView::contiguous(v.data(), DType::f32, dims);
+        const CompressReport r = compress(array, dir / "c.tamr", o);
+        EXPECT_EQ(r.sample_stride, 2u);
+        EXPECT_GE(r.sample_trials.size(), 3u);  // the probe's three edges at least
+        EXPECT_TRUE(r.probes.empty());
+        EXPECT_TRUE(r.target_met);
+        const double measured = compare(v.view(), Container::open(dir / "c.tamr").read().view()).psnr_db();
+        EXPECT_GE(measured, 40);
+        EXPECT_LE(measured, 41);
+        EXPECT_NEAR(measured, r.level0_psnr, 0.01);
+        EXPECT_NE(std::find_if(messages.begin(), messages.end(),
+                               [](const std::string& m) { return m.find("sample builds on 1 in 2 of the 64-slice slabs") != std::string::npos; }),
+                  messages.end());
+        std::size_t files = 0;
+        for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+        EXPECT_EQ(files, 1u);
+        // The kept file is a whole build.
+        CompressOptions again;
+        again.model = model;
+        again.step = r.trials[r.kept].step;
+        again.brick = model == ModelType::global ? r.header.inner : r.header.octree().brick_size();
+        (void)compress(array, dir / "step.tamr", again);
+        EXPECT_TRUE(test::read_bytes(dir / "c.tamr") == test::read_bytes(dir / "step.tamr"));
+    }
+    // What 0 chooses: no sample below 2^26 voxels or 8 slabs; else at least 2 of the slabs, 1 in 8 at most.
+    EXPECT_EQ(auto_trial_sample({256, 256, 256}), 1u);
+    EXPECT_EQ(auto_trial_sample({4096, 4096, 448}), 1u);
+    EXPECT_EQ(auto_trial_sample({512, 512, 512}), 4u);
+    EXPECT_EQ(auto_trial_sample({256, 256, 1285}), 8u);
+    EXPECT_EQ(auto_trial_sample({2048, 2048, 4096}), 8u);
+}
+
 TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     test::TempDir dir;
     const Tensor<float> v = volume();
@@ -210,6 +258,12 @@ TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     o = {};
     o.max_error = 1e-12;  // below the float spacing of the values: refused before any build
     refused(o);
+    for (const double step : {double(NAN), 0.5}) {
+        o = {};
+        o.step = step;  // a fixed rank or a given step: no search to sample
+        o.trial_sample = 2;
+        refused(o);
+    }
     EXPECT_THROW(compress(ArrayView::contiguous(nullptr, DType::f32, kDims), dir / "old.tamr", {}), InvalidArgument);
     EXPECT_EQ(test::read_bytes(dir / "old.tamr"), "old");
 }

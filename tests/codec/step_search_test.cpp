@@ -61,6 +61,49 @@ TEST(StepSearch, PsnrRmseAndSizeTargetsAreMetWithinEightTrials) {
     }
 }
 
+// Trials on a sample of the slabs (docs/decisions.md, "Trials on a sample of the slabs"): the
+// sample's files are biased against the whole volume's (measured 0.3-1.2 dB and up to 17% of
+// the bits on a stack of CTs), modelled here as rmse and bits scaled. With them as the prior,
+// the first own trial is where the sample's secant puts the aim, and the second moves by the
+// sample's slope: on a power model (the same exponents) that meets every target in two trials.
+TEST(StepSearch, ASamplesTrialsAsThePriorMeetEveryTargetInTwoOwnTrials) {
+    const double range = 255;
+    std::size_t with = 0, without = 0;
+    for (const PowerModel& m : kModels) {
+        const PowerModel sample{1.15 * m.c, m.a, 1.2 * m.d, m.b};
+        for (double at : {0.05, 1.0, 20.0}) {
+            const StepTrial t = m.at(at);
+            for (const RateTarget& target : {RateTarget{RateTarget::Kind::psnr, std::round(20 * std::log10(range / t.rmse))},
+                                             RateTarget{RateTarget::Kind::rmse, t.rmse},
+                                             RateTarget{RateTarget::Kind::bits_per_voxel, t.bits_per_voxel}}) {
+                StepSearch pre(target, range, 8);
+                run(pre, [&](double s) { return sample.at(s); });
+                ASSERT_GE(pre.trials().size(), 2u) << describe(m, target);  // the sample's first trial is a guess
+                StepSearch search(target, range, 8);
+                search.set_prior(pre.trials());
+                // Before an own trial: where the sample's power law reaches the aim (PSNR + 0.4
+                // dB, RMSE / 10^(0.4/20), 0.996 B).
+                const double first = search.next_step();
+                const StepTrial s1 = sample.at(first);
+                if (target.kind == RateTarget::Kind::psnr)
+                    EXPECT_NEAR(search.psnr(s1), target.value + 0.4, 0.05) << describe(m, target);
+                else if (target.kind == RateTarget::Kind::rmse)
+                    EXPECT_NEAR(s1.rmse / (target.value * std::pow(10.0, -0.4 / 20)), 1, 0.01) << describe(m, target);
+                else
+                    EXPECT_NEAR(s1.bits_per_voxel / (0.996 * target.value), 1, 0.01) << describe(m, target);
+                const std::size_t own = run(search, [&](double s) { return m.at(s); });
+                EXPECT_LE(own, 2u) << describe(m, target);
+                ASSERT_TRUE(search.best().has_value());
+                EXPECT_TRUE(search.meets(search.trials()[*search.best()])) << describe(m, target);
+                with += own;
+                StepSearch alone(target, range, 8);
+                without += run(alone, [&](double s) { return m.at(s); });
+            }
+        }
+    }
+    EXPECT_LT(with, without);
+}
+
 TEST(StepSearch, MeetsIsTheTargetsWindow) {
     StepSearch psnr({RateTarget::Kind::psnr, 40}, 100, 8);
     const double at40 = 100 * std::pow(10.0, -40.0 / 20);  // rmse of exactly 40 dB

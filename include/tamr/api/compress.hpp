@@ -59,6 +59,11 @@ struct CompressOptions {
     double factor_scale = 1, deadzone = kCodedDeadzone, level_growth = 2;
     double rdo = kCodedRdo;  ///< rate–distortion optimized core codes: weight of the bits (0: rounding only)
     std::size_t max_trials = 8;
+    /// A target's search on a sample first (docs/decisions.md, "Trials on a sample of the
+    /// slabs"): its brick probe and step search are built on 1 in this many of the volume's
+    /// 64-slice slabs (kTrialSampleSlab), the whole volume then from the step they point to.
+    /// 0: chosen from the volume (auto_trial_sample), 1: none, every trial whole.
+    std::size_t trial_sample = 0;
     /// Model 1: bytes of slice windows per process, 0 for no bound; a volume whose planes need
     /// more is built in tiles (BrickedBuildOptions::memory), the same container.
     std::size_t memory = 0;
@@ -94,12 +99,24 @@ struct CompressReport {
         double psnr = NAN, bits_per_voxel = 0;
     };
     std::vector<BrickProbe> probes;
+    /// Trials on a sample of the slabs (CompressOptions::trial_sample): 1 in `sample_stride`
+    /// slabs; every build on it, its brick probe's included, in order (their bits/voxel those of
+    /// the sample's file). Empty where the search built the whole volume only.
+    std::size_t sample_stride = 1;
+    std::vector<StepTrial> sample_trials;
     std::uint64_t file_bytes = 0;
     double level0_rmse = NAN, level0_psnr = NAN;  ///< rate–distortion mode, as extracted at full rank
     /// The kept file's error bound: max_error's, or the one a bits/voxel target chose where the
     /// error-bounded family held more in its bits (integer volumes); NaN for a plain file.
     double max_error = NAN;
 };
+
+/// The slab thickness of a trial sample (CompressOptions::trial_sample).
+inline constexpr std::size_t kTrialSampleSlab = 64;
+/// trial_sample = 0's choice for a volume of `dims`: 1 (no sample) below 2^26 voxels or 8
+/// slabs of kTrialSampleSlab slices; else 1 in (slabs / 2) slabs, at most 1 in 8, so that the
+/// sample holds at least 2 slabs.
+std::size_t auto_trial_sample(const Dims3& dims);
 
 /// Opens the source afresh (a rate–distortion search builds several times).
 using SourceFactory = std::function<std::unique_ptr<VolumeSource>()>;

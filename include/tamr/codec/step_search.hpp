@@ -43,6 +43,10 @@ public:
     /// pass the coder's limit (kMaxCoefficientCode). next_step() never goes below it.
     void set_min_step(double step) { min_step_ = step; }
     double min_step() const { return min_step_; }
+    /// Trials of the same target on a sample of the volume (docs/decisions.md, "Trials on a
+    /// sample of the slabs"): before the search's own first trial its step is where they put
+    /// the aim, and while it has one trial of its own it moves by their slope near the aim.
+    void set_prior(std::vector<StepTrial> trials) { prior_ = std::move(trials); }
     /// The step to build next.
     double next_step() const;
     /// Adds a finished trial; true when it meets the target (stop there).
@@ -69,11 +73,19 @@ public:
 private:
     double metric(const StepTrial& t) const;  // log of what the target constrains
     double aim() const;                       // log of the value aimed at, inside the window
+    // `trials` sorted by the distance of their metric from the aim, nearest first.
+    std::vector<StepTrial> nearest(std::vector<StepTrial> trials) const;
+    // d metric / d log step through the two of `trials` nearest the aim (kept within 0.1 and 4
+    // in size, of the metric's sign); NaN where they give none.
+    double secant_slope(const std::vector<StepTrial>& trials) const;
+    // The step after `trials` (not empty) by the secant nearest the aim, `slope` where they
+    // give none; with `bracket` inside their bracket of the aim once they have one.
+    double step_after(const std::vector<StepTrial>& trials, double slope, bool bracket) const;
     RateTarget target_;
     double range_;
     std::size_t max_trials_;
     double min_step_ = 0;
-    std::vector<StepTrial> trials_;
+    std::vector<StepTrial> trials_, prior_;
 };
 
 /// The error-bounded mode's Tucker step: a fine step codes noise into the core, a coarse one
