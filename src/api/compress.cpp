@@ -444,6 +444,15 @@ private:
     std::map<std::tuple<double, double, double>, StepTrial> tried_;
 };
 
+// Where the error-bounded family's search went (try_bounded_family), for a whole volume's
+// verification of a sample's (verify_bounded_family): the step its bounds were compared at, the
+// bound it settled on there (NaN: none within the goal at `top`), and the neighbour bound's
+// walked step where that made a better file than the bound's (a size: E - 1 within it; an
+// error: E's own smaller there), else NaN.
+struct FamilyPath {
+    double step = NAN, bound = NAN, walked_step = NAN;
+};
+
 // The error-bounded family for a target (docs/decisions.md, "--bpv tries the error-bounded
 // mode", "--psnr and --rmse try the error-bounded mode", "Mixed bounds"); `trial(E, step, λ)`
 // builds one. The Tucker step is walked (kBoundedTrials builds) at `top`, the largest bound
@@ -455,26 +464,29 @@ private:
 // only where it is the answer), its step walked, and it mixed with the bound above. At most
 // kBoundedTrials + ceil(log2(top + 1)) + kBoundedNextTrials + 3 builds and the probe's.
 template <class Trial, class Probe, class Trades>
-void try_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Probe&& probe,
-                        Trades&& trades) {
+FamilyPath try_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Probe&& probe,
+                              Trades&& trades) {
     BoundedFamily family(type, trial);
     const auto fits = [&](double bound, double at) { return goal.within(family.at(bound, at)); };
-    const double step = family.walk(top, kBoundedTrials);
+    FamilyPath path;
+    const double step = path.step = family.walk(top, kBoundedTrials);
     if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
     if (goal.size) {
-        if (!fits(top, step)) return;
+        if (!fits(top, step)) return path;
         double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
         while (lo < hi) {
             const double mid = std::floor((lo + hi) / 2);
             if (fits(mid, step)) hi = mid;
             else lo = mid + 1;
         }
+        path.bound = hi;
         // The next bound down at its own best step nearby (on the LIDC's model 2 at 0.5
         // bits/voxel, E = 5 fitted at 4 times the step the bisection used).
-        if (hi == 0) return;
+        if (hi == 0) return path;
         const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
-        if (!fits(hi - 1, next)) family.mix(hi, step, voxels, goal, trades);
-        return;
+        if (fits(hi - 1, next)) path.walked_step = next;
+        else family.mix(hi, step, voxels, goal, trades);
+        return path;
     }
     double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
     if (fits(top, step)) lo = top;
@@ -484,9 +496,46 @@ void try_bounded_family(const BoundedGoal& goal, double top, DType type, double 
         if (fits(mid, step)) lo = mid;
         else hi = mid;
     }
-    if (lo == top) return;
-    family.walk_from(lo, step, kBoundedNextTrials);
+    path.bound = lo;
+    if (lo == top) return path;
+    const double walked = family.walk_from(lo, step, kBoundedNextTrials);
+    if (family.at(lo, walked).bits_per_voxel < family.at(lo, step).bits_per_voxel) path.walked_step = walked;
     family.mix(lo + 1, step, voxels, goal, trades);
+    return path;
+}
+
+// The error-bounded family on the whole volume after its search on a sample of the slabs
+// (docs/decisions.md, "Trials on a sample of the slabs"): from the sample's `path`, the bound
+// the whole volume settles on at the sample's step (built from the sample's, moved one at a
+// time while the whole volume disagrees), the neighbour bound at the sample's walked step, and
+// the two bounds mixed, as try_bounded_family ends. About 5 builds where the family makes 10 to
+// 19.
+template <class Trial, class Trades>
+void verify_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Trades&& trades,
+                           const FamilyPath& path) {
+    BoundedFamily family(type, trial);
+    const auto fits = [&](double bound) { return goal.within(family.at(bound, path.step)); };
+    const double step = path.step;
+    if (std::isnan(step)) return;
+    if (goal.size) {
+        // The smallest bound within the size at the sample's step.
+        double b = std::isnan(path.bound) ? top : path.bound;
+        while (!fits(b))
+            if (++b > top) return;
+        while (b > 0 && fits(b - 1)) --b;
+        if (b == 0) return;
+        if (b == path.bound && !std::isnan(path.walked_step) && goal.within(family.at(b - 1, path.walked_step))) return;
+        family.mix(b, step, voxels, goal, trades);
+        return;
+    }
+    // The largest bound within the error at the sample's step (0, lossless, always is: built only
+    // where it is the answer).
+    double b = std::isnan(path.bound) ? top : path.bound;
+    while (b > 0 && !fits(b)) --b;
+    while (b < top && fits(b + 1)) ++b;
+    if (b == top) return;
+    if (b == path.bound && !std::isnan(path.walked_step)) (void)family.at(b, path.walked_step);
+    family.mix(b + 1, step, voxels, goal, trades);
 }
 
 // The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
@@ -636,21 +685,24 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         // then the whole volume from the step the sample points to (docs/decisions.md, "Trials
         // on a sample of the slabs").
         r.sample_stride = o.trial_sample ? o.trial_sample : auto_trial_sample(open_checked(open)->dims());
+        const SourceFactory sampled = [&] { return sample_slabs(open(), kTrialSampleSlab, r.sample_stride); };
+        std::vector<std::filesystem::path> sample_paths;  // a sample's file goes when it is measured
+        Cleanup sample_cleanup{&sample_paths, is_root(o.communicator)};
+        const auto sample_build = [&](const CompressOptions& options, double step, const std::string& label, double finer_lambda) {
+            sample_paths.push_back(shared_temporary_file(output, o.communicator));
+            CodedBuild b = build_coded(sampled, options, step, sample_paths.back(), "sample " + label, false, finer_lambda);
+            if (is_root(o.communicator)) {
+                std::error_code ignored;
+                std::filesystem::remove(sample_paths.back(), ignored);
+            }
+            r.sample_trials.push_back(b.trial);
+            return b;
+        };
         if (r.sample_stride > 1) {
-            const SourceFactory sampled = [&] { return sample_slabs(open(), kTrialSampleSlab, r.sample_stride); };
             StepSearch pre(*target, range.max - range.min, o.max_trials);
             pre.set_min_step(search.min_step());
-            std::vector<std::filesystem::path> kept_none;  // a sample's file goes when it is measured
-            Cleanup sample_cleanup{&kept_none, is_root(o.communicator)};
             const auto sample_trial = [&](const CompressOptions& options, double step, const std::string& label) {
-                kept_none.push_back(shared_temporary_file(output, o.communicator));
-                const StepTrial t = build_coded(sampled, options, step, kept_none.back(), "sample " + label, false).trial;
-                if (is_root(o.communicator)) {
-                    std::error_code ignored;
-                    std::filesystem::remove(kept_none.back(), ignored);
-                }
-                r.sample_trials.push_back(t);
-                return t;
+                return sample_build(options, step, label, NAN).trial;
             };
             if (!o.brick) {
                 const double step = pre.next_step();
@@ -800,9 +852,43 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             // Where it may pay: a plain file within a few sample units of the source (a size), or
             // a cap of at most that many (an error); the largest bound that could meet the goal.
             const double rmse = size_target ? builds[plain].trial.rmse : goal.limit;
-            if (rmse <= kBoundedTryRmse)  // a lossless plain file too: a bounded lossless one is smaller
-                try_bounded_family(goal, BoundedFamily<decltype(bounded_trial)>::largest_bound(rmse), type,
-                                   double(builds[plain].report.source_voxels), bounded_trial, probe, trades);
+            const double top = BoundedFamily<decltype(bounded_trial)>::largest_bound(rmse);
+            const double voxels = double(builds[plain].report.source_voxels);
+            if (rmse <= kBoundedTryRmse && r.sample_stride == 1) {  // a lossless plain file too: a bounded lossless one is smaller
+                try_bounded_family(goal, top, type, voxels, bounded_trial, probe, trades);
+            } else if (rmse <= kBoundedTryRmse) {
+                // On the sample first (its own brick probe included), then the whole volume from
+                // where the sample's search went (verify_bounded_family).
+                CompressOptions sample_options = chosen;
+                BuildReport last;  // the last sample build's: its trades, its voxels
+                const auto sample_bounded = [&](double bound, double step, double lambda) {
+                    sample_options.max_error = bound;
+                    const bool mixed = std::isfinite(lambda);
+                    const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
+                    CodedBuild b = sample_build(sample_options, step, fmt::format("error-bounded trial (max error {:g}{})", bound, mix),
+                                                mixed ? lambda : NAN);
+                    say(o, fmt::format("sample trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel",
+                                       r.sample_trials.size(), bound, mix, b.trial.step, search.psnr(b.trial), b.trial.bits_per_voxel));
+                    last = std::move(b.report);
+                    return b.trial;
+                };
+                const auto sample_probe = [&](double bound, double step, double bits) -> std::optional<StepTrial> {
+                    if (o.brick) return std::nullopt;
+                    sample_options.max_error = bound;
+                    return bounded_brick_probe(sample_options, global, step, bits, [&](const CompressOptions& other, const std::string& label) {
+                        return sample_build(other, step, label, NAN);
+                    });
+                };
+                const Dims3 dims = open_checked(sampled)->dims();
+                const FamilyPath path = try_bounded_family(goal, top, type, double(dims[0]) * double(dims[1]) * double(dims[2]), sample_bounded,
+                                                           sample_probe, [&] { return last.finer_trades; });
+                bounded_options.brick = sample_options.brick;  // the sample's probe's edge
+                say(o, std::isnan(path.bound)
+                           ? fmt::format("error-bounded trials on the sample: none within at max error {:g}; the whole volume there", top)
+                           : fmt::format("error-bounded trials on the sample: max error {:g} at step {:.5g}, {}^3 bricks; the whole volume from there",
+                                         path.bound, path.step, bounded_options.brick ? bounded_options.brick : brick_edge(builds[plain].header)));
+                verify_bounded_family(goal, top, type, voxels, bounded_trial, trades, path);
+            }
             if (r.kept == plain && !best) throw unreached();
             if (r.kept != plain) {
                 // Within the constraint and better than the plain file at it: a bounded file is not

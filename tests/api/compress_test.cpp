@@ -212,6 +212,53 @@ TEST(Compress, ATargetSearchedOnASampleOfTheSlabsIsMetByAWholeBuild) {
     EXPECT_EQ(auto_trial_sample({2048, 2048, 4096}), 8u);
 }
 
+// The error-bounded family on a sample of the slabs (verify_bounded_family): its step walk,
+// brick probe and bisection of the bound on the sample, then the whole volume from the bound
+// and step the sample settled on, moved while the whole volume disagrees, and mixed with its
+// neighbour. The kept file is bounded, holds its bound, is within the target, and is about as
+// small (an error) or as good (a size) as the family's on the whole volume alone, in fewer
+// whole builds.
+TEST(Compress, TheErrorBoundedFamilyOnASampleOfTheSlabsKeepsAFileAsGoodInFewerWholeBuilds) {
+    const Dims3 dims{32, 32, 256};
+    const Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
+    std::mt19937 rng(3);
+    const std::vector<std::uint8_t> samples = test::noisy_body(v, rng);
+    const auto view = ArrayView::contiguous(samples.data(), DType::u8, dims);
+    for (const bool size : {false, true}) {
+        test::TempDir dir;
+        CompressReport r[2];
+        for (const std::size_t stride : {1u, 2u}) {
+            CompressOptions o;
+            if (size) o.bits_per_voxel = 2;  // the plain file's RMSE near 2.5
+            else o.psnr = 45;  // an RMSE of 1.43
+            o.trial_sample = stride;
+            r[stride - 1] = compress(view, dir / (stride == 1 ? "whole.tamr" : "sample.tamr"), o);
+        }
+        const CompressReport& whole = r[0];
+        const CompressReport& sampled = r[1];
+        ASSERT_FALSE(std::isnan(sampled.max_error)) << size;
+        EXPECT_FALSE(std::isnan(whole.max_error)) << size;
+        EXPECT_TRUE(sampled.target_met);
+        std::size_t bounded = 0;
+        for (const StepTrial& t : sampled.sample_trials) bounded += !std::isnan(t.max_error);
+        EXPECT_GE(bounded, 5u) << size;  // the step walk at least, on the sample
+        EXPECT_LT(sampled.trials.size() + 2, whole.trials.size()) << size;
+        const double bits = sampled.trials[sampled.kept].bits_per_voxel;
+        if (size) {
+            EXPECT_LE(bits, 2);
+            EXPECT_LE(sampled.level0_rmse, 1.02 * whole.level0_rmse);
+        } else {
+            EXPECT_LE(sampled.level0_rmse, 255 * std::pow(10.0, -45.0 / 20));
+            EXPECT_LE(bits, 1.02 * whole.trials[whole.kept].bits_per_voxel);
+        }
+        const Tensor<float> back = Container::open(dir / "sample.tamr").read();
+        for (std::size_t i = 0; i < v.numel(); ++i) ASSERT_LE(std::abs(double(back.data()[i]) - double(samples[i])), sampled.max_error) << i;
+        std::size_t files = 0;
+        for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++files;
+        EXPECT_EQ(files, 2u);
+    }
+}
+
 TEST(Compress, ContradictoryOptionsAreRefusedAndAnOldOutputStays) {
     test::TempDir dir;
     const Tensor<float> v = volume();

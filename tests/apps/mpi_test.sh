@@ -2,7 +2,7 @@
 # Distributed builds under a real mpirun (issue 18, docs/cluster.md), run by ctest as
 # mpi.MpirunBuildsTheSingleProcessContainer: model 1 at -np 1, 2 and 3 (oversubscribed on a
 # 2-core machine) on volumes whose dims no brick edge divides, fixed-rank and coded with a PSNR
-# target, and a target that mixes error bounds on an 8-bit volume, each compared byte for byte
+# target (also searched on a sample of the slabs first), and a target that mixes error bounds on an 8-bit volume, each compared byte for byte
 # with the single-process build; model 2 at -np 1 (byte
 # for byte), 2 (reproducible, voxels within the stated bound; also in tiles) and 3 (coded); a rank killed
 # mid-build fails the job and leaves the old output; commands that are not distributed refuse
@@ -33,6 +33,14 @@ done
   { cat "$work/err.txt" >&2; fail "mpirun -np 3 compress --psnr 38"; }
 cmp "$work/one-coded.tamr" "$work/coded.tamr" || fail "--psnr 38 -np 3: the container differs from the single-process one"
 echo "--psnr 38 -np 3: byte for byte the single-process container"
+# A search on a sample of the slabs first (--trial-sample): every rank builds its part of each
+# sample too, and the container is still the single-process one.
+"$tamr" compress $volume -o "$work/one-sampled.tamr" --psnr 38 --trial-sample 2 -q >/dev/null
+"$mpirun" "${flags[@]}" -np 2 "$tamr" compress $volume -o "$work/sampled.tamr" --psnr 38 --trial-sample 2 --threads 1 \
+  >/dev/null 2>"$work/err.txt" || { cat "$work/err.txt" >&2; fail "mpirun -np 2 compress --psnr 38 --trial-sample 2"; }
+grep -q "sample builds on 1 in 2" "$work/err.txt" || fail "--trial-sample 2 -np 2: no sample builds said: $(cat "$work/err.txt")"
+cmp "$work/one-sampled.tamr" "$work/sampled.tamr" || fail "--trial-sample 2 -np 2: the container differs from the single-process one"
+echo "--psnr 38 --trial-sample 2 -np 2: byte for byte the single-process container"
 "$tamr" extract "$work/coded.tamr" -o "$work/coded.raw" -q >/dev/null || fail "the distributed container does not extract"
 # Mixed bounds (an 8-bit volume whose --psnr 40 keeps two error bounds brick by brick): the ranks
 # gather each other's trades, so the distributed search mixes as one process does.
