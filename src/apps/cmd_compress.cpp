@@ -267,7 +267,8 @@ void add_compress_command(CLI::App& app) {
         ->check(CLI::Range(0.01, 100.0))
         ->capture_default_str();
     cmd->add_option("--level-growth", o->level_growth, "Rate–distortion tuning: level L is quantized at step x this^L (with --max-error, levels 1 and coarser at "
-                    "min(step, 16 residual steps) x this^L)")
+                    "most at a cap x this: 16 sample units on integer volumes, one residual step from a bound of 8 on; 16 "
+                    "residual steps on float ones)")
         ->check(CLI::Range(1.0, 16.0))
         ->capture_default_str();
     cmd->add_option("--deadzone", o->deadzone, "Rate–distortion tuning: core codes round |x|/step - this")
