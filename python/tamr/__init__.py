@@ -465,7 +465,7 @@ def compress(source, path, model="bricked", *, rank=None, brick=None, border=Non
         rmse (source units), bpv (bits per voxel), step (psnr, rmse and bpv also try the error-bounded
         mode on integer volumes and keep its file where it is smaller or, for bpv, better;
         try_error_bounded=False: plain files only), with max_trials (1..20), trial_sample (0..64:
-        a target's brick probe and step search first on 1 in this many 64-slice slabs; 0 chooses
+        a target's trials first on 1 in this many 64-slice slabs; 0 chooses
         from the volume, 1 builds every trial whole), factor_scale
         (0.01..100), deadzone (0..0.49), level_growth (1..16), rdo (0..10: the weight of bits in the
         rate–distortion optimized core codes; 0 rounds only).

@@ -258,9 +258,9 @@ void add_compress_command(CLI::App& app) {
         ->check(CLI::Range(1, 20))
         ->capture_default_str();
     cmd->add_option("--trial-sample", o->trial_sample,
-                    "Rate–distortion mode: a target's brick probe and step search first build 1 in this many 64-slice slabs, "
-                    "then the whole volume from the step they point to (0: chosen from the volume: 1 in 2 to 1 in 8 from 2^26 "
-                    "voxels and 512 slices on, else none; 1: every trial whole)")
+                    "Rate–distortion mode: a target's brick probe, step search and error-bounded trials first build 1 in this "
+                    "many 64-slice slabs, then the whole volume from the step and bound they point to (0: chosen from the "
+                    "volume: 1 in 2 to 1 in 8 from 2^26 voxels and 449 slices, 8 slabs, on, else none; 1: every trial whole)")
         ->check(CLI::Range(0, 64))
         ->capture_default_str();
     cmd->add_option("--factor-scale", o->factor_scale, "Rate–distortion tuning: factor column step = this x step / slice norm")

@@ -60,8 +60,9 @@ struct CompressOptions {
     double rdo = kCodedRdo;  ///< rate–distortion optimized core codes: weight of the bits (0: rounding only)
     std::size_t max_trials = 8;
     /// A target's search on a sample first (docs/decisions.md, "Trials on a sample of the
-    /// slabs"): its brick probe and step search are built on 1 in this many of the volume's
-    /// 64-slice slabs (kTrialSampleSlab), the whole volume then from the step they point to.
+    /// slabs"): its brick probe, step search and error-bounded family are built on 1 in this many
+    /// of the volume's 64-slice slabs (kTrialSampleSlab), the whole volume then from the step and
+    /// bound they point to.
     /// 0: chosen from the volume (auto_trial_sample), 1: none, every trial whole.
     std::size_t trial_sample = 0;
     /// Model 1: bytes of slice windows per process, 0 for no bound; a volume whose planes need
