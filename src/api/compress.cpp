@@ -34,9 +34,16 @@ void refuse_huge_values(VolumeSource& source) {
                               " go beyond +-1e30, more than float arithmetic can square and sum; rescale the data");
 }
 
-std::unique_ptr<VolumeSource> open_checked(const SourceFactory& open) {
+std::unique_ptr<VolumeSource> open_source(const SourceFactory& open) {
     auto source = open();
     if (!source) throw InvalidArgument("compress: the source factory gave no source");
+    return source;
+}
+
+// As open_source, and a float volume's values checked (one pass over them, unless its header
+// states the range).
+std::unique_ptr<VolumeSource> open_checked(const SourceFactory& open) {
+    auto source = open_source(open);
     refuse_huge_values(*source);
     return source;
 }
@@ -684,8 +691,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         // A large volume: the brick probe and the step search on a sample of its slabs first,
         // then the whole volume from the step the sample points to (docs/decisions.md, "Trials
         // on a sample of the slabs").
-        r.sample_stride = o.trial_sample ? o.trial_sample : auto_trial_sample(open_checked(open)->dims());
-        const SourceFactory sampled = [&] { return sample_slabs(open(), kTrialSampleSlab, r.sample_stride); };
+        r.sample_stride = o.trial_sample ? o.trial_sample : auto_trial_sample(open_source(open)->dims());
+        const SourceFactory sampled = [&] { return sample_slabs(open_source(open), kTrialSampleSlab, r.sample_stride); };
         std::vector<std::filesystem::path> sample_paths;  // a sample's file goes when it is measured
         Cleanup sample_cleanup{&sample_paths, is_root(o.communicator)};
         const auto sample_build = [&](const CompressOptions& options, double step, const std::string& label, double finer_lambda) {
@@ -879,7 +886,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                         return sample_build(other, step, label, NAN);
                     });
                 };
-                const Dims3 dims = open_checked(sampled)->dims();
+                const Dims3 dims = open_source(sampled)->dims();
                 const FamilyPath path = try_bounded_family(goal, top, type, double(dims[0]) * double(dims[1]) * double(dims[2]), sample_bounded,
                                                            sample_probe, [&] { return last.finer_trades; });
                 bounded_options.brick = sample_options.brick;  // the sample's probe's edge
