@@ -554,9 +554,11 @@ std::size_t brick_edge(const ContainerHeader& h) { return h.model == ModelType::
 // "Brick probe of the error-bounded mode"). `options` was built at `step` with its edge (0: the
 // model's coded default) into a file of `bits` bits/voxel; `build(options, label)` builds the
 // model's other probe edges at that step and returns each CodedBuild. The edge of the smallest
-// file is left in `options.brick`; returns its StepTrial where another edge made it.
+// file is left in `options.brick`; returns its StepTrial where another edge made it. `what`
+// begins each message.
 template <class Build>
-std::optional<StepTrial> bounded_brick_probe(CompressOptions& options, bool global, double step, double bits, Build&& build) {
+std::optional<StepTrial> bounded_brick_probe(CompressOptions& options, bool global, double step, double bits, Build&& build,
+                                             const std::string& what = "error-bounded brick probe") {
     const std::size_t first = options.brick ? options.brick : global ? kCodedGlobalEdge : kCodedBrickEdge;
     std::array<std::size_t, 3> edges{global ? kCodedGlobalEdge : kCodedBrickEdge};
     std::copy_n((global ? kCodedGlobalProbeEdges : kCodedProbeEdges).begin(), 2, edges.begin() + 1);
@@ -567,8 +569,8 @@ std::optional<StepTrial> bounded_brick_probe(CompressOptions& options, bool glob
         CompressOptions other = options;
         other.brick = edge;
         const StepTrial t = build(other, fmt::format("error-bounded brick probe, {}^3 (step {:.4g})", edge, step)).trial;
-        say(options, fmt::format("error-bounded brick probe, max error {:g}, step {:.5g}: {}^3 {:.4f} bits/voxel (best before: {:.4f})",
-                                 options.max_error, step, edge, t.bits_per_voxel, bits));
+        say(options, fmt::format("{}, max error {:g}, step {:.5g}: {}^3 {:.4f} bits/voxel (best before: {:.4f})", what, options.max_error,
+                                 step, edge, t.bits_per_voxel, bits));
         if (t.bits_per_voxel < bits) best = t, bits = t.bits_per_voxel, kept = edge;
     }
     options.brick = kept;
@@ -882,9 +884,10 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 const auto sample_probe = [&](double bound, double step, double bits) -> std::optional<StepTrial> {
                     if (o.brick) return std::nullopt;
                     sample_options.max_error = bound;
-                    return bounded_brick_probe(sample_options, global, step, bits, [&](const CompressOptions& other, const std::string& label) {
-                        return sample_build(other, step, label, NAN);
-                    });
+                    return bounded_brick_probe(
+                        sample_options, global, step, bits,
+                        [&](const CompressOptions& other, const std::string& label) { return sample_build(other, step, label, NAN); },
+                        "sample error-bounded brick probe");
                 };
                 const Dims3 dims = open_source(sampled)->dims();
                 const FamilyPath path = try_bounded_family(goal, top, type, double(dims[0]) * double(dims[1]) * double(dims[2]), sample_bounded,
