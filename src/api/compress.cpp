@@ -521,8 +521,8 @@ template <class Trial, class Trades>
 void verify_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Trades&& trades,
                            const FamilyPath& path) {
     BoundedFamily family(type, trial);
-    const auto fits = [&](double bound) { return goal.within(family.at(bound, path.step)); };
-    const double step = path.step;
+    double step = path.step;
+    const auto fits = [&](double bound) { return goal.within(family.at(bound, step)); };
     if (std::isnan(step)) return;
     if (goal.size) {
         // The smallest bound within the size at the sample's step.
@@ -541,7 +541,13 @@ void verify_bounded_family(const BoundedGoal& goal, double top, DType type, doub
     while (b > 0 && !fits(b)) --b;
     while (b < top && fits(b + 1)) ++b;
     if (b == top) return;
-    if (b == path.bound && !std::isnan(path.walked_step)) (void)family.at(b, path.walked_step);
+    // The sample's walked step, and where the whole volume agrees that it is better (the sample's
+    // walk can part near-equal steps the other way), the bounds compared and mixed there.
+    if (b == path.bound && !std::isnan(path.walked_step) && family.at(b, path.walked_step).bits_per_voxel < family.at(b, step).bits_per_voxel) {
+        step = path.walked_step;
+        while (b < top && fits(b + 1)) ++b;
+        if (b == top) return;
+    }
     family.mix(b + 1, step, voxels, goal, trades);
 }
 

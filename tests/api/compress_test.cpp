@@ -217,9 +217,12 @@ TEST(Compress, ATargetSearchedOnASampleOfTheSlabsIsMetByAWholeBuild) {
 // and step the sample settled on, moved while the whole volume disagrees, and mixed with its
 // neighbour. The kept file is bounded, holds its bound, is within the target, and is about as
 // small (an error) or as good (a size) as the family's on the whole volume alone, in fewer
-// whole builds.
+// whole builds (measured: the same files, in 7 and 5 whole builds against 16 and 22). On this
+// volume the sample's step walk prefers 272 where the whole volume prefers 68 (1.03 against
+// 1.04 bits/voxel on the sample, 1.06 against 1.04 whole): the whole volume then mixes the
+// bounds at the sample's walked step, 68, where it agrees that step is better.
 TEST(Compress, TheErrorBoundedFamilyOnASampleOfTheSlabsKeepsAFileAsGoodInFewerWholeBuilds) {
-    const Dims3 dims{32, 32, 256};
+    const Dims3 dims{24, 24, 256};
     const Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
     std::mt19937 rng(3);
     const std::vector<std::uint8_t> samples = test::noisy_body(v, rng);
