@@ -521,9 +521,8 @@ template <class Trial, class Trades>
 void verify_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Trades&& trades,
                            const FamilyPath& path) {
     BoundedFamily family(type, trial);
-    double step = path.step;
+    double step = path.step;  // the sample's walk always gives one
     const auto fits = [&](double bound) { return goal.within(family.at(bound, step)); };
-    if (std::isnan(step)) return;
     if (goal.size) {
         // The smallest bound within the size at the sample's step.
         double b = std::isnan(path.bound) ? top : path.bound;

@@ -89,7 +89,7 @@ double StepSearch::next_step() const {
     // One trial of its own: the sample's slope near the aim, where it has two trials.
     double slope = typical;
     if (trials_.size() == 1) {
-        const double s = secant_slope(prior_);
+        const double s = secant_slope(nearest(prior_));
         if (!std::isnan(s)) slope = s;
     }
     return std::max(step_after(trials_, slope, true), min_step_);
@@ -102,8 +102,7 @@ std::vector<StepTrial> StepSearch::nearest(std::vector<StepTrial> trials) const 
     return trials;
 }
 
-double StepSearch::secant_slope(const std::vector<StepTrial>& trials) const {
-    const std::vector<StepTrial> near = nearest(trials);
+double StepSearch::secant_slope(const std::vector<StepTrial>& near) const {
     if (near.size() < 2 || near[0].step == near[1].step) return NAN;
     const double sign = target_.kind == RateTarget::Kind::bits_per_voxel ? -1 : 1;
     const double s = (metric(near[0]) - metric(near[1])) / (std::log(near[0].step) - std::log(near[1].step));
@@ -122,7 +121,7 @@ double StepSearch::step_after(const std::vector<StepTrial>& trials, double slope
     }
     // The secant through the two trials nearest the aim; one trial: `slope`.
     const std::vector<StepTrial> near = nearest(trials);
-    if (const double s = secant_slope(trials); !std::isnan(s)) slope = s;
+    if (const double s = secant_slope(near); !std::isnan(s)) slope = s;
     double log_step = std::log(near[0].step) + (goal - metric(near[0])) / slope;
     // At most a factor 8 per trial, and inside the bracket (else its geometric middle).
     log_step = std::clamp(log_step, std::log(near[0].step) - std::log(8.0), std::log(near[0].step) + std::log(8.0));

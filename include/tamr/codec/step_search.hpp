@@ -75,9 +75,9 @@ private:
     double aim() const;                       // log of the value aimed at, inside the window
     // `trials` sorted by the distance of their metric from the aim, nearest first.
     std::vector<StepTrial> nearest(std::vector<StepTrial> trials) const;
-    // d metric / d log step through the two of `trials` nearest the aim (kept within 0.1 and 4
-    // in size, of the metric's sign); NaN where they give none.
-    double secant_slope(const std::vector<StepTrial>& trials) const;
+    // d metric / d log step through the first two of `near` (nearest() sorted: those nearest the
+    // aim; kept within 0.1 and 4 in size, of the metric's sign); NaN where they give none.
+    double secant_slope(const std::vector<StepTrial>& near) const;
     // The step after `trials` (not empty) by the secant nearest the aim, `slope` where they
     // give none; with `bracket` inside their bracket of the aim once they have one.
     double step_after(const std::vector<StepTrial>& trials, double slope, bool bracket) const;
