@@ -1,9 +1,18 @@
 #!/usr/bin/env bash
 # Tiled builds (model 1, then model 2) stay within their budget in address space too (issue 18): a 4096^2 plane
-# under `ulimit -v` 600 MB, --memory 64MiB. The untiled windows of that plane would reserve
-# ~620 MB of room up front (a 16384^2 plane: 64 GB), which the tiled build must not do — it did,
-# and ran out of memory at once. Run by ctest as memory.TiledBuildWithinAnAddressSpaceLimit
-# (not under the sanitizers, whose shadow memory needs more address space than the limit).
+# under `ulimit -v` 800 MB, --memory 64MiB. The untiled build of that plane reserves its windows up
+# front and peaks at 1851 MB of address space (under this limit it stops at once with "out of
+# memory"; a 16384^2 plane would want ~64 GB), which the tiled build must not do.
+# The tiled build's own peak is 603 MB (VmPeak, 2026-12-25, 2-core Xeon, the command below without
+# the ulimit): most of it is fixed cost, not data — OpenBLAS maps a 128 MB buffer for every thread
+# that calls BLAS (the main thread, the pool's worker and OpenBLAS's own worker: 384 MB), glibc
+# reserves a 64 MB arena for the worker, and the libraries' text is ~70 MB. The limit was 600 MB,
+# 0.5% under that peak, and CI's machine tipped over it (the index's zstd context at finish); 800 MB
+# leaves 25% over the peak and still fails the untiled build by 2.3x.
+#   measure: tamr compress synthetic:procedural:4096,4096,8 -o w.tamr --memory 64MiB -q --threads 2 &
+#   and read VmPeak from /proc/$!/status just before it ends (its resident peak is far lower)
+# Run by ctest as memory.TiledBuildWithinAnAddressSpaceLimit (not under the sanitizers, whose
+# shadow memory needs more address space than the limit).
 #   tests/apps/memory_bound_test.sh TAMR
 set -euo pipefail
 tamr=$1
@@ -12,13 +21,13 @@ trap 'rm -rf "$work"' EXIT
 # Thread stacks and malloc arenas count against the limit: OpenBLAS would start one thread per
 # core before --threads applies, glibc an arena per thread.
 export OPENBLAS_NUM_THREADS=2 MALLOC_ARENA_MAX=2
-( ulimit -v 600000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide.tamr" --memory 64MiB -q --threads 2 >/dev/null ) ||
-  { echo "FAIL: the tiled build of a 4096^2 plane did not run within 600 MB of address space" >&2; exit 1; }
+( ulimit -v 800000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide.tamr" --memory 64MiB -q --threads 2 >/dev/null ) ||
+  { echo "FAIL: the tiled build of a 4096^2 plane did not run within 800 MB of address space" >&2; exit 1; }
 "$tamr" info "$work/wide.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the container does not open" >&2; exit 1; }
-echo "a tiled 4096^2 build ran within 600 MB of address space"
+echo "a tiled 4096^2 build ran within 800 MB of address space"
 # Model 2 likewise, within 1000 MB: its untiled build of this plane peaks at 733 MB resident (and
-# under this limit never completes: OpenBLAS retries its buffers),
-# and every thread that calls BLAS maps 128 MB of OpenBLAS buffer (the tiled build: 615 MB in all).
+# under this limit never completes: OpenBLAS retries its buffers), its tiled build at 622 MB of
+# address space (VmPeak, measured as above with --model global --memory 128MiB).
 ( ulimit -v 1000000 && exec "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/wide2.tamr" --model global --memory 128MiB --threads 2 >"$work/wide2.txt" 2>&1 ) ||
   { cat "$work/wide2.txt" >&2; echo "FAIL: the tiled model-2 build of a 4096^2 plane did not run within 1000 MB of address space" >&2; exit 1; }
 grep -q "tiles of" "$work/wide2.txt" || { echo "FAIL: the model-2 build with --memory 128MiB was not tiled" >&2; exit 1; }
