@@ -25,6 +25,12 @@ export OPENBLAS_NUM_THREADS=2 MALLOC_ARENA_MAX=2
   { echo "FAIL: the tiled build of a 4096^2 plane did not run within 800 MB of address space" >&2; exit 1; }
 "$tamr" info "$work/wide.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the container does not open" >&2; exit 1; }
 echo "a tiled 4096^2 build ran within 800 MB of address space"
+# The limit must still separate the two: the untiled build of the same plane (no --memory) has to
+# run out of it (at once: its windows are reserved before any work), or this test shows nothing.
+if ( ulimit -v 800000 && exec timeout 120 "$tamr" compress synthetic:procedural:4096,4096,8 -o "$work/untiled.tamr" -q --threads 2 ) 2>"$work/untiled.txt"; then
+  echo "FAIL: the untiled build also ran within 800 MB: the limit no longer tests the tiling" >&2; exit 1
+fi
+grep -q "out of memory" "$work/untiled.txt" || { cat "$work/untiled.txt" >&2; echo "FAIL: the untiled build failed, but not for memory" >&2; exit 1; }
 # Model 2 likewise, within 1000 MB: its untiled build of this plane peaks at 733 MB resident (and
 # under this limit never completes: OpenBLAS retries its buffers), its tiled build at 622 MB of
 # address space (VmPeak, measured as above with --model global --memory 128MiB).
