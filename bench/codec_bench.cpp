@@ -144,7 +144,7 @@ BENCHMARK(BM_DecodeCoded)->Unit(benchmark::kMillisecond);
 }  // namespace tamr
 
 int main(int argc, char** argv) {
-    tamr::select_blas_kernel(argv);
+    tamr::prepare_blas(argv);
     benchmark::Initialize(&argc, argv);
     if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
     benchmark::RunSpecifiedBenchmarks();

@@ -162,7 +162,7 @@ BENCHMARK(BM_Hoeigs)->Arg(64)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)
 }  // namespace tamr
 
 int main(int argc, char** argv) {
-    tamr::select_blas_kernel(argv);
+    tamr::prepare_blas(argv);
     benchmark::AddCustomContext("blas_kernel", tamr::blas_kernel_name());
     benchmark::Initialize(&argc, argv);
     if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

@@ -501,7 +501,7 @@ void write_volume(const std::filesystem::path& path, const py::array& array, con
 }
 
 // The BLAS kernel in use, the best one for this CPU, and whether the one in use is a generic
-// fallback (the test of tamr::select_blas_kernel, which a Python process cannot re-execute for).
+// fallback (the test of tamr::prepare_blas, which a Python process cannot re-execute for).
 py::tuple blas_kernel() {
     const std::string current = tamr::blas_kernel_name();
     const char* best = tamr::best_blas_kernel();

@@ -18,6 +18,7 @@
 #include "tamr/store/build_header.hpp"
 #include "tamr/store/distributed_writer.hpp"
 #include "tamr/tensor/blas.hpp"
+#include "tamr/tensor/blas_kernel.hpp"
 #include "tamr/volume/slab_sample.hpp"
 
 namespace tamr {
@@ -937,6 +938,22 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     return r;
 }
 
+// Every thread that calls OpenBLAS maps kBlasBufferBytes of address space, and where that mapping
+// does not fit under an address-space limit OpenBLAS retries it forever: a build that would hang
+// is refused, and OpenBLAS's own threads start only as far as their buffers fit beside `threads`
+// (docs/decisions.md, "OpenBLAS under an address-space limit"). Returns OpenBLAS's thread count.
+int blas_threads_within_address_space(std::size_t threads) {
+    const std::size_t left = blas_buffers_left();
+    if (left == SIZE_MAX) return static_cast<int>(threads);
+    if (left < threads) {
+        const std::string what = fmt::format("{} threads: OpenBLAS maps {} MiB of address space for every thread that calls it, "
+                                             "and the address-space limit ({} MiB, `ulimit -v`) leaves room for ",
+                                             threads, kBlasBufferBytes >> 20, address_space_limit() >> 20);
+        throw InvalidArgument(what + (left ? fmt::format("{}: use --threads {} or raise the limit", left, left) : "none: raise the limit"));
+    }
+    return static_cast<int>(std::min(threads, 1 + (left - threads)));
+}
+
 }  // namespace
 
 std::size_t auto_trial_sample(const Dims3& dims) {
@@ -948,11 +965,14 @@ std::size_t auto_trial_sample(const Dims3& dims) {
 CompressReport compress(const SourceFactory& open, const std::filesystem::path& output, const CompressOptions& o) {
     if (o.model != ModelType::bricked && o.model != ModelType::global) throw InvalidArgument("compress: unknown model");
     if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
+    if (o.threads > ThreadPool::kMaxThreads)
+        throw InvalidArgument("--threads " + std::to_string(o.threads) + " above " + std::to_string(ThreadPool::kMaxThreads));
+    const int blas = blas_threads_within_address_space(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency()));
     if (o.threads) {
-        if (o.threads > ThreadPool::kMaxThreads) throw InvalidArgument("--threads " + std::to_string(o.threads) + " above " +
-                                                                       std::to_string(ThreadPool::kMaxThreads));
         set_default_thread_count(o.threads);
-        set_blas_threads(static_cast<int>(o.threads));
+        set_blas_threads(blas);
+    } else if (blas < blas_threads()) {
+        set_blas_threads(blas);
     }
     if (o.coded()) return compress_coded(open, output, o);
     if (o.factor_scale != 1 || o.deadzone != kCodedDeadzone || o.level_growth != 2 || o.rdo != kCodedRdo)

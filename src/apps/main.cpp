@@ -36,6 +36,8 @@ const char* command_of(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Before MPI starts: it may re-execute the program (OpenBLAS's kernel, its threads).
+    tamr::prepare_blas(argv);
 #if TAMR_WITH_MPI
     // Under mpirun or srun: every rank runs this main; rank 0 prints, a failing rank ends the job.
     if (tamr::MpiSession::launched()) {
@@ -70,7 +72,6 @@ int main(int argc, char** argv) {
 namespace {
 
 int run(int argc, char** argv) {
-    tamr::select_blas_kernel(argv);
     CLI::App app{
         "tamr - tensor-approximation multiresolution volumes.\n"
         "Reads scalar volumes (raw, NRRD, NIfTI, MetaImage, TIFF, HDF5), decomposes them into\n"

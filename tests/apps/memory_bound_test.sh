@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Tiled builds (model 1, then model 2) stay within their budget in address space too (issue 18): a 4096^2 plane
+# Tiled builds (model 1, then model 2) stay within their budget in address space too (issue 18), and
+# tamr neither hangs nor starts what cannot fit under such a limit (the last part). A 4096^2 plane
 # under `ulimit -v` 800 MB, --memory 64MiB. The untiled build of that plane reserves its windows up
 # front and peaks at 1851 MB of address space (under this limit it stops at once with "out of
 # memory"; a 16384^2 plane would want ~64 GB), which the tiled build must not do.
@@ -39,3 +40,15 @@ grep -q "out of memory" "$work/untiled.txt" || { cat "$work/untiled.txt" >&2; ec
 grep -q "tiles of" "$work/wide2.txt" || { echo "FAIL: the model-2 build with --memory 128MiB was not tiled" >&2; exit 1; }
 "$tamr" info "$work/wide2.tamr" | grep -q "4096 x 4096 x 8" || { echo "FAIL: the model-2 container does not open" >&2; exit 1; }
 echo "a tiled model-2 4096^2 build ran within 1000 MB of address space"
+# OpenBLAS maps 128 MB for each of its own threads (one per core, started when it loads) and for
+# every thread that calls it, and retries a mapping that does not fit forever: `tamr --version`
+# under 150 MB on 2 cores never ended. Under a limit tamr now runs OpenBLAS single-threaded when
+# the user set no thread count (src/tensor/blas_kernel.cpp, prepare_blas; on one core there is no
+# such thread and this part cannot fail), and refuses a --threads whose buffers do not fit.
+( ulimit -v 150000 && exec env -u OPENBLAS_NUM_THREADS timeout 60 "$tamr" --version >/dev/null ) ||
+  { echo "FAIL: tamr --version did not end under 150 MB of address space (rc $?)" >&2; exit 1; }
+if ( ulimit -v 600000 && exec env -u OPENBLAS_NUM_THREADS timeout 60 "$tamr" compress synthetic:procedural:64,64,64 -o "$work/t8.tamr" --threads 8 ) 2>"$work/t8.txt"; then
+  echo "FAIL: --threads 8 (8 x 128 MB of OpenBLAS buffers) was not refused under 600 MB" >&2; exit 1
+fi
+grep -q "leaves room for [0-9]*: use --threads" "$work/t8.txt" || { cat "$work/t8.txt" >&2; echo "FAIL: --threads 8 under 600 MB did not say which thread count fits" >&2; exit 1; }
+echo "under an address-space limit tamr ends, and refuses a thread count whose OpenBLAS buffers do not fit"
