@@ -938,20 +938,19 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     return r;
 }
 
-// Every thread that calls OpenBLAS maps kBlasBufferBytes of address space, and where that mapping
-// does not fit under an address-space limit OpenBLAS retries it forever: a build that would hang
-// is refused, and OpenBLAS's own threads start only as far as their buffers fit beside `threads`
-// (docs/decisions.md, "OpenBLAS under an address-space limit"). Returns OpenBLAS's thread count.
-int blas_threads_within_address_space(std::size_t threads) {
-    const std::size_t left = blas_buffers_left();
-    if (left == SIZE_MAX) return static_cast<int>(threads);
-    if (left < threads) {
-        const std::string what = fmt::format("{} threads: OpenBLAS maps {} MiB of address space for every thread that calls it, "
-                                             "and the address-space limit ({} MiB, `ulimit -v`) leaves room for ",
-                                             threads, kBlasBufferBytes >> 20, address_space_limit() >> 20);
-        throw InvalidArgument(what + (left ? fmt::format("{}: use --threads {} or raise the limit", left, left) : "none: raise the limit"));
-    }
-    return static_cast<int>(std::min(threads, 1 + (left - threads)));
+// Under an address-space limit a pool thread maps about kThreadAddressSpace (its OpenBLAS buffer
+// most of it), and where an OpenBLAS buffer does not fit OpenBLAS retries the mapping forever: a
+// build whose threads do not fit is refused (docs/decisions.md, "OpenBLAS under an address-space
+// limit"). `given`: the thread count was asked for (--threads), not the pool's as it is.
+void check_threads_within_address_space(std::size_t threads, bool given) {
+    const std::size_t fit = threads_within_address_space();
+    if (threads <= fit) return;
+    const std::string what =
+        given ? fmt::format("--threads {}", threads) : fmt::format("{} threads (the thread pool's)", threads);
+    throw InvalidArgument(fmt::format("{}: every thread maps about {} MiB of address space ({} of them OpenBLAS's buffer), and "
+                                      "the address-space limit ({} MiB, `ulimit -v`) leaves room for {}",
+                                      what, kThreadAddressSpace >> 20, kBlasBufferBytes >> 20, address_space_limit() >> 20,
+                                      fit ? fmt::format("{}: use --threads {} or raise the limit", fit, fit) : std::string("none: raise the limit")));
 }
 
 }  // namespace
@@ -967,12 +966,14 @@ CompressReport compress(const SourceFactory& open, const std::filesystem::path& 
     if (o.brick && o.brick < 8) throw InvalidArgument("--brick " + std::to_string(o.brick) + " is below 8");
     if (o.threads > ThreadPool::kMaxThreads)
         throw InvalidArgument("--threads " + std::to_string(o.threads) + " above " + std::to_string(ThreadPool::kMaxThreads));
-    const int blas = blas_threads_within_address_space(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency()));
     if (o.threads) {
+        check_threads_within_address_space(o.threads, true);
         set_default_thread_count(o.threads);
-        set_blas_threads(blas);
-    } else if (blas < blas_threads()) {
-        set_blas_threads(blas);
+        set_blas_threads(blas_threads_beside(o.threads));
+    } else if (address_space_limit()) {  // the pool as it is (the Python module sizes it around the call)
+        const std::size_t pool = default_thread_pool().size();
+        check_threads_within_address_space(pool, false);
+        if (const int blas = blas_threads_beside(pool); blas < blas_threads()) set_blas_threads(blas);
     }
     if (o.coded()) return compress_coded(open, output, o);
     if (o.factor_scale != 1 || o.deadzone != kCodedDeadzone || o.level_growth != 2 || o.rdo != kCodedRdo)

@@ -8,12 +8,14 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <numeric>
+#include <thread>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -22,6 +24,7 @@
 #include "tamr/core/error.hpp"
 #include "tamr/core/log.hpp"
 #include "tamr/core/progress.hpp"
+#include "tamr/tensor/blas_kernel.hpp"
 
 namespace tamr::cli {
 
@@ -141,6 +144,16 @@ void run_compress(CompressArguments& a) {
     if (!a.lod_ranks.empty())
         for (const std::size_t v : parse_size_list(a.lod_ranks, "--lod-ranks")) o.lod_ranks.push_back(static_cast<std::uint32_t>(v));
     o.communicator = launch_communicator();
+    // Without --threads, all cores as far as their threads fit an address-space limit (each maps
+    // about kThreadAddressSpace; compress refuses an explicit --threads beyond that).
+    if (!o.threads) {
+        const std::size_t cores = std::max(1u, std::thread::hardware_concurrency()), fit = threads_within_address_space();
+        if (fit < cores && fit > 0) {
+            o.threads = fit;
+            log_info(fmt::format("{} of the {} cores' threads fit the address-space limit ({} MiB, `ulimit -v`): compressing on {}",
+                                 fit, cores, address_space_limit() >> 20, fit));
+        }
+    }
     o.memory = a.memory == "auto" ? default_memory_budget() : a.memory == "none" ? 0 : parse_bytes(a.memory, "--memory");
     ProgressDisplay display;
     o.progress = [&](const CompressProgress& p) { display(p); };

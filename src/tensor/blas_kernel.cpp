@@ -3,6 +3,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -35,17 +36,31 @@ std::size_t address_space_limit() {
     return static_cast<std::size_t>(limit.rlim_cur);
 }
 
-std::size_t blas_buffers_left() {
+std::size_t address_space_left() {
     const std::size_t limit = address_space_limit();
     if (!limit) return SIZE_MAX;
-    // /proc/self/statm: the first field is the mapped size in pages.
+    // /proc/self/statm: the first field is the mapped size in pages. Unreadable: assume no room.
     unsigned long long pages = 0;
-    if (std::FILE* statm = std::fopen("/proc/self/statm", "r")) {
-        if (std::fscanf(statm, "%llu", &pages) != 1) pages = 0;
-        std::fclose(statm);
-    }
+    std::FILE* statm = std::fopen("/proc/self/statm", "r");
+    if (!statm) return 0;
+    const bool read = std::fscanf(statm, "%llu", &pages) == 1;
+    std::fclose(statm);
+    if (!read) return 0;
     const std::size_t mapped = static_cast<std::size_t>(pages) * static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
-    return mapped >= limit ? 0 : (limit - mapped) / kBlasBufferBytes;
+    return mapped >= limit ? 0 : limit - mapped;
+}
+
+std::size_t threads_within_address_space() {
+    const std::size_t left = address_space_left();
+    return left == SIZE_MAX ? SIZE_MAX : left / kThreadAddressSpace;
+}
+
+int blas_threads_beside(std::size_t threads) {
+    const std::size_t left = address_space_left();
+    if (left == SIZE_MAX) return static_cast<int>(threads);
+    const std::size_t pool = threads * kThreadAddressSpace;
+    const std::size_t extra = left > pool ? (left - pool) / kBlasBufferBytes : 0;  // OpenBLAS's workers beyond the caller
+    return static_cast<int>(std::clamp<std::size_t>(1 + extra, 1, std::max<std::size_t>(threads, 1)));
 }
 
 namespace {
@@ -63,11 +78,13 @@ const char* kernel_to_select() {
     return fallback ? best : nullptr;
 }
 
-// True where OpenBLAS's own threads should not be started: under an address-space limit, when the
-// user chose no thread count for it.
+// True where OpenBLAS's own threads should not be started: the user chose no thread count for it,
+// and the address-space limit leaves no room for their buffers beside a pool thread per thread of
+// OpenBLAS's. They map their buffers as they start, perhaps after this check: counted as unmapped.
 bool keep_blas_single_threaded() {
-    if (!address_space_limit() || blas_threads() <= 1) return false;
-    return !std::getenv("OPENBLAS_NUM_THREADS") && !std::getenv("GOTO_NUM_THREADS") && !std::getenv("OMP_NUM_THREADS");
+    if (std::getenv("OPENBLAS_NUM_THREADS") || std::getenv("GOTO_NUM_THREADS") || std::getenv("OMP_NUM_THREADS")) return false;
+    const std::size_t threads = static_cast<std::size_t>(std::max(blas_threads(), 1)), left = address_space_left();
+    return threads > 1 && left != SIZE_MAX && left < (threads - 1) * kBlasBufferBytes + threads * kThreadAddressSpace;
 }
 
 }  // namespace
@@ -83,8 +100,8 @@ void prepare_blas(char** argv) {
         log_info(std::string("OpenBLAS uses its generic '") + blas_kernel_name() + "' kernels on this CPU and re-executing with OPENBLAS_CORETYPE=" +
                  kernel + " failed; set it yourself for up to 8x faster products");
     if (single)
-        log_info("under an address-space limit, re-executing with OPENBLAS_NUM_THREADS=1 failed: OpenBLAS's threads map " +
-                 std::to_string(kBlasBufferBytes >> 20) + " MiB each; set it yourself if tamr hangs");
+        std::fprintf(stderr, "tamr: warning: under this address-space limit, re-executing with OPENBLAS_NUM_THREADS=1 failed: "
+                             "OpenBLAS's threads map %zu MiB each and wait forever for room; set it yourself\n", kBlasBufferBytes >> 20);
 }
 
 }  // namespace tamr

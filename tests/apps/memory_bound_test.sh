@@ -42,13 +42,25 @@ grep -q "tiles of" "$work/wide2.txt" || { echo "FAIL: the model-2 build with --m
 echo "a tiled model-2 4096^2 build ran within 1000 MB of address space"
 # OpenBLAS maps 128 MB for each of its own threads (one per core, started when it loads) and for
 # every thread that calls it, and retries a mapping that does not fit forever: `tamr --version`
-# under 150 MB on 2 cores never ended. Under a limit tamr now runs OpenBLAS single-threaded when
-# the user set no thread count (src/tensor/blas_kernel.cpp, prepare_blas; on one core there is no
-# such thread and this part cannot fail), and refuses a --threads whose buffers do not fit.
-( ulimit -v 150000 && exec env -u OPENBLAS_NUM_THREADS timeout 60 "$tamr" --version >/dev/null ) ||
+# under 150 MB on 2 cores never ended. Under a tight limit tamr now runs OpenBLAS single-threaded
+# when the user set no thread count for it (src/tensor/blas_kernel.cpp, prepare_blas; on one core
+# there is no such thread and the first check cannot fail), refuses a --threads whose threads do
+# not fit (about 200 MB each) and, without --threads, compresses on as many cores as fit.
+no_blas_env="env -u OPENBLAS_NUM_THREADS -u GOTO_NUM_THREADS -u OMP_NUM_THREADS"
+( ulimit -v 150000 && exec $no_blas_env timeout 60 "$tamr" --version >/dev/null ) ||
   { echo "FAIL: tamr --version did not end under 150 MB of address space (rc $?)" >&2; exit 1; }
-if ( ulimit -v 600000 && exec env -u OPENBLAS_NUM_THREADS timeout 60 "$tamr" compress synthetic:procedural:64,64,64 -o "$work/t8.tamr" --threads 8 ) 2>"$work/t8.txt"; then
+small=synthetic:procedural:64,64,64
+if ( ulimit -v 600000 && exec $no_blas_env timeout 60 "$tamr" compress $small -o "$work/t8.tamr" --threads 8 ) 2>"$work/t8.txt"; then
   echo "FAIL: --threads 8 (8 x 128 MB of OpenBLAS buffers) was not refused under 600 MB" >&2; exit 1
 fi
-grep -q "leaves room for [0-9]*: use --threads" "$work/t8.txt" || { cat "$work/t8.txt" >&2; echo "FAIL: --threads 8 under 600 MB did not say which thread count fits" >&2; exit 1; }
-echo "under an address-space limit tamr ends, and refuses a thread count whose OpenBLAS buffers do not fit"
+fit=$(sed -n 's/.*leaves room for \([0-9][0-9]*\): use --threads \1 or raise the limit.*/\1/p' "$work/t8.txt")
+[ -n "$fit" ] || { cat "$work/t8.txt" >&2; echo "FAIL: --threads 8 under 600 MB did not say which thread count fits" >&2; exit 1; }
+( ulimit -v 600000 && exec $no_blas_env timeout 120 "$tamr" compress $small -o "$work/fit.tamr" --threads "$fit" -q >/dev/null ) ||
+  { echo "FAIL: --threads $fit, the count the refusal named, did not run under 600 MB" >&2; exit 1; }
+if [ "$(nproc)" -ge 2 ]; then  # 400 MB holds one thread of ~200 MB beside the program's ~80, not two
+  ( ulimit -v 400000 && exec $no_blas_env timeout 120 "$tamr" compress $small -o "$work/auto.tamr" ) >"$work/auto.txt" 2>&1 ||
+    { cat "$work/auto.txt" >&2; echo "FAIL: compress without --threads did not run under 400 MB" >&2; exit 1; }
+  grep -q "threads fit the address-space limit .*: compressing on 1" "$work/auto.txt" ||
+    { cat "$work/auto.txt" >&2; echo "FAIL: compress without --threads under 400 MB did not say it runs on 1 thread" >&2; exit 1; }
+fi
+echo "under an address-space limit tamr ends, refuses a thread count that does not fit and fits its default"

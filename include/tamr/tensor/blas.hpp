@@ -19,7 +19,8 @@ void gemm(Op op_a, Op op_b, T alpha, TensorView<const T> a, TensorView<const T> 
 template <class T>
 void syrk(Op op, T alpha, TensorView<const T> a, T beta, TensorView<T> c);
 
-/// Threads OpenBLAS uses for one call (1 inside thread-pool tasks, all cores otherwise).
+/// Threads OpenBLAS uses for one call (1 inside thread-pool tasks, all cores otherwise; 1 under a
+/// tight address-space limit, tamr/tensor/blas_kernel.hpp).
 int blas_threads();
 void set_blas_threads(int threads);
 

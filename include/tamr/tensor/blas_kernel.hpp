@@ -17,6 +17,10 @@ namespace tamr {
 /// Debian 12's 0.3.21 on x86-64, measured with `strace -e trace=mmap`), resident only as used.
 inline constexpr std::size_t kBlasBufferBytes = std::size_t{128} << 20;
 
+/// What one thread of tamr's pool may map beside the data: its OpenBLAS buffer, its stack (8 MiB)
+/// and a glibc arena (64 MiB). A heuristic, not a bound (docs/decisions.md).
+inline constexpr std::size_t kThreadAddressSpace = kBlasBufferBytes + (std::size_t{72} << 20);
+
 /// The OpenBLAS kernel in use ("SkylakeX", "Haswell", "Prescott", ...).
 const char* blas_kernel_name();
 
@@ -26,17 +30,26 @@ const char* best_blas_kernel();
 /// The process's address-space limit (RLIMIT_AS, `ulimit -v`) in bytes; 0 when there is none.
 std::size_t address_space_limit();
 
-/// How many more OpenBLAS buffers of kBlasBufferBytes fit under the address-space limit beside
-/// what the process maps now (its VmSize); SIZE_MAX without a limit.
-std::size_t blas_buffers_left();
+/// Bytes the address-space limit leaves beside what the process maps now (its VmSize); SIZE_MAX
+/// without a limit.
+std::size_t address_space_left();
+
+/// How many threads of kThreadAddressSpace fit in address_space_left(); SIZE_MAX without a limit.
+std::size_t threads_within_address_space();
+
+/// OpenBLAS's thread count for `threads` pool threads: `threads`, or under an address-space limit
+/// as many as their buffers fit beside the pool's (at least 1).
+int blas_threads_beside(std::size_t threads);
 
 /// Call first thing in main(), before MPI starts: re-executes the program (the variables are read
 /// only when OpenBLAS loads) with
 /// - OPENBLAS_CORETYPE set, if OpenBLAS fell back to an older kernel than the CPU supports and it
 ///   is not set (TAMR_KEEP_BLAS_KERNEL=1 keeps the detected kernel);
-/// - OPENBLAS_NUM_THREADS=1, under an address-space limit where none of OPENBLAS_NUM_THREADS,
-///   GOTO_NUM_THREADS and OMP_NUM_THREADS is set and OpenBLAS started threads of its own. tamr
-///   parallelizes over bricks and rows with single-threaded BLAS calls, so they cost it nothing.
+/// - OPENBLAS_NUM_THREADS=1, where none of OPENBLAS_NUM_THREADS, GOTO_NUM_THREADS and
+///   OMP_NUM_THREADS is set, OpenBLAS started threads of its own and the address-space limit
+///   leaves no room for their buffers beside a pool thread (kThreadAddressSpace) per thread. The
+///   builders call BLAS single-threaded from their own threads; the products outside them (CP-ALS,
+///   whole-volume reconstruction) then run on one core.
 /// Returns normally when nothing needs to change or the re-exec fails (then a warning is printed).
 void prepare_blas(char** argv);
 
