@@ -60,7 +60,7 @@ int blas_threads_beside(std::size_t threads) {
     if (left == SIZE_MAX) return static_cast<int>(threads);
     const std::size_t pool = threads * kThreadAddressSpace;
     const std::size_t extra = left > pool ? (left - pool) / kBlasBufferBytes : 0;  // OpenBLAS's workers beyond the caller
-    return static_cast<int>(std::clamp<std::size_t>(1 + extra, 1, std::max<std::size_t>(threads, 1)));
+    return static_cast<int>(std::min<std::size_t>(1 + extra, std::max<std::size_t>(threads, 1)));
 }
 
 namespace {
