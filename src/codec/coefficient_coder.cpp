@@ -243,6 +243,41 @@ void optimize_core_codes(QuantizedTucker& q, std::span<const double> scaled, dou
         });
 }
 
+namespace {
+
+// The core entries of shell m, decoded in for_each_in_shell's order with the same contexts as
+// neighbour_sum and core_model give, but read from `magnitudes`: each decoded |code| saturated at
+// 17, in a box one larger than the core along each axis with a zero plane before it, so the three
+// lower neighbours need no bounds tests. The class of the sum is the same: a sum of saturated
+// magnitudes reaches 17 exactly where the true sum does, and every sum from 17 on is class 6.
+void decode_core_shell(RangeDecoder& dec, Models& models, QuantizedTucker& q, std::size_t m, std::uint8_t* magnitudes,
+                       const std::string& what) {
+    const auto& r = q.ranks;
+    const std::size_t py = std::size_t(r[0]) + 1, pz = py * (std::size_t(r[1]) + 1);
+    const std::size_t iend = std::min<std::size_t>(m + 1, r[0]), jend = std::min<std::size_t>(m + 1, r[1]),
+                      kend = std::min<std::size_t>(m + 1, r[2]);
+    for (std::size_t k = 0; k < kend; ++k)
+        for (std::size_t j = 0; j < jend; ++j) {
+            // A whole row where the shell's face is (k = m or j = m), else its one entry at x = m.
+            const std::size_t i0 = k == m || j == m ? 0 : m;
+            std::int32_t* out = q.core.data() + std::size_t(r[0]) * (j + std::size_t(r[1]) * k);
+            std::uint8_t* at = magnitudes + pz * (k + 1) + py * (j + 1) + 1;
+            for (std::size_t i = i0; i < iend; ++i) {
+                const unsigned sum = unsigned(at[i - 1]) + at[i - py] + at[i - pz];
+                IntegerModel& model = models.core[band(i + j + k) * kNeighbourClasses + kClassOf[sum < 17 ? sum : 17]];
+                // A zero (most of the core) leaves both arrays as allocated: zero.
+                if (dec.decode(model.zero) == 0) continue;
+                const std::int32_t v = decode_nonzero_integer(dec, model, what);
+                const std::uint32_t magnitude = v < 0 ? 0u - std::uint32_t(v) : std::uint32_t(v);
+                if (magnitude > kMaxCoefficientCode) throw FormatError(what + ": core code out of range");
+                out[i] = v;
+                at[i] = static_cast<std::uint8_t>(magnitude < 17 ? magnitude : 17);
+            }
+        }
+}
+
+}  // namespace
+
 void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& q, std::size_t shells,
                          const std::string& what) {
     // Every coded number costs at least one binary decision of at least -log2(4065/4096) bits
@@ -255,6 +290,7 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
                           " coefficients");
     q.allocate();
     auto models = std::make_unique<Models>();
+    std::vector<std::uint8_t> magnitudes(std::size_t(q.ranks[0] + 1) * (q.ranks[1] + 1) * (q.ranks[2] + 1), 0);
     RangeDecoder dec(bytes);
     const auto& r = q.ranks;
     const std::size_t all = *std::max_element(r.begin(), r.end());
@@ -266,11 +302,7 @@ void decode_coefficients(std::span<const unsigned char> bytes, QuantizedTucker& 
             q.factor_exponents[n][m] =
                 decode_column(dec, *models, q.factors[n].data() + std::size_t(q.dims[n]) * m, q.dims[n], previous_exponent[n], what);
         }
-        for_each_in_shell(m, r, [&](std::size_t i, std::size_t j, std::size_t k) {
-            std::int32_t& v = q.core[i + r[0] * (j + std::size_t(r[1]) * k)];
-            v = decode_integer(dec, core_model(*models, i, j, k, neighbour_sum(q.core, r, i, j, k)), what);
-            if (std::llabs(v) > kMaxCoefficientCode) throw FormatError(what + ": core code out of range");
-        });
+        decode_core_shell(dec, *models, q, m, magnitudes.data(), what);
         // A stream that ran out decodes as zeros from then on: stop at the shell where it did.
         if (dec.overran()) throw FormatError(what + ": coded coefficients are truncated or corrupt");
     }

@@ -184,10 +184,10 @@ void encode_magnitude(Encoder& encoder, BasicIntegerModel<Bit>& model, std::uint
 /// Throws FormatError "<what>: coded stream ends early" (out of line: keeps decode_integer small).
 [[noreturn]] void throw_stream_ended(const std::string& what);
 
-/// Decodes what encode_magnitude wrote; throws as decode_integer.
+/// What follows a zero flag of 1 in encode_magnitude's code: a magnitude of at least 1; throws
+/// as decode_integer.
 template <class Bit>
-std::uint32_t decode_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
-    if (decoder.decode(model.zero) == 0) return 0;
+std::uint32_t decode_nonzero_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
     unsigned exponent = 0;
     // The unary exponent stops at kMaxExponent, so no stream, however corrupt, loops longer.
     while (exponent < IntegerModel::kMaxExponent && decoder.decode(model.exponent[exponent])) ++exponent;
@@ -202,6 +202,20 @@ std::uint32_t decode_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& mo
         }
     }
     return magnitude;
+}
+
+/// Decodes what encode_magnitude wrote; throws as decode_integer.
+template <class Bit>
+std::uint32_t decode_magnitude(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
+    if (decoder.decode(model.zero) == 0) return 0;
+    return decode_nonzero_magnitude(decoder, model, what);
+}
+
+/// What follows a zero flag of 1 in encode_integer's code: the magnitude and the sign.
+template <class Bit>
+std::int32_t decode_nonzero_integer(RangeDecoder& decoder, BasicIntegerModel<Bit>& model, const std::string& what) {
+    const auto m = static_cast<std::int64_t>(decode_nonzero_magnitude(decoder, model, what));
+    return static_cast<std::int32_t>(decoder.decode_direct_bit() != 0 ? -m : m);
 }
 
 /// Decodes one; throws FormatError naming `what` once the stream has run out (or never was
