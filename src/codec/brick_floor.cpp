@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 namespace tamr {
@@ -13,13 +15,27 @@ void apply_floor(const BrickFloor& floor, float* voxels, std::size_t count) {
     for (std::size_t i = 0; i < count; ++i) voxels[i] = voxels[i] < limit ? value : voxels[i];
 }
 
+namespace {
+// std::min and std::max over `values`, from registers: not inlined, as inlined into
+// choose_floor its running minimum was kept in memory (a float live across calls there).
+[[gnu::noinline]] std::pair<float, float> min_max(const float* values, std::size_t count) {
+    float lo = INFINITY, hi = -INFINITY;
+    for (std::size_t i = 0; i < count; ++i) lo = values[i] < lo ? values[i] : lo, hi = hi < values[i] ? values[i] : hi;
+    return {lo, hi};
+}
+}  // namespace
+
 BrickFloor choose_floor(TensorView<const float> original, TensorView<const float> decoded,
                         const std::array<std::array<std::size_t, 2>, 3>& inner, DType type) {
     assert(original.order() == 3 && original.shape() == decoded.shape());
     float lo = INFINITY, hi = -INFINITY;
-    for (std::size_t z = 0; z < original.dim(2); ++z)
-        for (std::size_t y = 0; y < original.dim(1); ++y)
-            for (std::size_t x = 0; x < original.dim(0); ++x) lo = std::min(lo, original(x, y, z)), hi = std::max(hi, original(x, y, z));
+    if (original.is_contiguous()) {
+        std::tie(lo, hi) = min_max(original.data(), original.numel());
+    } else {
+        for (std::size_t z = 0; z < original.dim(2); ++z)
+            for (std::size_t y = 0; y < original.dim(1); ++y)
+                for (std::size_t x = 0; x < original.dim(0); ++x) lo = std::min(lo, original(x, y, z)), hi = std::max(hi, original(x, y, z));
+    }
     const double cap = (double(hi) - lo) / 4;
     // Margin k is half + k unit: for integer types whole units plus a half, so a margin falls
     // between two rounded values; for floats 1024 steps from 0 (0 only clamps the undershoot).
@@ -32,10 +48,14 @@ BrickFloor choose_floor(TensorView<const float> original, TensorView<const float
     // gain[k]: what snapping the inner voxels whose smallest snapping margin is k changes their
     // squared error by; the prefix sums are each margin's gain.
     std::vector<double> gain(margins, 0.0);
+    // Voxels at or above this are above every margin (a step to spare for rounding): skipped
+    // before the division below, which still decides the rest exactly.
+    const double above = double(lo) + half + double(margins + 1) * unit;
     for (std::size_t z = inner[2][0]; z < inner[2][1]; ++z)
         for (std::size_t y = inner[1][0]; y < inner[1][1]; ++y)
             for (std::size_t x = inner[0][0]; x < inner[0][1]; ++x) {
                 const float d = decoded(x, y, z);
+                if (double(d) >= above) continue;
                 const double steps = (double(d) - lo - half) / unit;
                 if (!(steps < double(margins))) continue;  // above every margin, or NaN: never snapped
                 std::size_t k = steps < 0 ? 0 : std::size_t(steps) + 1;

@@ -34,6 +34,14 @@ constexpr std::array<DTypeInfo, 8> kTypes{{
 
 const DTypeInfo& info(DType type) { return kTypes[static_cast<std::size_t>(type)]; }
 
+// as_sample's inline table agrees with this one.
+constexpr bool integer_ranges_agree() {
+    for (std::size_t t = 0; t < 6; ++t)
+        if (kTypes[t].lowest != detail::kIntegerRange[t][0] || kTypes[t].highest != detail::kIntegerRange[t][1]) return false;
+    return kTypes[6].type == DType::f32 && kTypes[7].type == DType::f64;
+}
+static_assert(integer_ranges_agree());
+
 }  // namespace
 
 std::size_t dtype_size(DType type) { return info(type).size; }
@@ -41,11 +49,6 @@ std::string_view dtype_name(DType type) { return info(type).name; }
 bool dtype_is_float(DType type) { return type == DType::f32 || type == DType::f64; }
 double dtype_lowest(DType type) { return info(type).lowest; }
 double dtype_highest(DType type) { return info(type).highest; }
-
-double as_sample(double value, DType type) {
-    if (dtype_is_float(type)) return value;
-    return std::clamp(std::nearbyint(value), dtype_lowest(type), dtype_highest(type));
-}
 
 DType parse_dtype(std::string_view name) {
     struct Alias {

@@ -9,6 +9,8 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
+#include <utility>
 
 #include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
@@ -42,6 +44,26 @@ using Range3 = std::array<std::size_t, 3>;
 // decoded model without mode a's factor), so u = (W_(a) W_(a)ᵀ)⁺ W_(a) vec(S_ρ). Values rank by
 // rank per row. Unlike the inner rows they can exceed 1: an orthonormal column extrapolated.
 // docs/decisions.md, "Coded borders".
+// Σ v, or Σ (v - centre)² where `squared`, in double with four running sums (so the additions
+// do not wait on each other).
+double sum_of(std::span<const float> values, bool squared, double centre = 0) {
+    double part[4] = {0, 0, 0, 0};
+    const auto term = [&](float v) { return squared ? (double(v) - centre) * (double(v) - centre) : double(v); };
+    std::size_t i = 0;
+    for (; i + 4 <= values.size(); i += 4)
+        for (std::size_t k = 0; k < 4; ++k) part[k] += term(values[i + k]);
+    for (; i < values.size(); ++i) part[0] += term(values[i]);
+    return (part[0] + part[1]) + (part[2] + part[3]);
+}
+
+// The smallest and the largest of `values` (not empty), as std::minmax_element finds them for
+// finite values; not inlined, so that they run from registers (inlined, GCC kept them in memory).
+[[gnu::noinline]] std::pair<float, float> min_max(std::span<const float> values) {
+    float lo = values[0], hi = values[0];
+    for (const float v : values) lo = v < lo ? v : lo, hi = hi < v ? v : hi;
+    return {lo, hi};
+}
+
 std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tensor<float>& brick, std::size_t a, const Range3& dlo,
                                    const std::vector<std::size_t>& rows) {
     if (rows.empty()) return {};
@@ -53,17 +75,30 @@ std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tens
     const Tensor<double> inverse = pseudo_inverse<double>(gram<float>(w.view(), a).view());
     std::vector<float> out(rank * rows.size());
     std::vector<double> rhs(rank);
+    // rhs = W(a) · the border row's samples, row by row of W along x (both contiguous there):
+    // across x the products go to rhs[x] where a = 0, else they add up to one rhs entry (four
+    // running sums, so the additions do not wait on each other).
+    const std::size_t nx = w.dim(0), ny = w.dim(1), nz = w.dim(2), bx = brick.dim(0), by = brick.dim(1);
     for (std::size_t f = 0; f < rows.size(); ++f) {
         std::fill(rhs.begin(), rhs.end(), 0.0);
-        Range3 at{};
-        const float* v = w.data();
-        for (at[2] = 0; at[2] < w.dim(2); ++at[2])
-            for (at[1] = 0; at[1] < w.dim(1); ++at[1])
-                for (at[0] = 0; at[0] < w.dim(0); ++at[0], ++v) {
-                    Range3 c{dlo[0] + at[0], dlo[1] + at[1], dlo[2] + at[2]};
-                    c[a] = rows[f];
-                    rhs[at[a]] += double(*v) * double(brick(c[0], c[1], c[2]));
+        for (std::size_t z = 0; z < nz; ++z)
+            for (std::size_t y = 0; y < ny; ++y) {
+                const float* v = w.data() + nx * (y + ny * z);
+                const std::size_t cy = a == 1 ? rows[f] : dlo[1] + y, cz = a == 2 ? rows[f] : dlo[2] + z;
+                const float* b = brick.data() + bx * (cy + by * cz);
+                if (a == 0) {
+                    const double sample = b[rows[f]];
+                    for (std::size_t x = 0; x < nx; ++x) rhs[x] += double(v[x]) * sample;
+                    continue;
                 }
+                b += dlo[0];
+                double part[4] = {0, 0, 0, 0};
+                std::size_t x = 0;
+                for (; x + 4 <= nx; x += 4)
+                    for (std::size_t i = 0; i < 4; ++i) part[i] += double(v[x + i]) * double(b[x + i]);
+                for (; x < nx; ++x) part[0] += double(v[x]) * double(b[x]);
+                rhs[a == 1 ? y : z] += (part[0] + part[1]) + (part[2] + part[3]);
+            }
         for (std::size_t r = 0; r < rank; ++r) {
             double u = 0;
             for (std::size_t s = 0; s < rank; ++s) u += inverse(r, s) * rhs[s];
@@ -343,11 +378,9 @@ private:
         for (std::size_t z = dlo[2]; z < dhi[2]; ++z)
             for (std::size_t y = dlo[1]; y < dhi[1]; ++y)
                 for (std::size_t x = dlo[0]; x < dhi[0]; ++x) block(x - dlo[0], y - dlo[1], z - dlo[2]) = brick(x, y, z);
-        double sum = 0, squares = 0;
-        for (float v : block.values()) sum += v;
         const double n = double(block.numel());
-        mean = float(sum / n);
-        for (float v : block.values()) squares += (double(v) - mean) * (double(v) - mean);
+        mean = float(sum_of(block.values(), false) / n);
+        const double squares = sum_of(block.values(), true, mean);
         StepQuantization quantization = options_.step;
         quantization.step = coded_level_step(quantization.step, options_.coarse_step_cap, options_.level_step_growth, id.level);
         quantization = for_samples(quantization, source_.info().dtype);
@@ -461,14 +494,17 @@ private:
         const Box box = octree_.inner_box(id);
         const std::size_t border = options_.border;
         const DType type = source_.info().dtype;
+        const std::size_t n = back.dim(0), nx = box.size()[0];
         double sum = 0;
-        for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
-            for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
-                for (std::size_t x = box.begin[0]; x < box.end[0]; ++x) {
-                    const std::size_t i = x - box.begin[0] + border, j = y - box.begin[1] + border, k = z - box.begin[2] + border;
-                    const double e = as_sample(back(i, j, k), type) - double(original(i, j, k));
+        for (std::size_t k = border; k < border + box.size()[2]; ++k)
+            for (std::size_t j = border; j < border + box.size()[1]; ++j) {
+                const std::size_t row = border + n * (j + n * k);
+                const float *b = back.data() + row, *o = original.data() + row;
+                for (std::size_t i = 0; i < nx; ++i) {
+                    const double e = as_sample(b[i], type) - double(o[i]);
                     sum += e * e;
                 }
+            }
         return sum;
     }
 
@@ -513,8 +549,7 @@ private:
                 const auto origin = octree_.stored_origin(id);
                 Tensor<float> brick(Shape{size, size, size}, uninitialized);
                 w.gather(origin, size, brick.data());
-                const auto [lo, hi] = std::minmax_element(brick.data(), brick.data() + brick.numel());
-                const float mn = *lo, mx = *hi;
+                const auto [mn, mx] = min_max(brick.values());
                 Tensor<float> back;
                 float mean = mn;
                 double seconds[3] = {0, 0, 0};
@@ -559,9 +594,9 @@ private:
                     const std::size_t border = options_.border;
                     for (std::size_t z = box.begin[2]; z < box.end[2]; ++z)
                         for (std::size_t y = box.begin[1]; y < box.end[1]; ++y)
-                            for (std::size_t x = box.begin[0]; x < box.end[0]; ++x)
-                                reconstructed[x - rx0 + rwx * (y - ry0 + rwy * (z - z0))] =
-                                    back(x - box.begin[0] + border, y - box.begin[1] + border, z - box.begin[2] + border);
+                            std::memcpy(&reconstructed[box.begin[0] - rx0 + rwx * (y - ry0 + rwy * (z - z0))],
+                                        back.data() + border + size * (y - box.begin[1] + border + size * (z - box.begin[2] + border)),
+                                        box.size()[0] * sizeof(float));
                 }
                 // Counted under the lock that reports: the counts a callback sees only grow.
                 std::lock_guard lock(progress_mutex_);
