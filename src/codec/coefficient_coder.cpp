@@ -221,7 +221,7 @@ double integer_bits(const IntegerModel& m, std::uint64_t magnitude) {
 void optimize_core_codes(QuantizedTucker& q, std::span<const double> scaled, double lambda) {
     assert(scaled.size() == q.core.size());
     auto models = std::make_unique<Models>();
-    BitCounter adapt;
+    ModelAdapter adapt;
     const auto& r = q.ranks;
     const std::size_t shells = *std::max_element(r.begin(), r.end());
     for (std::size_t m = 0; m < shells; ++m)

@@ -12,6 +12,7 @@ namespace {
 constexpr unsigned kProbabilityBits = RangeDecoder::kProbabilityBits;
 constexpr std::uint32_t kOne = RangeDecoder::kProbabilityOne;
 constexpr std::uint32_t kTop = RangeDecoder::kTop;
+static_assert(kOne == 1u << 12, "ModelAdapter adapts with the same probability scale");
 }  // namespace
 
 void RangeEncoder::shift_low() {
@@ -110,6 +111,7 @@ void encode_integer(Encoder& encoder, BasicIntegerModel<Bit>& model, std::int64_
 
 template void encode_integer(RangeEncoder&, IntegerModel&, std::int64_t);
 template void encode_integer(BitCounter&, IntegerModel&, std::int64_t);
+template void encode_integer(ModelAdapter&, IntegerModel&, std::int64_t);
 template void encode_magnitude(RangeEncoder&, FastStartIntegerModel&, std::uint64_t);
 template void encode_magnitude(BitCounter&, FastStartIntegerModel&, std::uint64_t);
 

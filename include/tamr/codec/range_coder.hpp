@@ -87,6 +87,15 @@ private:
     std::size_t bucket_ = 0;
 };
 
+/// RangeEncoder's interface that only adapts the models, as the encoder would: for a search
+/// that reads the models' costs itself and needs them where the stream would leave them.
+class ModelAdapter {
+public:
+    void encode(BitModel& model, unsigned bit) { detail::adapt(model, bit, 1u << 12); }
+    void encode(FastStartBitModel& model, unsigned bit) { detail::adapt(model, bit, 1u << 12); }
+    void encode_direct(std::uint32_t, unsigned) {}
+};
+
 /// Decodes what RangeEncoder wrote. Never reads outside `bytes`: past its end it reads zeros and
 /// remembers it, so a truncated stream is caught by `finished_exactly()`.
 class RangeDecoder {
