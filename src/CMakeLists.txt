@@ -3,7 +3,7 @@
 # tamr::Unsupported naming its option (volume/unsupported_formats.cpp).
 
 tamr_add_module(core
-  SOURCES core/dtype.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp core/communicator.cpp
+  SOURCES core/dtype.cpp core/min_max.cpp core/log.cpp core/thread_pool.cpp core/progress.cpp core/temporary_file.cpp core/communicator.cpp
   DEPENDS Threads::Threads)
 
 tamr_add_module(tensor

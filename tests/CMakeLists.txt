@@ -16,7 +16,7 @@ function(tamr_add_test_suite name)
 endfunction()
 
 tamr_add_test_suite(tamr_core_tests
-  SOURCES core/dtype_test.cpp core/thread_pool_test.cpp core/communicator_test.cpp
+  SOURCES core/dtype_test.cpp core/min_max_test.cpp core/thread_pool_test.cpp core/communicator_test.cpp
   LIBS tamr::core)
 
 tamr_add_test_suite(tamr_tensor_tests

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <span>
 #include <tuple>
-#include <utility>
 #include <vector>
+
+#include "tamr/core/min_max.hpp"
 
 namespace tamr {
 
@@ -15,22 +17,12 @@ void apply_floor(const BrickFloor& floor, float* voxels, std::size_t count) {
     for (std::size_t i = 0; i < count; ++i) voxels[i] = voxels[i] < limit ? value : voxels[i];
 }
 
-namespace {
-// std::min and std::max over `values`, from registers: not inlined, as inlined into
-// choose_floor its running minimum was kept in memory (a float live across calls there).
-[[gnu::noinline]] std::pair<float, float> min_max(const float* values, std::size_t count) {
-    float lo = INFINITY, hi = -INFINITY;
-    for (std::size_t i = 0; i < count; ++i) lo = values[i] < lo ? values[i] : lo, hi = hi < values[i] ? values[i] : hi;
-    return {lo, hi};
-}
-}  // namespace
-
 BrickFloor choose_floor(TensorView<const float> original, TensorView<const float> decoded,
                         const std::array<std::array<std::size_t, 2>, 3>& inner, DType type) {
     assert(original.order() == 3 && original.shape() == decoded.shape());
     float lo = INFINITY, hi = -INFINITY;
     if (original.is_contiguous()) {
-        std::tie(lo, hi) = min_max(original.data(), original.numel());
+        std::tie(lo, hi) = min_max(std::span(original.data(), original.numel()));
     } else {
         for (std::size_t z = 0; z < original.dim(2); ++z)
             for (std::size_t y = 0; y < original.dim(1); ++y)

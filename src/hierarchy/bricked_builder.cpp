@@ -10,12 +10,12 @@
 #include <mutex>
 #include <optional>
 #include <span>
-#include <utility>
 
 #include "level_slices.hpp"
 #include "row_ordered_sink.hpp"
 #include "tamr/core/communicator.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/core/min_max.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/hierarchy/global_bases.hpp"
 #include "tamr/hierarchy/octree.hpp"
@@ -54,14 +54,6 @@ double sum_of(std::span<const float> values, bool squared, double centre = 0) {
         for (std::size_t k = 0; k < 4; ++k) part[k] += term(values[i + k]);
     for (; i < values.size(); ++i) part[0] += term(values[i]);
     return (part[0] + part[1]) + (part[2] + part[3]);
-}
-
-// The smallest and the largest of `values` (not empty), as std::minmax_element finds them for
-// finite values; not inlined, so that they run from registers (inlined, GCC kept them in memory).
-[[gnu::noinline]] std::pair<float, float> min_max(std::span<const float> values) {
-    float lo = values[0], hi = values[0];
-    for (const float v : values) lo = v < lo ? v : lo, hi = hi < v ? v : hi;
-    return {lo, hi};
 }
 
 std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tensor<float>& brick, std::size_t a, const Range3& dlo,

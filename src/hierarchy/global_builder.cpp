@@ -16,6 +16,7 @@
 #include "slice_ring.hpp"
 #include "tamr/codec/brick_residual.hpp"
 #include "tamr/core/error.hpp"
+#include "tamr/core/min_max.hpp"
 #include "tamr/core/thread_pool.hpp"
 #include "tamr/tensor/blas.hpp"
 #include "tamr/tensor/lapack.hpp"
@@ -864,9 +865,9 @@ private:
         for (std::size_t z = 0; z < jz; ++z)
             for (std::size_t y = 0; y < jy; ++y)
                 std::copy_n(ring.voxel(rows[0][0], rows[1][0] + y, rows[2][0] + z), jx, w.region.data() + jx * (y + jy * z));
-        const auto [mn, mx] = std::minmax_element(w.region.data(), w.region.data() + w.region.numel());
-        bool constant = *mn == *mx;
-        float value = *mn;
+        const auto [mn, mx] = min_max(w.region.values());
+        bool constant = mn == mx;
+        float value = mn;
         const bool coded = options_.step.step > 0;
         StepQuantization quantization = options_.step;
         quantization.step = coded_level_step(quantization.step, options_.coarse_step_cap, options_.level_step_growth, level);
