@@ -112,25 +112,29 @@ std::vector<std::int32_t> residual_codes(std::span<const float> original, std::s
                                          double max_error, DType type) {
     if (original.size() != base.size()) throw InvalidArgument("residual_codes: original and base differ in size");
     std::vector<std::int32_t> codes(base.size());
-    std::vector<float> decoded(1);
     for (std::size_t i = 0; i < base.size(); ++i) {
         const double q = std::round((double(original[i]) - double(base[i])) / double(step));
         if (!(std::abs(q) <= double(kMaxCoefficientCode)))
             throw InvalidArgument("max error " + std::to_string(max_error) + " is too small for values of " + std::to_string(original[i]) +
                                   ": a residual code would exceed 2^30");
-        auto code = static_cast<std::int32_t>(q);
-        // The decoder's float arithmetic decides: move the code by one where it rounds outside.
+        codes[i] = static_cast<std::int32_t>(q);
+    }
+    // The decoder's float arithmetic decides: all voxels decoded at once, then a code moved by one
+    // where it rounds outside the bound (apply_residual is element-wise: the same floats as one
+    // voxel at a time).
+    std::vector<float> decoded(base.size());
+    apply_residual(base, codes, step, type, decoded.data());
+    for (std::size_t i = 0; i < base.size(); ++i) {
+        if (!(std::abs(double(decoded[i]) - double(original[i])) > max_error)) continue;
         const auto error = [&](std::int32_t c) {
             const std::int32_t one[1] = {c};
-            apply_residual(base.subspan(i, 1), one, step, type, decoded.data());
-            return std::abs(double(decoded[0]) - double(original[i]));
+            float value = 0;
+            apply_residual(base.subspan(i, 1), one, step, type, &value);
+            return std::abs(double(value) - double(original[i]));
         };
-        if (error(code) > max_error) {
-            if (error(code + 1) <= max_error) code += 1;
-            else if (error(code - 1) <= max_error) code -= 1;
-            else throw Error("residual: float rounding leaves a voxel outside the bound " + std::to_string(max_error));
-        }
-        codes[i] = code;
+        if (error(codes[i] + 1) <= max_error) codes[i] += 1;
+        else if (error(codes[i] - 1) <= max_error) codes[i] -= 1;
+        else throw Error("residual: float rounding leaves a voxel outside the bound " + std::to_string(max_error));
     }
     return codes;
 }
