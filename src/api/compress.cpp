@@ -713,6 +713,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
             r.sample_trials.push_back(b.trial);
             return b;
         };
+        std::vector<StepTrial> sample_plain;  // the sample's plain trials at the chosen edge
         if (r.sample_stride > 1) {
             StepSearch pre(*target, range.max - range.min, o.max_trials);
             pre.set_min_step(search.min_step());
@@ -742,6 +743,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 done = pre.record(t) || pre.exhausted();
             }
             search.set_prior(pre.trials());
+            sample_plain = pre.trials();
             say(o, fmt::format("{} sample builds on 1 in {} of the {}-slice slabs; the whole volume from step {:.5g}", r.sample_trials.size(),
                                r.sample_stride, kTrialSampleSlab, search.next_step()));
         }
@@ -895,9 +897,21 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                         [&](const CompressOptions& other, const std::string& label) { return sample_build(other, step, label, NAN); },
                         "sample error-bounded brick probe");
                 };
+                // A size is aimed at on the sample as much above or below the goal as the sample's
+                // plain files ran against the whole volume's (docs/decisions.md, "Trials on a
+                // sample of the slabs"): the whole volume's verification then starts at the bound
+                // it will keep, not one or two away.
+                BoundedGoal sample_goal = goal;
+                if (size_target) {
+                    sample_goal.limit = goal.limit / sample_bits_ratio(sample_plain, builds[plain].trial);
+                    sample_goal.within = [limit = sample_goal.limit](const StepTrial& t) { return t.bits_per_voxel <= limit; };
+                    if (sample_goal.limit != goal.limit)
+                        say(o, fmt::format("the sample's files ran {:.3f} times the whole volume's: its error-bounded trials aim at {:.4f} bits/voxel",
+                                           goal.limit / sample_goal.limit, sample_goal.limit));
+                }
                 const Dims3 dims = open_source(sampled)->dims();
-                const FamilyPath path = try_bounded_family(goal, top, type, double(dims[0]) * double(dims[1]) * double(dims[2]), sample_bounded,
-                                                           sample_probe, [&] { return last.finer_trades; });
+                const FamilyPath path = try_bounded_family(sample_goal, top, type, double(dims[0]) * double(dims[1]) * double(dims[2]),
+                                                           sample_bounded, sample_probe, [&] { return last.finer_trades; });
                 bounded_options.brick = sample_options.brick;  // the sample's probe's edge
                 say(o, std::isnan(path.bound)
                            ? fmt::format("error-bounded trials on the sample: none within at max error {:g}; the whole volume there", top)

@@ -160,4 +160,18 @@ std::optional<std::size_t> StepSearch::best() const {
     return best;
 }
 
+double sample_bits_ratio(std::vector<StepTrial> sample, const StepTrial& whole) {
+    if (sample.empty() || !(whole.bits_per_voxel > 0) || !(whole.step > 0)) return 1;
+    const auto distance = [&](const StepTrial& t) { return std::abs(std::log(t.step / whole.step)); };
+    std::stable_sort(sample.begin(), sample.end(), [&](const StepTrial& a, const StepTrial& b) { return distance(a) < distance(b); });
+    const StepTrial &a = sample[0], *b = sample.size() > 1 ? &sample[1] : nullptr;
+    double bits = a.bits_per_voxel;
+    if (b && b->step != a.step && a.bits_per_voxel > 0 && b->bits_per_voxel > 0) {
+        const double t = std::log(whole.step / a.step) / std::log(b->step / a.step);
+        bits = std::exp(std::log(a.bits_per_voxel) + t * (std::log(b->bits_per_voxel) - std::log(a.bits_per_voxel)));
+    }
+    if (!(bits > 0) || !std::isfinite(bits)) return 1;
+    return std::clamp(whole.bits_per_voxel / bits, 0.5, 2.0);
+}
+
 }  // namespace tamr

@@ -230,13 +230,18 @@ TEST(Compress, TheErrorBoundedFamilyOnASampleOfTheSlabsKeepsAFileAsGoodInFewerWh
     for (const bool size : {false, true}) {
         test::TempDir dir;
         CompressReport r[2];
+        int aims = 0;
         for (const std::size_t stride : {1u, 2u}) {
             CompressOptions o;
             if (size) o.bits_per_voxel = 2;  // the plain file's RMSE near 2.5
             else o.psnr = 45;  // an RMSE of 1.43
             o.trial_sample = stride;
+            o.message = [&](const std::string& m) { aims += stride == 2 && m.find("its error-bounded trials aim at") != std::string::npos; };
             r[stride - 1] = compress(view, dir / (stride == 1 ? "whole.tamr" : "sample.tamr"), o);
         }
+        // A size is aimed at on the sample as far off the goal as the sample's plain files ran
+        // against the whole volume's (sample_bits_ratio); an error is not.
+        EXPECT_EQ(aims, size ? 1 : 0);
         const CompressReport& whole = r[0];
         const CompressReport& sampled = r[1];
         ASSERT_FALSE(std::isnan(sampled.max_error)) << size;

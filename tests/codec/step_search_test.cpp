@@ -104,6 +104,24 @@ TEST(StepSearch, ASamplesTrialsAsThePriorMeetEveryTargetInTwoOwnTrials) {
     EXPECT_LT(with, without);
 }
 
+// The sample's bits at the whole volume's step come from the sample's two trials nearest it,
+// interpolated in log-log (exact on a power law, also past the trials), so the ratio is the
+// whole volume's bias alone; the nearer trial alone where both share its step; 1 without a
+// sample; clamped to [1/2, 2].
+TEST(StepSearch, SampleBitsRatioIsTheWholeVolumesBitsOverTheSamplesAtItsStep) {
+    const auto sample_at = [](double step) { return StepTrial{step, 1.0, 3.0 * std::pow(step, -0.7)}; };
+    const std::vector<StepTrial> sample = {sample_at(1), sample_at(100), sample_at(8), sample_at(10)};
+    for (const double step : {9.0, 12.0, 7.5, 60.0}) {
+        const StepTrial whole{step, 1.0, 0.85 * sample_at(step).bits_per_voxel};
+        EXPECT_NEAR(sample_bits_ratio(sample, whole), 0.85, 1e-9) << step;
+    }
+    const StepTrial whole{9.0, 1.0, 0.5};
+    EXPECT_EQ(sample_bits_ratio({}, whole), 1.0);
+    EXPECT_DOUBLE_EQ(sample_bits_ratio({StepTrial{8, 1, 0.4}, StepTrial{8, 1, 0.9}}, whole), 0.5 / 0.4);
+    EXPECT_EQ(sample_bits_ratio({StepTrial{9, 1, 0.1}}, whole), 2.0);
+    EXPECT_EQ(sample_bits_ratio({StepTrial{9, 1, 5.0}}, whole), 0.5);
+}
+
 TEST(StepSearch, MeetsIsTheTargetsWindow) {
     StepSearch psnr({RateTarget::Kind::psnr, 40}, 100, 8);
     const double at40 = 100 * std::pow(10.0, -40.0 / 20);  // rmse of exactly 40 dB

@@ -88,6 +88,12 @@ private:
     std::vector<StepTrial> trials_, prior_;
 };
 
+/// How a sample's file sizes run against the whole volume's (docs/decisions.md, "Trials on a
+/// sample of the slabs"): `whole`'s bits per voxel over the sample's at its step, the sample's
+/// there interpolated in log(bits) against log(step) through its two trials nearest that step
+/// (the nearer one alone where both share a step), clamped to [1/2, 2]; 1 without sample trials.
+double sample_bits_ratio(std::vector<StepTrial> sample, const StepTrial& whole);
+
 /// The error-bounded mode's Tucker step: a fine step codes noise into the core, a coarse one
 /// leaves structure to the residual, and the file's size against log(step) can have two valleys
 /// with a hump between them (the vorticity at a bound of 3% of its range: the Tucker part
