@@ -551,6 +551,22 @@ void verify_bounded_family(const BoundedGoal& goal, double top, DType type, doub
     family.mix(b + 1, step, voxels, goal, trades);
 }
 
+// -d log(rmse) / d log(bits) of the sample's plain files through its last two trials of
+// different sizes (the search's last steps, nearest its aim), at least 1.08 (6.5 dB a doubling
+// of bits, the brick probe's trade-off) and at most 3; 1.08 without two such trials.
+double plain_rmse_slope(const std::vector<StepTrial>& sample) {
+    constexpr double kLeast = 6.5 / (20 * 0.30103);  // 6.5 dB a doubling
+    double slope = kLeast;
+    for (std::size_t i = 0; i + 1 < sample.size(); ++i) {
+        const StepTrial &a = sample[sample.size() - 2 - i], &b = sample[sample.size() - 1 - i];
+        if (a.bits_per_voxel > 0 && b.bits_per_voxel > 0 && a.rmse > 0 && b.rmse > 0 && a.bits_per_voxel != b.bits_per_voxel) {
+            slope = -std::log(b.rmse / a.rmse) / std::log(b.bits_per_voxel / a.bits_per_voxel);
+            break;
+        }
+    }
+    return std::clamp(std::isfinite(slope) ? slope : kLeast, kLeast, 3.0);
+}
+
 // The brick edge as --brick gives it: model 1's stored edge, model 2's inner one.
 std::size_t brick_edge(const ContainerHeader& h) { return h.model == ModelType::global ? h.inner : h.inner + 2 * h.border; }
 
@@ -783,8 +799,21 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                                search.psnr(t), t.rmse, t.bits_per_voxel));
             return search.record(t) || search.exhausted();
         };
-        bool done = !builds.empty() && record();
-        while (!done) {
+        // A size target on a sample whose plain file is within a few sample units tries the
+        // error-bounded family, whose files there are often far better at the same size (the
+        // stack at 0.5 bits/voxel: 48.6 against 45.4 dB): the plain search stops at its first
+        // whole file within the size, and is finished after the family only where the family's
+        // best is not clearly better (docs/decisions.md, "Trials on a sample of the slabs").
+        const auto may_defer = [&] {
+            if (target->kind != RateTarget::Kind::bits_per_voxel || r.sample_stride == 1 || !o.try_error_bounded ||
+                !std::isnan(o.max_error) || builds.empty())
+                return false;
+            const DType type = builds.back().header.dtype;
+            const StepTrial& last = builds.back().trial;
+            return !dtype_is_float(type) && residual_supports(type) && search.within(last) && last.rmse <= kBoundedTryRmse;
+        };
+        bool done = !builds.empty() && record(), deferred = false;
+        while (!done && !(deferred = may_defer())) {
             const double step = search.next_step();
             add_trial(chosen, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step));
             done = record();
@@ -813,7 +842,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         const bool bounded_family = o.try_error_bounded && std::isnan(o.max_error) && !dtype_is_float(type) && residual_supports(type);
         if (!best && !(bounded_family && target->kind != RateTarget::Kind::bits_per_voxel)) throw unreached();
         if (bounded_family) {
-            const std::size_t plain = r.kept;  // within the constraint where `best`
+            std::size_t plain = r.kept;  // within the constraint where `best`
             const bool size_target = target->kind == RateTarget::Kind::bits_per_voxel;
             // Within the constraint, the plain search's choice included: for a size, the lowest
             // error (of equal errors, as lossless files have, the smallest); for an error, the
@@ -918,6 +947,34 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                            : fmt::format("error-bounded trials on the sample: max error {:g} at step {:.5g}, {}^3 bricks; the whole volume from there",
                                          path.bound, path.step, bounded_options.brick ? bounded_options.brick : brick_edge(builds[plain].header)));
                 verify_bounded_family(goal, top, type, voxels, bounded_trial, trades, path);
+            }
+            if (deferred) {
+                // The plain file at the size, predicted from the first one within it along the
+                // sample's rate–distortion slope (at least 6.5 dB a doubling, so rather too good):
+                // the plain search is finished unless the family's best is 1 dB better than that.
+                const StepTrial& first = builds[plain].trial;
+                const double predicted = first.rmse * std::pow(target->value / first.bits_per_voxel, -plain_rmse_slope(sample_plain));
+                const StepTrial& kept = builds[r.kept].trial;
+                if (r.kept == plain || !(kept.rmse < predicted * std::pow(10.0, -1.0 / 20))) {
+                    say(o, fmt::format("the plain search goes on: the error-bounded files are not 1 dB better than the plain one "
+                                       "would be at {} (about {:.2f} dB)",
+                                       target->to_string(), search.psnr(StepTrial{0, predicted, 0})));
+                    std::vector<std::size_t> plain_builds{plain};  // search.trials()' builds from here on
+                    for (bool finished = false; !finished;) {
+                        const double step = search.next_step();
+                        plain_builds.push_back(add_trial(chosen, step, fmt::format("trial {} (step {:.4g})", builds.size() + 1, step)));
+                        finished = record();
+                        consider(plain_builds.back());
+                    }
+                    const std::size_t before = search.trials().size() - plain_builds.size();
+                    if (const auto b = search.best(); b && *b >= before) plain = plain_builds[*b - before];
+                    if (r.kept == plain) r.target_met = search.meets(builds[plain].trial);
+                } else {
+                    say(o, fmt::format("the plain search stops at trial {}: the error-bounded file is {} than the plain one would be "
+                                       "at {} (about {:.2f} dB)",
+                                       plain + 1, kept.rmse > 0 ? fmt::format("{:.2f} dB better", 20 * std::log10(predicted / kept.rmse)) : "lossless, better",
+                                       target->to_string(), search.psnr(StepTrial{0, predicted, 0})));
+                }
             }
             if (r.kept == plain && !best) throw unreached();
             if (r.kept != plain) {

@@ -348,6 +348,62 @@ TEST(Compress, TheErrorBoundedModeKeepsTheSmallestTrialAndIsLossless) {
     }
 }
 
+// A size target on a sample whose plain file is within a few sample units: the plain search
+// stops at its first whole file within the size, the error-bounded family runs, and the plain
+// search is finished only where the family's best is not 1 dB better than the plain file would
+// be. A noisy body at 3 bits/voxel is lossless within it (the plain search stops: one plain
+// whole build); a smooth body with little noise at 1 bit/voxel is not clearly better (it goes
+// on, and the better of the two is kept, as without the stop: within the size and at least as
+// good as every plain trial within it).
+TEST(Compress, ASizeTargetOnASampleFinishesThePlainSearchOnlyWhereTheFamilyIsNotClearlyBetter) {
+    const Dims3 dims{24, 24, 256};
+    const Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
+    std::mt19937 rng(3);
+    // A noisy body (as test::noisy_body) whose slabs 1 and 3, the sample's, have four times the
+    // noise of slabs 0 and 2: the sample's files run larger than the whole volume's, so the
+    // plain search's first whole file falls well inside the size.
+    std::normal_distribution<float> unit(0.f, 1.f);
+    std::vector<std::uint8_t> noisy(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i) {
+        const float sigma = (i / (dims[0] * dims[1] * 64)) % 2 ? 4.f : 1.f;
+        noisy[i] = v.data()[i] < 0.35f ? 0 : std::uint8_t(std::clamp(std::lround(40 + 150 * v.data()[i] + sigma * unit(rng)), 0L, 255L));
+    }
+    std::normal_distribution<float> noise(0.f, 0.7f);
+    std::vector<std::uint8_t> smooth(v.numel());
+    for (std::size_t i = 0; i < v.numel(); ++i) smooth[i] = std::uint8_t(std::clamp(std::lround(40 + 200 * v.data()[i] + noise(rng)), 0L, 255L));
+    for (const bool stops : {true, false}) {
+        test::TempDir dir;
+        CompressOptions o;
+        o.bits_per_voxel = stops ? 3 : 1;
+        o.trial_sample = 2;
+        std::vector<std::string> messages;
+        o.message = [&](const std::string& m) { messages.push_back(m); };
+        const auto view = ArrayView::contiguous((stops ? noisy : smooth).data(), DType::u8, dims);
+        const CompressReport r = compress(view, dir / "c.tamr", o);
+        const auto said = [&](const char* what) {
+            return std::count_if(messages.begin(), messages.end(), [&](const std::string& m) { return m.find(what) != std::string::npos; });
+        };
+        EXPECT_EQ(said("the plain search stops at trial 1"), stops ? 1 : 0);
+        EXPECT_EQ(said("the plain search goes on"), stops ? 0 : 1);
+        const StepTrial& kept = r.trials[r.kept];
+        EXPECT_LE(kept.bits_per_voxel, o.bits_per_voxel);
+        EXPECT_LE(8.0 * double(std::filesystem::file_size(dir / "c.tamr")) / double(v.numel()), o.bits_per_voxel);
+        std::size_t plain = 0;
+        for (const StepTrial& t : r.trials) {
+            if (!std::isnan(t.max_error)) continue;
+            ++plain;
+            if (t.bits_per_voxel <= o.bits_per_voxel) EXPECT_LE(kept.rmse, t.rmse);
+        }
+        if (stops) {
+            EXPECT_EQ(plain, 1u);
+            EXPECT_EQ(kept.max_error, 0);  // lossless
+            EXPECT_EQ(r.level0_rmse, 0);
+        } else {
+            EXPECT_GE(plain, 2u);
+        }
+    }
+}
+
 using test::noisy_body;  // support/noisy_ct.hpp: a CT's body of blobs with noise over exact air, 8-bit
 
 // Without --brick the error-bounded mode also builds the model's other probe edges at the step
