@@ -30,7 +30,12 @@ void block_average(std::span<const float* const> slices, std::size_t width, std:
         for (std::size_t z = oz * f; z < z1; ++z)
             for (std::size_t y = oy * f; y < y1; ++y) {
                 const float* in = slices[z] + width * y;
-                for (std::size_t x = 0; x < width; ++x) row[x / f] += in[x];
+                // row[x / f] += in[x] for x in order, without a division a sample.
+                for (std::size_t ox = 0, x = 0; ox < o[0]; ++ox) {
+                    float sum = row[ox];
+                    for (const std::size_t end = std::min(width, x + f); x < end; ++x) sum += in[x];
+                    row[ox] = sum;
+                }
             }
         const std::size_t cyz = (z1 - oz * f) * (y1 - oy * f);
         for (std::size_t ox = 0; ox < o[0]; ++ox) {
