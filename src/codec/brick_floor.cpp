@@ -40,6 +40,8 @@ BrickFloor choose_floor(TensorView<const float> original, TensorView<const float
     // gain[k]: what snapping the inner voxels whose smallest snapping margin is k changes their
     // squared error by; the prefix sums are each margin's gain.
     std::vector<double> gain(margins, 0.0);
+    std::vector<float> limits(margins);
+    for (std::size_t k = 0; k < margins; ++k) limits[k] = floor_of(k).limit();
     // Voxels at or above this are above every margin (a step to spare for rounding): skipped
     // before the division below, which still decides the rest exactly.
     const double above = double(lo) + half + double(margins + 1) * unit;
@@ -52,8 +54,8 @@ BrickFloor choose_floor(TensorView<const float> original, TensorView<const float
                 if (!(steps < double(margins))) continue;  // above every margin, or NaN: never snapped
                 std::size_t k = steps < 0 ? 0 : std::size_t(steps) + 1;
                 // The bucket by the float limits, exactly as a decoder compares.
-                while (k > 0 && d < floor_of(k - 1).limit()) --k;
-                while (k < margins && !(d < floor_of(k).limit())) ++k;
+                while (k > 0 && d < limits[k - 1]) --k;
+                while (k < margins && !(d < limits[k])) ++k;
                 if (k >= margins) continue;
                 const double o = original(x, y, z), kept = o - as_sample(d, type), snapped = o - lo;
                 gain[k] += snapped * snapped - kept * kept;
