@@ -271,7 +271,7 @@ double bounded_coarse_step(double max_error, const VolumeSource& source) {
 }
 
 // `first`: the first build of a search, which says whether it is tiled.
-// `finer_lambda`: the builders' (mixed bounds), NaN for none.
+// `finer_lambda`: the builders' (mixed bounds), NaN for none, +inf for none with the trades.
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
                        const std::string& label, bool first, double finer_lambda = NAN) {
     auto source = open_checked(open);
@@ -320,7 +320,9 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
     out.header.range = out.report.range;
     out.seconds = watch.seconds();
     const double voxels = double(out.report.source_voxels);
-    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels, o.max_error, finer_lambda};
+    // +inf: one bound everywhere (its trades reported), as NaN is.
+    out.trial = {step, std::sqrt(out.report.level0_squared_error / voxels), 8.0 * double(file_bytes) / voxels, o.max_error,
+                 std::isfinite(finer_lambda) ? finer_lambda : NAN};
     out.file_bytes = file_bytes;
     return out;
 }
@@ -387,21 +389,32 @@ std::vector<MixedState> mixed_states(std::vector<std::array<double, 2>> bricks, 
     return states;
 }
 
-// The error-bounded family's builds for one target: `trial(E, step, λ)` builds one and returns
-// its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere); each is built once.
+// The error-bounded family's builds for one target: `trial(E, step, λ, trades)` builds one and
+// returns its StepTrial (λ: the builders' finer_lambda, infinite for E everywhere; `trades`: a
+// build of E everywhere that reports its bricks' trades too, `last_trades()` then giving them);
+// each is built once.
 // A bounded file's RMSE has been 0.089-0.13 · (2E + 1) on the LIDC and the embryo, so no bound
 // above ⌊(rmse / 0.08 - 1) / 2⌋ can be within `rmse` (largest_bound).
 template <class Trial>
 class BoundedFamily {
 public:
-    BoundedFamily(DType type, Trial& trial) : type_(type), trial_(trial) {}
+    BoundedFamily(DType type, Trial& trial, std::function<std::vector<std::array<double, 2>>()> last_trades)
+        : type_(type), trial_(trial), last_trades_(std::move(last_trades)) {}
+    /// From now on builds of one bound everywhere report their bricks' trades (BuildReport::
+    /// finer_trades, about a fifth more work each), so that one of them can be mixed with the
+    /// bound below it without a build for the trades (mix). Off for step walks.
+    void want_trades(bool on) { want_trades_ = on; }
 
     static double largest_bound(double rmse) { return std::max(0.0, std::floor((rmse / 0.08 - 1) / 2)); }
 
     const StepTrial& at(double bound, double step, double lambda = INFINITY) {
         const std::tuple key{bound, step, lambda};
         auto it = tried_.find(key);
-        if (it == tried_.end()) it = tried_.emplace(key, trial_(bound, step, lambda)).first;
+        if (it == tried_.end()) {
+            const bool trades = want_trades_ && std::isinf(lambda);
+            it = tried_.emplace(key, trial_(bound, step, lambda, trades)).first;
+            if (trades) trades_[{bound, step}] = last_trades_();
+        }
         return it->second;
     }
     /// A build of (bound, step) made elsewhere (the brick probe's) stands for it from now on.
@@ -409,19 +422,25 @@ public:
     /// Mixed bounds (docs/decisions.md, "Mixed bounds"): at `step`, each level-0 brick at `bound`
     /// or one less, whichever costs less in squared error + λ · bits (the builders'
     /// finer_lambda), for the goal. One build at the slope between the two bounds' files reports
-    /// what the finer bound saves and costs in each brick (`trades()`: the last build's
+    /// what the finer bound saves and costs in each brick (`last_trades()`: the last build's
     /// BuildReport::finer_trades); from them every file a λ can make is predicted (mixed_states),
     /// the best within the goal (aimed a little inside it) is built, and where the build misses
     /// the goal (the coarser levels, built from level 0, move a little) the aim is moved in by as
     /// much for a third. The bricks' slopes crowd together (the LIDC at E = 1: from 1.07 to 0.83
-    /// bits/voxel between λ = 0.30 and 0.36), so a search on λ alone took many builds.
-    template <class Trades>
-    void mix(double bound, double step, double voxels, const BoundedGoal& goal, Trades&& trades) {
+    /// bits/voxel between λ = 0.30 and 0.36), so a search on λ alone took many builds. Where
+    /// the file at `bound` reported its trades (want_trades), they stand for that build.
+    void mix(double bound, double step, double voxels, const BoundedGoal& goal) {
         const StepTrial coarse = at(bound, step), fine = at(bound - 1, step);
         const double slope = (coarse.rmse * coarse.rmse - fine.rmse * fine.rmse) / (fine.bits_per_voxel - coarse.bits_per_voxel);
         if (!(slope > 0) || !std::isfinite(slope)) return;
-        (void)at(bound, step, slope);  // a candidate itself, and the trades' report
-        const std::vector<MixedState> states = mixed_states(trades(), coarse.bits_per_voxel * voxels, coarse.rmse * coarse.rmse * voxels);
+        std::vector<std::array<double, 2>> trades;
+        if (const auto it = trades_.find({bound, step}); it != trades_.end()) {
+            trades = it->second;
+        } else {
+            (void)at(bound, step, slope);  // a candidate itself, and the trades' report
+            trades = last_trades_();
+        }
+        const std::vector<MixedState> states = mixed_states(std::move(trades), coarse.bits_per_voxel * voxels, coarse.rmse * coarse.rmse * voxels);
         double aim = goal.size ? 0.998 : 0.995;  // inside the goal's limit
         double tried = NAN;
         for (int attempt = 0; attempt < 2; ++attempt) {
@@ -443,13 +462,20 @@ public:
     /// The Tucker step of the smallest file at `bound`, walked from 16 of its residual steps.
     double walk(double bound, std::size_t budget) { return walk_from(bound, 16.0 * residual_step(bound, type_), budget); }
     double walk_from(double bound, double start, std::size_t budget) {
-        return walk_bounded_step(start, budget, [&](double step) { return at(bound, step).bits_per_voxel; });
+        const bool wanted = want_trades_;
+        want_trades_ = false;  // a walk's files are compared by size alone
+        const double best = walk_bounded_step(start, budget, [&](double step) { return at(bound, step).bits_per_voxel; });
+        want_trades_ = wanted;
+        return best;
     }
 
 private:
     DType type_;
     Trial& trial_;
+    std::function<std::vector<std::array<double, 2>>()> last_trades_;
+    bool want_trades_ = false;
     std::map<std::tuple<double, double, double>, StepTrial> tried_;
+    std::map<std::pair<double, double>, std::vector<std::array<double, 2>>> trades_;  // by (bound, step)
 };
 
 // Where the error-bounded family's search went (try_bounded_family), for a whole volume's
@@ -474,11 +500,12 @@ struct FamilyPath {
 template <class Trial, class Probe, class Trades>
 FamilyPath try_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Probe&& probe,
                               Trades&& trades) {
-    BoundedFamily family(type, trial);
+    BoundedFamily family(type, trial, trades);
     const auto fits = [&](double bound, double at) { return goal.within(family.at(bound, at)); };
     FamilyPath path;
     const double step = path.step = family.walk(top, kBoundedTrials);
     if (const std::optional<StepTrial> t = probe(top, step, family.at(top, step).bits_per_voxel)) family.replace(top, step, *t);
+    family.want_trades(true);  // the bisection's files may be mixed
     if (goal.size) {
         if (!fits(top, step)) return path;
         double lo = 0, hi = top;  // hi fits: the smallest bound that fits, at that step
@@ -493,7 +520,7 @@ FamilyPath try_bounded_family(const BoundedGoal& goal, double top, DType type, d
         if (hi == 0) return path;
         const double next = family.walk_from(hi - 1, step, kBoundedNextTrials);
         if (fits(hi - 1, next)) path.walked_step = next;
-        else family.mix(hi, step, voxels, goal, trades);
+        else family.mix(hi, step, voxels, goal);
         return path;
     }
     double lo = 0, hi = top + 1;  // lo fits (lossless, built only when it is the answer), hi does not
@@ -508,7 +535,7 @@ FamilyPath try_bounded_family(const BoundedGoal& goal, double top, DType type, d
     if (lo == top) return path;
     const double walked = family.walk_from(lo, step, kBoundedNextTrials);
     if (family.at(lo, walked).bits_per_voxel < family.at(lo, step).bits_per_voxel) path.walked_step = walked;
-    family.mix(lo + 1, step, voxels, goal, trades);
+    family.mix(lo + 1, step, voxels, goal);
     return path;
 }
 
@@ -521,7 +548,8 @@ FamilyPath try_bounded_family(const BoundedGoal& goal, double top, DType type, d
 template <class Trial, class Trades>
 void verify_bounded_family(const BoundedGoal& goal, double top, DType type, double voxels, Trial&& trial, Trades&& trades,
                            const FamilyPath& path) {
-    BoundedFamily family(type, trial);
+    BoundedFamily family(type, trial, trades);
+    family.want_trades(true);  // every file here may be mixed
     double step = path.step;  // the sample's walk always gives one
     const auto fits = [&](double bound) { return goal.within(family.at(bound, step)); };
     if (goal.size) {
@@ -532,7 +560,7 @@ void verify_bounded_family(const BoundedGoal& goal, double top, DType type, doub
         while (b > 0 && fits(b - 1)) --b;
         if (b == 0) return;
         if (b == path.bound && !std::isnan(path.walked_step) && goal.within(family.at(b - 1, path.walked_step))) return;
-        family.mix(b, step, voxels, goal, trades);
+        family.mix(b, step, voxels, goal);
         return;
     }
     // The largest bound within the error at the sample's step (0, lossless, always is: built only
@@ -548,7 +576,7 @@ void verify_bounded_family(const BoundedGoal& goal, double top, DType type, doub
         while (b < top && fits(b + 1)) ++b;
         if (b == top) return;
     }
-    family.mix(b + 1, step, voxels, goal, trades);
+    family.mix(b + 1, step, voxels, goal);
 }
 
 // -d log(rmse) / d log(bits) of the sample's plain files through its last two trials of
@@ -864,13 +892,13 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 }
             };
             CompressOptions bounded_options = chosen;
-            const auto bounded_trial = [&](double bound, double step, double lambda) {
+            const auto bounded_trial = [&](double bound, double step, double lambda, bool trades) {
                 bounded_options.max_error = bound;
                 const bool mixed = std::isfinite(lambda);
                 const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
                 const std::size_t i = add_trial(bounded_options, step,
                                                 fmt::format("error-bounded trial {} (max error {:g}{})", builds.size() + 1, bound, mix),
-                                                mixed ? lambda : NAN);
+                                                mixed ? lambda : trades ? INFINITY : NAN);
                 const StepTrial t = builds[i].trial;
                 say(o, fmt::format("trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel", i + 1, bound, mix, t.step,
                                    search.psnr(t), t.bits_per_voxel));
@@ -907,12 +935,12 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 // where the sample's search went (verify_bounded_family).
                 CompressOptions sample_options = chosen;
                 BuildReport last;  // the last sample build's: its trades, its voxels
-                const auto sample_bounded = [&](double bound, double step, double lambda) {
+                const auto sample_bounded = [&](double bound, double step, double lambda, bool trades) {
                     sample_options.max_error = bound;
                     const bool mixed = std::isfinite(lambda);
                     const std::string mix = mixed ? fmt::format(" or {:g} where it pays at {:.4g}", bound - 1, lambda) : "";
                     CodedBuild b = sample_build(sample_options, step, fmt::format("error-bounded trial (max error {:g}{})", bound, mix),
-                                                mixed ? lambda : NAN);
+                                                mixed ? lambda : trades ? INFINITY : NAN);
                     say(o, fmt::format("sample trial {}: max error {:g}{}, step {:.5g}: {:.2f} dB PSNR, {:.4f} bits/voxel",
                                        r.sample_trials.size(), bound, mix, b.trial.step, search.psnr(b.trial), b.trial.bits_per_voxel));
                     last = std::move(b.report);

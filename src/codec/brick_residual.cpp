@@ -310,7 +310,7 @@ CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorV
         return r;
     };
     CodedResidual r = code(max_error);
-    if (!(finer_lambda >= 0) || !std::isfinite(finer_lambda) || dtype_is_float(type) || r.bound < 1) return r;
+    if (!(finer_lambda >= 0) || dtype_is_float(type) || r.bound < 1) return r;
     // Mixed bounds: the finer bound where its error saved is worth its bits at this slope.
     CodedResidual finer = code(r.bound - 1);
     const auto squared = [&](const CodedResidual& c) {
@@ -319,7 +319,7 @@ CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorV
         return sum;
     };
     const double saved = squared(r) - squared(finer), bits = 8.0 * (double(finer.stream.size()) - double(r.stream.size()));
-    CodedResidual& kept = saved > finer_lambda * bits ? finer : r;
+    CodedResidual& kept = std::isfinite(finer_lambda) && saved > finer_lambda * bits ? finer : r;  // +inf: the trade alone
     kept.finer_saved = saved, kept.finer_bits = bits;
     return std::move(kept);
 }

@@ -263,7 +263,7 @@ public:
         const std::size_t per_row = std::size_t(octree_.grid(0)[0]) * octree_.grid(0)[1];
         for (std::size_t i = 0; i < level0_errors_.size(); ++i) row_errors_[a0 + i / per_row] += level0_errors_[i];
         comm.sum(row_errors_);
-        if (std::isfinite(options_.finer_lambda)) gather_finer_trades(comm, report_.finer_trades);
+        if (options_.finer_lambda >= 0) gather_finer_trades(comm, report_.finer_trades);
         finish_report(total);
         return report_;
     }
@@ -471,7 +471,7 @@ private:
                 for (std::size_t x = 0; x < rbox.size[0]; ++x) original.push_back(brick(x + border, y + border, z + border));
         const CodedResidual r = code_residual(parsed, {}, rbox, floor, source_.info().dtype, options_.max_error, original, options_.finer_lambda);
         attach_residual(payload, r.step, rbox, r.stream, r.coding);
-        if (std::isfinite(options_.finer_lambda)) {
+        if (options_.finer_lambda >= 0) {
             std::lock_guard lock(trades_mutex_);
             report_.finer_trades.push_back({r.finer_saved, r.finer_bits});
         }

@@ -624,7 +624,7 @@ private:
         if (comm) {
             comm->sum(counts);
             comm->sum(row_errors_);  // each row has one owner: exact
-            if (std::isfinite(options_.finer_lambda)) gather_finer_trades(*comm, report_.finer_trades);
+            if (options_.finer_lambda >= 0) gather_finer_trades(*comm, report_.finer_trades);
             sum_in_rank_order(*comm, std::span(global_core_.data(), global_core_.numel()));
         }
         report_.fits.push_back(tucker_fit(squared_norm_, squared_norm<double>(global_core_.view())));
@@ -1059,7 +1059,7 @@ private:
         const CodedResidual r =
             code_residual(BrickPayload::parse(payload), factors, rbox, floor, type, options_.max_error, original, options_.finer_lambda);
         attach_residual(payload, r.step, rbox, r.stream, r.coding);
-        if (std::isfinite(options_.finer_lambda)) {
+        if (options_.finer_lambda >= 0) {
             std::lock_guard lock(trades_mutex_);
             report_.finer_trades.push_back({r.finer_saved, r.finer_bits});
         }

@@ -601,8 +601,10 @@ TEST(Compress, MixedBoundsFillABudgetAndMeetAnErrorBetweenTwoBounds) {
             if (by_size) EXPECT_LT(kept.rmse, t.rmse);
             else EXPECT_LT(kept.bits_per_voxel, t.bits_per_voxel);
         }
-        EXPECT_GE(mixed, 2u);
-        EXPECT_LE(mixed, 3u);  // one build for the trades, one or two at the chosen slope
+        // One or two at the chosen slope, and one for the trades only where the coarser bound's
+        // file was built before the family asked builds for them (its step walk's).
+        EXPECT_GE(mixed, 1u);
+        EXPECT_LE(mixed, 3u);
         const Tensor<float> back = Container::open(dir / "m.tamr").read();
         double squared = 0, largest = 0;
         for (std::size_t i = 0; i < v.numel(); ++i) {

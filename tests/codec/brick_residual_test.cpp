@@ -243,7 +243,7 @@ TEST(BrickResidual, TheBaseIsTheTuckerReconstructionOfTheBoxFlooredAndRounded) {
 
 // Mixed bounds: with finer_lambda the box is coded at E and E - 1, the trade between the two is
 // reported whichever is kept, and E - 1 is kept exactly where its saved squared error exceeds
-// finer_lambda times its extra bits.
+// finer_lambda times its extra bits (never at +inf).
 TEST(BrickResidual, AFinerLambdaKeepsTheFinerBoundWhereItsErrorIsWorthItsBits) {
     const std::vector<unsigned char> bytes = random_payload(12, 5, 3);
     const BrickPayload payload = BrickPayload::parse(bytes);
@@ -267,7 +267,8 @@ TEST(BrickResidual, AFinerLambdaKeepsTheFinerBoundWhereItsErrorIsWorthItsBits) {
     ASSERT_GT(saved, 0.0);
     ASSERT_GT(bits, 0.0);
     const double slope = saved / bits;
-    for (const double lambda : {0.0, slope * 0.9, slope * 1.1, 1e30}) {
+    // +inf: the trade reported, E kept (a bound everywhere whose trades a target may mix later).
+    for (const double lambda : {0.0, slope * 0.9, slope * 1.1, 1e30, double(INFINITY)}) {
         const CodedResidual r = code_residual(payload, {}, box, {}, DType::i16, 3, original, lambda);
         EXPECT_DOUBLE_EQ(r.finer_saved, saved) << lambda;
         EXPECT_DOUBLE_EQ(r.finer_bits, bits) << lambda;

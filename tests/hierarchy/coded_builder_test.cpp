@@ -9,6 +9,7 @@
 #include <random>
 
 #include "support/container_bytes.hpp"
+#include "support/noisy_ct.hpp"
 #include "support/raw_source.hpp"
 #include "support/temp_dir.hpp"
 #include "tamr/codec/brick_payload.hpp"
@@ -602,7 +603,8 @@ TEST(CodedBuilder, BadStepsAreRejected) {
             EXPECT_NE(std::string(e.what()).find("rdo"), std::string::npos) << e.what();
         }
     }
-    // Mixed bounds' slope: NaN (one bound) or >= 0; a negative one is refused in both models.
+    // Mixed bounds' slope: NaN (one bound) or >= 0 (+inf: one bound, its trades reported); a
+    // negative one is refused in both models.
     for (const double lambda : {-1.0, -std::numeric_limits<double>::infinity()}) {
         BrickedBuildOptions bricked;
         bricked.step.step = 0.01;
@@ -629,6 +631,57 @@ TEST(CodedBuilder, BadStepsAreRejected) {
         } catch (const InvalidArgument& e) {
             EXPECT_NE(std::string(e.what()).find("finer lambda"), std::string::npos) << e.what();
         }
+    }
+}
+
+// finer_lambda = +inf: the container of one bound everywhere, byte for byte, with the trades a
+// finite slope's build reports (the same bricks' saved error and bits), in both models: a
+// target mixes a bound it has built without another build for the trades.
+TEST(CodedBuilder, AnInfiniteFinerLambdaBuildsOneBoundAndReportsTheTrades) {
+    test::TempDir dir;
+    const Dims3 dims{40, 36, 30};
+    const Tensor<float> v = blobs_volume(Shape{dims[0], dims[1], dims[2]}, 5);
+    std::mt19937 rng(5);
+    const std::vector<std::uint8_t> samples = test::noisy_body(v, rng, 3);
+    Tensor<float> values(Shape{dims[0], dims[1], dims[2]});
+    std::copy(samples.begin(), samples.end(), values.data());
+    write_raw(dir / "v.raw", values.view(), DType::u8);
+    OpenOptions open;
+    open.dims = dims;
+    open.dtype = DType::u8;
+    for (const bool global : {false, true}) {
+        std::vector<std::vector<std::array<double, 2>>> trades;
+        std::vector<std::string> bytes;
+        for (const double lambda : {double(NAN), double(INFINITY), 2.0}) {
+            auto source = open_volume((dir / "v.raw").string(), open);
+            BrickedBuildOptions bricked;
+            bricked.inner = 12;
+            bricked.border = 2;
+            bricked.step.step = 20;
+            bricked.max_error = 3;
+            bricked.finer_lambda = lambda;
+            GlobalBuildOptions model2;
+            model2.inner = 12;
+            model2.border = 2;
+            model2.rank = global_bases_rank(dims, 16);
+            model2.lod_ranks = default_lod_ranks(model2.rank);
+            model2.step.step = 20;
+            model2.max_error = 3;
+            model2.finer_lambda = lambda;
+            const ContainerHeader h = global ? container_header(source->info(), model2) : container_header(source->info(), bricked);
+            const auto path = dir / ("b" + std::to_string(bytes.size()) + ".tamr");
+            ContainerWriter w(path, h);
+            BuildReport r = global ? build_global(*source, w, model2) : build_bricked(*source, w, bricked);
+            w.finish();
+            std::sort(r.finer_trades.begin(), r.finer_trades.end());
+            trades.push_back(r.finer_trades);
+            bytes.push_back(test::read_bytes(path));
+        }
+        EXPECT_TRUE(trades[0].empty()) << global;
+        ASSERT_FALSE(trades[1].empty()) << global;
+        EXPECT_EQ(trades[1], trades[2]) << global;
+        EXPECT_TRUE(bytes[0] == bytes[1]) << global;
+        EXPECT_FALSE(bytes[1] == bytes[2]) << global;  // the finite slope did take the finer bound somewhere
     }
 }
 

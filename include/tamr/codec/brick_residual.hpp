@@ -99,7 +99,8 @@ struct CodedResidual {
 /// `finer_lambda` finite and >= 0, an integer type and a bound E >= 1: the box is also coded at
 /// E - 1, and of the two the one of the smaller squared error + finer_lambda · stream bits is
 /// returned (a per-brick choice of bound that lets a target mix two: docs/decisions.md,
-/// "Mixed bounds"). `bound` says which; every voxel is within E either way.
+/// "Mixed bounds"). `bound` says which; every voxel is within E either way. +inf: coded at
+/// E - 1 too for the trade (finer_saved, finer_bits), E's kept.
 CodedResidual code_residual(const BrickPayload& payload, std::span<const TensorView<const float>> factors, const ResidualBox& box,
                             const BrickFloor& floor, DType type, double max_error, std::span<const float> original,
                             double finer_lambda = NAN);

@@ -62,7 +62,8 @@ struct BrickedBuildOptions {
     double max_error = -1;
     /// With max_error: each level-0 brick of an integer type keeps the bound or one less,
     /// whichever costs less in squared error + this · bits (code_residual's finer_lambda; a
-    /// target's mixed bounds). NaN: max_error everywhere; a negative slope is refused.
+    /// target's mixed bounds). NaN: max_error everywhere; +inf: max_error everywhere, the trades
+    /// reported (finer_trades) as a finite slope reports them; a negative slope is refused.
     double finer_lambda = NAN;
     /// Called as bricks complete with (bricks done, bricks total, source bytes read); in a
     /// distributed build, of this rank's bricks.
@@ -121,7 +122,7 @@ struct BuildReport {
     double level0_squared_error = 0;
     /// Sum over bricks of the largest per-mode rank stored (constant bricks count 0).
     std::uint64_t rank_sum = 0;
-    /// With finer_lambda (mixed bounds): per coded level-0 brick, the squared error the bound
+    /// With finer_lambda (mixed bounds, or +inf): per coded level-0 brick, the squared error the bound
     /// one less saves and the bits it costs (CodedResidual::finer_saved, finer_bits), in no
     /// particular order; empty otherwise. A distributed build gathers every rank's on every
     /// rank (gather_finer_trades).
