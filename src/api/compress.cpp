@@ -272,8 +272,9 @@ double bounded_coarse_step(double max_error, const VolumeSource& source) {
 
 // `first`: the first build of a search, which says whether it is tiled.
 // `finer_lambda`: the builders' (mixed bounds), NaN for none, +inf for none with the trades.
+// `hooi_cache`: model 2's global HOOI results of this source across a search's builds.
 CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, double step, const std::filesystem::path& path,
-                       const std::string& label, bool first, double finer_lambda = NAN) {
+                       const std::string& label, bool first, double finer_lambda = NAN, GlobalHooiCache* hooi_cache = nullptr) {
     auto source = open_checked(open);
     const bool global = o.model == ModelType::global;
     BrickedBuildOptions bricked;
@@ -295,6 +296,7 @@ CodedBuild build_coded(const SourceFactory& open, const CompressOptions& o, doub
         model2.level_step_growth = o.level_growth;
         if (!std::isnan(o.max_error)) model2.max_error = o.max_error, model2.coarse_step_cap = bounded_coarse_step(o.max_error, *source);
         model2.finer_lambda = finer_lambda;
+        model2.hooi_cache = hooi_cache;
         model2.memory = window_budget(o.memory, source->dims(), model2.inner, model2.border);
     } else {
         bricked.border = 2;
@@ -676,11 +678,14 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
     } cleanup{&paths, is_root(o.communicator)};
     CompressReport r;
     ValueRange range;
+    // Model 2's global HOOI does not depend on the step: one per source and options for a search
+    // (GlobalHooiCache), the whole volume's and the sample's apart.
+    GlobalHooiCache whole_hooi, sample_hooi;
     // A trial build into this writer's own temporary file (the documented
     // <name>.partial-<pid>-<hex> pattern: what a kill leaves behind is recognisable); its index.
     const auto add_trial = [&](const CompressOptions& options, double step, const std::string& label, double finer_lambda = NAN) {
         paths.push_back(shared_temporary_file(output, o.communicator));
-        builds.push_back(build_coded(open, options, step, paths.back(), label, builds.empty(), finer_lambda));
+        builds.push_back(build_coded(open, options, step, paths.back(), label, builds.empty(), finer_lambda, &whole_hooi));
         return builds.size() - 1;
     };
     // The kept trial becomes the output (rank 0 renames it); the output is there when any rank returns.
@@ -749,7 +754,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
         Cleanup sample_cleanup{&sample_paths, is_root(o.communicator)};
         const auto sample_build = [&](const CompressOptions& options, double step, const std::string& label, double finer_lambda) {
             sample_paths.push_back(shared_temporary_file(output, o.communicator));
-            CodedBuild b = build_coded(sampled, options, step, sample_paths.back(), "sample " + label, false, finer_lambda);
+            CodedBuild b = build_coded(sampled, options, step, sample_paths.back(), "sample " + label, false, finer_lambda, &sample_hooi);
             if (is_root(o.communicator)) {
                 std::error_code ignored;
                 std::filesystem::remove(sample_paths.back(), ignored);
@@ -806,7 +811,8 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                 CompressOptions other = chosen;
                 other.brick = edge;
                 probes.push_back(shared_temporary_file(output, o.communicator));
-                CodedBuild probe = build_coded(open, other, step, probes.back(), fmt::format("brick probe, {}^3 (step {:.4g})", edge, step), true);
+                CodedBuild probe = build_coded(open, other, step, probes.back(), fmt::format("brick probe, {}^3 (step {:.4g})", edge, step), true,
+                                               NAN, &whole_hooi);
                 tried += fmt::format(", {}^3 {:.2f} dB at {:.4f}", edge, search.psnr(probe.trial), probe.trial.bits_per_voxel);
                 // The build not kept is recorded; the kept one's file becomes trial 1's.
                 const bool better = merit(probe.trial) > merit(builds[0].trial);

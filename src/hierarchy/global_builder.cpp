@@ -176,7 +176,7 @@ public:
         hooi_options.communicator = &comm;
         hooi_options.slices = {own_.first, own_.second};
         if (tile && hooi_options.tile == 0) hooi_options.tile = tile * inner;
-        GlobalHooiResult hooi = global_hooi(source_, ranks, hooi_options);
+        GlobalHooiResult hooi = hooi_of(ranks, hooi_options);
         report_.times.add("hooi", watch.seconds());
         watch.restart();
         // The bases once, by rank 0 (their SVDs), the same bytes on every rank.
@@ -275,10 +275,15 @@ public:
     }
 
 private:
+    // The global HOOI, or the cache's where options_.hooi_cache has it.
+    GlobalHooiResult hooi_of(const std::array<std::size_t, 3>& ranks, const GlobalHooiOptions& hooi_options) {
+        return options_.hooi_cache ? options_.hooi_cache->get(source_, ranks, hooi_options) : global_hooi(source_, ranks, hooi_options);
+    }
+
     // The global HOOI of one process and the bases from it.
     void hooi_and_bases(const GlobalHooiOptions& hooi_options) {
         Stopwatch watch;
-        GlobalHooiResult hooi = global_hooi(source_, mode_ranks(source_.dims(), options_.rank), hooi_options);
+        GlobalHooiResult hooi = hooi_of(mode_ranks(source_.dims(), options_.rank), hooi_options);
         report_.times.add("hooi", watch.seconds());
         watch.restart();
         GlobalBases bases = build_bases(hooi);

@@ -235,4 +235,21 @@ GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t,
     return result;
 }
 
+GlobalHooiResult GlobalHooiCache::get(VolumeSource& source, const std::array<std::size_t, 3>& ranks, const GlobalHooiOptions& options) {
+    const Key key{ranks, options.iterations, options.seed, int(options.init), options.slab, options.tile, options.slices};
+    {
+        std::lock_guard lock(mutex_);
+        if (const auto it = results_.find(key); it != results_.end()) return it->second;
+    }
+    GlobalHooiResult result = global_hooi(source, ranks, options);
+    std::lock_guard lock(mutex_);
+    ++computed_;
+    return results_.emplace(key, std::move(result)).first->second;
+}
+
+std::size_t GlobalHooiCache::computed() const {
+    std::lock_guard lock(mutex_);
+    return computed_;
+}
+
 }  // namespace tamr

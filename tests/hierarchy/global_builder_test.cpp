@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 
 #include "support/planted.hpp"
 #include "support/raw_source.hpp"
@@ -125,6 +127,57 @@ TEST(GlobalHooi, RecoversAnExactMultilinearRankVolumeFromAnySlabSize) {
     const GlobalHooiResult whole = global_hooi(*source, {5, 4, 6}, o);
     EXPECT_NEAR(whole.fits[1], r.fits[1], 1e-4);  // fit = 1 - sqrt(difference): rounding shows near 1
     EXPECT_NEAR(whole.squared_norm, squared_norm<float>(v.view()), 1e-6 * whole.squared_norm);
+}
+
+// A search's cache of global HOOI results: the same result bit for bit as global_hooi, computed
+// once per key (ranks and options), again for other ranks or options; a coded model-2 build
+// through it writes the bytes of one without it, and a second build computes nothing.
+TEST(GlobalHooi, TheCacheGivesGlobalHooisResultOncePerRanksAndOptions) {
+    test::TempDir dir;
+    const Tensor<float> v = test::planted_tensor<float>(Shape{40, 33, 29}, {5, 4, 6}, 3);
+    auto source = test::raw_source(dir, v, "v.raw");
+    GlobalHooiOptions o;
+    o.slab = 7;
+    GlobalHooiCache cache;
+    const GlobalHooiResult direct = global_hooi(*source, {5, 4, 6}, o);
+    for (int round = 0; round < 2; ++round) {
+        const GlobalHooiResult cached = cache.get(*source, {5, 4, 6}, o);
+        EXPECT_EQ(cache.computed(), 1u);
+        for (std::size_t n = 0; n < 3; ++n) {
+            ASSERT_EQ(cached.factors[n].numel(), direct.factors[n].numel());
+            EXPECT_EQ(std::memcmp(cached.factors[n].data(), direct.factors[n].data(), direct.factors[n].numel() * sizeof(double)), 0);
+            EXPECT_EQ(cached.energies[n], direct.energies[n]);
+        }
+        EXPECT_EQ(cached.fits, direct.fits);
+    }
+    (void)cache.get(*source, {5, 4, 5}, o);
+    EXPECT_EQ(cache.computed(), 2u);
+    o.iterations = 3;
+    (void)cache.get(*source, {5, 4, 6}, o);
+    EXPECT_EQ(cache.computed(), 3u);
+
+    const Tensor<float> smooth = blobs_volume(Shape{40, 36, 30}, 5);
+    auto blobs = test::raw_source(dir, smooth, "b.raw");
+    GlobalBuildOptions build;
+    build.inner = 12;
+    build.border = 2;
+    build.rank = global_bases_rank(blobs->dims(), 16);
+    build.lod_ranks = default_lod_ranks(build.rank);
+    build.step.step = 0.01;
+    GlobalHooiCache search;
+    std::vector<std::string> bytes;
+    for (const bool cached : {false, true, true}) {
+        build.hooi_cache = cached ? &search : nullptr;
+        const auto path = dir / ("g" + std::to_string(bytes.size()) + ".tamr");
+        ContainerWriter w(path, container_header(blobs->info(), build));
+        (void)build_global(*blobs, w, build);
+        w.finish();
+        std::ifstream in(path, std::ios::binary);
+        bytes.emplace_back(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    EXPECT_EQ(search.computed(), 1u);
+    EXPECT_TRUE(bytes[0] == bytes[1]);
+    EXPECT_TRUE(bytes[0] == bytes[2]);
 }
 
 TEST(GlobalHooi, HosvdStartNeedsOnePassOnAnExactRankVolume) {

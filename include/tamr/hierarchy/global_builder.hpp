@@ -94,6 +94,10 @@ struct GlobalBuildOptions {
     /// (docs/decisions.md, "Tiled model-2 builds"); the sink receives bricks in tile order (a
     /// DistributedContainerWriter lays them out as the untiled build).
     std::size_t memory = 0;
+    /// Where set, the global HOOI's result is taken from it where a build of the same source
+    /// with the same ranks and HOOI options made it, else computed and kept there (a target's
+    /// search; GlobalHooiCache). The bytes are those of a build without it.
+    GlobalHooiCache* hooi_cache = nullptr;
 };
 
 /// What an untiled model-2 build's windows and LOD sums over a width x height plane of a

@@ -12,6 +12,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <map>
+#include <mutex>
+#include <tuple>
 #include <vector>
 
 #include "tamr/core/communicator.hpp"
@@ -76,5 +79,24 @@ EigenPairs<double> leading_mode_pairs(const Tensor<double>& z, std::size_t mode,
 /// other two ranks; whatever the source throws.
 GlobalHooiResult global_hooi(VolumeSource& source, const std::array<std::size_t, 3>& ranks,
                              const GlobalHooiOptions& options = {});
+
+/// Global HOOI results of one source kept for the next build of it: a target's search builds
+/// model 2 of the same volume at several steps, and the bases do not depend on the step (a
+/// third of a coded build's time on the 256 x 256 x 1285 stack). Keyed by everything the
+/// result depends on but the source (ranks, iterations, seed, init, slab, tile, slices), so
+/// one cache must serve one source. Thread safe.
+class GlobalHooiCache {
+public:
+    /// The cached result for these ranks and options, or global_hooi's (then cached).
+    GlobalHooiResult get(VolumeSource& source, const std::array<std::size_t, 3>& ranks, const GlobalHooiOptions& options);
+    /// Results computed (misses) so far.
+    std::size_t computed() const;
+
+private:
+    using Key = std::tuple<std::array<std::size_t, 3>, std::size_t, std::uint64_t, int, std::size_t, std::size_t, std::array<std::size_t, 2>>;
+    mutable std::mutex mutex_;
+    std::map<Key, GlobalHooiResult> results_;
+    std::size_t computed_ = 0;
+};
 
 }  // namespace tamr
