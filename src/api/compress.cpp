@@ -1002,6 +1002,7 @@ CompressReport compress_coded(const SourceFactory& open, const std::filesystem::
                     }
                     const std::size_t before = search.trials().size() - plain_builds.size();
                     if (const auto b = search.best(); b && *b >= before) plain = plain_builds[*b - before];
+                    if (std::isnan(builds[r.kept].trial.max_error)) plain = r.kept;  // consider's choice stands
                     if (r.kept == plain) r.target_met = search.meets(builds[plain].trial);
                 } else {
                     say(o, fmt::format("the plain search stops at trial {}: the error-bounded file is {} than the plain one would be "

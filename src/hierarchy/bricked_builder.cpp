@@ -38,12 +38,6 @@ using detail::SliceFile;
 
 using Range3 = std::array<std::size_t, 3>;
 
-// The rows `rows` of mode a's factor, outside the decomposed block [dlo, dlo + dims of the
-// decoded model), fitted by least squares to the brick's samples of those rows over the block's
-// rows of the other modes: row ρ minimizes ‖S_ρ − W ×_a u‖ with W = core ×_b U_b ×_c U_c (the
-// decoded model without mode a's factor), so u = (W_(a) W_(a)ᵀ)⁺ W_(a) vec(S_ρ). Values rank by
-// rank per row. Unlike the inner rows they can exceed 1: an orthonormal column extrapolated.
-// docs/decisions.md, "Coded borders".
 // Σ v, or Σ (v - centre)² where `squared`, in double with four running sums (so the additions
 // do not wait on each other).
 double sum_of(std::span<const float> values, bool squared, double centre = 0) {
@@ -56,6 +50,12 @@ double sum_of(std::span<const float> values, bool squared, double centre = 0) {
     return (part[0] + part[1]) + (part[2] + part[3]);
 }
 
+// The rows `rows` of mode a's factor, outside the decomposed block [dlo, dlo + dims of the
+// decoded model), fitted by least squares to the brick's samples of those rows over the block's
+// rows of the other modes: row ρ minimizes ‖S_ρ − W ×_a u‖ with W = core ×_b U_b ×_c U_c (the
+// decoded model without mode a's factor), so u = (W_(a) W_(a)ᵀ)⁺ W_(a) vec(S_ρ). Values rank by
+// rank per row. Unlike the inner rows they can exceed 1: an orthonormal column extrapolated.
+// docs/decisions.md, "Coded borders".
 std::vector<float> fit_border_rows(const TuckerModel<float>& decoded, const Tensor<float>& brick, std::size_t a, const Range3& dlo,
                                    const std::vector<std::size_t>& rows) {
     if (rows.empty()) return {};
