@@ -261,9 +261,10 @@ void decode_core_shell(RangeDecoder& dec, Models& models, QuantizedTucker& q, st
             // A whole row where the shell's face is (k = m or j = m), else its one entry at x = m.
             const std::size_t i0 = k == m || j == m ? 0 : m;
             std::int32_t* out = q.core.data() + std::size_t(r[0]) * (j + std::size_t(r[1]) * k);
-            std::uint8_t* at = magnitudes + pz * (k + 1) + py * (j + 1) + 1;
+            std::uint8_t* row = magnitudes + pz * (k + 1) + py * (j + 1) + 1;
             for (std::size_t i = i0; i < iend; ++i) {
-                const unsigned sum = unsigned(at[i - 1]) + at[i - py] + at[i - pz];
+                std::uint8_t* const at = row + i;  // its neighbours lie before it, inside the padded box
+                const unsigned sum = unsigned(at[-1]) + *(at - py) + *(at - pz);
                 IntegerModel& model = models.core[band(i + j + k) * kNeighbourClasses + kClassOf[sum < 17 ? sum : 17]];
                 // A zero (most of the core) leaves both arrays as allocated: zero.
                 if (dec.decode(model.zero) == 0) continue;
@@ -271,7 +272,7 @@ void decode_core_shell(RangeDecoder& dec, Models& models, QuantizedTucker& q, st
                 const std::uint32_t magnitude = v < 0 ? 0u - std::uint32_t(v) : std::uint32_t(v);
                 if (magnitude > kMaxCoefficientCode) throw FormatError(what + ": core code out of range");
                 out[i] = v;
-                at[i] = static_cast<std::uint8_t>(magnitude < 17 ? magnitude : 17);
+                *at = static_cast<std::uint8_t>(magnitude < 17 ? magnitude : 17);
             }
         }
 }
