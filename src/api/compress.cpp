@@ -403,7 +403,8 @@ public:
     BoundedFamily(DType type, Trial& trial, std::function<std::vector<std::array<double, 2>>()> last_trades)
         : type_(type), trial_(trial), last_trades_(std::move(last_trades)) {}
     /// From now on builds of one bound everywhere report their bricks' trades (BuildReport::
-    /// finer_trades, about a fifth more work each), so that one of them can be mixed with the
+    /// finer_trades; each brick's residual coded a second time, at the bound below: perf put the
+    /// residual coding at about a fifth of a bounded build, not timed alone), so that one of them can be mixed with the
     /// bound below it without a build for the trades (mix). Off for step walks.
     void want_trades(bool on) { want_trades_ = on; }
 
